@@ -1,0 +1,167 @@
+"""Engine configuration: one frozen record, readable from the ``[engine]`` table of a TOML file."""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+from sslviz.errors import SslvizError
+
+Stages = Literal["xcorr", "bayes", "full"]
+STAGES: tuple[str, ...] = ("xcorr", "bayes", "full")
+MODES: tuple[str, ...] = ("paper", "best")
+
+
+@dataclass(frozen=True)
+class EngineConfig:
+    """Every knob of the engine. Times are in samples at ``sample_rate_hz`` unless named ``_s``.
+
+    ``EngineConfig.paper()`` is the method exactly as the paper gives it;
+    ``EngineConfig.best()`` (the default) adds the steps shown in the README's ablation table.
+    """
+
+    # Framing (paper section 3).
+    sample_rate_hz: int = 16000
+    frame_samples: int = 512
+    hop_samples: int = 256
+    subwindow_samples: int = 256
+    n_subwindows: int = 4
+    # Geometry.
+    speed_of_sound_m_s: float = 343.0
+    lag_margin_samples: int = 2
+    lag_step_samples: float = 1.0
+    # Measurement likelihood (eq. 5).
+    weighting: Literal["none", "phat"] = "none"
+    band_hz: tuple[float, float] | None = None
+    likelihood: Literal["clip", "exp"] = "clip"
+    likelihood_temperature: float = 1.0
+    likelihood_floor: float = 1e-3
+    # Bayes filter (eq. 3, 4, 6).
+    use_bayes: bool = True
+    motion_sigma_samples: float = 1.0
+    # Post-filter (the paper's "6 regions").
+    use_post_filter: bool = True
+    closure_tolerance_samples: float = 1.5
+    grid_tolerance_samples: float = 1.5
+    # Localization (eq. 7).
+    azimuth_step_deg: float = 1.0
+    source_distance_m: float | None = 1.0
+    localize_from: Literal["argmax", "posterior"] = "argmax"
+    # Activity gate: frames quieter than the tracked noise floor by less than this give no estimate.
+    activity_gate_db: float | None = None
+    mode: str = field(default="paper", compare=False)
+
+    @classmethod
+    def paper(cls, **overrides: Any) -> EngineConfig:
+        return dataclasses.replace(cls(), mode="paper", **overrides)
+
+    @classmethod
+    def best(cls, **overrides: Any) -> EngineConfig:
+        base = cls(
+            lag_step_samples=0.25,
+            weighting="phat",
+            band_hz=(300.0, 4000.0),
+            likelihood="exp",
+            likelihood_temperature=0.1,
+            localize_from="posterior",
+            activity_gate_db=6.0,
+            source_distance_m=None,
+            mode="best",
+        )
+        return dataclasses.replace(base, **overrides)
+
+    @classmethod
+    def for_mode(cls, mode: str, **overrides: Any) -> EngineConfig:
+        if mode not in MODES:
+            raise SslvizError(f"unknown mode {mode!r}; choose one of {', '.join(MODES)}")
+        return cls.paper(**overrides) if mode == "paper" else cls.best(**overrides)
+
+    def with_stages(self, stages: str) -> EngineConfig:
+        """``xcorr``: raw cross-correlation only; ``bayes``: + Bayes filter; ``full``: + post-filter."""
+        if stages not in STAGES:
+            raise SslvizError(f"unknown stages {stages!r}; choose one of {', '.join(STAGES)}")
+        return dataclasses.replace(
+            self, use_bayes=stages != "xcorr", use_post_filter=stages == "full"
+        )
+
+    @property
+    def stages(self) -> str:
+        if not self.use_bayes:
+            return "xcorr" if not self.use_post_filter else "xcorr+post"
+        return "full" if self.use_post_filter else "bayes"
+
+    @property
+    def subwindow_offsets_samples(self) -> tuple[int, ...]:
+        """Start of each sub-window within a frame, spread evenly from 0 to frame - subwindow."""
+        span = self.frame_samples - self.subwindow_samples
+        k = self.n_subwindows
+        if k == 1:
+            return (span // 2,)
+        return tuple(round(i * span / (k - 1)) for i in range(k))
+
+    def validate(self) -> EngineConfig:
+        problems = []
+        if self.sample_rate_hz <= 0:
+            problems.append("sample_rate_hz must be positive")
+        if not 0 < self.hop_samples <= self.frame_samples:
+            problems.append("hop_samples must be in 1..frame_samples")
+        if not 0 < self.subwindow_samples <= self.frame_samples:
+            problems.append("subwindow_samples must be in 1..frame_samples")
+        if not 1 <= self.n_subwindows <= 16:
+            problems.append("n_subwindows must be in 1..16")
+        if self.speed_of_sound_m_s <= 0:
+            problems.append("speed_of_sound_m_s must be positive")
+        if not 0 < self.lag_step_samples <= 1 or (1 / self.lag_step_samples) % 1:
+            problems.append("lag_step_samples must be 1/n for a whole n")
+        if self.motion_sigma_samples <= 0:
+            problems.append("motion_sigma_samples must be positive")
+        if self.likelihood_temperature <= 0:
+            problems.append("likelihood_temperature must be positive")
+        if self.azimuth_step_deg <= 0 or 360 % self.azimuth_step_deg:
+            problems.append("azimuth_step_deg must divide 360")
+        if self.source_distance_m is not None and self.source_distance_m <= 0:
+            problems.append("source_distance_m must be positive (or absent for far field)")
+        if self.band_hz is not None and not 0 <= self.band_hz[0] < self.band_hz[1]:
+            problems.append("band_hz must be [low, high] with low < high")
+        if problems:
+            raise SslvizError("engine config: " + "; ".join(problems))
+        return self
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    def to_toml(self) -> str:
+        """The config as an ``[engine]`` TOML table (what was used, for the record)."""
+        lines = ["[engine]"]
+        for key, value in self.to_dict().items():
+            if value is None:
+                lines.append(f"# {key} = (none)")
+            elif isinstance(value, bool):
+                lines.append(f"{key} = {str(value).lower()}")
+            elif isinstance(value, str):
+                lines.append(f'{key} = "{value}"')
+            elif isinstance(value, tuple):
+                lines.append(f"{key} = [{', '.join(repr(float(v)) for v in value)}]")
+            else:
+                lines.append(f"{key} = {value!r}")
+        return "\n".join(lines) + "\n"
+
+    @classmethod
+    def from_dict(cls, table: dict[str, Any], base: EngineConfig | None = None) -> EngineConfig:
+        """Overlay ``table`` (an ``[engine]`` TOML table) on ``base``; unknown keys are errors."""
+        base = base or cls.best()
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(table) - names)
+        if unknown:
+            raise SslvizError(f"engine config: unknown key(s) {', '.join(unknown)}")
+        values = dict(table)
+        if "band_hz" in values and values["band_hz"] is not None:
+            band = values["band_hz"]
+            if not isinstance(band, list | tuple) or len(band) != 2:
+                raise SslvizError("engine config: band_hz must be [low, high]")
+            values["band_hz"] = (float(band[0]), float(band[1]))
+        try:
+            return dataclasses.replace(base, **values).validate()
+        except TypeError as exc:
+            raise SslvizError(f"engine config: {exc}") from None

@@ -1,0 +1,8 @@
+"""The one exception type the CLI turns into a one-line error and exit status 2."""
+
+
+class SslvizError(Exception):
+    """Bad input at an edge: a file, a geometry, a device or a flag.
+
+    The message is one line that names the thing and the problem.
+    """
