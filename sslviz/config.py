@@ -34,6 +34,7 @@ class EngineConfig:
     # Measurement likelihood (eq. 5).
     weighting: Literal["none", "phat"] = "none"
     band_hz: tuple[float, float] | None = None
+    subwindow_combine: Literal["product", "average"] = "product"
     likelihood: Literal["clip", "exp"] = "clip"
     likelihood_temperature: float = 1.0
     likelihood_floor: float = 1e-3
@@ -61,6 +62,7 @@ class EngineConfig:
         base = cls(
             lag_step_samples=0.25,
             weighting="phat",
+            subwindow_combine="average",
             band_hz=(300.0, 4000.0),
             likelihood="exp",
             likelihood_temperature=0.1,
@@ -78,7 +80,10 @@ class EngineConfig:
         return cls.paper(**overrides) if mode == "paper" else cls.best(**overrides)
 
     def with_stages(self, stages: str) -> EngineConfig:
-        """``xcorr``: raw cross-correlation only; ``bayes``: + Bayes filter; ``full``: + post-filter."""
+        """A copy with stages switched on up to ``stages``.
+
+        ``xcorr``: raw cross-correlation only; ``bayes``: + Bayes filter; ``full``: + post-filter.
+        """
         if stages not in STAGES:
             raise SslvizError(f"unknown stages {stages!r}; choose one of {', '.join(STAGES)}")
         return dataclasses.replace(
@@ -158,10 +163,34 @@ class EngineConfig:
         values = dict(table)
         if "band_hz" in values and values["band_hz"] is not None:
             band = values["band_hz"]
-            if not isinstance(band, list | tuple) or len(band) != 2:
-                raise SslvizError("engine config: band_hz must be [low, high]")
+            if (
+                not isinstance(band, list | tuple)
+                or len(band) != 2
+                or not all(isinstance(v, int | float) and not isinstance(v, bool) for v in band)
+            ):
+                raise SslvizError("engine config: band_hz must be [low, high] in Hz")
             values["band_hz"] = (float(band[0]), float(band[1]))
-        try:
-            return dataclasses.replace(base, **values).validate()
-        except TypeError as exc:
-            raise SslvizError(f"engine config: {exc}") from None
+        for f in dataclasses.fields(cls):
+            if f.name not in values or values[f.name] is None:
+                continue
+            default = getattr(base, f.name)
+            value = values[f.name]
+            if isinstance(default, bool) and not isinstance(value, bool):
+                raise SslvizError(f"engine config: {f.name} must be true or false")
+            if isinstance(default, int | float) and not isinstance(default, bool):
+                if isinstance(value, bool) or not isinstance(value, int | float):
+                    raise SslvizError(f"engine config: {f.name} must be a number")
+                values[f.name] = type(default)(value) if isinstance(default, float) else value
+            if isinstance(default, str) and not isinstance(value, str):
+                raise SslvizError(f"engine config: {f.name} must be a string")
+        config = dataclasses.replace(base, **values).validate()
+        choices = {
+            "weighting": ("none", "phat"),
+            "subwindow_combine": ("product", "average"),
+            "likelihood": ("clip", "exp"),
+            "localize_from": ("argmax", "posterior"),
+        }
+        for name, allowed in choices.items():
+            if getattr(config, name) not in allowed:
+                raise SslvizError(f"engine config: {name} must be one of {', '.join(allowed)}")
+        return config

@@ -1,0 +1,117 @@
+"""Post-filter: reject delay sets that no source direction can produce (the paper's "6 regions").
+
+The paper's 3-mic triangle accepts a set when it lies in one of 6 regions of delay space. For any
+geometry, a far-field source in direction ``u`` (unit vector) gives ``t = A u`` with
+``A[p] = (p_j - p_i) fs / c`` for pair p = (i, j). Two checks follow:
+
+- closure: on every mic triangle (i, j, k), ``t_ij + t_jk - t_ik = 0``;
+- grid: the set must lie within ``grid_tolerance`` of ``{A u : |u| <= 1}``, the delays that some
+  direction (any elevation) produces. The distance is a small trust-region least-squares problem.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+
+import numpy as np
+
+from sslviz.geometry import ArrayGeometry
+from sslviz.result import ACCEPTED, REJECT_CLOSURE, REJECT_GRID
+
+
+@dataclass(frozen=True)
+class ConsistencyCheck:
+    """Per-frame outcome of :meth:`ConsistencyFilter.check`, each array with F rows."""
+
+    accepted: np.ndarray  # (F,) bool
+    reason: np.ndarray  # (F,) str
+    pair_rejected: np.ndarray  # (F, P) bool
+    closure_residual_samples: np.ndarray  # (F,)
+    grid_residual_samples: np.ndarray  # (F,)
+
+
+class ConsistencyFilter:
+    def __init__(
+        self,
+        geometry: ArrayGeometry,
+        sample_rate_hz: float,
+        speed_of_sound_m_s: float,
+        closure_tolerance_samples: float,
+        grid_tolerance_samples: float,
+    ) -> None:
+        pair_index = {pair: p for p, pair in enumerate(geometry.pairs)}
+        self.triangles = np.array(
+            [
+                (pair_index[(i, j)], pair_index[(j, k)], pair_index[(i, k)])
+                for i, j, k in itertools.combinations(range(geometry.n_mics), 3)
+            ],
+            dtype=np.int64,
+        ).reshape(-1, 3)
+        i, j = np.array(geometry.pairs).T
+        a = (geometry.positions_m[j] - geometry.positions_m[i]) * sample_rate_hz
+        a /= speed_of_sound_m_s
+        u, s, vt = np.linalg.svd(a, full_matrices=False)
+        keep = s > 1e-9 * s.max()
+        self._u = u[:, keep]  # (P, r)
+        self._s = s[keep]  # (r,)
+        self.closure_tolerance = closure_tolerance_samples
+        self.grid_tolerance = grid_tolerance_samples
+
+    def closure_residuals(self, delays: np.ndarray) -> np.ndarray:
+        """``(F, n_triangles)`` of |t_ij + t_jk - t_ik| for ``(F, P)`` delays."""
+        t = self.triangles
+        return np.abs(delays[:, t[:, 0]] + delays[:, t[:, 1]] - delays[:, t[:, 2]])
+
+    def nearest_producible(self, delays: np.ndarray) -> np.ndarray:
+        """``(F, P)``: the point of ``{A u : |u| <= 1}`` nearest to each delay set."""
+        # Broadcast sums, not BLAS: a matmul's rounding depends on the batch size, and results
+        # must not depend on how the stream was split.
+        b = np.sum(delays[:, :, None] * self._u[None], axis=1)  # (F, r) coords in range(A)
+        s = self._s
+        c = b / s
+        outside = np.sum(c * c, axis=1) > 1.0
+        if np.any(outside):
+            # Minimize |S c - b| subject to |c| = 1: c = s b / (s^2 + lam), lam > 0 by bisection.
+            bo = b[outside]
+            lo = np.zeros(bo.shape[0])
+            hi = np.linalg.norm(bo, axis=1) * s.max() + 1.0  # |c| < 1 beyond this
+            for _ in range(24):  # 2^-24 of the bracket: far finer than the tolerance
+                lam = 0.5 * (lo + hi)
+                co = s * bo / (s * s + lam[:, None])
+                too_long = np.sum(co * co, axis=1) > 1.0
+                lo = np.where(too_long, lam, lo)
+                hi = np.where(too_long, hi, lam)
+            c[outside] = s * bo / (s * s + hi[:, None])
+        return np.sum((c * s)[:, None, :] * self._u[None], axis=2)
+
+    def check(self, delays: np.ndarray) -> ConsistencyCheck:
+        """Check ``(F, P)`` delay sets, samples."""
+        n_frames, n_pairs = delays.shape
+        pair_rejected = np.zeros((n_frames, n_pairs), dtype=bool)
+        if self.triangles.size:
+            tri_res = self.closure_residuals(delays)
+            closure = tri_res.max(axis=1)
+            bad_tri = tri_res > self.closure_tolerance
+            for t in range(self.triangles.shape[0]):
+                pair_rejected[:, self.triangles[t]] |= bad_tri[:, t : t + 1]
+        else:
+            closure = np.zeros(n_frames)
+        closure_bad = closure > self.closure_tolerance
+        misfit = delays - self.nearest_producible(delays)
+        grid = np.sqrt(np.mean(misfit * misfit, axis=1))
+        grid_bad = (grid > self.grid_tolerance) & ~closure_bad
+        pair_rejected |= grid_bad[:, None] & (np.abs(misfit) > self.grid_tolerance)
+        # Blame at least the worst pair when the RMS fails but no single pair exceeds it.
+        worst = np.argmax(np.abs(misfit), axis=1)
+        pair_rejected[np.arange(n_frames), worst] |= grid_bad
+        reason = np.full(n_frames, ACCEPTED, dtype=object)
+        reason[closure_bad] = REJECT_CLOSURE
+        reason[grid_bad] = REJECT_GRID
+        return ConsistencyCheck(
+            accepted=~(closure_bad | grid_bad),
+            reason=reason,
+            pair_rejected=pair_rejected,
+            closure_residual_samples=closure,
+            grid_residual_samples=grid,
+        )

@@ -1,0 +1,160 @@
+"""Sub-window cross-correlation (paper eq. 5) and its mapping to a measurement likelihood."""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.fft
+
+from sslviz.config import EngineConfig
+
+# Half-length of the windowed-sinc kernel that interpolates fractional lags, in whole lags.
+INTERP_TAPS = 8
+
+
+def lag_states(max_lag_samples: int, lag_step_samples: float) -> np.ndarray:
+    """``(D,)`` delay states ``-L, -L + step, ..., L`` in samples."""
+    n_side = int(round(max_lag_samples / lag_step_samples))
+    return np.arange(-n_side, n_side + 1) * lag_step_samples
+
+
+class SubwindowCorrelator:
+    """Normalized cross-correlation of every mic pair over K sub-windows of each frame.
+
+    Each channel's FFT is taken once per sub-window and reused by all its pairs. With
+    ``lag_step_samples = 1/R`` the correlation is interpolated onto a grid R times finer.
+    """
+
+    def __init__(
+        self,
+        config: EngineConfig,
+        pairs: tuple[tuple[int, int], ...],
+        lags_samples: np.ndarray,
+    ) -> None:
+        self.offsets = np.asarray(config.subwindow_offsets_samples)
+        self.n_sub = config.subwindow_samples
+        max_lag = int(np.ceil(np.abs(lags_samples).max()))
+        # Linear (not circular) correlation over |lag| <= max_lag + taps needs that many more
+        # points than the sub-window.
+        self.nfft = scipy.fft.next_fast_len(self.n_sub + max_lag + INTERP_TAPS + 1, real=True)
+        self.upsample = int(round(1.0 / config.lag_step_samples))
+        self.n_states = lags_samples.size
+        self.pair_i = np.array([p[0] for p in pairs])
+        self.pair_j = np.array([p[1] for p in pairs])
+        if self.upsample == 1:
+            self._coarse_index = np.round(lags_samples).astype(np.int64) % self.nfft
+        else:
+            # Whole lags -H..H, H = max_lag + taps, feed the interpolator.
+            half = max_lag + INTERP_TAPS
+            self._coarse_index = np.arange(-half, half + 1) % self.nfft
+            # Polyphase: the fine states of phase q (lag = base + q / R) form every R-th state;
+            # each phase is a short FIR over the whole lags, applied as shifted slices.
+            r = self.upsample
+            fine = np.round(lags_samples * r).astype(np.int64)  # lag * R, whole numbers
+            taps = np.arange(-INTERP_TAPS + 1, INTERP_TAPS + 1)
+            kaiser = np.kaiser(2 * INTERP_TAPS + 1, 8.0)
+            self._phases = []
+            for q in range(r):
+                states = np.flatnonzero(np.mod(fine, r) == q)
+                bases = (fine[states] - q) // r
+                x = q / r - taps
+                h = np.sinc(x) * np.interp(x, np.arange(-INTERP_TAPS, INTERP_TAPS + 1), kaiser)
+                starts = bases[0] + taps + half  # slice start in the coarse array, per tap
+                self._phases.append((states[0], states.size, starts, h))
+        n_bins = self.nfft // 2 + 1
+        freqs_hz = np.arange(n_bins) * config.sample_rate_hz / self.nfft
+        if config.band_hz is None:
+            band = np.ones(n_bins)
+        else:
+            band = ((freqs_hz >= config.band_hz[0]) & (freqs_hz <= config.band_hz[1])).astype(float)
+        self.band = band
+        self._band_limited = bool(np.any(band == 0))
+        self.phat = config.weighting == "phat"
+        # After whitening, a pure delay peaks at (full-spectrum bins in band) / nfft; scale it to 1.
+        in_band = 2.0 * band.sum() - band[0] - band[-1]
+        self._phat_weight = band
+        self._scale = self.nfft / max(in_band, 1.0) if self.phat else 1.0
+        self.average = config.subwindow_combine == "average"
+
+    def correlate(self, frames: np.ndarray) -> np.ndarray:
+        """``(F, mics, frame)`` frames -> ``(F, P, K, D)`` normalized correlation in [-1, 1].
+
+        With ``subwindow_combine = "average"`` the K axis has length 1: the sub-window
+        cross-spectra are averaged first (a Welch estimate), then whitened or normalized.
+
+        Plain mode is eq. 5: ``sum x_i(t) x_j(t - tau) / sqrt(sum x_i^2 sum x_j^2)``. PHAT mode
+        whitens the cross-spectrum first (GCC-PHAT); its peak is then 1 for a pure delay.
+        """
+        # Time last, so every FFT runs over contiguous memory.
+        n_frames, n_pairs, n_k = frames.shape[0], self.pair_i.size, self.offsets.size
+        padded = np.zeros((n_frames, frames.shape[1], n_k, self.nfft))
+        sub = padded[..., : self.n_sub]  # (F, mics, K, n_sub), zero padded to nfft
+        for k, offset in enumerate(self.offsets):
+            sub[:, :, k] = frames[:, :, offset : offset + self.n_sub]
+        spectra = scipy.fft.rfft(padded, axis=-1)  # (F, mics, K, bins)
+        cross = np.empty((n_frames, n_pairs, n_k, spectra.shape[-1]), dtype=spectra.dtype)
+        for p in range(n_pairs):
+            np.multiply(
+                spectra[:, self.pair_i[p]], np.conj(spectra[:, self.pair_j[p]]), cross[:, p]
+            )
+        if not self.phat:
+            energy = np.sum(sub * sub, axis=-1)  # (F, mics, K)
+            norm = np.sqrt(energy[:, self.pair_i] * energy[:, self.pair_j])
+            # Silent sub-windows have no correlation at all: 0, not 0/0.
+            cross /= np.where(norm > 0, norm, np.inf)[..., None]
+        if self.average:
+            cross = cross.sum(axis=2, keepdims=True) / n_k
+        if self.phat:
+            power = cross.real * cross.real + cross.imag * cross.imag
+            # Bins with no energy carry no phase information: weight them zero, not 1/eps.
+            cross *= np.where(power > 1e-40, 1.0 / np.sqrt(np.maximum(power, 1e-40)), 0.0)
+            cross *= self._phat_weight
+        elif self._band_limited:
+            cross *= self.band
+        corr = scipy.fft.irfft(cross, axis=-1, n=self.nfft)[..., self._coarse_index]
+        if self.upsample > 1:
+            # Windowed-sinc interpolation onto the fine lag grid; at the whole lags it returns
+            # the coarse values exactly. Cheaper than a zero-padded inverse FFT R times longer.
+            corr = self._interpolate(corr)
+        corr *= self._scale
+        return np.clip(corr, -1.0, 1.0, out=corr)
+
+    def _interpolate(self, coarse: np.ndarray) -> np.ndarray:
+        """``(..., 2H + 1)`` values at whole lags -> ``(..., D)`` at the fine lag states."""
+        out = np.empty(coarse.shape[:-1] + (self.n_states,))
+        r = self.upsample
+        for first, count, starts, h in self._phases:
+            acc = out[..., first::r]
+            acc[...] = 0.0
+            for start, weight in zip(starts, h, strict=True):
+                if weight != 0.0:
+                    acc += weight * coarse[..., start : start + count]
+        return out
+
+
+def likelihood_from_correlation(
+    corr: np.ndarray, valid: np.ndarray, config: EngineConfig
+) -> np.ndarray:
+    """``(F, P, K, D)`` correlations -> ``(F, P, D)`` likelihood, summing to 1 over valid states.
+
+    A correlation is not a probability: it can be negative. Two mappings:
+
+    - ``clip`` (paper mode): ``max(rho, 0) + floor``. The paper uses rho itself as the likelihood;
+      a negative value (anti-phase) is no evidence for that delay, and the small floor keeps one
+      bad sub-window from zeroing a state for good.
+    - ``exp``: ``exp((rho - max rho) / T)``, a tempered likelihood. It is positive everywhere and
+      monotone in rho, and T sets how much one frame may move the posterior, so reverberant
+      frames with several near-equal peaks do not overrule the prior.
+
+    With ``subwindow_combine = "product"`` (paper mode) the K sub-windows are K observations of
+    one delay (the motion model holds it constant within a frame), so their likelihoods multiply.
+    With ``"average"`` the correlator already averaged them into one observation (K axis of 1).
+    """
+    if config.likelihood == "clip":
+        log_like = np.log(np.maximum(corr, 0.0) + config.likelihood_floor)
+    else:
+        log_like = corr / config.likelihood_temperature
+    log_like = np.sum(log_like, axis=2)  # (F, P, D)
+    log_like = np.where(valid[None], log_like, -np.inf)
+    log_like -= log_like.max(axis=2, keepdims=True)
+    like = np.exp(log_like)
+    return like / like.sum(axis=2, keepdims=True)

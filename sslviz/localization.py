@@ -1,0 +1,108 @@
+"""Localization on a pre-computed delay grid over 360 degrees (paper eq. 7)."""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse
+
+from sslviz.geometry import ArrayGeometry
+
+# Secondary peaks closer than this to the main peak belong to it.
+CONFIDENCE_EXCLUSION_DEG = 30.0
+
+
+class GridLocalizer:
+    """L(theta) from a delay set or from whole posteriors, its argmax and a confidence.
+
+    ``grid_delays_samples`` is ``(A, P)``: t_ij(theta) for each azimuth of ``azimuth_grid_deg``.
+    """
+
+    def __init__(
+        self,
+        geometry: ArrayGeometry,
+        sample_rate_hz: float,
+        speed_of_sound_m_s: float,
+        azimuth_step_deg: float,
+        source_distance_m: float | None,
+        lags_samples: np.ndarray,
+    ) -> None:
+        n_az = int(round(360.0 / azimuth_step_deg))
+        # (-180, 180], so the wrap matches the reported azimuths.
+        self.azimuth_grid_deg = 180.0 - azimuth_step_deg * np.arange(n_az)[::-1]
+        self.step_deg = azimuth_step_deg
+        self.grid_delays_samples = geometry.delay_grid_samples(
+            self.azimuth_grid_deg, sample_rate_hz, speed_of_sound_m_s, source_distance_m
+        )
+        step = lags_samples[1] - lags_samples[0]
+        pos = (self.grid_delays_samples - lags_samples[0]) / step
+        pos = np.clip(pos, 0, lags_samples.size - 1 - 1e-9)
+        index = np.floor(pos).astype(np.int64)  # (A, P)
+        weight = pos - index
+        # Reading every posterior at t_p(theta) by linear interpolation is one sparse matrix
+        # (P * D, A) with 2 P entries per azimuth, the same for every frame.
+        n_lags, n_pairs = lags_samples.size, geometry.n_pairs
+        flat = np.arange(n_pairs)[None, :] * n_lags + index
+        rows = np.concatenate([flat.ravel(), flat.ravel() + 1])
+        cols = np.tile(np.repeat(np.arange(n_az), n_pairs), 2)
+        vals = np.concatenate([(1.0 - weight).ravel(), weight.ravel()]) / n_pairs
+        self._read = scipy.sparse.csr_matrix(
+            (vals, (rows, cols)), shape=(n_pairs * n_lags, n_az)
+        ).T.tocsr()
+        exclusion = int(round(CONFIDENCE_EXCLUSION_DEG / azimuth_step_deg))
+        dist = np.abs(np.arange(n_az)[:, None] - np.arange(n_az)[None, :])
+        self._near = np.minimum(dist, n_az - dist) <= exclusion  # (A, A)
+        # Squared-error floor of eq. 7: a set that matches the grid exactly gives a finite peak.
+        self.epsilon = max(step, 0.25) ** 2
+
+    def from_delays(self, delays_samples: np.ndarray) -> np.ndarray:
+        """Eq. 7 for ``(F, P)`` delays: ``(F, A)`` of ``1 / sum_p (t_p(theta) - t_hat_p)^2``."""
+        err = self.grid_delays_samples[None, :, :] - delays_samples[:, None, :]
+        return 1.0 / (np.sum(err * err, axis=2) + self.epsilon)
+
+    def from_posteriors(self, posterior: np.ndarray) -> np.ndarray:
+        """``(F, P, D)`` posteriors -> ``(F, A)``: mean over pairs of posterior at t_p(theta).
+
+        Each pair's posterior is read at the grid delay by linear interpolation, so the whole
+        distribution votes, not only its argmax (an SRP-style sum, robust to one wrong pair).
+        """
+        flat = posterior.reshape(posterior.shape[0], posterior.shape[1] * posterior.shape[2])
+        return np.asarray(self._read @ flat.T).T
+
+    def peak(self, likelihood: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(F, A)`` L(theta) -> azimuth ``(F,)`` in (-180, 180] and confidence ``(F,)``.
+
+        The azimuth is refined between grid points by a parabola through the peak and its two
+        neighbours. Confidence is ``1 - L2 / L1``, L2 the highest other local peak farther than
+        30 deg from the peak: 0 when two directions explain the delays equally (e.g. front and
+        back), 1 when one direction stands alone.
+        """
+        n_frames, n_az = likelihood.shape
+        rows = np.arange(n_frames)
+        best = np.argmax(likelihood, axis=1)
+        y0 = likelihood[rows, (best - 1) % n_az]
+        y1 = likelihood[rows, best]
+        y2 = likelihood[rows, (best + 1) % n_az]
+        denom = y0 - 2.0 * y1 + y2
+        with np.errstate(invalid="ignore", divide="ignore"):
+            shift = np.where(denom < 0, 0.5 * (y0 - y2) / denom, 0.0)
+        azimuth = self.azimuth_grid_deg[best] + np.clip(shift, -0.5, 0.5) * self.step_deg
+        azimuth = wrap_deg(azimuth)
+        is_peak = (likelihood >= np.roll(likelihood, 1, axis=1)) & (
+            likelihood >= np.roll(likelihood, -1, axis=1)
+        )
+        far = np.where(self._near[best] | ~is_peak, -np.inf, likelihood)
+        second = np.maximum(far.max(axis=1), 0.0)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            confidence = np.where(y1 > 0, 1.0 - second / y1, 0.0)
+        return azimuth, np.clip(confidence, 0.0, 1.0)
+
+
+def wrap_deg(angle_deg: np.ndarray | float) -> np.ndarray:
+    """Wrap degrees to (-180, 180]."""
+    wrapped = np.mod(np.asarray(angle_deg, dtype=np.float64) + 180.0, 360.0) - 180.0
+    return np.where(wrapped == -180.0, 180.0, wrapped)
+
+
+def angular_error_deg(estimate_deg: np.ndarray, truth_deg: np.ndarray) -> np.ndarray:
+    """Absolute angular difference in [0, 180] degrees (NaN where either is NaN)."""
+    return np.abs(wrap_deg(np.asarray(estimate_deg) - np.asarray(truth_deg)))
