@@ -39,6 +39,7 @@ import numpy as np
 from sslviz.config import EngineConfig
 from sslviz.errors import SslvizError
 from sslviz.geometry import ArrayGeometry
+from sslviz.localization import wrap_deg
 
 PRESETS_DIR: Path = Path(__file__).resolve().parent / "presets"
 DEFAULT_PRESET = "triangle-20cm"
@@ -58,14 +59,6 @@ def list_presets() -> list[str]:
 def _presets_hint() -> str:
     names = list_presets()
     return "available presets: " + (", ".join(names) if names else "(none found)")
-
-
-def wrap_deg(angle_deg: np.ndarray | float) -> np.ndarray:
-    """Angles wrapped to (-180, 180] degrees (same shape as the input)."""
-    a = np.asarray(angle_deg, dtype=np.float64)
-    w = 180.0 - np.mod(180.0 - a, 360.0)
-    # np.mod can round up to exactly 360.0 for a hair above 180: fold that back to +180.
-    return np.where(w <= -180.0, w + 360.0, w) + 0.0
 
 
 # --------------------------------------------------------------------------------------------
@@ -89,8 +82,26 @@ class Truth:
 
     azimuth_deg: float | None = None
     track: tuple[tuple[float, float], ...] | None = None
+    # Optional (start_s, end_s) spans where the source speaks; accuracy is scored on them.
+    speech_s: tuple[tuple[float, float], ...] | None = None
 
     def __post_init__(self) -> None:
+        if self.speech_s is not None:
+            spans = []
+            for k, span in enumerate(self.speech_s):
+                if (
+                    isinstance(span, str | bytes)
+                    or not isinstance(span, Sequence)
+                    or len(span) != 2
+                    or not all(_is_number(v) for v in span)
+                    or not float(span[0]) < float(span[1])
+                ):
+                    raise SslvizError(
+                        f"[truth] speech_s span {k} must be [start_s, end_s] with start < end, "
+                        f"got {span!r}"
+                    )
+                spans.append((float(span[0]), float(span[1])))
+            object.__setattr__(self, "speech_s", tuple(spans))
         if (self.azimuth_deg is None) == (self.track is None):
             raise SslvizError("[truth] needs exactly one of azimuth_deg (static) or track (moving)")
         if self.azimuth_deg is not None:
@@ -149,14 +160,30 @@ class Truth:
             raise SslvizError("[truth] has both azimuth_deg and track; give only one")
         if not (has_az or has_track):
             raise SslvizError("[truth] needs azimuth_deg (static) or track (moving)")
+        speech = table.get("speech_s")
+        if speech is not None and not isinstance(speech, list):
+            raise SslvizError(
+                f"[truth] speech_s must be a list of [start_s, end_s], got {speech!r}"
+            )
+        speech = tuple(speech) if speech is not None else None
         if has_az:
-            return cls(azimuth_deg=table["azimuth_deg"])
+            return cls(azimuth_deg=table["azimuth_deg"], speech_s=speech)
         track = table["track"]
         if not isinstance(track, list):
             raise SslvizError(
                 f"[truth] track must be a list of [time_s, azimuth_deg] pairs, got {track!r}"
             )
-        return cls(track=tuple(track))
+        return cls(track=tuple(track), speech_s=speech)
+
+    def speech_at(self, time_s: np.ndarray) -> np.ndarray | None:
+        """Bool array: ``time_s`` falls in a speech span; None when the spans are not known."""
+        if self.speech_s is None:
+            return None
+        t = np.asarray(time_s, dtype=np.float64)
+        inside = np.zeros(t.shape, dtype=bool)
+        for start, end in self.speech_s:
+            inside |= (t >= start) & (t <= end)
+        return inside
 
     @property
     def is_static(self) -> bool:
@@ -186,10 +213,17 @@ class Truth:
 
     def to_toml(self) -> str:
         """The ``[truth]`` table as TOML text (reads back to an equal Truth)."""
+        speech = ""
+        if self.speech_s is not None:
+            spans = ", ".join(f"[{_toml_float(a)}, {_toml_float(b)}]" for a, b in self.speech_s)
+            speech = f"# (start_s, end_s) spans of speech, for scoring\nspeech_s = [{spans}]\n"
         if self.track is None:
-            return f"[truth]\nazimuth_deg = {_toml_float(self.azimuth_deg)}\n"
+            return f"[truth]\nazimuth_deg = {_toml_float(self.azimuth_deg)}\n{speech}"
         points = ", ".join(f"[{_toml_float(t)}, {_toml_float(a)}]" for t, a in self.track)
-        return f"[truth]\n# (time_s, azimuth_deg) points, linear in between\ntrack = [{points}]\n"
+        return (
+            f"[truth]\n# (time_s, azimuth_deg) points, linear in between\ntrack = [{points}]\n"
+            + speech
+        )
 
 
 # --------------------------------------------------------------------------------------------

@@ -98,9 +98,11 @@ class GridLocalizer:
 
 
 def wrap_deg(angle_deg: np.ndarray | float) -> np.ndarray:
-    """Wrap degrees to (-180, 180]."""
-    wrapped = np.mod(np.asarray(angle_deg, dtype=np.float64) + 180.0, 360.0) - 180.0
-    return np.where(wrapped == -180.0, 180.0, wrapped)
+    """Angles wrapped to (-180, 180] degrees (same shape as the input)."""
+    a = np.asarray(angle_deg, dtype=np.float64)
+    w = 180.0 - np.mod(180.0 - a, 360.0)
+    # np.mod can round up to exactly 360.0 for a hair above 180: fold that back to +180.
+    return np.where(w <= -180.0, w + 360.0, w) + 0.0
 
 
 def angular_error_deg(estimate_deg: np.ndarray, truth_deg: np.ndarray) -> np.ndarray:

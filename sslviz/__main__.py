@@ -1,0 +1,5 @@
+import sys
+
+from sslviz.cli import main
+
+sys.exit(main())

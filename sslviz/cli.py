@@ -1,0 +1,327 @@
+"""The ``sslviz`` command: replay, live, devices, presets, view."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+import warnings
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from sslviz import __version__
+from sslviz.arrayfile import (
+    DEFAULT_PRESET,
+    RecordingMeta,
+    list_presets,
+    load_array,
+    load_sidecar,
+    read_toml,
+)
+from sslviz.config import MODES, STAGES, EngineConfig
+from sslviz.errors import SslvizError
+from sslviz.evaluation import score
+from sslviz.geometry import ArrayGeometry
+from sslviz.pipeline import Pipeline, Sink
+from sslviz.progress import Progress
+from sslviz.result import FrameBatch
+
+RERUN_FLAGS = ("save", "connect", "url", "serve", "headless", "stdout")
+REPLAY_BLOCK_S = 1.0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="sslviz",
+        description="Probabilistic sound-source localization with every stage on Rerun.",
+    )
+    parser.add_argument("--version", action="version", version=f"sslviz {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    replay = sub.add_parser("replay", help="localize a recording (WAV + optional sidecar TOML)")
+    replay.add_argument("recording", type=Path, help="the recording, NAME.wav")
+    _add_engine_args(replay)
+    replay.add_argument("--csv", type=Path, metavar="OUT.csv", help="write one row per frame")
+    replay.add_argument(
+        "--compare-stages",
+        action="store_true",
+        help="also log runs with stages switched off (xcorr, bayes, full) side by side",
+    )
+    replay.add_argument("--quiet", action="store_true", help="print only the summary")
+    _add_rerun_args(replay)
+
+    live = sub.add_parser("live", help="localize a USB mic array live, recording as it goes")
+    live.add_argument("--device", help="input device: index or part of its name")
+    _add_engine_args(live)
+    live.add_argument("--rate", type=int, help="capture rate in Hz (default: the device's own)")
+    live.add_argument("--duration", type=float, metavar="SECONDS", help="stop after this long")
+    live.add_argument("--record-dir", type=Path, default=Path("recordings"))
+    live.add_argument("--no-record", action="store_true", help="do not write the session WAV")
+    live.add_argument("--csv", type=Path, metavar="OUT.csv", help="write one row per frame")
+    live.add_argument("--block", type=int, default=256, help="capture block, samples")
+    _add_rerun_args(live)
+
+    sub.add_parser("devices", help="list audio input devices")
+    sub.add_parser("presets", help="list the array presets shipped with sslviz")
+    view = sub.add_parser("view", help="open a saved .rrd in the Rerun viewer")
+    view.add_argument("rrd", type=Path)
+    return parser
+
+
+def _add_engine_args(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--array",
+        metavar="FILE|PRESET",
+        help=f"array file or preset name (default: the sidecar, else {DEFAULT_PRESET})",
+    )
+    parser.add_argument(
+        "--mode", choices=MODES, default="best", help="paper: the method as published; best"
+    )
+    parser.add_argument(
+        "--stages",
+        choices=STAGES,
+        default="full",
+        help="xcorr: raw cross-correlation; bayes: + Bayes filter; full: + post-filter",
+    )
+    parser.add_argument("--config", type=Path, metavar="FILE", help="TOML with an [engine] table")
+
+
+def _add_rerun_args(parser: argparse.ArgumentParser) -> None:
+    from sslviz.sinks.rerun_sink import add_rerun_args
+
+    group = parser.add_argument_group("Rerun (as Rerun's own tools)")
+    add_rerun_args(group)  # type: ignore[arg-type]
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("default")
+            warnings.showwarning = _show_warning
+            if args.command == "replay":
+                return replay(args)
+            if args.command == "live":
+                from sslviz.live import run_live
+
+                return run_live(args)
+            if args.command == "devices":
+                from sslviz.sources.device import print_devices
+
+                return print_devices()
+            if args.command == "presets":
+                return print_presets()
+            if args.command == "view":
+                return view(args.rrd)
+    except SslvizError as exc:
+        print(f"sslviz: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("sslviz: interrupted", file=sys.stderr)
+        return 130
+    parser.error(f"unknown command {args.command!r}")
+    return 2
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:  # noqa: ANN001
+    print(f"sslviz: warning: {message}", file=sys.stderr)
+
+
+def print_presets() -> int:
+    for name in list_presets():
+        geometry = load_array(name)
+        about = geometry.description.splitlines()[0] if geometry.description else ""
+        print(f"{name:20s} {geometry.n_mics} mics, {geometry.n_input_channels} channels  {about}")
+    return 0
+
+
+def view(rrd: Path) -> int:
+    if not rrd.exists():
+        raise SslvizError(f"{rrd}: no such file")
+    from sslviz.sinks.rerun_sink import open_viewer
+
+    return open_viewer(rrd)
+
+
+def resolve_engine(
+    args: argparse.Namespace, meta: RecordingMeta | None
+) -> tuple[ArrayGeometry, EngineConfig]:
+    """The array (flag, else sidecar, else default preset) and the engine config.
+
+    Config layers, last wins: the mode, the sidecar's [engine], --config's [engine], --stages.
+    """
+    if args.array:
+        geometry = load_array(args.array)
+    elif meta is not None and meta.array is not None:
+        geometry = meta.array
+    else:
+        geometry = load_array(DEFAULT_PRESET)
+        print(f"sslviz: no --array and no sidecar: using preset {DEFAULT_PRESET}", file=sys.stderr)
+    config = EngineConfig.for_mode(args.mode)
+    if meta is not None and meta.engine:
+        config = meta.engine_config(config)
+    if args.config:
+        config_meta = read_toml(args.config)
+        if not config_meta.engine:
+            raise SslvizError(f"{args.config}: no [engine] table")
+        config = config_meta.engine_config(config)
+    return geometry, config.with_stages(args.stages)
+
+
+def wants_rerun(args: argparse.Namespace) -> bool:
+    """Rerun flags log to Rerun; --csv alone is the scripting path; no flag spawns a viewer."""
+    if any(getattr(args, flag, None) for flag in RERUN_FLAGS):
+        return True
+    return not getattr(args, "csv", None)
+
+
+class _RerunWriter:
+    """Adapts a RerunSink to the pipeline's Sink protocol."""
+
+    def __init__(self, sink) -> None:  # noqa: ANN001
+        self.sink = sink
+
+    def write(self, batch: FrameBatch) -> None:
+        self.sink.log_batch(batch)
+
+    def close(self) -> None:
+        self.sink.finish()
+
+
+class _Collector:
+    """Keeps the few per-frame columns the summary needs."""
+
+    def __init__(self) -> None:
+        self.time_s: list[np.ndarray] = []
+        self.azimuth: list[np.ndarray] = []
+        self.active: list[np.ndarray] = []
+
+    def write(self, batch: FrameBatch) -> None:
+        self.time_s.append(batch.center_time_s)
+        self.azimuth.append(batch.azimuth_deg)
+        self.active.append(batch.active)
+
+    def close(self) -> None:
+        pass
+
+    def columns(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        if not self.time_s:
+            return np.zeros(0), np.zeros(0), np.zeros(0, dtype=bool)
+        return (np.concatenate(self.time_s), np.concatenate(self.azimuth),
+                np.concatenate(self.active))  # fmt: skip
+
+
+def replay(args: argparse.Namespace) -> int:
+    from sslviz.sources.wav import check_content, open_wav, read_blocks
+
+    path: Path = args.recording
+    info = open_wav(path)
+    meta = load_sidecar(path)
+    geometry, config = resolve_engine(args, meta)
+    if info.n_channels < geometry.n_input_channels:
+        raise SslvizError(
+            f"{path}: has {info.n_channels} channel(s) but array {geometry.name!r} needs "
+            f"{geometry.n_input_channels} (mic channels {list(geometry.channels)})"
+        )
+    engine_samples = info.n_samples * config.sample_rate_hz / info.sample_rate_hz
+    if engine_samples < config.frame_samples:
+        raise SslvizError(
+            f"{path}: {info.duration_s * 1000:.1f} ms of audio is shorter than one frame "
+            f"({config.frame_samples / config.sample_rate_hz * 1000:.0f} ms)"
+        )
+    check_content(info, geometry.channels)
+    truth = meta.truth if meta is not None else None
+    truth_fn = truth.azimuth_at if truth is not None else None
+
+    sinks: list[Sink] = []
+    collector = _Collector()
+    sinks.append(collector)
+    if args.csv:
+        from sslviz.sinks.csv import CsvSink
+
+        sinks.append(CsvSink(args.csv, geometry.pair_labels, truth_fn))
+    pipelines = []
+    if wants_rerun(args):
+        pipelines = _rerun_pipelines(args, info, geometry, config, truth_fn, sinks)
+    else:
+        pipelines = [Pipeline(geometry, config, info.sample_rate_hz, sinks)]
+
+    if not args.quiet:
+        print(
+            f"sslviz: {path.name}: {info.duration_s:.1f} s, {info.n_channels} ch at "
+            f"{info.sample_rate_hz} Hz; array {geometry.describe()}; mode {config.mode}, "
+            f"stages {config.stages}",
+            file=sys.stderr,
+        )
+    progress = Progress(info.n_samples, enabled=not args.quiet and info.duration_s > 20)
+    block = max(1, int(info.sample_rate_hz * REPLAY_BLOCK_S))
+    t0 = time.perf_counter()
+    try:
+        for raw in read_blocks(info, block):
+            for pipeline in pipelines:
+                pipeline.feed(raw)
+            progress.update(raw.shape[0])
+        for pipeline in pipelines:
+            pipeline.finish()
+    finally:
+        progress.close()
+        for pipeline in pipelines:
+            pipeline.close()
+    elapsed = time.perf_counter() - t0
+
+    time_s, azimuth, active = collector.columns()
+    lines = [
+        f"frames: {len(time_s)} ({info.duration_s:.2f} s of audio) in {elapsed:.2f} s, "
+        f"{info.duration_s / max(elapsed, 1e-9):.0f}x real time"
+    ]
+    if truth is not None:
+        speech = truth.speech_at(time_s)
+        basis = "speech spans from the sidecar"
+        if speech is None:
+            speech, basis = active, "frames the activity gate passed"
+            if config.activity_gate_db is None:
+                speech, basis = np.ones_like(active), "all frames"
+        result = score(azimuth, truth.azimuth_at(time_s), speech)
+        lines.append(f"truth: {truth.describe()}; scored on {basis}")
+        lines.append(result.describe())
+    if args.csv:
+        lines.append(f"csv: {args.csv}")
+    if getattr(args, "save", None):
+        lines.append(f"rrd: {args.save}")
+    print("\n".join(lines))
+    return 0
+
+
+def _rerun_pipelines(
+    args: argparse.Namespace,
+    info,  # noqa: ANN001
+    geometry: ArrayGeometry,
+    config: EngineConfig,
+    truth_fn,  # noqa: ANN001
+    sinks: list[Sink],
+) -> list[Pipeline]:
+    from sslviz.sinks.blueprint import default_blueprint
+    from sslviz.sinks.rerun_sink import RerunSink, recording_from_args
+
+    variants = ["stages/xcorr", "stages/bayes", "stages/full"] if args.compare_stages else []
+    blueprint = default_blueprint(
+        geometry, with_truth=truth_fn is not None, stage_variants=variants
+    )
+    rec = recording_from_args(args, blueprint, recording_name=info.path.stem)
+    main_sink = RerunSink(rec, geometry, config, truth=truth_fn, source_path=str(info.path))
+    main_sink.log_static()
+    main_sink.log_audio(info.path, channel=geometry.channels[0])
+    pipelines = [Pipeline(geometry, config, info.sample_rate_hz, [*sinks, _RerunWriter(main_sink)])]
+    for prefix in variants:
+        variant = config.with_stages(prefix.split("/")[-1])
+        sink = RerunSink(rec, geometry, variant, prefix=prefix, truth=truth_fn)
+        sink.log_static()
+        pipelines.append(Pipeline(geometry, variant, info.sample_rate_hz, [_RerunWriter(sink)]))
+    return pipelines
+
+
+if __name__ == "__main__":
+    sys.exit(main())
