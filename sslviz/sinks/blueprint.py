@@ -1,0 +1,261 @@
+"""Entity paths of the Rerun sink, and the default viewer layout (blueprint) sent with a recording.
+
+Every entity of one sink lives under its ``prefix`` (``""`` for the root, or e.g.
+``"stages/xcorr"`` when several engine variants are logged side by side). :class:`Paths` is the
+single source of entity names, shared by :mod:`sslviz.sinks.rerun_sink` and
+:func:`default_blueprint`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import rerun.blueprint as rrb
+
+from sslviz.geometry import ArrayGeometry
+
+AUDIO_TIMELINE = "audio_time"  # duration timeline driven by the sample clock
+FRAME_TIMELINE = "frame"  # sequence timeline: engine frame index
+
+
+# Colors of the stage variants (error series in the comparison tab), RGBA.
+VARIANT_COLORS: dict[str, tuple[int, int, int, int]] = {
+    "xcorr": (200, 200, 200, 255),
+    "bayes": (255, 160, 40, 255),
+    "full": (70, 150, 255, 255),
+}
+_PALETTE = [(230, 90, 200, 255), (90, 220, 200, 255), (240, 220, 90, 255), (160, 120, 255, 255)]
+
+
+def variant_color(prefix: str) -> tuple[int, int, int, int] | None:
+    """Color of the sink with ``prefix`` in comparisons (None for the unprefixed main sink)."""
+    name = prefix.strip("/").split("/")[-1]
+    if not name:
+        return None
+    return VARIANT_COLORS.get(name, _PALETTE[sum(name.encode()) % len(_PALETTE)])
+
+
+@dataclass(frozen=True)
+class Paths:
+    """Entity paths of one sink, all below ``prefix``."""
+
+    prefix: str = ""
+
+    def _p(self, rel: str) -> str:
+        base = self.prefix.strip("/")
+        return f"/{base}/{rel}" if base else f"/{rel}"
+
+    @property
+    def root(self) -> str:
+        return "/" + self.prefix.strip("/")
+
+    # Static information.
+    @property
+    def config(self) -> str:
+        return self._p("info/config")
+
+    @property
+    def info(self) -> str:
+        return self._p("info/recording")
+
+    @property
+    def info_root(self) -> str:
+        return self._p("info")
+
+    @property
+    def array3d(self) -> str:
+        return self._p("array3d")
+
+    # Top view: polar L(theta) around the array (y-up child of the view origin).
+    @property
+    def polar(self) -> str:
+        return self._p("polar")
+
+    @property
+    def polar_top(self) -> str:
+        return self._p("polar/top")
+
+    # Time series.
+    @property
+    def azimuth(self) -> str:
+        return self._p("azimuth")
+
+    @property
+    def confidence(self) -> str:
+        return self._p("confidence")
+
+    @property
+    def postfilter(self) -> str:
+        return self._p("postfilter")
+
+    @property
+    def events(self) -> str:
+        return self._p("events")
+
+    @property
+    def audio(self) -> str:
+        return self._p("audio")
+
+    # Per pair.
+    def pair(self, label: str) -> str:
+        return self._p(f"pairs/{label}")
+
+
+def heatmap_aspect(n_pairs: int) -> float:
+    """Width/height of the drawn posterior heatmap, matched to its panel in the default layout."""
+    return 3.0 if n_pairs <= 3 else 4.5
+
+
+def _pair_column(paths: Paths, label: str, legend: bool, compact: bool) -> rrb.Vertical:
+    """Curves, heatmap, delays and decision of one pair; ``legend`` shows the plot legends."""
+    base = paths.pair(label)
+    return rrb.Vertical(
+        rrb.BarChartView(
+            origin=f"{base}/curves",
+            name=f"{label}: posterior (blue), prior (orange), xcorr scaled (gray)",
+            plot_legend=rrb.PlotLegend(visible=False),
+        ),
+        rrb.Spatial2DView(
+            origin=f"{base}/heatmap",
+            name=f"{label}: posterior over time (lag ↑, frame →)",
+        ),
+        rrb.TimeSeriesView(
+            origin=f"{base}/delay",
+            name=f"{label}: delay (samples)",
+            plot_legend=rrb.PlotLegend(corner="LeftTop", visible=legend),
+        ),
+        rrb.StateTimelineView(origin=f"{base}/decision", name=f"{label}: post-filter"),
+        row_shares=[2.2, 2.0, 2.2, 1.7] if compact else [3.0, 2.0, 3.0, 1.2],
+        name=f"pair {label}",
+    )
+
+
+def default_blueprint(
+    geometry: ArrayGeometry,
+    with_truth: bool = False,
+    stage_variants: Sequence[str] = (),
+    *,
+    prefix: str | None = None,
+    active_tab: int = 0,
+) -> rrb.Blueprint:
+    """The default layout: one column per mic pair, the polar view, azimuth plot and audio beside.
+
+    ``stage_variants`` are the prefixes of sinks that logged the same recording with different
+    engine stages (e.g. ``["stages/xcorr", "stages/bayes", "stages/full"]``); with them a
+    "Stage comparison" tab shows each variant's azimuth over time (with the truth when known).
+    ``prefix`` selects the sink shown in the main tab: by default ``""`` without variants, else
+    the last variant. ``active_tab``: 0 overview, then stage comparison (if any), array & config.
+    """
+    variants = [v.strip("/") for v in stage_variants]
+    centered = geometry.positions_m - geometry.centroid_m
+    radius = float(max(np.linalg.norm(centered, axis=1).max(), 1e-3))
+    main = Paths(prefix if prefix is not None else (variants[-1] if variants else ""))
+
+    pair_columns = [
+        _pair_column(main, label, legend=i == 0, compact=geometry.n_pairs > 3)
+        for i, label in enumerate(geometry.pair_labels)
+    ]
+    n_pairs = len(pair_columns)
+    if n_pairs <= 3:
+        pairs_container: rrb.Container = rrb.Horizontal(*pair_columns, name="pairs")
+    else:
+        # 4+ mics: two rows of pair columns keep each column wide enough to read.
+        per_row = (n_pairs + 1) // 2
+        rows = [
+            rrb.Horizontal(*pair_columns[i : i + per_row], name="pairs")
+            for i in range(0, n_pairs, per_row)
+        ]
+        pairs_container = rrb.Vertical(*rows, name="pairs")
+
+    azimuth_contents = [f"{main.azimuth}/**"]
+    side = rrb.Vertical(
+        rrb.Spatial2DView(
+            origin=main.polar,
+            name="L(θ) (blue), estimate (red), truth (green); top view, x →",
+            background=[20, 20, 24],
+        ),
+        rrb.TimeSeriesView(
+            origin=main.azimuth,
+            contents=azimuth_contents,
+            name="azimuth (deg): estimate" + (", truth, error" if with_truth else ""),
+            axis_y=rrb.ScalarAxis(range=(-180.0, 180.0)),
+            plot_legend=rrb.PlotLegend(corner="LeftTop"),
+        ),
+        rrb.TimeSeriesView(
+            origin=main.confidence,
+            name="confidence",
+            axis_y=rrb.ScalarAxis(range=(0.0, 1.0)),
+            plot_legend=rrb.PlotLegend(visible=False),
+        ),
+        rrb.AudioView(origin=main.audio, name="audio"),
+        rrb.TextLogView(origin=main.events, name="mislocalizations" if with_truth else "events"),
+        row_shares=[5.0, 3.0, 1.3, 1.0, 1.6],
+        name="localization",
+    )
+    share_pairs = 3.0 if n_pairs <= 3 else 3.4
+    overview = rrb.Horizontal(
+        pairs_container, side, column_shares=[share_pairs, 1.25], name="Overview"
+    )
+
+    tabs: list[rrb.Container] = [overview]
+    if variants:
+        views = []
+        for v in variants:
+            paths = Paths(v)
+            views.append(
+                rrb.TimeSeriesView(
+                    origin=paths.azimuth,
+                    name=f"{v}: azimuth (deg)" + (" vs truth" if with_truth else ""),
+                    axis_y=rrb.ScalarAxis(range=(-180.0, 180.0)),
+                    plot_legend=rrb.PlotLegend(corner="LeftTop"),
+                )
+            )
+        if with_truth:
+            views.append(
+                rrb.TimeSeriesView(
+                    origin="/",
+                    contents=[f"{Paths(v).azimuth}/error" for v in variants],
+                    name="azimuth error (deg), all variants",
+                    axis_y=rrb.ScalarAxis(range=(-180.0, 180.0)),
+                    plot_legend=rrb.PlotLegend(corner="LeftTop"),
+                )
+            )
+        tabs.append(rrb.Vertical(*views, name="Stage comparison"))
+
+    tabs.append(
+        rrb.Horizontal(
+            rrb.Spatial3DView(
+                origin=main.array3d,
+                name="array (3D, x forward, z up)",
+                eye_controls=rrb.EyeControls3D(
+                    position=[-6.0 * radius, -8.0 * radius, 6.0 * radius],
+                    look_target=[0.0, 0.0, 0.0],
+                    eye_up=[0.0, 0.0, 1.0],
+                ),
+            ),
+            rrb.Vertical(
+                rrb.TextDocumentView(origin=main.info, name="recording"),
+                rrb.TextDocumentView(origin=main.config, name="engine config"),
+            ),
+            rrb.Vertical(
+                rrb.TimeSeriesView(origin=main.postfilter, name="post-filter residuals (samples)"),
+                rrb.StateTimelineView(
+                    origin=main.root,
+                    contents=[f"{main.postfilter}/decision"]
+                    + [f"{main.pair(label)}/decision" for label in geometry.pair_labels],
+                    name="post-filter decisions",
+                ),
+            ),
+            name="Array & config",
+        )
+    )
+
+    return rrb.Blueprint(
+        rrb.Tabs(*tabs, active_tab=min(active_tab, len(tabs) - 1)),
+        rrb.TimePanel(timeline=AUDIO_TIMELINE, state="collapsed"),
+        rrb.BlueprintPanel(state="collapsed"),
+        rrb.SelectionPanel(state="collapsed"),
+        collapse_panels=False,
+    )

@@ -1,0 +1,481 @@
+"""Rerun sink: write synthetic batches to .rrd files and read them back (rerun-sdk 0.41)."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pytest
+import rerun as rr
+import rerun.blueprint as rrb
+from rerun.chunk import RrdReader
+
+from sslviz import result as res
+from sslviz.config import EngineConfig
+from sslviz.errors import SslvizError
+from sslviz.geometry import ArrayGeometry
+from sslviz.result import FrameBatch
+from sslviz.sinks.rerun_sink import (
+    RerunSink,
+    add_rerun_args,
+    default_blueprint,
+    has_display,
+    make_recording,
+    recording_from_args,
+    sample_to_ns,
+    tensor_data_array,
+    wrap_deg,
+)
+
+
+def triangle_geometry(side_m: float = 0.2) -> ArrayGeometry:
+    """3 mics on an equilateral triangle in the xy plane."""
+    r = side_m / np.sqrt(3.0)
+    ang = np.deg2rad([0.0, 120.0, 240.0])
+    pos = np.stack([r * np.cos(ang), r * np.sin(ang), np.zeros(3)], axis=1)
+    return ArrayGeometry(pos, name="triangle-test")
+
+
+def square_geometry(side_m: float = 0.1) -> ArrayGeometry:
+    """4 mics on a square (6 pairs)."""
+    h = side_m / 2
+    pos = np.array([[h, h, 0.0], [-h, h, 0.0], [-h, -h, 0.0], [h, -h, 0.0]])
+    return ArrayGeometry(pos, name="square-test")
+
+
+def default_truth(t: np.ndarray) -> np.ndarray:
+    """A source sweeping around the array, degrees."""
+    return (60.0 * t + 30.0 + 180.0) % 360.0 - 180.0
+
+
+def make_batch(
+    geometry: ArrayGeometry,
+    config: EngineConfig,
+    n_frames: int,
+    *,
+    start_frame: int = 0,
+    truth: Callable[[np.ndarray], np.ndarray] = default_truth,
+    bad_every: int = 40,
+    seed: int = 0,
+) -> FrameBatch:
+    """A plausible synthetic FrameBatch: Gaussian posteriors around the true delays.
+
+    Every ``bad_every``-th frame pair 0's posterior peak jumps 4 lags, the post-filter rejects
+    (closure, pair 0 blamed), and the azimuth estimate is 40 deg off.
+    """
+    rng = np.random.default_rng(seed)
+    fs, c = config.sample_rate_hz, config.speed_of_sound_m_s
+    step = config.lag_step_samples
+    lag_max = geometry.max_lag_samples(fs, c, config.lag_margin_samples)
+    lags = np.arange(-lag_max, lag_max + step / 2, step)
+    frame_index = start_frame + np.arange(n_frames, dtype=np.int64)
+    center = frame_index * config.hop_samples + config.frame_samples // 2
+    t = center / fs
+    az_true = truth(t)
+    expected = geometry.delay_grid_samples(az_true, fs, c, config.source_distance_m)
+    bad = (frame_index % bad_every) == bad_every - 1
+    peak = expected.copy()
+    peak[bad, 0] += 4.0
+    d = lags[None, None, :] - peak[:, :, None]
+    post = np.exp(-0.5 * (d / 0.8) ** 2) + 1e-4
+    post /= post.sum(axis=2, keepdims=True)
+    prior = np.exp(-0.5 * ((d + 0.3) / 1.5) ** 2) + 1e-4
+    prior /= prior.sum(axis=2, keepdims=True)
+    like = np.exp(-0.5 * (d / 1.2) ** 2) + 1e-3
+    like /= like.sum(axis=2, keepdims=True)
+    xcorr = np.cos(np.pi * d / (2 * lag_max)) * np.exp(-0.5 * (d / 3.0) ** 2)
+    xcorr += 0.05 * rng.standard_normal(xcorr.shape)
+    xcorr = np.clip(xcorr, -1, 1)
+    post_arg = lags[post.argmax(axis=2)]
+    xc_arg = lags[xcorr.argmax(axis=2)]
+    sel = post_arg.copy()
+    sel[bad] = np.roll(post_arg, 1, axis=0)[bad]  # held previous set
+    reason = np.full(n_frames, res.ACCEPTED, dtype=object)
+    reason[bad] = res.REJECT_CLOSURE
+    pair_rejected = np.zeros((n_frames, geometry.n_pairs), dtype=bool)
+    pair_rejected[bad, 0] = True
+    az_grid = np.arange(-180.0, 180.0, config.azimuth_step_deg)
+    az_est = (az_true + rng.normal(0, 2.0, n_frames) + 180.0) % 360.0 - 180.0
+    az_est[bad] = (az_est[bad] + 40.0 + 180.0) % 360.0 - 180.0
+    inactive = (frame_index % 97) == 0
+    reason[inactive] = res.HELD_INACTIVE
+    az_est[inactive] = np.nan
+    dd = np.deg2rad(az_grid[None, :] - np.nan_to_num(az_est)[:, None])
+    loc = np.exp(4.0 * (np.cos(dd) - 1.0))
+    loc /= loc.max(axis=1, keepdims=True)
+    conf = np.where(inactive, 0.0, rng.uniform(0.4, 1.0, n_frames))
+    return FrameBatch(
+        frame_index=frame_index,
+        center_sample=center.astype(np.int64),
+        center_time_s=t,
+        lags_samples=lags,
+        xcorr=xcorr,
+        likelihood=like,
+        prior=prior,
+        posterior=post,
+        xcorr_argmax_samples=xc_arg,
+        posterior_argmax_samples=post_arg,
+        posterior_std_samples=np.full((n_frames, geometry.n_pairs), 0.8),
+        selected_delay_samples=sel,
+        accepted=reason == res.ACCEPTED,
+        reason=reason.astype(str),
+        pair_rejected=pair_rejected,
+        closure_residual_samples=np.where(bad, 3.0, 0.2),
+        grid_residual_samples=np.full(n_frames, 0.3),
+        active=~inactive,
+        level_db=np.full(n_frames, -30.0),
+        azimuth_grid_deg=az_grid,
+        localization_likelihood=loc,
+        azimuth_deg=az_est,
+        confidence=conf,
+    )
+
+
+# ----------------------------------------------------------------------------------------------
+# Reading an .rrd back
+
+
+def read_rrd(path: Path) -> dict[str, list[pa.RecordBatch]]:
+    """Entity path -> record batches of its chunks (recording store only)."""
+    out: dict[str, list[pa.RecordBatch]] = {}
+    for chunk in RrdReader(path).stream().to_chunks():
+        out.setdefault(chunk.entity_path, []).append(chunk.to_record_batch())
+    return out
+
+
+def temporal_rows(
+    store: dict[str, list[pa.RecordBatch]], path: str, component: str
+) -> tuple[np.ndarray, np.ndarray, list]:
+    """(frame, audio_time ns, values) of ``component`` on ``path``, sorted by frame."""
+    frames, ns, values = [], [], []
+    for rb in store[path]:
+        if component not in rb.schema.names or "frame" not in rb.schema.names:
+            continue
+        assert rb.schema.field("audio_time").type == pa.duration("ns")
+        frames.append(rb.column("frame").to_numpy())
+        ns.append(rb.column("audio_time").cast(pa.int64()).to_numpy())
+        values.extend(rb.column(component).to_pylist())
+    f = np.concatenate(frames)
+    order = np.argsort(f, kind="stable")
+    return f[order], np.concatenate(ns)[order], [values[i] for i in order]
+
+
+def static_value(store: dict[str, list[pa.RecordBatch]], path: str, component: str) -> list:
+    for rb in store[path]:
+        names = rb.schema.names
+        if component in names and "frame" not in names and "audio_time" not in names:
+            return rb.column(component).to_pylist()[-1]
+    raise AssertionError(f"no static {component} on {path}")
+
+
+def blueprint_view_names(path: Path) -> list[str]:
+    """Display names of the views in the blueprint stored in ``path``."""
+    reader = RrdReader(path)
+    names: list[str] = []
+    for chunk in reader.stream(store=reader.blueprints()[0]).to_chunks():
+        rb = chunk.to_record_batch()
+        if "ViewBlueprint:display_name" in rb.schema.names:
+            names += [n[0] for n in rb.column("ViewBlueprint:display_name").to_pylist() if n]
+    return names
+
+
+def write_rrd(
+    path: Path,
+    geometry: ArrayGeometry,
+    config: EngineConfig,
+    batches: list[FrameBatch],
+    *,
+    prefix: str = "",
+    truth: Callable[[np.ndarray], np.ndarray] | None = default_truth,
+    audio: bool = True,
+    **sink_kwargs,
+) -> RerunSink:
+    rec = make_recording()
+    rec.save(path, default_blueprint=default_blueprint(geometry, with_truth=truth is not None))
+    sink = RerunSink(
+        rec,
+        geometry,
+        config,
+        prefix=prefix,
+        truth=truth,
+        source_path="synthetic.wav",
+        **sink_kwargs,
+    )
+    sink.log_static()
+    if audio:
+        n = int(batches[-1].center_sample[-1]) + config.frame_samples
+        sink.log_audio(0.1 * np.sin(np.arange(n) * 0.05), config.sample_rate_hz)
+    for b in batches:
+        sink.log_batch(b)
+    sink.finish()
+    rec.flush()
+    rec.disconnect()
+    return sink
+
+
+# ----------------------------------------------------------------------------------------------
+# Tests
+
+
+def test_tensor_column_matches_per_row_encoding() -> None:
+    values = np.random.default_rng(1).random((7, 13)).astype(np.float32)
+    column = tensor_data_array(values)
+    rows = pa.concat_arrays(
+        [rr.BarChart(values[k]).values.as_arrow_array() for k in range(len(values))]
+    )
+    assert column.type == rows.type
+    assert column.to_pylist() == rows.to_pylist()
+
+
+def test_sample_to_ns_is_exact() -> None:
+    s = np.array([0, 1, 256, 16_000, 10**9], dtype=np.int64)
+    assert np.array_equal(sample_to_ns(s, 16_000), s * 62_500)
+    assert sample_to_ns(np.array([48_000]), 48_000)[0] == 1_000_000_000
+    assert sample_to_ns(np.array([1]), 48_000)[0] == 20_833  # rounded, no float drift
+    assert sample_to_ns(np.array([44_100 * 3600]), 44_100)[0] == 3600 * 10**9
+
+
+@pytest.fixture(scope="module")
+def three_mic_rrd(tmp_path_factory: pytest.TempPathFactory):
+    path = tmp_path_factory.mktemp("rrd") / "three.rrd"
+    geometry, config = triangle_geometry(), EngineConfig.best()
+    full = make_batch(geometry, config, 250)
+    # Logged in three live-style batches: the sink must carry state across batches.
+    parts = [_slice(full, 0, 40), _slice(full, 40, 41), _slice(full, 41, 250)]
+    sink = write_rrd(path, geometry, config, parts)
+    return path, geometry, config, full, sink
+
+
+def test_roundtrip_values_and_timelines(three_mic_rrd) -> None:
+    path, geometry, config, batch, _ = three_mic_rrd
+    store = read_rrd(path)
+    for p, label in enumerate(geometry.pair_labels):
+        frames, ns, sel = temporal_rows(
+            store, f"/pairs/{label}/delay/selected", "Measurements:values"
+        )
+        assert np.array_equal(frames, batch.frame_index)
+        assert np.array_equal(ns, batch.center_sample * 62_500)  # exact ns at 16 kHz
+        for k in (0, 39, 40, 41, 123, 249):
+            assert sel[k] == [batch.selected_delay_samples[k, p]]
+        _, _, var = temporal_rows(store, f"/pairs/{label}/delay/selected", "Measurements:variances")
+        assert var[5] == [pytest.approx(batch.posterior_std_samples[5, p] ** 2)]
+        frames, _, post = temporal_rows(
+            store, f"/pairs/{label}/curves/posterior", "BarChart:values"
+        )
+        assert np.array_equal(frames, batch.frame_index)
+        for k in (0, 40, 200):
+            row = post[k][0]
+            assert row["shape"] == [batch.lags_samples.size]
+            assert np.array_equal(
+                np.asarray(row["buffer"], np.float32), batch.posterior[k, p].astype(np.float32)
+            )
+        _, _, prior = temporal_rows(store, f"/pairs/{label}/curves/prior", "BarChart:values")
+        assert np.array_equal(
+            np.asarray(prior[77][0]["buffer"], np.float32), batch.prior[77, p].astype(np.float32)
+        )
+        abscissa = static_value(store, f"/pairs/{label}/curves/posterior", "BarChart:abscissa")
+        assert np.allclose(abscissa[0]["buffer"], batch.lags_samples)
+        _, _, xa = temporal_rows(store, f"/pairs/{label}/delay/xcorr_argmax", "Scalars:scalars")
+        assert xa[123] == [batch.xcorr_argmax_samples[123, p]]
+    # Timelines: only the sample clock and the frame counter, no wall clock.
+    timelines = set()
+    for chunk in RrdReader(path).stream().to_chunks():
+        timelines |= set(chunk.timeline_names)
+    assert timelines == {"audio_time", "frame"}
+
+
+def test_static_info_audio_and_blueprint(three_mic_rrd) -> None:
+    path, geometry, config, _, _ = three_mic_rrd
+    store = read_rrd(path)
+    text = static_value(store, "/info/config", "TextDocument:text")[0]
+    assert config.to_toml() in text
+    info = static_value(store, "/info/recording", "TextDocument:text")[0]
+    assert "synthetic.wav" in info and "0-1" in info
+    labels = static_value(store, "/polar/top/mics", "Points2D:labels")
+    assert labels == ["mic 0", "mic 1", "mic 2"]
+    assert "/polar/top/forward" in store and "/array3d/mics" in store
+    # Audio asset at the first sample time.
+    rbs = [rb for rb in store["/audio"] if "AssetAudio:blob" in rb.schema.names]
+    assert rbs and rbs[0].column("audio_time").cast(pa.int64()).to_pylist() == [0]
+    assert rbs[0].column("AssetAudio:media_type").to_pylist() == [["audio/wav"]]
+    blob = bytes(rbs[0].column("AssetAudio:blob").to_pylist()[0][0])
+    assert blob[:4] == b"RIFF"
+    # The blueprint travels in the same file, as its own store.
+    reader = RrdReader(path)
+    blueprints = reader.blueprints()
+    assert len(blueprints) == 1
+    view_names = blueprint_view_names(path)
+    for label in geometry.pair_labels:
+        assert f"{label}: delay (samples)" in view_names
+        assert f"{label}: post-filter" in view_names
+    assert any(name.startswith("L(θ)") for name in view_names)
+    assert "audio" in view_names and "mislocalizations" in view_names
+
+
+def test_decisions_and_mislocalization_events(three_mic_rrd) -> None:
+    path, geometry, _, batch, sink = three_mic_rrd
+    store = read_rrd(path)
+    frames, _, states = temporal_rows(store, "/pairs/0-1/decision", "StateChange:state")
+    # Only changes are logged; bad frames (every 40th) are rejected with pair 0-1 blamed.
+    bad = np.flatnonzero(batch.frame_index % 40 == 39)
+    for k in bad:
+        i = int(np.flatnonzero(frames == k)[0])
+        assert states[i] == ["rejected:closure"]
+    assert len(frames) < len(batch) / 4
+    _, _, s02 = temporal_rows(store, "/pairs/0-2/decision", "StateChange:state")
+    assert ["held:closure"] in s02 and ["accepted"] in s02 and ["held:inactive"] in s02
+    # Mislocalizations: every frame with |error| > 15 deg, WARN, naming the stage.
+    err = wrap_deg(batch.azimuth_deg - default_truth(batch.center_time_s))
+    expected = np.flatnonzero(np.isfinite(err) & (np.abs(err) > 15.0))
+    frames, _, texts = temporal_rows(store, "/events", "TextLog:text")
+    _, _, levels = temporal_rows(store, "/events", "TextLog:level")
+    assert np.array_equal(frames, batch.frame_index[expected])
+    assert all(level == ["WARN"] for level in levels)
+    first = texts[0][0]
+    assert "pair 0-1 xcorr peak" in first and "posterior peak jumped" in first
+    assert "post-filter rejected (closure, blamed 0-1); held previous set" in first
+    marks, _, _ = temporal_rows(store, "/azimuth/mislocalized", "Scalars:scalars")
+    assert np.array_equal(marks, frames)
+
+
+def test_heatmap_static_image_and_cursor(three_mic_rrd) -> None:
+    path, geometry, _, batch, _ = three_mic_rrd
+    store = read_rrd(path)
+    for label in geometry.pair_labels:
+        base = f"/pairs/{label}/heatmap/plot"
+        fmt = static_value(store, f"{base}/image/0/pixels", "Image:format")[0]
+        assert fmt["width"] == len(batch) and fmt["height"] == batch.lags_samples.size
+        frames, _, cursor = temporal_rows(store, f"{base}/cursor", "LineStrips2D:strips")
+        assert np.array_equal(frames, batch.frame_index)
+        assert cursor[10][0][0][0] == pytest.approx(10.5)
+        assert "/pairs/0-1/heatmap/plot/truth" in store
+
+
+def test_polar_and_azimuth(three_mic_rrd) -> None:
+    path, _, _, batch, _ = three_mic_rrd
+    store = read_rrd(path)
+    frames, _, strips = temporal_rows(store, "/polar/top/likelihood", "LineStrips2D:strips")
+    assert len(frames) == len(batch)
+    assert len(strips[0][0]) == batch.azimuth_grid_deg.size + 1  # closed curve
+    assert strips[0][0][0] == pytest.approx(strips[0][0][-1])
+    has = np.isfinite(batch.azimuth_deg)
+    frames, _, az = temporal_rows(store, "/azimuth/estimate", "Scalars:scalars")
+    assert np.array_equal(frames, batch.frame_index[has])
+    assert az[3] == [pytest.approx(batch.azimuth_deg[has][3])]
+    frames, _, arrows = temporal_rows(store, "/polar/top/estimate", "Arrows2D:vectors")
+    assert len(frames) == len(batch)
+    assert [len(a) for a in arrows] == list(has.astype(int))  # no arrow without an estimate
+
+
+def test_six_pairs_all_present(tmp_path: Path) -> None:
+    geometry, config = square_geometry(), EngineConfig.paper()
+    assert geometry.n_pairs == 6
+    path = tmp_path / "six.rrd"
+    batch = make_batch(geometry, config, 80)
+    write_rrd(path, geometry, config, [batch])
+    store = read_rrd(path)
+    for label in ["0-1", "0-2", "0-3", "1-2", "1-3", "2-3"]:
+        for rel in (
+            "curves/xcorr",
+            "curves/prior",
+            "curves/posterior",
+            "delay/selected",
+            "delay/xcorr_argmax",
+            "decision",
+            "heatmap/plot/cursor",
+            "heatmap/plot/image/0/pixels",
+        ):
+            assert f"/pairs/{label}/{rel}" in store, (label, rel)
+    frames, _, sel = temporal_rows(store, "/pairs/2-3/delay/selected", "Measurements:values")
+    assert sel[42] == [batch.selected_delay_samples[42, 5]]
+    bp = default_blueprint(geometry, with_truth=True)
+    assert isinstance(bp, rrb.Blueprint)
+
+
+def test_stage_variants_side_by_side(tmp_path: Path) -> None:
+    geometry, base = triangle_geometry(), EngineConfig.best()
+    variants = ["stages/xcorr", "stages/bayes", "stages/full"]
+    path = tmp_path / "stages.rrd"
+    rec = make_recording()
+    rec.save(path, default_blueprint=default_blueprint(geometry, True, variants))
+    for i, name in enumerate(["xcorr", "bayes", "full"]):
+        config = base.with_stages(name)
+        sink = RerunSink(rec, geometry, config, prefix=f"stages/{name}", truth=default_truth)
+        sink.log_static()
+        sink.log_batch(make_batch(geometry, config, 60, seed=i))
+        sink.finish()
+    rec.flush()
+    rec.disconnect()
+    store = read_rrd(path)
+    for name in ["xcorr", "bayes", "full"]:
+        assert f"/stages/{name}/azimuth/estimate" in store
+        assert f"/stages/{name}/pairs/0-2/curves/posterior" in store
+        text = static_value(store, f"/stages/{name}/info/config", "TextDocument:text")[0]
+        assert base.with_stages(name).to_toml() in text
+    names = static_value(store, "/stages/bayes/azimuth/estimate", "SeriesPoints:names")
+    assert names == ["estimate [stages/bayes]"]
+    assert not any(p.startswith("/pairs") for p in store)
+
+
+def test_live_heatmap_tiles(tmp_path: Path) -> None:
+    geometry, config = triangle_geometry(), EngineConfig.best()
+    full = make_batch(geometry, config, 120)
+    parts = [_slice(full, k, k + 8) for k in range(0, 120, 8)]
+    path = tmp_path / "live.rrd"
+    write_rrd(path, geometry, config, parts, live_heatmap_every=32, live_heatmap_window=50)
+    store = read_rrd(path)
+    frames, _, fmts = temporal_rows(
+        store, "/pairs/0-1/heatmap/plot/image/live/pixels", "Image:format"
+    )
+    assert list(frames) == [31, 63, 95]
+    assert [f[0]["width"] for f in fmts] == [32, 50, 50]
+    # The same frames as one batch give the same per-frame data.
+    _, _, sel = temporal_rows(store, "/pairs/1-2/delay/selected", "Measurements:values")
+    assert [s[0] for s in sel] == list(full.selected_delay_samples[:, 2])
+
+
+def test_no_truth(tmp_path: Path) -> None:
+    geometry, config = triangle_geometry(), EngineConfig.best()
+    path = tmp_path / "notruth.rrd"
+    write_rrd(path, geometry, config, [make_batch(geometry, config, 30)], truth=None, audio=False)
+    store = read_rrd(path)
+    assert "/azimuth/estimate" in store
+    assert "/azimuth/truth" not in store and "/events" not in store
+
+
+def test_recording_from_args(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    parser = argparse.ArgumentParser()
+    add_rerun_args(parser)
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    assert not has_display()
+    with pytest.raises(SslvizError, match="no display; use --save"):
+        recording_from_args(parser.parse_args([]))
+    rec = recording_from_args(parser.parse_args(["--headless"]))
+    assert not rec.is_enabled()
+    out = tmp_path / "cli.rrd"
+    geometry = triangle_geometry()
+    rec = recording_from_args(parser.parse_args(["--save", str(out)]), default_blueprint(geometry))
+    sink = RerunSink(rec, geometry, EngineConfig.best())
+    sink.log_batch(make_batch(geometry, EngineConfig.best(), 10))
+    sink.finish()
+    rec.flush()
+    rec.disconnect()
+    assert "/pairs/0-1/curves/posterior" in read_rrd(out)
+    assert len(RrdReader(out).blueprints()) == 1
+    monkeypatch.setenv("DISPLAY", ":99")
+    assert has_display()
+
+
+def _slice(batch: FrameBatch, a: int, b: int) -> FrameBatch:
+    shared = ("lags_samples", "azimuth_grid_deg")
+    return FrameBatch(
+        **{
+            f.name: getattr(batch, f.name) if f.name in shared else getattr(batch, f.name)[a:b]
+            for f in dataclasses.fields(FrameBatch)
+        }
+    )
