@@ -37,24 +37,21 @@ class DelayBayesFilter:
         Returns ``(prior, posterior)``, each ``(F, P, D)``. An inactive frame carries no
         measurement and the source is taken not to move in silence: prior = posterior = previous.
         """
-        n_frames = likelihood.shape[0]
         priors = np.empty_like(likelihood)
         posteriors = np.empty_like(likelihood)
         post = self.posterior
-        transition, valid = self.transition, self.valid
-        for f in range(n_frames):
+        transition = self.transition
+        # The prediction leaks a little mass onto invalid states; the likelihood is 0 there, so
+        # the posterior is unaffected, and the stored priors are masked afterwards in one go.
+        for f in range(likelihood.shape[0]):
             if not active[f]:
                 priors[f] = post
                 posteriors[f] = post
                 continue
-            prior = post @ transition
-            prior *= valid
-            prior /= prior.sum(axis=1, keepdims=True)
-            post = prior * likelihood[f]
-            # The likelihood is positive on every valid state (floor or exp mapping), and so
-            # is the prior, so the total cannot vanish.
+            prior = np.matmul(post, transition, out=priors[f])
+            post = np.multiply(prior, likelihood[f], out=posteriors[f])
             post /= post.sum(axis=1, keepdims=True)
-            priors[f] = prior
-            posteriors[f] = post
+        priors *= self.valid
+        priors /= priors.sum(axis=2, keepdims=True)
         self.posterior = post
         return priors, posteriors

@@ -46,20 +46,13 @@ class SubwindowCorrelator:
             # Whole lags -H..H, H = max_lag + taps, feed the interpolator.
             half = max_lag + INTERP_TAPS
             self._coarse_index = np.arange(-half, half + 1) % self.nfft
-            # Polyphase: the fine states of phase q (lag = base + q / R) form every R-th state;
-            # each phase is a short FIR over the whole lags, applied as shifted slices.
-            r = self.upsample
-            fine = np.round(lags_samples * r).astype(np.int64)  # lag * R, whole numbers
-            taps = np.arange(-INTERP_TAPS + 1, INTERP_TAPS + 1)
-            kaiser = np.kaiser(2 * INTERP_TAPS + 1, 8.0)
-            self._phases = []
-            for q in range(r):
-                states = np.flatnonzero(np.mod(fine, r) == q)
-                bases = (fine[states] - q) // r
-                x = q / r - taps
-                h = np.sinc(x) * np.interp(x, np.arange(-INTERP_TAPS, INTERP_TAPS + 1), kaiser)
-                starts = bases[0] + taps + half  # slice start in the coarse array, per tap
-                self._phases.append((states[0], states.size, starts, h))
+            # Windowed-sinc weights from the whole lags to each fine state, as one dense matrix.
+            whole = np.arange(-half, half + 1)
+            x = lags_samples[None, :] - whole[:, None]  # (2H + 1, D)
+            taper = np.interp(
+                x, np.arange(-INTERP_TAPS, INTERP_TAPS + 1), np.kaiser(2 * INTERP_TAPS + 1, 8.0)
+            )
+            self._interp = np.sinc(x) * taper * (np.abs(x) < INTERP_TAPS)
         n_bins = self.nfft // 2 + 1
         freqs_hz = np.arange(n_bins) * config.sample_rate_hz / self.nfft
         if config.band_hz is None:
@@ -86,7 +79,8 @@ class SubwindowCorrelator:
         """
         # Time last, so every FFT runs over contiguous memory.
         n_frames, n_pairs, n_k = frames.shape[0], self.pair_i.size, self.offsets.size
-        padded = np.zeros((n_frames, frames.shape[1], n_k, self.nfft))
+        # float32 spectra: twice the FFT speed, and 1e-7 relative error is far below the noise.
+        padded = np.zeros((n_frames, frames.shape[1], n_k, self.nfft), dtype=np.float32)
         sub = padded[..., : self.n_sub]  # (F, mics, K, n_sub), zero padded to nfft
         for k, offset in enumerate(self.offsets):
             sub[:, :, k] = frames[:, :, offset : offset + self.n_sub]
@@ -106,11 +100,13 @@ class SubwindowCorrelator:
         if self.phat:
             power = cross.real * cross.real + cross.imag * cross.imag
             # Bins with no energy carry no phase information: weight them zero, not 1/eps.
-            cross *= np.where(power > 1e-40, 1.0 / np.sqrt(np.maximum(power, 1e-40)), 0.0)
+            cross *= np.where(power > 1e-30, 1.0 / np.sqrt(np.maximum(power, 1e-30)), 0.0)
             cross *= self._phat_weight
         elif self._band_limited:
             cross *= self.band
-        corr = scipy.fft.irfft(cross, axis=-1, n=self.nfft)[..., self._coarse_index]
+        corr = scipy.fft.irfft(cross, axis=-1, n=self.nfft)[..., self._coarse_index].astype(
+            np.float64
+        )
         if self.upsample > 1:
             # Windowed-sinc interpolation onto the fine lag grid; at the whole lags it returns
             # the coarse values exactly. Cheaper than a zero-padded inverse FFT R times longer.
@@ -120,15 +116,9 @@ class SubwindowCorrelator:
 
     def _interpolate(self, coarse: np.ndarray) -> np.ndarray:
         """``(..., 2H + 1)`` values at whole lags -> ``(..., D)`` at the fine lag states."""
-        out = np.empty(coarse.shape[:-1] + (self.n_states,))
-        r = self.upsample
-        for first, count, starts, h in self._phases:
-            acc = out[..., first::r]
-            acc[...] = 0.0
-            for start, weight in zip(starts, h, strict=True):
-                if weight != 0.0:
-                    acc += weight * coarse[..., start : start + count]
-        return out
+        # einsum, not matmul: BLAS rounding depends on the batch shape, einsum's does not,
+        # and results must not depend on how the stream was split into blocks.
+        return np.einsum("...n,nd->...d", coarse, self._interp)
 
 
 def likelihood_from_correlation(

@@ -116,8 +116,11 @@ class Engine:
         last = np.maximum.accumulate(np.where(accepted, np.arange(n_frames), -1))
         has_own = last >= 0
         src = np.maximum(last, 0)
-        selected = np.where(has_own[:, None], post_argmax[src], self._held_delays[None, :])
-        held_post = np.where(has_own[:, None, None], posterior[src], self._held_posterior[None])
+        if accepted.all():  # the common case: nothing to hold
+            selected, held_post = post_argmax, posterior
+        else:
+            selected = np.where(has_own[:, None], post_argmax[src], self._held_delays[None, :])
+            held_post = np.where(has_own[:, None, None], posterior[src], self._held_posterior[None])
         if n_frames:
             self._held_delays = selected[-1].copy()
             self._held_posterior = held_post[-1].copy()
@@ -127,7 +130,8 @@ class Engine:
             loc = self.localizer.from_posteriors(held_post)
         else:
             loc = self.localizer.from_delays(np.nan_to_num(selected))
-        loc = np.where(has_set[:, None], loc, 0.0)
+        if not has_set.all():
+            loc[~has_set] = 0.0
         azimuth, confidence = self.localizer.peak(loc)
         azimuth = np.where(has_set, azimuth, np.nan)
         confidence = np.where(has_set & active, confidence, 0.0)

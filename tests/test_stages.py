@@ -73,11 +73,11 @@ def test_plain_correlation_is_normalized_eq5() -> None:
     correlator = SubwindowCorrelator(EngineConfig(), ((0, 1),), lags)
     frames, _ = Framer(512, 256, 2).push(x)
     corr = correlator.correlate(frames)
-    np.testing.assert_allclose(corr[..., lags == 0], 1.0, atol=1e-12)
+    np.testing.assert_allclose(corr[..., lags == 0], 1.0, atol=1e-5)  # float32 spectra
     direct = np.dot(frames[0, 0, 3:256], frames[0, 1, :253]) / np.dot(
         frames[0, 0, :256], frames[0, 0, :256]
     )
-    np.testing.assert_allclose(corr[0, 0, 0, lags == 3], direct, atol=1e-12)
+    np.testing.assert_allclose(corr[0, 0, 0, lags == 3], direct, atol=1e-5)
 
 
 def test_interpolated_lags_find_a_fractional_delay() -> None:
