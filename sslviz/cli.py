@@ -82,8 +82,8 @@ def _add_engine_args(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--stages",
         choices=STAGES,
-        default="full",
-        help="xcorr: raw cross-correlation; bayes: + Bayes filter; full: + post-filter",
+        help="xcorr: raw cross-correlation; bayes: + Bayes filter; full: + post-filter "
+        "(default: full, or as the config says)",
     )
     parser.add_argument("--config", type=Path, metavar="FILE", help="TOML with an [engine] table")
 
@@ -168,7 +168,9 @@ def resolve_engine(
         if not config_meta.engine:
             raise SslvizError(f"{args.config}: no [engine] table")
         config = config_meta.engine_config(config)
-    return geometry, config.with_stages(args.stages)
+    if args.stages:
+        config = config.with_stages(args.stages)
+    return geometry, config
 
 
 def wants_rerun(args: argparse.Namespace) -> bool:
