@@ -139,11 +139,17 @@ def print_presets() -> int:
 
 
 def view(rrd: Path) -> int:
-    if not rrd.exists():
-        raise SslvizError(f"{rrd}: no such file")
-    from sslviz.sinks.rerun_sink import open_viewer
+    """Open ``rrd`` in the native viewer that ships with rerun-sdk (as ``rerun out.rrd`` does)."""
+    import os
+    import subprocess
 
-    return open_viewer(rrd)
+    if not rrd.is_file():
+        raise SslvizError(f"{rrd}: no such file")
+    if sys.platform not in ("darwin", "win32") and not (
+        os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
+    ):
+        raise SslvizError(f"{rrd}: no display to open a viewer on; copy it to a machine with one")
+    return subprocess.call([sys.executable, "-m", "rerun", str(rrd)])
 
 
 def resolve_engine(
