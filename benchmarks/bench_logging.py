@@ -80,6 +80,7 @@ def main() -> None:
     parser.add_argument("--seconds", type=float, default=60.0)
     parser.add_argument("--batch", type=int, default=0, help="frames per log_batch (0: all)")
     parser.add_argument("--out", default=None, help=".rrd path (default: a temporary file)")
+    parser.add_argument("--repeat", type=int, default=3, help="runs (the machine may be busy)")
     args = parser.parse_args()
 
     # A 20-cm triangle: ceil(max delay 9.33) + margin 2 = +-12 samples at step 1/4: D = 97.
@@ -98,28 +99,34 @@ def main() -> None:
     )
 
     out = args.out or os.path.join(tempfile.mkdtemp(), "bench.rrd")
-    rec = make_recording()
-    rec.save(out, default_blueprint=default_blueprint(geometry, with_truth=True))
-    t0 = time.perf_counter()
-    sink = RerunSink(rec, geometry, config, truth=truth, source_path="synthetic")
-    sink.log_static()
-    sink.log_audio(audio, config.sample_rate_hz)
     step = args.batch or n
-    for k in range(0, n, step):
-        sink.log_batch(_slice(batch, k, k + step))
-    sink.finish()
-    t_log = time.perf_counter() - t0
-    rec.flush()
-    rec.disconnect()
-    t_all = time.perf_counter() - t0
-    size = os.path.getsize(out)
     print(
-        f"{n} frames ({args.seconds:g} s audio), {geometry.n_pairs} pairs, D={d}, A={a}, "
-        f"batch={step}"
+        f"{n} frames ({args.seconds:g} s audio), {geometry.n_pairs} pairs, D={d}, A={a}, ", end=""
     )
-    print(f"log_batch+finish: {t_log:.3f} s; with flush to file: {t_all:.3f} s")
-    print(f"frames/s: {n / t_all:,.0f}  ({n / t_all / fps:,.0f}x real time)")
-    print(f".rrd size: {size / 1e6:.1f} MB  ({out})")
+    print(f"batch={step}, full logging (static, audio, every stage, heatmap) to {out}")
+    rates = []
+    for run in range(args.repeat):
+        rec = make_recording()
+        rec.save(out, default_blueprint=default_blueprint(geometry, with_truth=True))
+        t0 = time.perf_counter()
+        sink = RerunSink(rec, geometry, config, truth=truth, source_path="synthetic")
+        sink.log_static()
+        sink.log_audio(audio, config.sample_rate_hz)
+        for k in range(0, n, step):
+            sink.log_batch(_slice(batch, k, k + step))
+        sink.finish()
+        rec.flush()
+        rec.disconnect()
+        elapsed = time.perf_counter() - t0
+        rates.append(n / elapsed)
+        print(
+            f"  run {run + 1}: {elapsed:.3f} s, {n / elapsed:,.0f} frames/s "
+            f"({n / elapsed / fps:,.0f}x real time)"
+        )
+    best = max(rates)
+    print(f"best: {best:,.0f} frames/s ({best / fps:,.0f}x real time); ", end="")
+    print(f"median: {np.median(rates):,.0f} frames/s ({np.median(rates) / fps:,.0f}x)")
+    print(f".rrd size: {os.path.getsize(out) / 1e6:.1f} MB")
 
 
 def _slice(batch: FrameBatch, a: int, b: int) -> FrameBatch:

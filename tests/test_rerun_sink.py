@@ -338,6 +338,7 @@ def test_decisions_and_mislocalization_events(three_mic_rrd) -> None:
     first = texts[0][0]
     assert "pair 0-1 xcorr peak" in first and "posterior peak jumped" in first
     assert "post-filter rejected (closure, blamed 0-1); held previous set" in first
+    assert "[xcorr → bayes → localization]" in first  # the held set was right
     marks, _, _ = temporal_rows(store, "/azimuth/mislocalized", "Scalars:scalars")
     assert np.array_equal(marks, frames)
 

@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from test_rerun_sink import (
+    _slice,
     default_truth,
     make_batch,
     square_geometry,
@@ -41,21 +42,36 @@ def _load_screenshot_module():
 shots = _load_screenshot_module()
 
 
-def _write(path: Path, geometry, variants: list[str] | None, active_tab: int = 0) -> Path:
+def _write(
+    path: Path, geometry, variants: list[str] | None, active_tab: int = 0, live: bool = False
+) -> Path:
     base = EngineConfig.best()
     rec = make_recording()
     bp = default_blueprint(geometry, True, variants or (), active_tab=active_tab)
     rec.save(path, default_blueprint=bp)
     for i, name in enumerate(variants or [""]):
         config = base.with_stages(name.split("/")[-1]) if name else base
-        sink = RerunSink(rec, geometry, config, prefix=name, truth=default_truth, source_path="syn")
+        sink = RerunSink(
+            rec,
+            geometry,
+            config,
+            prefix=name,
+            truth=default_truth,
+            source_path="syn",
+            live_heatmap_every=50 if live else None,
+            live_heatmap_window=200,
+        )
         sink.log_static()
         batch = make_batch(geometry, config, 400, seed=i)
         if i == 0:
             n = int(batch.center_sample[-1]) + config.frame_samples
             sink.log_audio(0.1 * np.sin(np.arange(n) * 0.05), config.sample_rate_hz)
-        sink.log_batch(batch)
-        sink.finish()
+        if live:  # live-style: small batches, rolling heatmap tiles, no finish()
+            for k in range(0, len(batch), 8):
+                sink.log_batch(_slice(batch, k, k + 8))
+        else:
+            sink.log_batch(batch)
+            sink.finish()
     rec.flush()
     rec.disconnect()
     return path
@@ -90,12 +106,13 @@ def _png_size(png: bytes) -> tuple[int, int]:
         ("six", 4, None, 0),
         ("stages", 3, ["stages/xcorr", "stages/bayes", "stages/full"], 1),
         ("config", 3, None, 1),
+        ("live", 3, None, 0),
     ],
 )
 def test_views_render_without_errors(viewer, tmp_path: Path, name, n_mics, variants, tab) -> None:
     t0 = time.monotonic()
     geometry = triangle_geometry() if n_mics == 3 else square_geometry()
-    rrd = _write(tmp_path / f"{name}.rrd", geometry, variants, active_tab=tab)
+    rrd = _write(tmp_path / f"{name}.rrd", geometry, variants, active_tab=tab, live=name == "live")
     shot = shots.take(viewer, rrd, time_s=3.0, settle_s=1.0)
     (tmp_path / f"{name}.png").write_bytes(shot.png)
     width, height = _png_size(shot.png)

@@ -566,8 +566,8 @@ class RerunSink:
             curves = f"{self._pair_path(p)}/curves"
             for name, color, width in (
                 ("xcorr", C_XCORR, 0.95),
-                ("prior", C_PRIOR, 0.6),
-                ("posterior", C_POSTERIOR, 0.3),
+                ("posterior", C_POSTERIOR, 0.65),
+                ("prior", C_PRIOR, 0.3),
             ):
                 self.rec.log(
                     f"{curves}/{name}",
@@ -741,7 +741,8 @@ class RerunSink:
         n, n_pairs, d = post.shape
         peak = post.max(axis=2, keepdims=True)
         norm = post / np.where(peak > 0, peak, 1.0)
-        u8 = np.clip(np.rint(norm * 255.0), 0, 255).astype(np.uint8)  # (F, P, D)
+        # fmax/fmin also send NaN to 0 (a NaN pixel is drawn as "no probability").
+        u8 = np.rint(np.fmin(np.fmax(norm * 255.0, 0.0), 255.0)).astype(np.uint8)  # (F, P, D)
         self._heat.append(np.ascontiguousarray(u8[:, :, ::-1].transpose(1, 2, 0)))  # (P, D, F)
         self._truth_delay.append(
             expected if expected is not None else np.full((n, n_pairs), np.nan)
@@ -804,11 +805,14 @@ class RerunSink:
         rec, paths = self.rec, self.paths
         r0, r1 = self._polar_radii()
         grid = np.deg2rad(np.asarray(batch.azimuth_grid_deg, dtype=np.float64))
-        closed = np.concatenate([grid, grid[:1]])
-        like = np.asarray(batch.localization_likelihood, dtype=np.float64)
-        like = np.concatenate([like, like[:, :1]], axis=1)  # (F, A+1)
-        radius = r0 + (r1 - r0) * np.clip(np.nan_to_num(like), 0.0, 1.0)
-        pts = np.stack([radius * np.cos(closed), radius * np.sin(closed)], axis=2)
+        unit = np.stack([np.cos(grid), np.sin(grid)], axis=1).astype(np.float32)  # (A, 2)
+        like = np.asarray(batch.localization_likelihood, dtype=np.float32)
+        # fmax/fmin map NaN to the bound: NaN -> 0.
+        radius = np.fmin(np.fmax(like, 0.0), 1.0) * np.float32(r1 - r0) + np.float32(r0)
+        n, a = radius.shape
+        pts = np.empty((n, a + 1, 2), dtype=np.float32)  # closed curve: first point repeated
+        np.multiply(radius[:, :, None], unit[None, :, :], out=pts[:, :a])
+        pts[:, a] = pts[:, 0]
         top = paths.polar_top
         rec.send_columns(f"{top}/likelihood", times, [_strips_column(pts)])
 
@@ -870,7 +874,7 @@ class RerunSink:
         if not bad.any():
             return
         idx = np.flatnonzero(bad)
-        texts = [self.explain_frame(batch, int(k), truth_az, expected) for k in idx]
+        texts = self.explain_frames(batch, idx, truth_az, expected)
         self._n_mislocalized += idx.size
         self.rec.send_columns(
             self.paths.events,
@@ -883,74 +887,110 @@ class RerunSink:
             rr.Scalars.columns(scalars=err[bad]),
         )
 
-    def explain_frame(
-        self, batch: FrameBatch, k: int, truth_az: np.ndarray, expected: np.ndarray
-    ) -> str:
-        """One line naming the stage(s) that moved in mislocalized frame ``k`` of ``batch``.
+    def explain_frames(
+        self, batch: FrameBatch, frames: np.ndarray, truth_az: np.ndarray, expected: np.ndarray
+    ) -> list[str]:
+        """One line per mislocalized frame (rows ``frames`` of ``batch``) naming the stage(s)
+        that moved.
 
         Compares each pair's xcorr argmax, posterior argmax and selected delay with the delays
         expected at the true azimuth (``expected`` (F, P), samples) and with the previous frame
-        (the batch's row ``k - 1``, or the last frame of the previous batch).
+        (row ``k - 1``, or for ``k = 0`` the last frame of the previous batch the sink logged).
         """
-        step = float(np.median(np.diff(batch.lags_samples))) if len(batch.lags_samples) > 1 else 1.0
+        lags = np.asarray(batch.lags_samples, dtype=np.float64)
+        step = float(lags[1] - lags[0]) if lags.size > 1 else 1.0
         tol = max(self.delay_tolerance, step)
-        xa = np.asarray(batch.xcorr_argmax_samples[k], dtype=np.float64)
-        pa_ = np.asarray(batch.posterior_argmax_samples[k], dtype=np.float64)
-        sel = np.asarray(batch.selected_delay_samples[k], dtype=np.float64)
-        if k > 0:
-            prev_pa = np.asarray(batch.posterior_argmax_samples[k - 1], dtype=np.float64)
-            prev_xa = np.asarray(batch.xcorr_argmax_samples[k - 1], dtype=np.float64)
-        else:
-            prev_pa = self._prev.posterior_argmax
-            prev_xa = self._prev.xcorr_argmax
-        exp = expected[k]
-        reason = str(batch.reason[k])
-        az = float(batch.azimuth_deg[k])
-        err = float(wrap_deg(az - truth_az[k]))
-        head = (
-            f"t={float(batch.center_time_s[k]):.3f}s frame {int(batch.frame_index[k])}: "
-            f"|error| {abs(err):.0f}° (estimate {az:.0f}°, truth {float(truth_az[k]):.0f}°)"
+        n_pairs = expected.shape[1]
+        nan_row = np.full((1, n_pairs), np.nan)
+
+        def with_prev(column: np.ndarray, last: np.ndarray | None) -> tuple[list, list]:
+            cur = np.asarray(column, dtype=np.float64)
+            first = nan_row if last is None else last[None, :]
+            prev = np.concatenate([first, cur[:-1]], axis=0)
+            return cur[frames].tolist(), prev[frames].tolist()
+
+        xa_rows, prev_xa_rows = with_prev(batch.xcorr_argmax_samples, self._prev.xcorr_argmax)
+        pa_rows, prev_pa_rows = with_prev(
+            batch.posterior_argmax_samples, self._prev.posterior_argmax
         )
-        parts: list[str] = []
-        wrong_sel = False
-        order = np.argsort(-np.abs(np.nan_to_num(sel - exp)))
-        for p in order:
-            label = self.labels[p]
-            bits = []
-            if abs(xa[p] - exp[p]) > tol:
-                jump = "" if prev_xa is None else _jump_text(xa[p] - prev_xa[p], step)
-                bits.append(f"xcorr peak {xa[p]:+.2f}{jump}")
-            if abs(pa_[p] - exp[p]) > tol:
-                if prev_pa is not None and abs(pa_[p] - prev_pa[p]) >= step / 2:
-                    bits.append(f"posterior peak{_jump_text(pa_[p] - prev_pa[p], step)}")
-                else:
-                    bits.append(f"posterior peak stuck at {pa_[p]:+.2f}")
-            elif abs(xa[p] - exp[p]) > tol:
-                bits.append("posterior still right")
-            if abs(sel[p] - exp[p]) > tol:
-                wrong_sel = True
-                if sel[p] != pa_[p]:
-                    bits.append(f"selected {sel[p]:+.2f} (held)")
-            if bits:
-                parts.append(f"pair {label} " + ", ".join(bits) + f" (expected {exp[p]:+.2f})")
-        if reason == res.ACCEPTED:
-            parts.append(
-                "post-filter accepted a wrong set" if wrong_sel else "post-filter accepted"
+        sel_rows = np.asarray(batch.selected_delay_samples, dtype=np.float64)[frames].tolist()
+        exp_rows = expected[frames].tolist()
+        blamed_rows = np.asarray(batch.pair_rejected, dtype=bool)[frames].tolist()
+        reasons = np.asarray(batch.reason).astype(str)[frames].tolist()
+        az_list = np.asarray(batch.azimuth_deg, dtype=np.float64)[frames].tolist()
+        truth_list = truth_az[frames].tolist()
+        t_list = np.asarray(batch.center_time_s, dtype=np.float64)[frames].tolist()
+        f_list = np.asarray(batch.frame_index)[frames].tolist()
+        conf_list = np.asarray(batch.confidence, dtype=np.float64)[frames].tolist()
+        labels = self.labels
+
+        texts = []
+        for i in range(len(f_list)):
+            xa, pxa, pa_, ppa = xa_rows[i], prev_xa_rows[i], pa_rows[i], prev_pa_rows[i]
+            sel, exp, reason = sel_rows[i], exp_rows[i], reasons[i]
+            az, tr = az_list[i], truth_list[i]
+            err = (az - tr + 180.0) % 360.0 - 180.0
+            head = (
+                f"t={t_list[i]:.3f}s frame {f_list[i]}: |error| {abs(err):.0f}° "
+                f"(estimate {az:.0f}°, truth {tr:.0f}°)"
             )
-        elif reason in (res.REJECT_CLOSURE, res.REJECT_GRID):
-            blamed = [self.labels[p] for p in np.flatnonzero(batch.pair_rejected[k])]
-            who = f", blamed {' '.join(blamed)}" if blamed else ""
-            parts.append(f"post-filter rejected ({reason}{who}); held previous set")
-        elif reason == res.HELD_INACTIVE:
-            parts.append("activity gate: inactive frame; held previous set")
-        else:
-            parts.append("post-filter off")
-        if not wrong_sel:
-            parts.append(
-                f"all delays within ±{tol:g} of truth: localization peak off "
-                f"(confidence {float(batch.confidence[k]):.2f})"
-            )
-        return head + ": " + "; ".join(parts)
+            parts: list[str] = []
+            wrong_sel = any_x = any_post = False
+            # Worst pair first (NaN, i.e. no delay yet, counts as worst).
+            dist = [abs(sel[p] - exp[p]) if sel[p] == sel[p] else 1e9 for p in range(n_pairs)]
+            order = sorted(range(n_pairs), key=lambda p: -dist[p])
+            for p in order:
+                if sel[p] != sel[p]:  # NaN: nothing accepted yet
+                    wrong_sel = True
+                    parts.append(f"pair {labels[p]} has no delay yet")
+                    continue
+                bits = []
+                x_wrong = abs(xa[p] - exp[p]) > tol
+                any_x |= x_wrong
+                if x_wrong:
+                    bits.append(f"xcorr peak {xa[p]:+.2f}{_jump_text(xa[p] - pxa[p], step)}")
+                if abs(pa_[p] - exp[p]) > tol:
+                    any_post = True
+                    if abs(pa_[p] - ppa[p]) >= step / 2:
+                        bits.append(f"posterior peak{_jump_text(pa_[p] - ppa[p], step)}")
+                    else:
+                        bits.append(f"posterior peak stuck at {pa_[p]:+.2f}")
+                elif x_wrong:
+                    bits.append("posterior still right")
+                if abs(sel[p] - exp[p]) > tol:
+                    wrong_sel = True
+                    if sel[p] != pa_[p]:
+                        bits.append(f"selected {sel[p]:+.2f} (held)")
+                if bits:
+                    parts.append(f"pair {labels[p]} {', '.join(bits)} (expected {exp[p]:+.2f})")
+            stages = (["xcorr"] if any_x else []) + (["bayes"] if any_post else [])
+            if reason == res.ACCEPTED:
+                parts.append(
+                    "post-filter accepted a wrong set" if wrong_sel else "post-filter accepted"
+                )
+                if wrong_sel:
+                    stages.append("post-filter passed it")
+            elif reason in (res.REJECT_CLOSURE, res.REJECT_GRID):
+                blamed = [labels[p] for p in range(n_pairs) if blamed_rows[i][p]]
+                who = f", blamed {'/'.join(blamed)}" if blamed else ""
+                parts.append(f"post-filter rejected ({reason}{who}); held previous set")
+                if wrong_sel:
+                    stages.append("held set wrong")
+            elif reason == res.HELD_INACTIVE:
+                parts.append("activity gate: inactive frame; held previous set")
+                if wrong_sel:
+                    stages.append("held set wrong")
+            else:
+                parts.append("post-filter off")
+            if not wrong_sel:
+                stages.append("localization")
+                parts.append(
+                    f"selected delays all within ±{tol:g} of truth, so the L(θ) peak is off "
+                    f"(confidence {conf_list[i]:.2f})"
+                )
+            head += f" [{' → '.join(stages)}]"
+            texts.append(head + ": " + "; ".join(parts))
+        return texts
 
     # ---------------------------------------------------------------- end
 
@@ -1050,6 +1090,9 @@ def wrap_deg(x: np.ndarray | float) -> np.ndarray:
 
 
 def _jump_text(delta: float, step: float) -> str:
+    """`` jumped N lags (+d)`` for a change of ``delta`` samples ('' if none or unknown)."""
+    if delta != delta:  # NaN: no previous frame
+        return ""
     lags = int(round(delta / step))
     if lags == 0:
         return ""
@@ -1058,16 +1101,9 @@ def _jump_text(delta: float, step: float) -> str:
 
 def _finite_runs(points: np.ndarray) -> list[np.ndarray]:
     """Split ``(N, 2)`` points into runs without NaN (each at least 2 points)."""
-    ok = np.all(np.isfinite(points), axis=1)
-    runs, start = [], None
-    for i, good in enumerate(np.append(ok, False)):
-        if good and start is None:
-            start = i
-        elif not good and start is not None:
-            if i - start >= 2:
-                runs.append(points[start:i])
-            start = None
-    return runs
+    ok = np.all(np.isfinite(points), axis=1).astype(np.int8)
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], ok, [0]])))
+    return [points[a:b] for a, b in zip(edges[::2], edges[1::2], strict=True) if b - a >= 2]
 
 
 def wav_bytes(samples: np.ndarray, sample_rate_hz: int) -> bytes:
