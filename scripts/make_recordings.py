@@ -1,0 +1,221 @@
+"""Make the demo recording set: simulated rooms, espeak-ng speech, the default 20 cm triangle.
+
+Usage: ``python scripts/make_recordings.py [--out recordings]``. Deterministic: rerunning it on
+the same versions of espeak-ng, numpy, scipy and pyroomacoustics rewrites the same files. Writes
+``NAME.wav`` (16 kHz, 16-bit PCM, one channel per mic), ``NAME.toml`` (array, truth and a
+description) and ``README.md`` into the output folder.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import soundfile as sf
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from sslviz.simulate import phrase_schedule, simulate, speech_phrases  # noqa: E402
+
+FS = 16000
+ARRAY_NAME = "triangle-20cm"
+MICS = [[0.11547, 0.0, 0.0], [-0.05774, 0.1, 0.0], [-0.05774, -0.1, 0.0]]
+ROOM = (7.0, 6.0, 3.0)
+ARRAY_HEIGHT_M = 1.0
+PEAK = 0.5  # -6 dBFS, the same for every file
+
+
+@dataclass(frozen=True)
+class Spec:
+    """One recording: a static azimuth (deg) or a track [(t_s, az_deg), ...]."""
+
+    name: str
+    duration_s: float
+    distance_m: float
+    azimuth: float | list[tuple[float, float]]
+    rt60_s: float
+    snr_db: float
+    noise: str
+    seed: int
+
+
+RECORDINGS = [
+    Spec("tirot-1m-az030", 7.0, 1.0, 30.0, 0.45, 15.0, "diffuse", 1),
+    Spec("tirot-1m-az-090", 6.0, 1.0, -90.0, 0.60, 13.0, "white", 2),
+    Spec("tirot-2m-az-120", 7.0, 2.0, -120.0, 0.40, 14.0, "diffuse", 3),
+    Spec("tirot-2m-az075", 6.0, 2.0, 75.0, 0.50, 15.0, "white", 4),
+    Spec("tirot-3m-az150", 8.0, 3.0, 150.0, 0.30, 14.0, "diffuse", 5),
+    Spec("tirot-3m-az-010", 6.0, 3.0, -10.0, 0.35, 13.0, "diffuse", 6),
+    Spec("moving-m70-to-p60", 6.5, 2.0, [(0.0, -70.0), (6.5, 60.0)], 0.40, 14.0, "diffuse", 7),
+]
+
+NOISE_TEXT = {
+    "white": "independent white noise per mic",
+    "diffuse": "4 noise point sources in the room, 2 babble and 2 pink, plus sensor noise",
+}
+
+
+def full_order(rt60_s: float) -> int:
+    """The image-source order pyroomacoustics' inverse_sabine asks for (no speed cap)."""
+    import pyroomacoustics as pra
+
+    return int(pra.inverse_sabine(rt60_s, list(ROOM))[1])
+
+
+def fmt(x: float) -> str:
+    return repr(float(x))
+
+
+def sidecar(spec: Spec, description: str) -> str:
+    """The NAME.toml text, in the form sslviz reads."""
+    mics = ", ".join("[" + ", ".join(fmt(v) for v in row) + "]" for row in MICS)
+    if isinstance(spec.azimuth, list):
+        track = ", ".join(f"[{fmt(t)}, {fmt(a)}]" for t, a in spec.azimuth)
+        truth = f"track = [{track}]"
+    else:
+        truth = f"azimuth_deg = {fmt(spec.azimuth)}"
+    return (
+        "[array]\n"
+        f'name = "{ARRAY_NAME}"\n'
+        "# one row per microphone, metres; x forward, y left, z up; "
+        "azimuth 0 deg = +x, counter-clockwise positive\n"
+        f"mics = [{mics}]\n"
+        f"channels = [{', '.join(str(i) for i in range(len(MICS)))}]\n"
+        "\n"
+        "[truth]\n"
+        f"{truth}\n"
+        "\n"
+        "[recording]\n"
+        f"description = {json.dumps(description)}\n"
+    )
+
+
+def azimuth_text(spec: Spec) -> str:
+    if isinstance(spec.azimuth, list):
+        (t0, a0), (t1, a1) = spec.azimuth[0], spec.azimuth[-1]
+        return f"{a0:g} -> {a1:+g} deg ({t0:g}-{t1:g} s, linear)"
+    return f"{spec.azimuth:g} deg"
+
+
+def make(spec: Spec, out: Path) -> dict[str, object]:
+    t0 = time.perf_counter()
+    source, mask = speech_phrases(FS, spec.duration_s, seed=spec.seed)
+    texts = [p.text for p in phrase_schedule(FS, spec.duration_s, seed=spec.seed)]
+    res = simulate(
+        np.array(MICS),
+        source,
+        FS,
+        spec.azimuth,
+        spec.distance_m,
+        spec.rt60_s,
+        spec.snr_db,
+        room_dim_m=ROOM,
+        array_center_m=(ROOM[0] / 2, ROOM[1] / 2, ARRAY_HEIGHT_M),
+        noise=spec.noise,  # type: ignore[arg-type]
+        seed=spec.seed,
+        max_order=full_order(spec.rt60_s),
+        source_mask=mask,
+    )
+    audio = res.audio * (PEAK / np.abs(res.audio).max())
+    wav = out / f"{spec.name}.wav"
+    sf.write(str(wav), audio, FS, subtype="PCM_16", format="WAV")
+    measured = res.metadata["rt60_measured_s"]
+    spoken = " / ".join(dict.fromkeys(texts))
+    description = (
+        f"Simulated {ROOM[0]:g} x {ROOM[1]:g} x {ROOM[2]:g} m shoebox room (pyroomacoustics, "
+        f"image sources to order {res.metadata['max_order']}), RT60 {spec.rt60_s:.2f} s "
+        f"(measured {measured:.2f} s), SNR {spec.snr_db:g} dB ({NOISE_TEXT[spec.noise]}); "
+        f"array centred in the room at {ARRAY_HEIGHT_M:g} m height; source {spec.distance_m:g} m "
+        f"from the array at {azimuth_text(spec)}, same height; espeak-ng speech: {spoken}"
+    )
+    (out / f"{spec.name}.toml").write_text(sidecar(spec, description), encoding="utf-8")
+    elapsed = time.perf_counter() - t0
+    print(f"{spec.name}: {wav.stat().st_size / 1e6:.2f} MB in {elapsed:.1f} s", flush=True)
+    return {
+        "spec": spec,
+        "rt60_measured": measured,
+        "size": wav.stat().st_size,
+        "speech_frac": float(res.mask.mean()),
+    }
+
+
+def readme(rows: list[dict[str, object]]) -> str:
+    lines = [
+        "# Demo recordings",
+        "",
+        "Simulated, not recorded: espeak-ng speech played in a pyroomacoustics shoebox room "
+        f"({ROOM[0]:g} x {ROOM[1]:g} x {ROOM[2]:g} m) and picked up by the default "
+        f"`{ARRAY_NAME}` array (mics {MICS}, metres, x forward, y left, z up), centred in the "
+        f"room at {ARRAY_HEIGHT_M:g} m height. The source is at the array's height. 16 kHz, "
+        "16-bit PCM, one channel per mic, peak -6 dBFS. Each `NAME.wav` has a `NAME.toml` "
+        "sidecar with the array, the truth azimuth (or track) and a description.",
+        "",
+        "Regenerate (deterministic; needs the `[test]` extra and espeak-ng):",
+        "",
+        "```sh",
+        "python scripts/make_recordings.py --out recordings",
+        "```",
+        "",
+        "| file | duration | distance | azimuth (truth) | RT60 nominal / measured | SNR | noise | "
+        "size |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    total = 0
+    for row in rows:
+        spec = row["spec"]
+        assert isinstance(spec, Spec)
+        size = int(row["size"])  # type: ignore[call-overload]
+        total += size
+        lines.append(
+            f"| `{spec.name}.wav` | {spec.duration_s:g} s | {spec.distance_m:g} m | "
+            f"{azimuth_text(spec)} | {spec.rt60_s:.2f} s / {row['rt60_measured']:.2f} s | "
+            f"{spec.snr_db:g} dB | {spec.noise} | {size / 1e6:.2f} MB |"
+        )
+    lines += [
+        "",
+        f"Total {total / 1e6:.2f} MB.",
+        "",
+        "Notes:",
+        "",
+        "- SNR = speech power over the speech-active samples at mic 0 / noise power at mic 0 "
+        "(reverberant speech image vs. all noise). Speech activity: frame energy within 35 dB "
+        "of the loudest frame (512-sample frames, hop 256) of the clean source.",
+        "- *white*: independent white noise per mic. *diffuse*: 4 point sources at random "
+        "positions in the room, at least 2 m from the array (2 babble of espeak-ng voices, 2 pink "
+        "noise), convolved with the room, plus independent white sensor noise 20 dB below them. "
+        "The babble sources are competing talker-like signals, quieter than the target.",
+        "- The rooms are hard on purpose at 3 m: the critical distance of this room is about "
+        "1 m, so the 2 m and 3 m sources are heard mostly through reverberation.",
+        "- RT60 measured: from the simulated impulse response to mic 0 (20 dB decay, "
+        "extrapolated). Image sources go to the full order `inverse_sabine` asks for.",
+        "- The moving source's track times are emission times; the sound reaches the array "
+        "about 6 ms (2 m / 343 m/s) later. It is simulated in 50 ms blocks (Hann-windowed, "
+        "overlap-added), each from the position at its centre time.",
+        "- Every file starts with about 0.3 s of noise only before the first phrase, "
+        '"Come on, Tirot. Come here."',
+        "",
+    ]
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", type=Path, default=Path("recordings"), help="output folder")
+    args = parser.parse_args(argv)
+    out: Path = args.out
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    rows = [make(spec, out) for spec in RECORDINGS]
+    (out / "README.md").write_text(readme(rows), encoding="utf-8")
+    total = sum(int(r["size"]) for r in rows)  # type: ignore[call-overload]
+    print(f"{len(rows)} recordings, {total / 1e6:.2f} MB, in {time.perf_counter() - t0:.1f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
