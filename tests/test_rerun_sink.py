@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import io
 from collections.abc import Callable
 from pathlib import Path
 
@@ -398,14 +399,15 @@ def test_six_pairs_all_present(tmp_path: Path) -> None:
 
 
 def test_stage_variants_side_by_side(tmp_path: Path) -> None:
+    """As ``sslviz replay --compare-stages``: the main run at the root, variants below stages/."""
     geometry, base = triangle_geometry(), EngineConfig.best()
     variants = ["stages/xcorr", "stages/bayes", "stages/full"]
     path = tmp_path / "stages.rrd"
     rec = make_recording()
     rec.save(path, default_blueprint=default_blueprint(geometry, True, variants))
-    for i, name in enumerate(["xcorr", "bayes", "full"]):
-        config = base.with_stages(name)
-        sink = RerunSink(rec, geometry, config, prefix=f"stages/{name}", truth=default_truth)
+    for i, prefix in enumerate(["", *variants]):
+        config = base.with_stages(prefix.split("/")[-1]) if prefix else base
+        sink = RerunSink(rec, geometry, config, prefix=prefix, truth=default_truth)
         sink.log_static()
         sink.log_batch(make_batch(geometry, config, 60, seed=i))
         sink.finish()
@@ -419,7 +421,33 @@ def test_stage_variants_side_by_side(tmp_path: Path) -> None:
         assert base.with_stages(name).to_toml() in text
     names = static_value(store, "/stages/bayes/azimuth/estimate", "SeriesPoints:names")
     assert names == ["estimate [stages/bayes]"]
-    assert not any(p.startswith("/pairs") for p in store)
+    assert "/pairs/0-1/curves/posterior" in store and "/azimuth/estimate" in store
+    view_names = blueprint_view_names(path)
+    for v in variants:
+        assert f"{v}: azimuth (deg) vs truth" in view_names
+    assert "azimuth error (deg), all variants" in view_names
+    assert "0-1: delay (samples)" in view_names
+
+
+def test_log_audio_from_file_picks_a_channel(tmp_path: Path) -> None:
+    import soundfile as sf
+
+    wav = tmp_path / "three.wav"
+    x = np.zeros((4800, 3))
+    x[:, 1] = 0.5 * np.sin(np.arange(4800) * 0.1)
+    sf.write(wav, x, 48_000, subtype="PCM_16")
+    geometry, config = triangle_geometry(), EngineConfig.best()
+    path = tmp_path / "audio.rrd"
+    rec = make_recording()
+    rec.save(path)
+    RerunSink(rec, geometry, config).log_audio(wav, channel=1)
+    rec.flush()
+    rec.disconnect()
+    rb = [r for r in read_rrd(path)["/audio"] if "AssetAudio:blob" in r.schema.names][0]
+    blob = bytes(rb.column("AssetAudio:blob").to_pylist()[0][0])
+    data, rate = sf.read(io.BytesIO(blob), always_2d=True)
+    assert rate == 48_000 and data.shape == (4800, 1)
+    assert np.allclose(data[:, 0], x[:, 1], atol=1e-4)
 
 
 def test_live_heatmap_tiles(tmp_path: Path) -> None:

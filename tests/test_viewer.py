@@ -47,7 +47,9 @@ def _write(
 ) -> Path:
     base = EngineConfig.best()
     rec = make_recording()
-    bp = default_blueprint(geometry, True, variants or (), active_tab=active_tab)
+    bp = default_blueprint(
+        geometry, True, variants or (), prefix=(variants or [""])[-1], active_tab=active_tab
+    )
     rec.save(path, default_blueprint=bp)
     for i, name in enumerate(variants or [""]):
         config = base.with_stages(name.split("/")[-1]) if name else base

@@ -137,7 +137,7 @@ def default_blueprint(
     with_truth: bool = False,
     stage_variants: Sequence[str] = (),
     *,
-    prefix: str | None = None,
+    prefix: str = "",
     active_tab: int = 0,
 ) -> rrb.Blueprint:
     """The default layout: one column per mic pair, the polar view, azimuth plot and audio beside.
@@ -145,13 +145,14 @@ def default_blueprint(
     ``stage_variants`` are the prefixes of sinks that logged the same recording with different
     engine stages (e.g. ``["stages/xcorr", "stages/bayes", "stages/full"]``); with them a
     "Stage comparison" tab shows each variant's azimuth over time (with the truth when known).
-    ``prefix`` selects the sink shown in the main tab: by default ``""`` without variants, else
-    the last variant. ``active_tab``: 0 overview, then stage comparison (if any), array & config.
+    ``prefix`` is the sink shown in the Overview tab (default ``""``: the unprefixed main sink;
+    pass e.g. ``stage_variants[-1]`` when only variants were logged). ``active_tab``: 0 overview,
+    then stage comparison (if any), then array & config.
     """
     variants = [v.strip("/") for v in stage_variants]
     centered = geometry.positions_m - geometry.centroid_m
     radius = float(max(np.linalg.norm(centered, axis=1).max(), 1e-3))
-    main = Paths(prefix if prefix is not None else (variants[-1] if variants else ""))
+    main = Paths(prefix)
 
     pair_columns = [
         _pair_column(main, label, legend=i == 0, compact=geometry.n_pairs > 3)
@@ -173,7 +174,9 @@ def default_blueprint(
     side = rrb.Vertical(
         rrb.Spatial2DView(
             origin=main.polar,
-            name="L(θ) (blue), estimate (red), truth (green); top view, x →",
+            name="L(θ) (blue), estimate (red)"
+            + (", truth (green)" if with_truth else "")
+            + "; top view, x →",
             background=[20, 20, 24],
         ),
         rrb.TimeSeriesView(

@@ -1057,7 +1057,7 @@ class RerunSink:
                 return
             import soundfile as sf
 
-            data, rate = sf.read(str(path), dtype="float32", always_2d=True)
+            data, rate = sf.read(str(path), dtype="int16", always_2d=True)
             sample_rate_hz = rate
         else:
             if sample_rate_hz is None:
