@@ -71,7 +71,19 @@ def fmt(x: float) -> str:
     return repr(float(x))
 
 
-def sidecar(spec: Spec, description: str) -> str:
+def speech_spans(mask: np.ndarray, fs: int, min_gap_s: float = 0.1) -> list[tuple[float, float]]:
+    """(start_s, end_s) runs of the per-sample speech mask; gaps under ``min_gap_s`` are merged."""
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], mask.astype(np.int8), [0]])))
+    spans: list[tuple[float, float]] = []
+    for start, end in zip(edges[::2] / fs, edges[1::2] / fs, strict=True):
+        if spans and start - spans[-1][1] < min_gap_s:
+            spans[-1] = (spans[-1][0], end)
+        else:
+            spans.append((start, end))
+    return [(round(a, 3), round(b, 3)) for a, b in spans]
+
+
+def sidecar(spec: Spec, description: str, spans: list[tuple[float, float]]) -> str:
     """The NAME.toml text, in the form sslviz reads."""
     mics = ", ".join("[" + ", ".join(fmt(v) for v in row) + "]" for row in MICS)
     if isinstance(spec.azimuth, list):
@@ -89,6 +101,8 @@ def sidecar(spec: Spec, description: str) -> str:
         "\n"
         "[truth]\n"
         f"{truth}\n"
+        "# (start_s, end_s) spans of speech at the array, for scoring\n"
+        f"speech_s = [{', '.join(f'[{fmt(a)}, {fmt(b)}]' for a, b in spans)}]\n"
         "\n"
         "[recording]\n"
         f"description = {json.dumps(description)}\n"
@@ -133,7 +147,8 @@ def make(spec: Spec, out: Path) -> dict[str, object]:
         f"array centred in the room at {ARRAY_HEIGHT_M:g} m height; source {spec.distance_m:g} m "
         f"from the array at {azimuth_text(spec)}, same height; espeak-ng speech: {spoken}"
     )
-    (out / f"{spec.name}.toml").write_text(sidecar(spec, description), encoding="utf-8")
+    spans = speech_spans(res.mask, FS)
+    (out / f"{spec.name}.toml").write_text(sidecar(spec, description, spans), encoding="utf-8")
     elapsed = time.perf_counter() - t0
     print(f"{spec.name}: {wav.stat().st_size / 1e6:.2f} MB in {elapsed:.1f} s", flush=True)
     return {
