@@ -77,7 +77,10 @@ def _add_engine_args(parser: argparse.ArgumentParser) -> None:
         help=f"array file or preset name (default: the sidecar, else {DEFAULT_PRESET})",
     )
     parser.add_argument(
-        "--mode", choices=MODES, default="best", help="paper: the method as published; best"
+        "--mode",
+        choices=MODES,
+        default="best",
+        help="paper: the method exactly as published; best (default): with the steps in the README",
     )
     parser.add_argument(
         "--stages",
@@ -303,6 +306,41 @@ def replay(args: argparse.Namespace) -> int:
     return 0
 
 
+def open_rerun(
+    args: argparse.Namespace,
+    geometry: ArrayGeometry,
+    config: EngineConfig,
+    *,
+    recording_name: str,
+    source_path: str | None = None,
+    truth_fn=None,  # noqa: ANN001
+    stage_variants: Sequence[str] = (),
+    live_heatmap_every: int | None = None,
+):  # noqa: ANN201 - (rr.RecordingStream, RerunSink); rerun is imported lazily
+    """The recording the Rerun flags ask for (default blueprint) and its main sink, statics logged.
+
+    Shared by replay and live so both honour ``--save --connect --url --serve --headless
+    --stdout`` the same way.
+    """
+    from sslviz.sinks.blueprint import default_blueprint
+    from sslviz.sinks.rerun_sink import RerunSink, recording_from_args
+
+    blueprint = default_blueprint(
+        geometry, with_truth=truth_fn is not None, stage_variants=list(stage_variants)
+    )
+    rec = recording_from_args(args, blueprint, recording_name=recording_name)
+    sink = RerunSink(
+        rec,
+        geometry,
+        config,
+        truth=truth_fn,
+        source_path=source_path,
+        live_heatmap_every=live_heatmap_every,
+    )
+    sink.log_static()
+    return rec, sink
+
+
 def _rerun_pipelines(
     args: argparse.Namespace,
     info,  # noqa: ANN001
@@ -311,16 +349,18 @@ def _rerun_pipelines(
     truth_fn,  # noqa: ANN001
     sinks: list[Sink],
 ) -> list[Pipeline]:
-    from sslviz.sinks.blueprint import default_blueprint
-    from sslviz.sinks.rerun_sink import RerunSink, recording_from_args
+    from sslviz.sinks.rerun_sink import RerunSink
 
     variants = ["stages/xcorr", "stages/bayes", "stages/full"] if args.compare_stages else []
-    blueprint = default_blueprint(
-        geometry, with_truth=truth_fn is not None, stage_variants=variants
+    rec, main_sink = open_rerun(
+        args,
+        geometry,
+        config,
+        recording_name=info.path.stem,
+        source_path=str(info.path),
+        truth_fn=truth_fn,
+        stage_variants=variants,
     )
-    rec = recording_from_args(args, blueprint, recording_name=info.path.stem)
-    main_sink = RerunSink(rec, geometry, config, truth=truth_fn, source_path=str(info.path))
-    main_sink.log_static()
     main_sink.log_audio(info.path, channel=geometry.channels[0])
     pipelines = [Pipeline(geometry, config, info.sample_rate_hz, [*sinks, _RerunWriter(main_sink)])]
     for prefix in variants:
