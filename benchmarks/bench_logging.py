@@ -81,6 +81,9 @@ def main() -> None:
     parser.add_argument("--batch", type=int, default=0, help="frames per log_batch (0: all)")
     parser.add_argument("--out", default=None, help=".rrd path (default: a temporary file)")
     parser.add_argument("--repeat", type=int, default=3, help="runs (the machine may be busy)")
+    parser.add_argument(
+        "--buffer", type=int, default=0, help="RerunSink(buffer_frames=...): 0 sends each batch"
+    )
     args = parser.parse_args()
 
     # A 20-cm triangle: ceil(max delay 9.33) + margin 2 = +-12 samples at step 1/4: D = 97.
@@ -103,13 +106,20 @@ def main() -> None:
     print(
         f"{n} frames ({args.seconds:g} s audio), {geometry.n_pairs} pairs, D={d}, A={a}, ", end=""
     )
-    print(f"batch={step}, full logging (static, audio, every stage, heatmap) to {out}")
+    print(f"batch={step}, buffer={args.buffer}; full logging (static, audio, every stage, heatmap)")
     rates = []
     for run in range(args.repeat):
         rec = make_recording()
         rec.save(out, default_blueprint=default_blueprint(geometry, with_truth=True))
         t0 = time.perf_counter()
-        sink = RerunSink(rec, geometry, config, truth=truth, source_path="synthetic")
+        sink = RerunSink(
+            rec,
+            geometry,
+            config,
+            truth=truth,
+            source_path="synthetic",
+            buffer_frames=args.buffer,
+        )
         sink.log_static()
         sink.log_audio(audio, config.sample_rate_hz)
         for k in range(0, n, step):
@@ -126,7 +136,7 @@ def main() -> None:
     best = max(rates)
     print(f"best: {best:,.0f} frames/s ({best / fps:,.0f}x real time); ", end="")
     print(f"median: {np.median(rates):,.0f} frames/s ({np.median(rates) / fps:,.0f}x)")
-    print(f".rrd size: {os.path.getsize(out) / 1e6:.1f} MB")
+    print(f".rrd size: {os.path.getsize(out) / 1e6:.1f} MB ({out})")
 
 
 def _slice(batch: FrameBatch, a: int, b: int) -> FrameBatch:

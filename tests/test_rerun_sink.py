@@ -467,6 +467,23 @@ def test_live_heatmap_tiles(tmp_path: Path) -> None:
     assert [s[0] for s in sel] == list(full.selected_delay_samples[:, 2])
 
 
+def test_buffered_batches_equal_unbuffered(tmp_path: Path) -> None:
+    geometry, config = triangle_geometry(), EngineConfig.best()
+    full = make_batch(geometry, config, 130)
+    parts = [_slice(full, k, k + 7) for k in range(0, 130, 7)]
+    path = tmp_path / "buffered.rrd"
+    write_rrd(path, geometry, config, parts, buffer_frames=50)
+    store = read_rrd(path)
+    frames, _, sel = temporal_rows(store, "/pairs/0-2/delay/selected", "Measurements:values")
+    assert np.array_equal(frames, full.frame_index)
+    assert [s[0] for s in sel] == list(full.selected_delay_samples[:, 1])
+    chunks = [rb for rb in store["/pairs/0-2/curves/posterior"] if "frame" in rb.schema.names]
+    assert len(chunks) <= 3  # 50 + 50 + the rest at finish()
+    frames, _, _ = temporal_rows(store, "/events", "TextLog:text")
+    err = wrap_deg(full.azimuth_deg - default_truth(full.center_time_s))
+    assert len(frames) == int(np.sum(np.abs(err) > 15.0))
+
+
 def test_no_truth(tmp_path: Path) -> None:
     geometry, config = triangle_geometry(), EngineConfig.best()
     path = tmp_path / "notruth.rrd"

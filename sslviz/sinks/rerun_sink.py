@@ -181,6 +181,12 @@ _STRIP2D_TYPE: pa.DataType = (
 )
 
 
+_UNION_T: pa.DenseUnionType = _TENSOR_TYPE.field("buffer").type
+_F32_INDEX = [f.name for f in _UNION_T].index("F32")
+_F32_CODE = _UNION_T.type_codes[_F32_INDEX]
+_EMPTY_CHILDREN = [pa.array([], type=f.type) for f in _UNION_T]  # reused for every column
+
+
 def tensor_data_array(values: np.ndarray) -> pa.StructArray:
     """``(F, D)`` float32 -> F rows of 1-D ``TensorData`` (the ``BarChart:values`` datatype).
 
@@ -188,33 +194,21 @@ def tensor_data_array(values: np.ndarray) -> pa.StructArray:
     """
     v = np.ascontiguousarray(values, dtype=np.float32)
     n_rows, n = v.shape
-    shape_t = _TENSOR_TYPE.field("shape").type
-    names_t = _TENSOR_TYPE.field("names").type
-    union_t = _TENSOR_TYPE.field("buffer").type
     shape = pa.ListArray.from_arrays(
         pa.array(np.arange(n_rows + 1, dtype=np.int32)),
         pa.array(np.full(n_rows, n, dtype=np.uint64)),
-        type=shape_t,
+        type=_TENSOR_TYPE.field("shape").type,
     )
-    names = pa.nulls(n_rows, type=names_t)
-    children = []
-    f32_code = None
-    for field, code in zip(union_t, union_t.type_codes, strict=True):
-        if field.name == "F32":
-            f32_code = code
-            children.append(
-                pa.ListArray.from_arrays(
-                    pa.array(np.arange(0, n_rows * n + 1, n, dtype=np.int32)),
-                    pa.array(v.ravel()),
-                    type=field.type,
-                )
-            )
-        else:
-            children.append(pa.array([], type=field.type))
-    assert f32_code is not None
-    type_ids = pa.py_buffer(np.full(n_rows, f32_code, dtype=np.int8).tobytes())
-    offsets = pa.py_buffer(np.arange(n_rows, dtype=np.int32).tobytes())
-    buffer = pa.Array.from_buffers(union_t, n_rows, [None, type_ids, offsets], children=children)
+    names = pa.nulls(n_rows, type=_TENSOR_TYPE.field("names").type)
+    children = list(_EMPTY_CHILDREN)
+    children[_F32_INDEX] = pa.ListArray.from_arrays(
+        pa.array(np.arange(0, n_rows * n + 1, n, dtype=np.int32)),
+        pa.array(v.ravel()),
+        type=_UNION_T[_F32_INDEX].type,
+    )
+    type_ids = pa.py_buffer(np.full(n_rows, _F32_CODE, dtype=np.int8))
+    offsets = pa.py_buffer(np.arange(n_rows, dtype=np.int32))
+    buffer = pa.Array.from_buffers(_UNION_T, n_rows, [None, type_ids, offsets], children=children)
     return pa.StructArray.from_arrays([shape, names, buffer], fields=list(_TENSOR_TYPE))
 
 
@@ -267,6 +261,8 @@ class RerunSink:
     error and mislocalization markers (``|error| > mislocalized_deg``). ``live_heatmap_every``
     (frames) also logs a rolling heatmap image of the last ``live_heatmap_window`` frames that
     often, for live sessions; :meth:`finish` always logs the whole posterior heatmap (static).
+    ``buffer_frames`` > 0 collects batches until that many frames before sending (fewer, larger
+    columns: faster and a smaller file; for replay, e.g. 1000). Leave 0 for live display.
     """
 
     def __init__(
@@ -282,6 +278,7 @@ class RerunSink:
         delay_tolerance_samples: float = 1.0,
         live_heatmap_every: int | None = None,
         live_heatmap_window: int = 500,
+        buffer_frames: int = 0,
     ) -> None:
         self.rec = recording
         self.geometry = geometry
@@ -295,6 +292,9 @@ class RerunSink:
         self.live_heatmap_every = live_heatmap_every
         self.live_heatmap_window = int(live_heatmap_window)
         self.labels = geometry.pair_labels
+        self.buffer_frames = int(buffer_frames)
+        self._pending: list[FrameBatch] = []
+        self._pending_frames = 0
         self._aspect = heatmap_aspect(geometry.n_pairs)
         self._prev = _Previous()
         self._lags: np.ndarray | None = None
@@ -578,10 +578,28 @@ class RerunSink:
     # ---------------------------------------------------------------- per batch
 
     def log_batch(self, batch: FrameBatch) -> None:
-        """Log all frames of ``batch``: one ``send_columns`` per entity (never per-frame logs)."""
-        n = len(batch)
-        if n == 0:
+        """Log all frames of ``batch``: one ``send_columns`` per entity (never per-frame logs).
+
+        With ``buffer_frames`` the batch may wait for more; :meth:`flush`/:meth:`finish` send it.
+        """
+        if len(batch) == 0:
             return
+        if self.buffer_frames <= 0:
+            self._log_now(batch)
+            return
+        self._pending.append(batch)
+        self._pending_frames += len(batch)
+        if self._pending_frames >= self.buffer_frames:
+            self.flush()
+
+    def flush(self) -> None:
+        """Send the batches ``buffer_frames`` held back."""
+        if self._pending:
+            pending, self._pending, self._pending_frames = self._pending, [], 0
+            self._log_now(FrameBatch.concatenate(pending))
+
+    def _log_now(self, batch: FrameBatch) -> None:
+        n = len(batch)
         if not self._static_done:
             self.log_static()
         lags = np.asarray(batch.lags_samples, dtype=np.float64)
@@ -995,7 +1013,8 @@ class RerunSink:
     # ---------------------------------------------------------------- end
 
     def finish(self) -> None:
-        """Log the whole posterior heatmap (static image tiles) and the truth delay overlay."""
+        """Flush, then log the whole posterior heatmap (static image tiles) and truth overlay."""
+        self.flush()
         if not self._heat:
             return
         heat = self._heat_matrix()
@@ -1078,6 +1097,34 @@ class RerunSink:
     def _send_audio(self, asset: rr.AssetAudio) -> None:
         times = [rr.TimeColumn(AUDIO_TIMELINE, duration=np.array([0], dtype="m8[ns]"))]
         self._send_row(self.paths.audio, times, asset)
+
+    # ---------------------------------------------------------------- extra series (live)
+
+    def log_scalars(
+        self, rel: str, frame_index: np.ndarray, center_sample: np.ndarray, values: np.ndarray
+    ) -> None:
+        """``(F,)`` scalars at ``<prefix>/<rel>`` on the frame and audio_time timelines.
+
+        ``frame_index`` and ``center_sample`` (engine rate) are ``(F,)``, as in a FrameBatch;
+        ``sslviz live`` logs its latency, overflow and input-level series with this.
+        """
+        ns = sample_to_ns(np.asarray(center_sample), self.config.sample_rate_hz)
+        self.rec.send_columns(
+            self.paths._p(rel),
+            _time_columns(np.asarray(frame_index), ns),
+            rr.Scalars.columns(scalars=np.asarray(values, dtype=np.float64)),
+        )
+
+    def log_text(
+        self, rel: str, frame_index: int, center_sample: int, text: str, level: str = "INFO"
+    ) -> None:
+        """One ``TextLog`` line at ``<prefix>/<rel>`` (``"events"``: the events view)."""
+        ns = sample_to_ns(np.array([center_sample]), self.config.sample_rate_hz)
+        self.rec.send_columns(
+            self.paths._p(rel),
+            _time_columns(np.array([frame_index]), ns),
+            rr.TextLog.columns(text=[text], level=[level]),
+        )
 
 
 # --------------------------------------------------------------------------------------------
