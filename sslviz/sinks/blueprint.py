@@ -189,7 +189,7 @@ def default_blueprint(
         rrb.TimeSeriesView(
             origin=main.confidence,
             name="confidence",
-            axis_y=rrb.ScalarAxis(range=(0.0, 1.0)),
+            axis_y=rrb.ScalarAxis(range=(-0.02, 1.05)),
             plot_legend=rrb.PlotLegend(visible=False),
         ),
         rrb.AudioView(origin=main.audio, name="audio"),
