@@ -30,6 +30,7 @@ from sslviz.result import FrameBatch
 
 RERUN_FLAGS = ("save", "connect", "url", "serve", "headless", "stdout")
 REPLAY_BLOCK_S = 1.0
+REPLAY_BUFFER_FRAMES = 1000
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -316,6 +317,7 @@ def open_rerun(
     truth_fn=None,  # noqa: ANN001
     stage_variants: Sequence[str] = (),
     live_heatmap_every: int | None = None,
+    buffer_frames: int = 0,
 ):  # noqa: ANN201 - (rr.RecordingStream, RerunSink); rerun is imported lazily
     """The recording the Rerun flags ask for (default blueprint) and its main sink, statics logged.
 
@@ -336,6 +338,7 @@ def open_rerun(
         truth=truth_fn,
         source_path=source_path,
         live_heatmap_every=live_heatmap_every,
+        buffer_frames=buffer_frames,
     )
     sink.log_static()
     return rec, sink
@@ -360,12 +363,21 @@ def _rerun_pipelines(
         source_path=str(info.path),
         truth_fn=truth_fn,
         stage_variants=variants,
+        # Replay sends ~16 s of frames per call: columnar logging costs per call, not per row.
+        buffer_frames=REPLAY_BUFFER_FRAMES,
     )
     main_sink.log_audio(info.path, channel=geometry.channels[0])
     pipelines = [Pipeline(geometry, config, info.sample_rate_hz, [*sinks, _RerunWriter(main_sink)])]
     for prefix in variants:
         variant = config.with_stages(prefix.split("/")[-1])
-        sink = RerunSink(rec, geometry, variant, prefix=prefix, truth=truth_fn)
+        sink = RerunSink(
+            rec,
+            geometry,
+            variant,
+            prefix=prefix,
+            truth=truth_fn,
+            buffer_frames=REPLAY_BUFFER_FRAMES,
+        )
         sink.log_static()
         pipelines.append(Pipeline(geometry, variant, info.sample_rate_hz, [_RerunWriter(sink)]))
     return pipelines
