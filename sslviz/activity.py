@@ -12,7 +12,7 @@ INITIAL_FLOOR_DB = -70.0
 
 def frame_level_db(frames: np.ndarray) -> np.ndarray:
     """``(F,)`` mean power over mics and samples of ``(F, mics, n)`` frames, dB full scale."""
-    power = np.mean(frames * frames, axis=(1, 2))
+    power = np.einsum("fcn,fcn->f", frames, frames) / (frames.shape[1] * frames.shape[2])
     with np.errstate(divide="ignore"):
         return np.maximum(10.0 * np.log10(power), SILENCE_DB)
 

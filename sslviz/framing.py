@@ -33,12 +33,11 @@ class Framer:
         if n_frames == 0:
             self._buffer = buf
             return np.zeros((0, self.n_channels, self.frame_samples)), first
-        # sliding_window_view puts the window last: (F, C, frame).
-        frames = np.ascontiguousarray(
-            np.lib.stride_tricks.sliding_window_view(buf, self.frame_samples, axis=0)[
-                :: self.hop_samples
-            ][:n_frames]
-        )
+        # sliding_window_view puts the window last: (F, C, frame). A read-only view of the
+        # buffer, which is replaced (never written) on the next push: no copy needed.
+        frames = np.lib.stride_tricks.sliding_window_view(buf, self.frame_samples, axis=0)[
+            :: self.hop_samples
+        ][:n_frames]
         self._buffer = buf[n_frames * self.hop_samples :]
         self._next_frame += n_frames
         return frames, first

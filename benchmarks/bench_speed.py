@@ -1,0 +1,158 @@
+"""Speed: engine-only replay, pyroomacoustics SRP-PHAT on the same frames, and full replay to .rrd.
+
+Runs on one core (CPU affinity and single-threaded BLAS), on 60 s of simulated speech in a
+room (the default triangle, or a 4-mic array), and prints multiples of real time side by side.
+Timings are CPU time of this process (``time.process_time``), so other load on the machine
+inflates them less than wall time would; wall time is printed too.
+
+    python benchmarks/bench_speed.py [--seconds 60] [--srp-seconds 10]
+"""
+
+from __future__ import annotations
+
+import os
+
+# One core, one thread: set before numpy loads its BLAS.
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import argparse  # noqa: E402
+import sys  # noqa: E402
+import tempfile  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+import soundfile as sf  # noqa: E402
+
+from sslviz.arrayfile import load_array  # noqa: E402
+from sslviz.config import EngineConfig  # noqa: E402
+from sslviz.engine import Engine  # noqa: E402
+from sslviz.geometry import ArrayGeometry  # noqa: E402
+from sslviz.simulate import simulate, speech_phrases  # noqa: E402
+
+FS = 16000
+TRIANGLE_M = np.array([[0.11547, 0.0, 0.0], [-0.05774, 0.1, 0.0], [-0.05774, -0.1, 0.0]])
+
+
+def room_audio(positions_m: np.ndarray, seconds: float) -> np.ndarray:
+    """``(n, mics)`` speech at 2 m, 60 deg, RT60 0.4 s, SNR 14 dB (order capped for speed)."""
+    source, mask = speech_phrases(FS, seconds, seed=5)
+    sim = simulate(positions_m, source, FS, 60.0, 2.0, 0.4, 14.0, seed=5, source_mask=mask)
+    return sim.audio / np.abs(sim.audio).max() * 0.5
+
+
+def timed(fn, repeat: int = 1) -> tuple[float, float]:  # noqa: ANN001
+    """Best (CPU s, wall s) of ``repeat`` runs of ``fn()``."""
+    best_cpu = best_wall = float("inf")
+    for _ in range(repeat):
+        c0, w0 = time.process_time(), time.perf_counter()
+        fn()
+        best_cpu = min(best_cpu, time.process_time() - c0)
+        best_wall = min(best_wall, time.perf_counter() - w0)
+    return best_cpu, best_wall
+
+
+def engine_only(geometry: ArrayGeometry, config: EngineConfig, audio: np.ndarray) -> None:
+    engine = Engine(geometry, config)
+    for start in range(0, audio.shape[0], FS):  # 1-s blocks, as replay feeds them
+        engine.process(audio[start : start + FS])
+
+
+def srp_frame_by_frame(positions_m: np.ndarray, audio: np.ndarray) -> int:
+    """pyroomacoustics SRP-PHAT, one locate_sources call per sslviz frame (128-ms window)."""
+    import pyroomacoustics as pra
+
+    nfft, hop = 2048, 256
+    doa = pra.doa.algorithms["SRP"](positions_m.T, FS, nfft, c=343.0, num_src=1)
+    window = np.hanning(nfft)
+    n = 0
+    for start in range(0, audio.shape[0] - nfft + 1, hop):
+        spectrum = np.fft.rfft(audio[start : start + nfft].T * window, axis=1)[:, :, None]
+        doa.locate_sources(spectrum, freq_range=[300.0, 3500.0])
+        n += 1
+    return n
+
+
+def srp_batched(positions_m: np.ndarray, audio: np.ndarray) -> None:
+    """SRP-PHAT with pyroomacoustics' steering vectors, vectorized over all frames at once."""
+    import pyroomacoustics as pra
+
+    nfft, hop = 2048, 256
+    doa = pra.doa.algorithms["SRP"](positions_m.T, FS, nfft, c=343.0, num_src=1)
+    bins = np.arange(int(300 / FS * nfft), int(3500 / FS * nfft) + 1)
+    steer = doa.mode_vec[bins, :, :]  # (bins, mics, grid)
+    starts = np.arange(0, audio.shape[0] - nfft + 1, hop)
+    window = np.hanning(nfft)
+    for chunk in np.array_split(starts, max(1, len(starts) // 256)):
+        frames = np.stack([audio[s : s + nfft] for s in chunk])  # (F, nfft, mics)
+        spectra = np.fft.rfft(frames * window[None, :, None], axis=1)[:, bins]  # (F, bins, M)
+        spectra /= np.maximum(np.abs(spectra), 1e-12)
+        beam = np.matmul(spectra.transpose(1, 0, 2), np.conj(steer))  # (bins, F, grid)
+        power = np.sum(beam.real**2 + beam.imag**2, axis=0)  # (F, grid)
+        np.argmax(power, axis=1)
+
+
+def full_replay(wav: Path, rrd: Path) -> None:
+    from sslviz.cli import main
+
+    code = main(["replay", str(wav), "--save", str(rrd), "--quiet"])
+    if code:
+        raise SystemExit(f"replay failed with {code}")
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seconds", type=float, default=60.0)
+    parser.add_argument("--srp-seconds", type=float, default=10.0)
+    parser.add_argument("--repeat", type=int, default=3)
+    args = parser.parse_args()
+    if hasattr(os, "sched_setaffinity"):
+        os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
+
+    rows: list[tuple[str, float, float, str]] = []
+
+    def add(name: str, audio_s: float, cpu_s: float, wall_s: float, note: str = "") -> None:
+        rows.append((name, audio_s / cpu_s, audio_s / wall_s, note))
+        print(f"  {name}: {audio_s / cpu_s:.0f}x (CPU), {audio_s / wall_s:.0f}x (wall)", flush=True)
+
+    print(f"simulating {args.seconds:g} s of speech in a room ...", flush=True)
+    tri = room_audio(TRIANGLE_M, args.seconds)
+    square = load_array("square-4mic-10cm")
+    quad = room_audio(square.positions_m, args.seconds)
+    triangle = ArrayGeometry(TRIANGLE_M, name="triangle-20cm")
+    seconds = tri.shape[0] / FS
+
+    for mode in ("paper", "best"):
+        config = EngineConfig.for_mode(mode)
+        cpu, wall = timed(lambda c=config: engine_only(triangle, c, tri), args.repeat)
+        add(f"sslviz engine, {mode} mode, 3 mics", seconds, cpu, wall)
+    cpu, wall = timed(lambda: engine_only(square, EngineConfig.best(), quad), args.repeat)
+    add("sslviz engine, best mode, 4 mics (6 pairs)", seconds, cpu, wall)
+
+    n_srp = int(args.srp_seconds * FS)
+    cpu, wall = timed(lambda: srp_frame_by_frame(TRIANGLE_M, tri[:n_srp]))
+    add("pyroomacoustics SRP-PHAT, frame by frame, 3 mics", n_srp / FS, cpu, wall,
+        f"on the first {args.srp_seconds:g} s")  # fmt: skip
+    cpu, wall = timed(lambda: srp_batched(TRIANGLE_M, tri), args.repeat)
+    add("SRP-PHAT (pyroomacoustics steering), batched, 3 mics", seconds, cpu, wall)
+
+    with tempfile.TemporaryDirectory() as tmp:
+        wav = Path(tmp) / "bench.wav"
+        sf.write(wav, tri, FS, subtype="PCM_16")
+        rrd = Path(tmp) / "bench.rrd"
+        cpu, wall = timed(lambda: full_replay(wav, rrd))
+        size_mb = rrd.stat().st_size / 1e6
+        add("sslviz replay --save (every stage to .rrd), 3 mics", seconds, cpu, wall,
+            f".rrd {size_mb:.1f} MB for {seconds:.0f} s")  # fmt: skip
+
+    print()
+    print(f"| {seconds:.0f} s of audio, one core | x real time (CPU) | x real time (wall) | |")
+    print("|---|---:|---:|---|")
+    for name, cpu_x, wall_x, note in rows:
+        print(f"| {name} | {cpu_x:.0f} | {wall_x:.0f} | {note} |")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
