@@ -59,12 +59,12 @@ class SubwindowCorrelator:
             band = np.ones(n_bins)
         else:
             band = ((freqs_hz >= config.band_hz[0]) & (freqs_hz <= config.band_hz[1])).astype(float)
-        self.band = band
+        self.band = band.astype(np.float32)
         self._band_limited = bool(np.any(band == 0))
         self.phat = config.weighting == "phat"
         # After whitening, a pure delay peaks at (full-spectrum bins in band) / nfft; scale it to 1.
         in_band = 2.0 * band.sum() - band[0] - band[-1]
-        self._phat_weight = band
+        self._phat_weight = band.astype(np.float32)  # float64 would upcast the spectra
         self._scale = self.nfft / max(in_band, 1.0) if self.phat else 1.0
         self.average = config.subwindow_combine == "average"
 

@@ -21,24 +21,24 @@ class Framer:
         self.reset()
 
     def reset(self) -> None:
-        self._buffer = np.zeros((0, self.n_channels))
+        # Channel-major (C, n), so a frame's samples of one channel are contiguous.
+        self._buffer = np.zeros((self.n_channels, 0))
         self._next_frame = 0
         self.samples_seen = 0
 
     def push(self, block: np.ndarray) -> tuple[np.ndarray, int]:
         first = self._next_frame
         self.samples_seen += block.shape[0]
-        buf = np.concatenate([self._buffer, np.asarray(block, dtype=np.float64)], axis=0)
-        n_frames = max(0, (buf.shape[0] - self.frame_samples) // self.hop_samples + 1)
+        buf = np.concatenate([self._buffer, np.asarray(block, dtype=np.float64).T], axis=1)
+        n_frames = max(0, (buf.shape[1] - self.frame_samples) // self.hop_samples + 1)
         if n_frames == 0:
             self._buffer = buf
             return np.zeros((0, self.n_channels, self.frame_samples)), first
-        # sliding_window_view puts the window last: (F, C, frame). A read-only view of the
-        # buffer, which is replaced (never written) on the next push: no copy needed.
-        frames = np.lib.stride_tricks.sliding_window_view(buf, self.frame_samples, axis=0)[
-            :: self.hop_samples
-        ][:n_frames]
-        self._buffer = buf[n_frames * self.hop_samples :]
+        # A read-only (F, C, frame) view of the buffer, which is replaced (never written) on
+        # the next push: no copy needed.
+        windows = np.lib.stride_tricks.sliding_window_view(buf, self.frame_samples, axis=1)
+        frames = windows[:, :: self.hop_samples][:, :n_frames].transpose(1, 0, 2)
+        self._buffer = buf[:, n_frames * self.hop_samples :]
         self._next_frame += n_frames
         return frames, first
 
