@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 
 SILENCE_DB = -200.0
-# Where the noise floor starts: about the self-noise of a quiet mic at 16 bits. The floor then
-# follows the level down at once and up slowly, so a loud first frame is not taken for noise.
+# Until a whole window has been seen the floor is at most this (about the self-noise of a quiet
+# mic at 16 bits): a stream that starts with speech must not take the speech for noise.
 INITIAL_FLOOR_DB = -70.0
 
 
@@ -20,21 +20,49 @@ def frame_level_db(frames: np.ndarray) -> np.ndarray:
 class ActivityGate:
     """Tracks a noise floor and passes frames louder than it by ``gate_db``.
 
-    The floor follows the level down at once and rises at most ``rise_db_per_frame`` a frame,
-    a minimum-statistics tracker that needs no look-ahead, so it runs the same live and in replay.
-    ``gate_db=None`` passes every frame (paper mode).
+    The floor is the lowest frame level over the last ``window_frames`` frames (minimum
+    statistics): it needs no look-ahead, so it runs the same live and in replay, and it follows a
+    rising noise level within one window. Speech has pauses well within a window of 1.5 s, so
+    speech itself does not lift the floor. During the first window the floor is at most
+    :data:`INITIAL_FLOOR_DB`, since a stream may start with speech. ``gate_db=None`` passes every
+    frame that is not digital silence (paper mode).
+
+    Besides the pass/fail decision, :meth:`process` gives each frame a weight in [0, 1] that ramps
+    from 0 at ``floor + gate_db`` to 1 at ``floor + gate_db + ramp_db``: how much a frame's
+    evidence should count (``ramp_db=0``: the weight is the hard decision).
     """
 
-    def __init__(self, gate_db: float | None, rise_db_per_frame: float = 0.05) -> None:
+    def __init__(self, gate_db: float | None, window_frames: int = 94, ramp_db: float = 0.0):
         self.gate_db = gate_db
-        self.rise_db_per_frame = rise_db_per_frame
+        self.window_frames = max(int(window_frames), 1)
+        self.ramp_db = ramp_db
         self.reset()
 
     def reset(self) -> None:
-        self._floor_db = INITIAL_FLOOR_DB
+        # Levels of the frames before the current block, at most window - 1 of them.
+        self._history = np.zeros(0)
+        self._seen = 0
 
-    def step(self, level_db: float) -> bool:
+    def process(self, level_db: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(F,)`` frame levels, dB -> ``(active, weight, floor_db)``, each ``(F,)``."""
+        level_db = np.asarray(level_db, dtype=np.float64)
         if self.gate_db is None:
-            return level_db > SILENCE_DB
-        self._floor_db = min(self._floor_db + self.rise_db_per_frame, level_db)
-        return level_db > self._floor_db + self.gate_db
+            active = level_db > SILENCE_DB
+            return active, active.astype(np.float64), np.full(level_db.shape, SILENCE_DB)
+        w = self.window_frames
+        if level_db.size == 0:
+            return np.zeros(0, dtype=bool), np.zeros(0), np.zeros(0)
+        # Exact sliding minimum over [history, block]: the same for any split of the stream.
+        buf = np.concatenate([np.full(w - 1 - self._history.size, np.inf), self._history, level_db])
+        floor = np.lib.stride_tricks.sliding_window_view(buf, w).min(axis=1)
+        warming = self._seen + np.arange(level_db.size) < w - 1
+        floor[warming] = np.minimum(floor[warming], INITIAL_FLOOR_DB)
+        self._seen += level_db.size
+        self._history = buf[buf.size - (w - 1) :][np.isfinite(buf[buf.size - (w - 1) :])]
+        margin = level_db - floor - self.gate_db
+        active = margin > 0.0
+        if self.ramp_db > 0:
+            weight = np.clip(margin / self.ramp_db, 0.0, 1.0)
+        else:
+            weight = active.astype(np.float64)
+        return active, weight, floor

@@ -51,6 +51,10 @@ class EngineConfig:
     localize_from: Literal["argmax", "posterior"] = "argmax"
     # Activity gate: frames quieter than the tracked noise floor by less than this give no estimate.
     activity_gate_db: float | None = None
+    # The noise floor is the lowest frame level over this much past audio (minimum statistics).
+    noise_window_s: float = 1.5
+    # Evidence weight of a frame ramps from 0 at floor + gate to 1 at floor + gate + ramp (0: hard).
+    activity_ramp_db: float = 0.0
     mode: str = field(default="paper", compare=False)
 
     @classmethod
@@ -123,6 +127,10 @@ class EngineConfig:
             problems.append("motion_sigma_samples must be positive")
         if self.likelihood_temperature <= 0:
             problems.append("likelihood_temperature must be positive")
+        if self.noise_window_s <= 0:
+            problems.append("noise_window_s must be positive")
+        if self.activity_ramp_db < 0:
+            problems.append("activity_ramp_db must be >= 0")
         if self.azimuth_step_deg <= 0 or 360 % self.azimuth_step_deg:
             problems.append("azimuth_step_deg must divide 360")
         if self.source_distance_m is not None and self.source_distance_m <= 0:

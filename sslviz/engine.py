@@ -47,7 +47,11 @@ class Engine:
         limit = geometry.max_delay_samples(fs, c) + config.lag_margin_samples
         self.valid = np.abs(self.lags_samples)[None, :] <= limit[:, None] + 1e-9  # (P, D)
         self.framer = Framer(config.frame_samples, config.hop_samples, geometry.n_mics)
-        self.gate = ActivityGate(config.activity_gate_db)
+        self.gate = ActivityGate(
+            config.activity_gate_db,
+            window_frames=round(config.noise_window_s * fs / config.hop_samples),
+            ramp_db=config.activity_ramp_db,
+        )
         self.correlator = SubwindowCorrelator(config, geometry.pairs, self.lags_samples)
         self.bayes = DelayBayesFilter(self.lags_samples, self.valid, config.motion_sigma_samples)
         self.post_filter = ConsistencyFilter(
@@ -87,7 +91,7 @@ class Engine:
         frame_index = np.arange(first, first + n_frames, dtype=np.int64)
         center = self.framer.center_sample(frame_index)
         level_db = frame_level_db(frames)
-        active = np.array([self.gate.step(level) for level in level_db], dtype=bool)
+        active, _weight, _ = self.gate.process(level_db)
 
         corr = self.correlator.correlate(frames)  # (F, P, K, D)
         xcorr = corr.mean(axis=2)
