@@ -50,6 +50,7 @@ LAG_SEARCH_S = np.arange(-0.2, 0.5001, 0.002)
 # (label, overrides relative to EngineConfig.paper()).
 ABLATION: tuple[tuple[str, dict[str, Any]], ...] = (
     ("+ PHAT, 300-4000 Hz", {"weighting": "phat", "band_hz": (300.0, 4000.0)}),
+    ("+ partial whitening (PHAT-beta 0.7)", {"phat_beta": 0.7}),
     ("+ averaged sub-windows", {"subwindow_combine": "average"}),
     ("+ quarter-lag states", {"lag_step_samples": 0.25}),
     ("+ tempered likelihood", {"likelihood": "exp", "likelihood_temperature": 0.1}),

@@ -33,6 +33,8 @@ class EngineConfig:
     lag_step_samples: float = 1.0
     # Measurement likelihood (eq. 5).
     weighting: Literal["none", "phat"] = "none"
+    # PHAT exponent: the cross-spectrum is divided by |cross|^beta (1: full whitening).
+    phat_beta: float = 1.0
     band_hz: tuple[float, float] | None = None
     subwindow_combine: Literal["product", "average"] = "product"
     likelihood: Literal["clip", "exp"] = "clip"
@@ -66,6 +68,7 @@ class EngineConfig:
         base = cls(
             lag_step_samples=0.25,
             weighting="phat",
+            phat_beta=0.7,
             subwindow_combine="average",
             band_hz=(300.0, 4000.0),
             likelihood="exp",
@@ -127,6 +130,8 @@ class EngineConfig:
             problems.append("motion_sigma_samples must be positive")
         if self.likelihood_temperature <= 0:
             problems.append("likelihood_temperature must be positive")
+        if not 0 < self.phat_beta <= 1:
+            problems.append("phat_beta must be in (0, 1]")
         if self.noise_window_s <= 0:
             problems.append("noise_window_s must be positive")
         if self.activity_ramp_db < 0:

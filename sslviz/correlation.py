@@ -66,6 +66,15 @@ class SubwindowCorrelator:
         in_band = 2.0 * band.sum() - band[0] - band[-1]
         self._phat_weight = band.astype(np.float32)  # float64 would upcast the spectra
         self._scale = self.nfft / max(in_band, 1.0) if self.phat else 1.0
+        # PHAT-beta: divide by |cross|^beta, beta < 1 whitens only partly, so strong bins (where
+        # the speech is) still count more than weak ones (where the noise is).
+        self.beta = float(config.phat_beta)
+        # Each rfft bin stands for itself and its negative-frequency twin, except DC and Nyquist.
+        twin = np.full(n_bins, 2.0, dtype=np.float32)
+        twin[0] = 1.0
+        if self.nfft % 2 == 0:
+            twin[-1] = 1.0
+        self._twin_band = twin * self._phat_weight
         self.average = config.subwindow_combine == "average"
 
     def correlate(self, frames: np.ndarray) -> np.ndarray:
@@ -97,11 +106,22 @@ class SubwindowCorrelator:
             cross /= np.where(norm > 0, norm, np.inf)[..., None]
         if self.average:
             cross = cross.sum(axis=2, keepdims=True) / n_k
-        if self.phat:
+        scale = self._scale
+        if self.phat and self.beta == 1.0:
             power = cross.real * cross.real + cross.imag * cross.imag
             # Bins with no energy carry no phase information: weight them zero, not 1/eps.
             cross *= np.where(power > 1e-30, 1.0 / np.sqrt(np.maximum(power, 1e-30)), 0.0)
             cross *= self._phat_weight
+        elif self.phat:
+            power = cross.real * cross.real + cross.imag * cross.imag
+            live = power > 1e-30
+            power = np.maximum(power, 1e-30)
+            cross *= np.where(live, power ** (-0.5 * self.beta), 0.0) * self._phat_weight
+            # What is left of each bin's magnitude, |cross|^(1 - beta): their sum over the whole
+            # spectrum is the peak of a pure delay, so dividing by it scales that peak to 1.
+            left = np.where(live, power ** (0.5 - 0.5 * self.beta), 0.0)
+            total = np.einsum("...b,b->...", left, self._twin_band)
+            scale = self.nfft / np.maximum(total, 1e-30)[..., None].astype(np.float64)
         elif self._band_limited:
             cross *= self.band
         corr = scipy.fft.irfft(cross, axis=-1, n=self.nfft)[..., self._coarse_index].astype(
@@ -111,7 +131,7 @@ class SubwindowCorrelator:
             # Windowed-sinc interpolation onto the fine lag grid; at the whole lags it returns
             # the coarse values exactly. Cheaper than a zero-padded inverse FFT R times longer.
             corr = self._interpolate(corr)
-        corr *= self._scale
+        corr *= scale
         return np.clip(corr, -1.0, 1.0, out=corr)
 
     def _interpolate(self, coarse: np.ndarray) -> np.ndarray:

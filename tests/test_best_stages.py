@@ -1,0 +1,67 @@
+"""The steps best mode adds beyond the paper, each on exact synthetic input."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import delayed_noise
+
+from sslviz.activity import INITIAL_FLOOR_DB, ActivityGate
+from sslviz.config import EngineConfig
+from sslviz.correlation import SubwindowCorrelator, lag_states
+from sslviz.framing import Framer
+
+
+@pytest.mark.parametrize("beta", [0.5, 0.7, 1.0])
+@pytest.mark.parametrize("delay", [-6, 0, 4])
+def test_phat_beta_peaks_at_the_delay_with_height_one(beta: float, delay: int) -> None:
+    # A pure delay: every bin has the same phase slope, so the partly whitened correlation is 1
+    # at the delay whatever beta, and the argmax is exact.
+    x = delayed_noise(np.array([delay, 0.0]) + 20, 4096, seed=delay + 70)
+    config = EngineConfig(weighting="phat", phat_beta=beta, subwindow_combine="average")
+    lags = lag_states(10, 1.0)
+    frames, _ = Framer(512, 256, 2).push(x)
+    corr = SubwindowCorrelator(config, ((0, 1),), lags).correlate(frames)[:, 0, 0]
+    assert np.all(lags[np.argmax(corr, axis=1)] == delay)
+    # Circular delays of a stationary signal are not exactly linear within a sub-window.
+    np.testing.assert_allclose(corr.max(axis=1), 1.0, atol=0.1)
+
+
+def test_phat_beta_weights_strong_bins_more() -> None:
+    # Mic pair hears a loud low tone at delay +3 and weak broadband noise at delay -5: full
+    # whitening lets the many weak noise bins win, partial whitening the loud tone's bins.
+    rng = np.random.default_rng(3)
+    n = 8192
+    t = np.arange(n + 40)
+    tone = np.sin(2 * np.pi * 700 * t / 16000) + np.sin(2 * np.pi * 1100 * t / 16000)
+    noise = 0.02 * rng.standard_normal(n + 40)
+    x = np.stack([tone[23 : 23 + n] + noise[15 : 15 + n], tone[20 : 20 + n] + noise[20 : 20 + n]])
+    frames, _ = Framer(512, 256, 2).push(x.T)
+    lags = lag_states(10, 1.0)
+    peak = {}
+    for beta in (1.0, 0.5):
+        config = EngineConfig(weighting="phat", phat_beta=beta, subwindow_combine="average")
+        corr = SubwindowCorrelator(config, ((0, 1),), lags).correlate(frames)[:, 0, 0]
+        at = {d: corr[:, lags == d].mean() for d in (-3, 5)}
+        peak[beta] = at[-3] - at[5]
+    assert peak[0.5] > peak[1.0]
+
+
+def test_noise_floor_is_a_sliding_minimum_and_split_invariant() -> None:
+    rng = np.random.default_rng(4)
+    level = -40 + rng.standard_normal(500)
+    level[200:240] += 25  # speech shorter than the window
+    level[300:420] += 25  # a loud stretch longer than the window becomes the new floor
+    gate = ActivityGate(6.0, window_frames=50, ramp_db=10.0)
+    active, weight, floor = gate.process(level)
+    # Warm-up: the floor is capped at the initial floor until a whole window was seen.
+    assert np.all(floor[:49] <= INITIAL_FLOOR_DB)
+    for f in range(49, 500):
+        assert floor[f] == level[f - 49 : f + 1].min()
+    assert np.all(active[200:240] & (weight[200:240] > 0.5))
+    assert active[300:349].all() and not active[380:420].any()
+    assert active[:49].all() and active[49:200].mean() < 0.01
+    assert np.all((weight >= 0) & (weight <= 1))
+    gate.reset()
+    parts = [gate.process(level[a:b]) for a, b in ((0, 1), (1, 77), (77, 77), (77, 500))]
+    np.testing.assert_array_equal(np.concatenate([p[2] for p in parts]), floor)
