@@ -57,6 +57,17 @@ ABLATION: tuple[tuple[str, dict[str, Any]], ...] = (
     ("+ activity gate", {"activity_gate_db": 6.0}),
     ("+ posterior-fed L(theta)", {"localize_from": "posterior"}),
     ("+ far-field grid", {"source_distance_m": None}),
+    (
+        "+ azimuth tracker on SRP L(theta), soft gate",
+        {
+            "localize_from": "xcorr",
+            "tracker": True,
+            "tracker_temperature": 1.0,
+            "tracker_speed_step_dps": 20.0,
+            "activity_gate_db": 0.0,
+            "activity_ramp_db": 12.0,
+        },
+    ),
 )
 
 

@@ -50,7 +50,17 @@ class EngineConfig:
     # Localization (eq. 7).
     azimuth_step_deg: float = 1.0
     source_distance_m: float | None = 1.0
-    localize_from: Literal["argmax", "posterior"] = "argmax"
+    # "argmax": eq. 7 on the selected delays; "posterior": mean over pairs of each pair's
+    # posterior read at t_ij(theta); "xcorr": the same with this frame's correlation (SRP).
+    localize_from: Literal["argmax", "posterior", "xcorr"] = "argmax"
+    # Azimuth tracker (not in the paper): a Bayes filter over (speed, azimuth) on L(theta).
+    tracker: bool = False
+    tracker_temperature: float = 0.5  # log evidence = n_pairs * L(theta) / T for "xcorr"
+    tracker_sigma_deg: float = 0.5  # azimuth random walk per frame, deg
+    tracker_max_speed_dps: float = 60.0  # constant-speed hypotheses -max..max, deg/s
+    tracker_speed_step_dps: float = 10.0
+    tracker_switch_prob: float = 0.002  # chance per frame that the speed changes
+    tracker_floor: float = 1e-4  # probability mass every state keeps, in total
     # Activity gate: frames quieter than the tracked noise floor by less than this give no estimate.
     activity_gate_db: float | None = None
     # The noise floor is the lowest frame level over this much past audio (minimum statistics).
@@ -73,8 +83,12 @@ class EngineConfig:
             band_hz=(300.0, 4000.0),
             likelihood="exp",
             likelihood_temperature=0.1,
-            localize_from="posterior",
-            activity_gate_db=6.0,
+            localize_from="xcorr",
+            tracker=True,
+            tracker_temperature=1.0,
+            tracker_speed_step_dps=20.0,
+            activity_gate_db=0.0,
+            activity_ramp_db=12.0,
             source_distance_m=None,
             mode="best",
         )
@@ -132,6 +146,12 @@ class EngineConfig:
             problems.append("likelihood_temperature must be positive")
         if not 0 < self.phat_beta <= 1:
             problems.append("phat_beta must be in (0, 1]")
+        if self.tracker_temperature <= 0 or self.tracker_sigma_deg <= 0:
+            problems.append("tracker_temperature and tracker_sigma_deg must be positive")
+        if self.tracker_max_speed_dps < 0 or self.tracker_speed_step_dps < 0:
+            problems.append("tracker speeds must be >= 0")
+        if not 0 <= self.tracker_switch_prob < 0.5 or not 0 <= self.tracker_floor < 1:
+            problems.append("tracker_switch_prob must be in [0, 0.5), tracker_floor in [0, 1)")
         if self.noise_window_s <= 0:
             problems.append("noise_window_s must be positive")
         if self.activity_ramp_db < 0:
@@ -201,7 +221,7 @@ class EngineConfig:
             "weighting": ("none", "phat"),
             "subwindow_combine": ("product", "average"),
             "likelihood": ("clip", "exp"),
-            "localize_from": ("argmax", "posterior"),
+            "localize_from": ("argmax", "posterior", "xcorr"),
         }
         for name, allowed in choices.items():
             if getattr(config, name) not in allowed:

@@ -15,6 +15,7 @@ from sslviz.framing import Framer
 from sslviz.geometry import ArrayGeometry
 from sslviz.localization import GridLocalizer
 from sslviz.result import ACCEPTED, HELD_INACTIVE, NOT_CHECKED, FrameBatch
+from sslviz.tracker import AzimuthTracker
 
 CHUNK_FRAMES = 64
 
@@ -60,6 +61,16 @@ class Engine:
         self.localizer = GridLocalizer(
             geometry, fs, c, config.azimuth_step_deg, config.source_distance_m, self.lags_samples
         )
+        self.tracker = AzimuthTracker(
+            self.localizer.azimuth_grid_deg.size,
+            config.azimuth_step_deg,
+            config.hop_samples / fs,
+            config.tracker_sigma_deg,
+            config.tracker_max_speed_dps,
+            config.tracker_speed_step_dps,
+            config.tracker_switch_prob,
+            config.tracker_floor,
+        )
         self._uniform = self.valid / self.valid.sum(axis=1, keepdims=True)
         self.reset()
 
@@ -68,6 +79,7 @@ class Engine:
         self.framer.reset()
         self.gate.reset()
         self.bayes.reset()
+        self.tracker.reset()
         self._held_delays = np.full(self.geometry.n_pairs, np.nan)
         self._held_posterior = np.zeros_like(self._uniform)
 
@@ -91,7 +103,7 @@ class Engine:
         frame_index = np.arange(first, first + n_frames, dtype=np.int64)
         center = self.framer.center_sample(frame_index)
         level_db = frame_level_db(frames)
-        active, _weight, _ = self.gate.process(level_db)
+        active, weight, _ = self.gate.process(level_db)
 
         corr = self.correlator.correlate(frames)  # (F, P, K, D)
         xcorr = corr.mean(axis=2)
@@ -130,16 +142,33 @@ class Engine:
             self._held_posterior = held_post[-1].copy()
 
         has_set = ~np.isnan(selected[:, 0])
-        if cfg.localize_from == "posterior":
+        if cfg.localize_from == "xcorr":
+            # This frame's correlations, whatever the post-filter said: the tracker weighs them.
+            loc = self.localizer.from_posteriors(xcorr)
+            has_set = np.ones(n_frames, dtype=bool) if cfg.tracker else active
+        elif cfg.localize_from == "posterior":
             loc = self.localizer.from_posteriors(held_post)
         else:
             loc = self.localizer.from_delays(np.nan_to_num(selected))
         if not has_set.all():
             loc[~has_set] = 0.0
-        azimuth, confidence = self.localizer.peak(loc)
+        peak = loc.max(axis=1, keepdims=True)
+        if cfg.tracker:
+            if cfg.localize_from == "xcorr":
+                # Sum over pairs of the correlation at t_p(theta), tempered: log of a product
+                # of per-pair likelihoods exp(rho_p / T).
+                log_evidence = loc * (self.geometry.n_pairs / cfg.tracker_temperature)
+            else:
+                ratio = loc / np.where(peak > 0, peak, 1.0)
+                log_evidence = np.log(np.maximum(ratio, 1e-6)) / cfg.tracker_temperature
+            track_weight = np.where(has_set & active, weight, 0.0)
+            track_post, has_set = self.tracker.run(log_evidence, track_weight)
+            azimuth, confidence = self.localizer.peak(track_post)
+        else:
+            track_post = np.zeros_like(loc)
+            azimuth, confidence = self.localizer.peak(loc)
         azimuth = np.where(has_set, azimuth, np.nan)
         confidence = np.where(has_set & active, confidence, 0.0)
-        peak = loc.max(axis=1, keepdims=True)
         loc = loc / np.where(peak > 0, peak, 1.0)
         if not cfg.use_post_filter:
             reason[active] = NOT_CHECKED
@@ -167,6 +196,7 @@ class Engine:
             level_db=level_db,
             azimuth_grid_deg=self.localizer.azimuth_grid_deg,
             localization_likelihood=loc,
+            tracker_posterior=track_post,
             azimuth_deg=azimuth,
             confidence=confidence,
         )

@@ -50,6 +50,14 @@ class FrameResult:
     localization_likelihood: np.ndarray  # (A,) L(theta) (eq. 7), scaled to max 1
     azimuth_deg: float  # in (-180, 180]; NaN when there is no estimate
     confidence: float  # in [0, 1]; 0 when there is no estimate
+    # (A,) azimuth tracker posterior (best mode), sums to 1; all 0 when the tracker is off.
+    tracker_posterior: np.ndarray = None  # type: ignore[assignment]
+
+    def __post_init__(self) -> None:
+        if self.tracker_posterior is None:
+            object.__setattr__(
+                self, "tracker_posterior", np.zeros_like(self.localization_likelihood)
+            )
 
 
 # Fields that do not vary across frames: stored once in the batch.
@@ -83,6 +91,13 @@ class FrameBatch:
     localization_likelihood: np.ndarray  # (F, A)
     azimuth_deg: np.ndarray  # (F,)
     confidence: np.ndarray  # (F,)
+    tracker_posterior: np.ndarray = None  # type: ignore[assignment]  # (F, A); zeros if absent
+
+    def __post_init__(self) -> None:
+        if self.tracker_posterior is None:
+            object.__setattr__(
+                self, "tracker_posterior", np.zeros_like(self.localization_likelihood)
+            )
 
     def __len__(self) -> int:
         return int(self.frame_index.shape[0])

@@ -10,6 +10,8 @@ from sslviz.activity import INITIAL_FLOOR_DB, ActivityGate
 from sslviz.config import EngineConfig
 from sslviz.correlation import SubwindowCorrelator, lag_states
 from sslviz.framing import Framer
+from sslviz.localization import angular_error_deg, wrap_deg
+from sslviz.tracker import AzimuthTracker
 
 
 @pytest.mark.parametrize("beta", [0.5, 0.7, 1.0])
@@ -65,3 +67,57 @@ def test_noise_floor_is_a_sliding_minimum_and_split_invariant() -> None:
     gate.reset()
     parts = [gate.process(level[a:b]) for a, b in ((0, 1), (1, 77), (77, 77), (77, 500))]
     np.testing.assert_array_equal(np.concatenate([p[2] for p in parts]), floor)
+
+
+def _bump(center_deg: np.ndarray, width_deg: float = 8.0) -> np.ndarray:
+    """``(F, 360)`` log evidence: a Gaussian bump (height 1) at each frame's azimuth."""
+    grid = 180.0 - np.arange(360)[::-1]
+    d = wrap_deg(grid[None, :] - np.asarray(center_deg)[:, None])
+    return np.exp(-0.5 * (d / width_deg) ** 2)
+
+
+def _tracker(**kw: float) -> AzimuthTracker:
+    args = dict(sigma_deg=0.5, max_speed_dps=60.0, speed_step_dps=20.0, switch_prob=0.002)
+    args.update(kw)
+    return AzimuthTracker(360, 1.0, 256 / 16000, floor=1e-4, **args)
+
+
+def test_tracker_settles_on_a_static_source_and_ignores_one_outlier() -> None:
+    centre = np.full(200, 40.0)
+    centre[120] = -100.0  # one frame of strong evidence elsewhere
+    post, seen = _tracker().run(3.0 * _bump(centre), np.ones(200))
+    grid = 180.0 - np.arange(360)[::-1]
+    est = grid[np.argmax(post, axis=1)]
+    assert seen.all()
+    np.testing.assert_allclose(post.sum(axis=1), 1.0)
+    assert np.all(angular_error_deg(est[10:], 40.0) <= 1.0)
+
+
+@pytest.mark.parametrize("speed", [-45.0, 30.0])
+def test_tracker_follows_a_constant_speed_without_lag(speed: float) -> None:
+    t = np.arange(400) * 256 / 16000
+    truth = wrap_deg(-20.0 + speed * t)
+    post, _ = _tracker().run(3.0 * _bump(truth), np.ones(400))
+    grid = 180.0 - np.arange(360)[::-1]
+    est = grid[np.argmax(post, axis=1)]
+    signed = wrap_deg(est[100:] - truth[100:])
+    # A random walk would trail by a few degrees at this speed; the speed states do not.
+    assert abs(np.mean(signed)) < 1.0
+    assert np.all(np.abs(signed) <= 2.0)
+
+
+def test_tracker_predicts_through_silence_and_waits_for_evidence() -> None:
+    tracker = _tracker()
+    post, seen = tracker.run(np.zeros((5, 360)), np.zeros(5))
+    assert not seen.any()
+    np.testing.assert_allclose(post, 1.0 / 360)
+    t = np.arange(200) * 256 / 16000
+    truth = wrap_deg(10.0 + 40.0 * t)
+    weight = np.ones(200)
+    weight[120:160] = 0.0  # a pause: prediction only
+    post, seen = tracker.run(3.0 * _bump(truth), weight)
+    assert seen.all()
+    grid = 180.0 - np.arange(360)[::-1]
+    est = grid[np.argmax(post, axis=1)]
+    # Through the pause the estimate keeps moving with the source.
+    assert np.all(angular_error_deg(est[100:], truth[100:]) <= 3.0)

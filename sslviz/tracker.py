@@ -1,0 +1,94 @@
+"""Azimuth tracker: a grid Bayes filter over (speed, azimuth), on top of the per-frame L(theta).
+
+This stage is not in the paper. The paper filters each pair's delay on its own and then maps
+the delays to an azimuth; here the evidence of all pairs is first combined per frame into
+L(theta) (see :class:`sslviz.localization.GridLocalizer`) and then filtered over time in azimuth,
+where the pairs' evidence is consistent by construction. The state is a joint distribution over
+azimuth (the localization grid) and angular speed (a few constant-speed hypotheses), so a moving
+source is followed without the lag a random-walk model has:
+
+- prediction: each speed slice moves by ``speed * dt`` and is blurred by a Gaussian of
+  ``sigma_deg`` (one circular convolution, done in the Fourier domain); with probability
+  ``switch_prob`` the speed changes to any other; every state keeps at least ``floor / states``,
+  so a wrong lock can be left again quickly;
+- update: times ``exp(weight * log_evidence)``; a frame of weight 0 (silence) is prediction only.
+
+Shapes: V speeds, A azimuths, F frames.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.fft
+
+
+class AzimuthTracker:
+    """Joint (speed, azimuth) grid filter; the azimuth grid is circular with ``step_deg`` bins."""
+
+    def __init__(
+        self,
+        n_azimuths: int,
+        step_deg: float,
+        frame_dt_s: float,
+        sigma_deg: float,
+        max_speed_dps: float,
+        speed_step_dps: float,
+        switch_prob: float,
+        floor: float,
+    ) -> None:
+        n_side = int(round(max_speed_dps / speed_step_dps)) if speed_step_dps > 0 else 0
+        self.speeds_dps = np.arange(-n_side, n_side + 1) * speed_step_dps  # (V,)
+        n_speeds = self.speeds_dps.size
+        self.n_azimuths = n_azimuths
+        # Fourier-domain kernel of "move by speed * dt, then blur": a phase ramp times the
+        # transform of a (periodized) Gaussian, one row per speed.
+        k = np.arange(n_azimuths // 2 + 1)
+        shift_bins = self.speeds_dps * frame_dt_s / step_deg
+        sigma_bins = sigma_deg / step_deg
+        blur = np.exp(-2.0 * (np.pi * k / n_azimuths * sigma_bins) ** 2)
+        ramp = np.exp(-2j * np.pi * k[None, :] * shift_bins[:, None] / n_azimuths)
+        # Speed switching: stay with 1 - p, go to each other speed with p / (V - 1). The stay
+        # factor is folded into the kernel; the rest is added back as a sum over speeds.
+        other = switch_prob / max(n_speeds - 1, 1) if n_speeds > 1 else 0.0
+        stay = 1.0 - switch_prob if n_speeds > 1 else 1.0
+        self._kernel = stay * (1.0 - other / stay) * blur[None, :] * ramp  # (V, A/2 + 1)
+        self._spread = other / (stay - other) if n_speeds > 1 else 0.0
+        self._floor = floor / (n_speeds * n_azimuths)
+        self.reset()
+
+    def reset(self) -> None:
+        n = self.speeds_dps.size * self.n_azimuths
+        self.state = np.full((self.speeds_dps.size, self.n_azimuths), 1.0 / n)
+        self.has_evidence = False
+
+    def run(self, log_evidence: np.ndarray, weight: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Step through F frames: ``log_evidence`` ``(F, A)``, ``weight`` ``(F,)`` in [0, 1].
+
+        Returns ``(posterior, has_evidence)``: ``(F, A)`` the azimuth marginal (sums to 1) and
+        ``(F,)`` whether any frame so far (this call or before) carried evidence.
+        """
+        n_frames = log_evidence.shape[0]
+        w = np.asarray(weight, dtype=np.float64)
+        # Element-wise over frames, so the same whatever the block split.
+        like = np.exp(w[:, None] * (log_evidence - log_evidence.max(axis=1, keepdims=True)))
+        out = np.empty((n_frames, self.n_azimuths))
+        seen = np.logical_or.accumulate(w > 0) | self.has_evidence
+        state, kernel, spread, floor = self.state, self._kernel, self._spread, self._floor
+        n_az = self.n_azimuths
+        for f in range(n_frames):
+            spec = scipy.fft.rfft(state, axis=1)
+            spec *= kernel
+            if spread:
+                spec += spread * spec.sum(axis=0)
+            prior = scipy.fft.irfft(spec, n=n_az, axis=1)
+            # The floor also removes the small negative ripple of the fractional shifts.
+            np.maximum(prior, floor, out=prior)
+            if w[f] > 0:
+                prior *= like[f]
+            prior /= prior.sum()
+            state = prior
+            np.sum(state, axis=0, out=out[f])
+        self.state = state
+        if n_frames:
+            self.has_evidence = bool(seen[-1])
+        return out, seen
