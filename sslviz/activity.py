@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 
 SILENCE_DB = -200.0
-# Until a whole window has been seen the floor is at most this (about the self-noise of a quiet
-# mic at 16 bits): a stream that starts with speech must not take the speech for noise.
-INITIAL_FLOOR_DB = -70.0
+# Until a whole window has been seen, the floor is the lowest level so far minus this margin, so
+# a stream that starts with speech (and has no quieter frame yet) still gives estimates.
+WARMUP_MARGIN_DB = 1.0
 
 
 def frame_level_db(frames: np.ndarray) -> np.ndarray:
@@ -23,9 +23,9 @@ class ActivityGate:
     The floor is the lowest frame level over the last ``window_frames`` frames (minimum
     statistics): it needs no look-ahead, so it runs the same live and in replay, and it follows a
     rising noise level within one window. Speech has pauses well within a window of 1.5 s, so
-    speech itself does not lift the floor. During the first window the floor is at most
-    :data:`INITIAL_FLOOR_DB`, since a stream may start with speech. ``gate_db=None`` passes every
-    frame that is not digital silence (paper mode).
+    speech itself does not lift the floor. During the first window the floor is the lowest level
+    so far, :data:`WARMUP_MARGIN_DB` lower (a stream may start with speech). ``gate_db=None``
+    passes every frame that is not digital silence (paper mode).
 
     Besides the pass/fail decision, :meth:`process` gives each frame a weight in [0, 1] that ramps
     from 0 at ``floor + gate_db`` to 1 at ``floor + gate_db + ramp_db``: how much a frame's
@@ -56,13 +56,13 @@ class ActivityGate:
         buf = np.concatenate([np.full(w - 1 - self._history.size, np.inf), self._history, level_db])
         floor = np.lib.stride_tricks.sliding_window_view(buf, w).min(axis=1)
         warming = self._seen + np.arange(level_db.size) < w - 1
-        floor[warming] = np.minimum(floor[warming], INITIAL_FLOOR_DB)
+        floor[warming] -= WARMUP_MARGIN_DB
         self._seen += level_db.size
         self._history = buf[buf.size - (w - 1) :][np.isfinite(buf[buf.size - (w - 1) :])]
         margin = level_db - floor - self.gate_db
-        active = margin > 0.0
+        active = (margin > 0.0) & (level_db > SILENCE_DB)
         if self.ramp_db > 0:
-            weight = np.clip(margin / self.ramp_db, 0.0, 1.0)
+            weight = np.where(active, np.clip(margin / self.ramp_db, 0.0, 1.0), 0.0)
         else:
             weight = active.astype(np.float64)
         return active, weight, floor

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from conftest import delayed_noise
 
-from sslviz.activity import INITIAL_FLOOR_DB, ActivityGate
+from sslviz.activity import WARMUP_MARGIN_DB, ActivityGate
 from sslviz.config import EngineConfig
 from sslviz.correlation import SubwindowCorrelator, lag_states
 from sslviz.framing import Framer
@@ -56,13 +56,13 @@ def test_noise_floor_is_a_sliding_minimum_and_split_invariant() -> None:
     level[300:420] += 25  # a loud stretch longer than the window becomes the new floor
     gate = ActivityGate(6.0, window_frames=50, ramp_db=10.0)
     active, weight, floor = gate.process(level)
-    # Warm-up: the floor is capped at the initial floor until a whole window was seen.
-    assert np.all(floor[:49] <= INITIAL_FLOOR_DB)
+    # Warm-up: the lowest level so far, a little lower, until a whole window was seen.
+    np.testing.assert_array_equal(floor[:49], np.minimum.accumulate(level[:49]) - WARMUP_MARGIN_DB)
     for f in range(49, 500):
         assert floor[f] == level[f - 49 : f + 1].min()
     assert np.all(active[200:240] & (weight[200:240] > 0.5))
     assert active[300:349].all() and not active[380:420].any()
-    assert active[:49].all() and active[49:200].mean() < 0.01
+    assert active[49:200].mean() < 0.01
     assert np.all((weight >= 0) & (weight <= 1))
     gate.reset()
     parts = [gate.process(level[a:b]) for a, b in ((0, 1), (1, 77), (77, 77), (77, 500))]
