@@ -68,6 +68,7 @@ ABLATION: tuple[tuple[str, dict[str, Any]], ...] = (
             "activity_ramp_db": 12.0,
         },
     ),
+    ("+ onset weighting (direct-path emphasis)", {"onset_alpha": 0.5}),
 )
 
 

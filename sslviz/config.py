@@ -37,6 +37,10 @@ class EngineConfig:
     phat_beta: float = 1.0
     band_hz: tuple[float, float] | None = None
     subwindow_combine: Literal["product", "average"] = "product"
+    # Onset weighting: bin weight 1 - alpha * recent power / power (0: off); recent power decays
+    # by onset_decay per frame.
+    onset_alpha: float = 0.0
+    onset_decay: float = 0.7
     likelihood: Literal["clip", "exp"] = "clip"
     likelihood_temperature: float = 1.0
     likelihood_floor: float = 1e-3
@@ -79,6 +83,7 @@ class EngineConfig:
             lag_step_samples=0.25,
             weighting="phat",
             phat_beta=0.7,
+            onset_alpha=0.5,
             subwindow_combine="average",
             band_hz=(300.0, 4000.0),
             likelihood="exp",
@@ -152,6 +157,8 @@ class EngineConfig:
             problems.append("tracker speeds must be >= 0")
         if not 0 <= self.tracker_switch_prob < 0.5 or not 0 <= self.tracker_floor < 1:
             problems.append("tracker_switch_prob must be in [0, 0.5), tracker_floor in [0, 1)")
+        if not 0 <= self.onset_alpha <= 1 or not 0 <= self.onset_decay < 1:
+            problems.append("onset_alpha must be in [0, 1], onset_decay in [0, 1)")
         if self.noise_window_s <= 0:
             problems.append("noise_window_s must be positive")
         if self.activity_ramp_db < 0:

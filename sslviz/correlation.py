@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.fft
+import scipy.signal
 
 from sslviz.config import EngineConfig
 
@@ -75,7 +76,18 @@ class SubwindowCorrelator:
         if self.nfft % 2 == 0:
             twin[-1] = 1.0
         self._twin_band = twin * self._phat_weight
+        # Onset weighting (direct-path emphasis): a bin counts in proportion to how much of its
+        # power is new, 1 - alpha * (recent power) / (power now). Reverberation is old power, so
+        # this keeps the direct sound at onsets and drops the tails, where the diffuse field's
+        # zero-lag coherence pulls the delays towards 0.
+        self.onset_alpha = config.onset_alpha
+        self.onset_decay = config.onset_decay
         self.average = config.subwindow_combine == "average"
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the recent power (the onset weighting's only state)."""
+        self._recent: np.ndarray | None = None
 
     def correlate(self, frames: np.ndarray) -> np.ndarray:
         """``(F, mics, frame)`` frames -> ``(F, P, K, D)`` normalized correlation in [-1, 1].
@@ -107,7 +119,10 @@ class SubwindowCorrelator:
         if self.average:
             cross = cross.sum(axis=2, keepdims=True) / n_k
         scale = self._scale
-        if self.phat and self.beta == 1.0:
+        onset = self._onset_weights(spectra) if self.onset_alpha else None
+        if onset is not None:
+            cross *= onset[:, None, None, :]
+        if self.phat and self.beta == 1.0 and onset is None:
             power = cross.real * cross.real + cross.imag * cross.imag
             # Bins with no energy carry no phase information: weight them zero, not 1/eps.
             cross *= np.where(power > 1e-30, 1.0 / np.sqrt(np.maximum(power, 1e-30)), 0.0)
@@ -120,6 +135,10 @@ class SubwindowCorrelator:
             # What is left of each bin's magnitude, |cross|^(1 - beta): their sum over the whole
             # spectrum is the peak of a pure delay, so dividing by it scales that peak to 1.
             left = np.where(live, power ** (0.5 - 0.5 * self.beta), 0.0)
+            if onset is not None:
+                # The onset weight is already in cross (and so in power): take it out of what is
+                # left of the magnitude, keep it once as a weight.
+                left = left / np.maximum(onset, 1e-12)[:, None, None, :] ** (1.0 - self.beta)
             total = np.einsum("...b,b->...", left, self._twin_band)
             scale = self.nfft / np.maximum(total, 1e-30)[..., None].astype(np.float64)
         elif self._band_limited:
@@ -133,6 +152,28 @@ class SubwindowCorrelator:
             corr = self._interpolate(corr)
         corr *= scale
         return np.clip(corr, -1.0, 1.0, out=corr)
+
+    def _onset_weights(self, spectra: np.ndarray) -> np.ndarray:
+        """``(F, mics, K, bins)`` spectra -> ``(F, bins)`` onset weights in [0, 1].
+
+        ``recent`` is the power of the previous frames, smoothed with ``decay`` per frame; it is
+        carried across calls, so the weights do not depend on how the stream was split.
+        """
+        power = np.einsum("fmkb,fmkb->fb", spectra.real, spectra.real) + np.einsum(
+            "fmkb,fmkb->fb", spectra.imag, spectra.imag
+        )
+        power = power.astype(np.float64) / (spectra.shape[1] * spectra.shape[2])
+        a = self.onset_decay
+        prev = np.zeros(power.shape[1]) if self._recent is None else self._recent
+        # smoothed[f] = a * smoothed[f - 1] + (1 - a) * power[f], as a first-order IIR filter whose
+        # state carries over between calls (same arithmetic whatever the split).
+        smoothed, _ = scipy.signal.lfilter([1.0 - a], [1.0, -a], power, axis=0, zi=a * prev[None])
+        recent = np.concatenate([prev[None], smoothed[:-1]])  # the power before each frame
+        if power.shape[0]:
+            self._recent = smoothed[-1]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            weight = 1.0 - self.onset_alpha * recent / power
+        return np.clip(np.nan_to_num(weight, nan=0.0), 0.0, 1.0).astype(np.float32)
 
     def _interpolate(self, coarse: np.ndarray) -> np.ndarray:
         """``(..., 2H + 1)`` values at whole lags -> ``(..., D)`` at the fine lag states."""

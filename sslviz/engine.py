@@ -79,6 +79,7 @@ class Engine:
         self.framer.reset()
         self.gate.reset()
         self.bayes.reset()
+        self.correlator.reset()
         self.tracker.reset()
         self._held_delays = np.full(self.geometry.n_pairs, np.nan)
         self._held_posterior = np.zeros_like(self._uniform)

@@ -121,3 +121,26 @@ def test_tracker_predicts_through_silence_and_waits_for_evidence() -> None:
     est = grid[np.argmax(post, axis=1)]
     # Through the pause the estimate keeps moving with the source.
     assert np.all(angular_error_deg(est[100:], truth[100:]) <= 3.0)
+
+
+def test_onset_weights_keep_onsets_and_drop_decaying_tails() -> None:
+    # White noise that starts at sample 4000 and then decays like a reverberant tail.
+    rng = np.random.default_rng(8)
+    n = 16000
+    env = np.where(np.arange(n) >= 4000, np.exp(-(np.arange(n) - 4000) / 1600.0), 0.0)
+    x = (rng.standard_normal(n) * env + 1e-4 * rng.standard_normal(n))[:, None].repeat(2, axis=1)
+    config = EngineConfig(weighting="phat", subwindow_combine="average", onset_alpha=1.0)
+    correlator = SubwindowCorrelator(config, ((0, 1),), lag_states(5, 1.0))
+    frames, _ = Framer(512, 256, 2).push(x)
+    spectra = np.fft.rfft(frames[:, :, None, :256], n=correlator.nfft, axis=-1)
+    weight = correlator._onset_weights(spectra.astype(np.complex64))
+    onset = 4000 // 256  # first frame whose (first) sub-window reaches into the burst
+    assert weight[onset : onset + 2].mean() > 0.8
+    assert weight[onset + 8 :].mean() < 0.1  # the tail: its power is all old
+    # Split invariance: the recent power is carried across calls.
+    correlator.reset()
+    parts = [
+        correlator._onset_weights(spectra[a:b].astype(np.complex64))
+        for a, b in ((0, 7), (7, 30), (30, None))
+    ]
+    np.testing.assert_array_equal(np.concatenate(parts), weight)
