@@ -62,6 +62,12 @@ def build_parser() -> argparse.ArgumentParser:
     live.add_argument("--no-record", action="store_true", help="do not write the session WAV")
     live.add_argument("--csv", type=Path, metavar="OUT.csv", help="write one row per frame")
     live.add_argument("--block", type=int, default=256, help="capture block, samples")
+    live.add_argument(
+        "--latency",
+        default="high",
+        metavar="low|high|SECONDS",
+        help="PortAudio input latency (driver buffer): low, high (default, most robust) or seconds",
+    )
     _add_rerun_args(live)
 
     sub.add_parser("devices", help="list audio input devices")
@@ -318,19 +324,21 @@ def open_rerun(
     stage_variants: Sequence[str] = (),
     live_heatmap_every: int | None = None,
     buffer_frames: int = 0,
+    live: bool = False,
 ):  # noqa: ANN201 - (rr.RecordingStream, RerunSink); rerun is imported lazily
     """The recording the Rerun flags ask for (default blueprint) and its main sink, statics logged.
 
     Shared by replay and live so both honour ``--save --connect --url --serve --headless
-    --stdout`` the same way.
+    --stdout`` the same way. ``live``: the blueprint gets the Live tab and ``--save`` writes
+    no RRD footer (its per-chunk metadata would grow in memory for the whole session).
     """
     from sslviz.sinks.blueprint import default_blueprint
     from sslviz.sinks.rerun_sink import RerunSink, recording_from_args
 
     blueprint = default_blueprint(
-        geometry, with_truth=truth_fn is not None, stage_variants=list(stage_variants)
+        geometry, with_truth=truth_fn is not None, stage_variants=list(stage_variants), live=live
     )
-    rec = recording_from_args(args, blueprint, recording_name=recording_name)
+    rec = recording_from_args(args, blueprint, recording_name=recording_name, write_footer=not live)
     sink = RerunSink(
         rec,
         geometry,

@@ -1,0 +1,699 @@
+"""``sslviz live``: localize a USB mic array as it captures, recording the session as it goes.
+
+Threads and data flow::
+
+    PortAudio thread   callback: copy the block into a free ring slot, queue the slot index
+                       (sslviz.sources.device.DeviceCapture; never allocates, logs or blocks)
+    main thread        take blocks -> WAV recorder (every block, as captured)
+                                   -> staging buffer -> every BATCH_FRAMES hops of audio:
+                                      Pipeline.feed (mic channels, resample to 16 kHz, engine)
+                                      -> sinks (summary collector, CSV, Rerun)
+                                   -> status line, latency, overflow/drop accounting
+
+Batching: the engine and the sinks run once per ``BATCH_FRAMES`` = 8 hops (8 x 256 samples at
+16 kHz = 128 ms of audio, about 8 frames; the engine makes 62.5 frames/s), so Rerun receives
+one ``send_columns`` per entity every 128 ms (about 8 batches/s) instead of one log per frame.
+A frame therefore waits up to 128 ms in the staging buffer: that is the batching interval
+that the latency figures include.
+
+Latency of a frame: from ``time.monotonic()`` stamped in the callback on the arrival of the
+block holding the frame's last input sample, to the moment every sink has taken the frame.
+
+Replay equivalence: blocks go to the WAV and, converted exactly (int16 / 32768, as libsndfile
+reads them back), to the same :class:`~sslviz.pipeline.Pipeline` that replay uses. The engine
+and the resampler are bit-exact for any block split, so ``sslviz replay`` of the recording gives
+the live session's estimates frame for frame. Blocks lost in the ring (dropped) are replaced
+by zeros in both, so time stays aligned with the device clock.
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import contextlib
+import datetime as dt
+import math
+import os
+import signal
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, TextIO
+
+import numpy as np
+
+from sslviz.arrayfile import DEFAULT_PRESET, RecordingMeta, load_array, write_sidecar
+from sslviz.config import EngineConfig
+from sslviz.errors import SslvizError
+from sslviz.geometry import ArrayGeometry
+from sslviz.pipeline import Pipeline, Sink
+from sslviz.result import FrameBatch
+
+BATCH_FRAMES = 8  # hops of audio per engine call / Rerun batch: 8 x 16 ms = 128 ms
+STALL_S = 2.0  # no block for this long: the device is gone
+STATUS_EVERY_S = 0.25
+RRD_FLUSH_EVERY_S = 1.0  # the .rrd on disk is at most this stale (plus Rerun's own batching)
+WAV_HEADER_EVERY_S = 0.5  # the WAV header on disk is at most this stale
+LIVE_HEATMAP_EVERY = 64  # frames (~1 s) between rolling posterior-heatmap images
+QUEUE_S = 4.0  # seconds of audio the capture ring holds before blocks are dropped
+DEAD_DBFS = -80.0  # a channel below this level is shown as dead in the status line
+MAX_AUDIO_ASSET_S = 600.0  # longer sessions are not embedded in the .rrd as audio
+
+EXIT_OK = 0
+EXIT_DEVICE_LOST = 1
+
+
+# --------------------------------------------------------------------------------------------
+# Status line
+
+
+@dataclass
+class Status:
+    """What the status line shows."""
+
+    elapsed_s: float = 0.0
+    azimuth_deg: float = math.nan
+    confidence: float = 0.0
+    level_dbfs: np.ndarray | None = None  # (n_channels,)
+    mic_channels: tuple[int, ...] = ()
+    overflows: int = 0
+    dropped: int = 0
+    latency_ms: float = math.nan
+
+
+def format_status(s: Status) -> str:
+    """One line: ``12.3 s  az +45°  conf 0.82  in dBFS -32 -31 -99! ...  ovf 0  drop 0  lat 95 ms``.
+
+    Mic channels below :data:`DEAD_DBFS` get a ``!`` (a dead or unplugged mic shows at once);
+    channels the array does not use are shown in parentheses.
+    """
+    az = f"{s.azimuth_deg:+4.0f}°" if math.isfinite(s.azimuth_deg) else "  --"
+    levels = ""
+    if s.level_dbfs is not None:
+        parts = []
+        for c, v in enumerate(np.asarray(s.level_dbfs, dtype=np.float64)):
+            text = f"{max(v, -99.0):.0f}" if math.isfinite(v) else "-99"
+            if c in s.mic_channels:
+                parts.append(text + ("!" if not v > DEAD_DBFS else ""))
+            else:
+                parts.append(f"({text})")
+        levels = "  in dBFS " + " ".join(parts)
+    lat = f"{s.latency_ms:.0f} ms" if math.isfinite(s.latency_ms) else "--"
+    return (
+        f"{s.elapsed_s:7.1f} s  az {az}  conf {s.confidence:.2f}{levels}"
+        f"  ovf {s.overflows}  drop {s.dropped}  lat {lat}"
+    )
+
+
+class StatusLine:
+    """Rewrites one line of ``stream`` with ``\\r``; on a TTY only, or with SSLVIZ_STATUS=1."""
+
+    def __init__(self, stream: TextIO = sys.stderr, enabled: bool | None = None) -> None:
+        self.stream = stream
+        if enabled is None:
+            forced = os.environ.get("SSLVIZ_STATUS", "")
+            try:
+                tty = stream.isatty()
+            except (AttributeError, ValueError):
+                tty = False
+            enabled = tty or forced not in ("", "0")
+        self.enabled = enabled
+        self._tty = enabled and stream.isatty()
+        self._shown = False
+
+    def show(self, status: Status) -> None:
+        if not self.enabled:
+            return
+        line = format_status(status)
+        # \033[K clears what a longer previous line left behind (terminals only).
+        self.stream.write("\r" + line + ("\033[K" if self._tty else ""))
+        self.stream.flush()
+        self._shown = True
+
+    def end(self) -> None:
+        """Move off the status line so following output starts on a fresh line."""
+        if self._shown:
+            self.stream.write("\n")
+            self.stream.flush()
+            self._shown = False
+
+
+# --------------------------------------------------------------------------------------------
+# Sinks used only here
+
+
+class _Tracker:
+    """Sink that keeps the few things the status line and the summary need."""
+
+    def __init__(self) -> None:
+        self.frames = 0
+        self.azimuth_deg = math.nan
+        self.confidence = 0.0
+        self.last_frame = -1
+        self.last_center = 0
+
+    def write(self, batch: FrameBatch) -> None:
+        self.frames += len(batch)
+        self.azimuth_deg = float(batch.azimuth_deg[-1])
+        self.confidence = float(batch.confidence[-1])
+        self.last_frame = int(batch.frame_index[-1])
+        self.last_center = int(batch.center_sample[-1])
+
+    def close(self) -> None:
+        pass
+
+
+# --------------------------------------------------------------------------------------------
+# The session
+
+
+@dataclass
+class _Setup:
+    """Everything decided before capture starts."""
+
+    choice: Any  # sslviz.sources.device.DeviceChoice
+    geometry: ArrayGeometry
+    config: EngineConfig
+
+
+def _choose(args: argparse.Namespace) -> _Setup:
+    """Device, array, rate and format from the flags (see the module docs of sources.device)."""
+    from sslviz.cli import resolve_engine
+    from sslviz.sources import device as dev
+
+    devices = dev.list_input_devices()
+    if not devices:
+        raise SslvizError("no audio input device found (is the array plugged in?)")
+    flagged = load_array(args.array) if args.array else None
+    need = flagged.n_input_channels if flagged is not None else None
+    preset: str | None = None
+    if args.device is not None:
+        device = dev.find_device(str(args.device), devices, need)
+        if flagged is None and device.preset is not None:
+            preset = device.preset
+    else:
+        device = dev.auto_device(devices, flagged.name if flagged is not None else None)
+        if device is not None:
+            preset = device.preset if flagged is None else None
+            print(
+                f"sslviz: no --device: picked {device.describe()}, whose name matches preset "
+                f"{device.preset}",
+                file=sys.stderr,
+            )
+        else:
+            device = dev.default_device(devices)
+    if flagged is not None:
+        geometry = flagged
+    elif preset is not None:
+        geometry = load_array(preset)
+    else:
+        geometry = load_array(DEFAULT_PRESET)
+        print(
+            f"sslviz: no --array and {device.name!r} matches no preset: using {DEFAULT_PRESET} "
+            f"(choose with --array; see sslviz presets)",
+            file=sys.stderr,
+        )
+    _, config = resolve_engine(args, RecordingMeta(array=geometry))
+
+    channels = geometry.n_input_channels
+    dev.check_channels(device, channels, geometry.name, devices)
+    if args.rate is not None and args.rate <= 0:
+        raise SslvizError(f"--rate must be a positive number of Hz, got {args.rate}")
+    rate = int(args.rate) if args.rate is not None else device.default_rate_hz
+    dtype = dev.choose_format(device, channels, rate, devices)
+    if args.block <= 0:
+        raise SslvizError(f"--block must be a positive number of samples, got {args.block}")
+    if args.duration is not None and not args.duration > 0:
+        raise SslvizError(f"--duration must be a positive number of seconds, got {args.duration}")
+    choice = dev.DeviceChoice(
+        device=device,
+        preset=preset,
+        rate_hz=rate,
+        channels=channels,
+        dtype=dtype,
+        latency=dev.parse_latency(getattr(args, "latency", None)),
+    )
+    return _Setup(choice=choice, geometry=geometry, config=config)
+
+
+class _Stop:
+    """SIGINT/SIGTERM ask for a clean stop; a second SIGINT interrupts at once."""
+
+    def __init__(self) -> None:
+        self.reason: str | None = None
+        self._saved: dict[int, Any] = {}
+
+    def install(self) -> None:
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            # Not the main thread (ValueError): rely on --duration / KeyboardInterrupt.
+            with contextlib.suppress(ValueError):
+                self._saved[sig] = signal.signal(sig, self._handle)
+
+    def restore(self) -> None:
+        for sig, handler in self._saved.items():
+            signal.signal(sig, handler)
+        self._saved.clear()
+
+    def _handle(self, signum: int, frame: Any) -> None:
+        if self.reason is not None and signum == signal.SIGINT:
+            raise KeyboardInterrupt
+        self.reason = "interrupted (Ctrl+C)" if signum == signal.SIGINT else "terminated (SIGTERM)"
+
+
+class LiveSession:
+    """One ``sslviz live`` run; :meth:`run` returns the exit status."""
+
+    def __init__(self, args: argparse.Namespace, setup: _Setup, stop: _Stop) -> None:
+        self.args = args
+        self.setup = setup
+        self.stop = stop
+        c = setup.choice
+        self.rate = int(c.rate_hz)
+        self.fs = int(setup.config.sample_rate_hz)
+        self.hop = int(setup.config.hop_samples)
+        self.frame_samples = int(setup.config.frame_samples)
+        self.started = dt.datetime.now()
+        # Exact integer->float conversion; libsndfile reads PCM_16 back as x * (1 / 0x8000).
+        self.scale = 1.0 / 32768.0 if c.dtype == "int16" else None
+        # Input samples per engine call: BATCH_FRAMES hops at the input rate.
+        self.batch_in = max(1, round(BATCH_FRAMES * self.hop * self.rate / self.fs))
+        self.block = int(args.block)
+        self._stage = np.zeros((self.batch_in + self.block, c.channels), dtype=np.float64)
+        self._fill = 0
+        self._stage_since = 0.0  # arrival of the oldest staged block
+        self.batch_s = self.batch_in / self.rate
+        self.samples_in = 0  # input samples consumed (recorded and fed), gap zeros included
+        self.gap_samples = 0
+        self.target = round(args.duration * self.rate) if getattr(args, "duration", None) else None
+        # (end sample, arrival) of recent blocks, to date frames (latency).
+        self._blocks: collections.deque[tuple[int, float]] = collections.deque(maxlen=512)
+        self.latency_ms: list[np.ndarray] = []
+        self.level_dbfs = np.full(c.channels, -np.inf)
+        self.recorder = None
+        self.wav_path: Path | None = None
+        self.rec = None
+        self.rerun_sink = None
+        self.tracker = _Tracker()
+        self.pipeline: Pipeline | None = None
+        self.capture = None
+        self.status = StatusLine()
+        self.end_reason = ""
+        self.exit_code = EXIT_OK
+        self._last_status = 0.0
+        self._last_flush = time.monotonic()
+        self._seen_overflows = 0
+        self._seen_dropped = 0
+        self._warned_at = -math.inf
+        self._wall0 = time.monotonic()
+        self._stream_closed = True
+
+    # ---------------------------------------------------------------- setup
+
+    def _sidecar_recording(self, final: bool) -> dict[str, Any]:
+        c = self.setup.choice
+        info: dict[str, Any] = {
+            "source": "sslviz live",
+            "device": c.device.name,
+            "device_index": c.device.index,
+            "hostapi": c.device.hostapi,
+            "sample_rate_hz": self.rate,
+            "channels": c.channels,
+            "sample_format": c.dtype,
+            "block_samples": self.block,
+            "started": self.started.isoformat(timespec="seconds"),
+            "mode": self.setup.config.mode,
+            "stages": self.setup.config.stages,
+            "engine_config": str(self.args.config) if self.args.config else None,
+        }
+        if final:
+            cap = self.capture
+            info.update(
+                duration_s=round(self.samples_in / self.rate, 6),
+                samples=self.samples_in,
+                overflows=cap.overflows if cap is not None else 0,
+                dropped_blocks=cap.dropped_blocks if cap is not None else 0,
+                dropped_samples_zero_filled=self.gap_samples,
+                ended=self.end_reason,
+            )
+        return info
+
+    def _open_sinks(self) -> list[Sink]:
+        from sslviz.cli import _RerunWriter, open_rerun, wants_rerun
+
+        args, g = self.args, self.setup.geometry
+        sinks: list[Sink] = [self.tracker]
+        if args.csv:
+            from sslviz.sinks.csv import CsvSink
+
+            sinks.append(CsvSink(args.csv, g.pair_labels))
+        if wants_rerun(args):
+            name = self.wav_path.stem if self.wav_path else f"live-{self.started:%Y%m%d-%H%M%S}"
+            self.rec, self.rerun_sink = open_rerun(
+                args,
+                g,
+                self.setup.config,
+                recording_name=name,
+                source_path=str(self.wav_path) if self.wav_path else None,
+                live_heatmap_every=LIVE_HEATMAP_EVERY,
+                live=True,
+            )
+            sinks.append(_RerunWriter(self.rerun_sink))
+            if getattr(args, "serve", False):
+                print(_serve_hint(bool(getattr(args, "headless", False))), file=sys.stderr)
+        return sinks
+
+    def _open_recorder(self) -> None:
+        from sslviz.sources.recorder import WavRecorder
+
+        if self.wav_path is None:
+            return
+        c = self.setup.choice
+        self.recorder = WavRecorder(
+            self.wav_path, self.rate, c.channels, c.dtype, header_every_s=WAV_HEADER_EVERY_S
+        )
+        # Written now as well as at the end, so a killed session still has its geometry.
+        write_sidecar(
+            self.wav_path.with_suffix(".toml"),
+            self.setup.geometry,
+            recording=self._sidecar_recording(final=False),
+        )
+
+    # ---------------------------------------------------------------- run
+
+    def run(self) -> int:
+        from sslviz.sources.device import DeviceCapture
+
+        c, g = self.setup.choice, self.setup.geometry
+        print(
+            f"sslviz: live from {c.device.describe()} [{c.device.hostapi}]: {c.channels} ch "
+            f"{c.dtype} at {self.rate} Hz, blocks of {self.block}; array {g.describe()}, mic "
+            f"channels {list(g.channels)}; mode {self.setup.config.mode}, stages "
+            f"{self.setup.config.stages}",
+            file=sys.stderr,
+        )
+        try:
+            if not self.args.no_record:
+                from sslviz.sources.recorder import session_path
+
+                self.wav_path = session_path(Path(self.args.record_dir), self.started)
+            sinks = self._open_sinks()  # first: a Rerun error must not leave an empty WAV
+            self._open_recorder()
+            self.pipeline = Pipeline(g, self.setup.config, self.rate, sinks)
+            self.capture = DeviceCapture(c, self.block, queue_s=QUEUE_S)
+            if self.stop.reason is None:
+                self.capture.start()
+                self._stream_closed = False
+                self._wall0 = time.monotonic()
+                self._loop()
+        finally:
+            self._finish()
+        self._summary()
+        return self.exit_code
+
+    def _loop(self) -> None:
+        cap = self.capture
+        assert cap is not None
+        while True:
+            if self.stop.reason is not None:
+                self.end_reason = self.stop.reason
+                return
+            block = cap.get(timeout=0.05)
+            if block is None:
+                lost = self._device_lost()
+                if lost:
+                    self.end_reason = f"device lost: {lost}"
+                    self.exit_code = EXIT_DEVICE_LOST
+                    return
+                # A partial batch must not wait for audio that may never come (device gone).
+                if self._fill and time.monotonic() - self._stage_since > 2 * self.batch_s:
+                    self._feed()
+                self._tick()
+                continue
+            try:
+                done = self._take(block.data, block.start, block.arrival, block.overflow)
+            finally:
+                cap.release(block)
+            self._tick()
+            if done:
+                self.end_reason = f"--duration {self.args.duration:g} s reached"
+                return
+
+    def _device_lost(self) -> str | None:
+        cap = self.capture
+        assert cap is not None
+        if cap.error is not None:
+            return f"the capture callback failed ({type(cap.error).__name__}: {cap.error})"
+        if not cap.active:
+            return "the input stream stopped (device unplugged or its driver failed)"
+        silent = time.monotonic() - cap.last_arrival
+        if silent > STALL_S:
+            return f"no audio from the device for {silent:.1f} s (unplugged or stalled?)"
+        return None
+
+    def _take(self, data: np.ndarray, start: int, arrival: float, overflow: bool) -> bool:
+        """Record and stage one block; True once --duration is reached."""
+        if start > self.samples_in:
+            # Blocks dropped in the ring: zeros keep the recording and the timeline aligned.
+            gap = start - self.samples_in
+            if self.target is not None:
+                gap = min(gap, self.target - self.samples_in)
+            self.gap_samples += gap
+            zeros = np.zeros((min(gap, self.batch_in), data.shape[1]), dtype=data.dtype)
+            while gap > 0:
+                k = min(gap, zeros.shape[0])
+                self._consume(zeros[:k], arrival)
+                gap -= k
+            if self.target is not None and self.samples_in >= self.target:
+                return True
+        if self.target is not None:
+            data = data[: max(0, self.target - self.samples_in)]
+        if data.shape[0]:
+            self._consume(data, arrival)
+        return self.target is not None and self.samples_in >= self.target
+
+    def _consume(self, data: np.ndarray, arrival: float) -> None:
+        if self.recorder is not None:
+            self.recorder.write(data)
+        self.samples_in += data.shape[0]
+        self._blocks.append((self.samples_in, arrival))
+        pos, n = 0, data.shape[0]
+        if self._fill == 0:
+            self._stage_since = arrival
+        while pos < n:
+            k = min(n - pos, self._stage.shape[0] - self._fill)
+            self._stage[self._fill : self._fill + k] = data[pos : pos + k]
+            self._fill += k
+            pos += k
+            if self._fill >= self.batch_in:
+                self._feed()
+                self._stage_since = arrival
+
+    def _feed(self) -> None:
+        """Run the staged audio through the pipeline (and so the sinks); measure latency."""
+        assert self.pipeline is not None
+        if self._fill == 0:
+            return
+        x = self._stage[: self._fill]
+        if self.scale is not None:
+            x *= self.scale
+        power = np.einsum("ij,ij->j", x, x) / x.shape[0]
+        with np.errstate(divide="ignore"):
+            self.level_dbfs = 10.0 * np.log10(power)
+        batch = self.pipeline.feed(x)
+        sunk = time.monotonic()
+        self._fill = 0
+        if len(batch):
+            latency = self._latency_ms(batch, sunk)
+            self.latency_ms.append(latency)
+            self._log_live(batch, latency)
+
+    def _latency_ms(self, batch: FrameBatch, sunk: float) -> np.ndarray:
+        """(F,) ms from the arrival of the block holding each frame's last sample to ``sunk``."""
+        ends = np.fromiter((b[0] for b in self._blocks), dtype=np.int64, count=len(self._blocks))
+        arrivals = np.fromiter(
+            (b[1] for b in self._blocks), dtype=np.float64, count=len(self._blocks)
+        )
+        last_engine = np.asarray(batch.center_sample, dtype=np.int64) + self.frame_samples // 2
+        # Input samples needed: ceil(last_engine * rate / fs) (the resampler's sub-millisecond
+        # look-ahead is left out; it can only make a frame wait for the next block).
+        need = -((-last_engine * self.rate) // self.fs)
+        k = np.clip(np.searchsorted(ends, need, side="left"), 0, len(ends) - 1)
+        return (sunk - arrivals[k]) * 1000.0
+
+    def _log_live(self, batch: FrameBatch, latency_ms: np.ndarray) -> None:
+        """Latency, overflows, drops and levels on the Rerun timeline (if Rerun is on)."""
+        cap = self.capture
+        assert cap is not None
+        sink = self.rerun_sink
+        frames = np.asarray(batch.frame_index)
+        centers = np.asarray(batch.center_sample)
+        last_f, last_c = frames[-1:], centers[-1:]
+        new_ovf = cap.overflows - self._seen_overflows
+        new_drop = cap.dropped_blocks - self._seen_dropped
+        self._seen_overflows, self._seen_dropped = cap.overflows, cap.dropped_blocks
+        if (new_ovf or new_drop) and not self.status.enabled:
+            now = time.monotonic()
+            if now - self._warned_at > 5.0:
+                self._warned_at = now
+                print(
+                    f"sslviz: warning: at {self.samples_in / self.rate:.1f} s: "
+                    f"{cap.overflows} input overflow(s), {cap.dropped_blocks} dropped block(s)",
+                    file=sys.stderr,
+                )
+        if sink is None:
+            return
+        sink.log_scalars("live/latency_ms", frames, centers, latency_ms)
+        sink.log_scalars("live/overflows", last_f, last_c, np.array([cap.overflows], float))
+        sink.log_scalars(
+            "live/dropped_blocks", last_f, last_c, np.array([cap.dropped_blocks], float)
+        )
+        levels = np.maximum(self.level_dbfs, -120.0)
+        for ch, value in enumerate(levels):
+            sink.log_scalars(f"live/level_dbfs/ch{ch}", last_f, last_c, np.array([value]))
+        if new_ovf or new_drop:
+            t = self.samples_in / self.rate
+            what = []
+            if new_ovf:
+                what.append(f"{new_ovf} input overflow(s) (PortAudio lost input)")
+            if new_drop:
+                what.append(f"{new_drop} block(s) dropped (processing fell behind; zero-filled)")
+            sink.log_text(
+                "events",
+                int(last_f[0]),
+                int(last_c[0]),
+                f"t≈{t:.2f}s: " + ", ".join(what) + f"; totals: {cap.overflows} overflow(s), "
+                f"{cap.dropped_blocks} dropped",
+                level="WARN",
+            )
+
+    def _tick(self) -> None:
+        """Periodic work: status line, header/.rrd flushes."""
+        now = time.monotonic()
+        if self.rec is not None and now - self._last_flush >= RRD_FLUSH_EVERY_S:
+            self._last_flush = now
+            # Non-blocking: a slow remote viewer must not stall capture; the file sink
+            # writes what the flush hands it within milliseconds.
+            self.rec.flush(timeout_sec=0.0)
+        if self.recorder is not None:
+            self.recorder.tick()
+        if now - self._last_status >= STATUS_EVERY_S:
+            self._last_status = now
+            self.status.show(self._status())
+
+    def _status(self) -> Status:
+        cap = self.capture
+        lat = self.latency_ms[-1] if self.latency_ms else None
+        return Status(
+            elapsed_s=self.samples_in / self.rate,
+            azimuth_deg=self.tracker.azimuth_deg,
+            confidence=self.tracker.confidence,
+            level_dbfs=self.level_dbfs,
+            mic_channels=tuple(self.setup.geometry.channels),
+            overflows=cap.overflows if cap is not None else 0,
+            dropped=cap.dropped_blocks if cap is not None else 0,
+            latency_ms=float(lat.max()) if lat is not None and lat.size else math.nan,
+        )
+
+    # ---------------------------------------------------------------- stop
+
+    def _finish(self) -> None:
+        """Close the stream, drain the ring, finalize WAV, sidecar, CSV and .rrd."""
+        cap = self.capture
+        if cap is not None and not self._stream_closed:
+            self._stream_closed = True
+            if not cap.stop(timeout_s=2.0):
+                print(
+                    "sslviz: warning: the audio driver did not close the stream; leaving it",
+                    file=sys.stderr,
+                )
+            # Blocks captured before the stream closed are part of the session.
+            while True:
+                block = cap.get_nowait()
+                if block is None:
+                    break
+                try:
+                    if self.target is None or self.samples_in < self.target:
+                        self._take(block.data, block.start, block.arrival, block.overflow)
+                finally:
+                    cap.release(block)
+        try:
+            if self.pipeline is not None:
+                self._feed()
+                self.pipeline.finish()  # the resampler's tail; not counted in latency
+        finally:
+            self.status.end()
+            if self.pipeline is not None:
+                self.pipeline.close()  # CSV closed, Rerun heatmap logged
+            if self.recorder is not None:
+                self.recorder.close()
+                write_sidecar(
+                    self.wav_path.with_suffix(".toml"),
+                    self.setup.geometry,
+                    recording=self._sidecar_recording(final=True),
+                )
+            short = 0 < self.samples_in <= MAX_AUDIO_ASSET_S * self.rate
+            if self.rerun_sink is not None and self.wav_path is not None and short:
+                self.rerun_sink.log_audio(self.wav_path, channel=self.setup.geometry.channels[0])
+            if self.rec is not None:
+                try:
+                    self.rec.flush(timeout_sec=10.0)
+                except Exception as exc:  # noqa: BLE001 - a vanished remote viewer
+                    print(f"sslviz: warning: Rerun flush: {exc}", file=sys.stderr)
+
+    def _summary(self) -> None:
+        cap = self.capture
+        c = self.setup.choice
+        audio_s = self.samples_in / self.rate
+        wall_s = time.monotonic() - self._wall0
+        lat = np.concatenate(self.latency_ms) if self.latency_ms else np.zeros(0)
+        lines = [
+            f"live: {self.end_reason or 'stopped'}",
+            f"duration: {audio_s:.2f} s of audio in {wall_s:.2f} s from {c.device.describe()} "
+            f"at {self.rate} Hz",
+            f"frames: {self.tracker.frames}",
+            f"overflows: {cap.overflows if cap else 0} input overflow(s), "
+            f"{cap.dropped_blocks if cap else 0} dropped block(s) "
+            f"({self.gap_samples} samples zero-filled)",
+        ]
+        if lat.size:
+            p50, p99 = np.percentile(lat, [50, 99])
+            lines.append(
+                f"latency: p50 {p50:.1f} ms, p99 {p99:.1f} ms, max {lat.max():.1f} ms "
+                f"(block arrival -> sinks; includes batching of {BATCH_FRAMES} hops = "
+                f"{BATCH_FRAMES * self.hop / self.fs * 1000:.0f} ms)"
+            )
+        else:
+            lines.append("latency: no frames")
+        if self.wav_path is not None:
+            lines.append(f"wav: {self.wav_path}")
+            lines.append(f"sidecar: {self.wav_path.with_suffix('.toml')}")
+        if self.args.csv:
+            lines.append(f"csv: {self.args.csv}")
+        if getattr(self.args, "save", None):
+            lines.append(f"rrd: {self.args.save}")
+        print("\n".join(lines), flush=True)
+
+
+def _serve_hint(headless: bool) -> str:
+    """How a viewer on another machine reaches ``--serve`` (Rerun's default ports)."""
+    import socket
+    from urllib.parse import quote
+
+    host = socket.gethostname() or "THIS-HOST"
+    grpc = f"rerun+http://{host}:9876/proxy"
+    hint = f"sslviz: serving Rerun on all interfaces; viewer: rerun --connect {grpc}"
+    if not headless:
+        hint += f" ; browser: http://{host}:9090/?url={quote(grpc, safe='')}"
+    return hint
+
+
+def run_live(args: argparse.Namespace) -> int:
+    """``sslviz live``: see the module docstring. Returns 0, or 1 when the device was lost."""
+    stop = _Stop()
+    stop.install()
+    try:
+        setup = _choose(args)
+        return LiveSession(args, setup, stop).run()
+    finally:
+        stop.restore()

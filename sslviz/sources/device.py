@@ -1,0 +1,515 @@
+"""Audio input devices through sounddevice/PortAudio: listing, choosing, and a capture ring.
+
+This is the only module that imports ``sounddevice``, and only inside functions, so that
+``sslviz replay`` works on machines without PortAudio. Every failure at this edge (no
+PortAudio, unknown device, a channel count or rate the device cannot give) is a one-line
+:class:`SslvizError` that names the devices that would work.
+
+Capture: :class:`DeviceCapture` opens an ``InputStream`` whose callback only copies each block
+into a preallocated ring of slots and hands the slot index to the consumer through a
+``queue.SimpleQueue``. It never allocates large objects, logs or blocks: when no slot is free
+the block is counted as dropped; PortAudio's ``input_overflow`` flag is counted too.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import os
+import queue
+import sys
+import threading
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass
+from types import ModuleType
+from typing import Any
+
+import numpy as np
+
+from sslviz.errors import SslvizError
+
+# Device-name fragments (lower case) -> the preset of that array. The first match wins, so
+# longer, more specific fragments come first.
+DEVICE_PRESETS: tuple[tuple[str, str], ...] = (
+    ("respeaker", "respeaker-usb-v2"),  # "ReSpeaker 4 Mic Array (UAC1.0)"
+    ("uma-8", "minidsp-uma8"),  # "miniDSP UMA-8 ..." / "UMA-8 ..."
+    ("uma8", "minidsp-uma8"),
+    ("minidsp", "minidsp-uma8"),
+    ("seeed8micvoicec", "respeaker-6mic"),  # ALSA card of the ReSpeaker 6-Mic HAT driver
+)
+
+# Rates probed to tell the user what a device can do when the asked rate fails.
+COMMON_RATES_HZ: tuple[int, ...] = (8000, 11025, 16000, 22050, 32000, 44100, 48000, 96000)
+
+INSTALL_HINT = "install it (Debian/Ubuntu: apt-get install libportaudio2)"
+
+
+# --------------------------------------------------------------------------------------------
+# PortAudio access
+
+
+@contextlib.contextmanager
+def _quiet_stderr() -> Iterator[None]:
+    """Silence C-level stderr (ALSA/PortAudio chatter) while probing devices.
+
+    PortAudio prints assertion traces such as ``Expression '...' failed`` for every rejected
+    setting, and ALSA prints a line per unusable PCM on initialization; our own one-line error
+    says what matters. Only fd 2 is redirected, and only for the duration of the probe.
+    """
+    try:
+        sys.stderr.flush()
+        saved = os.dup(2)
+    except (OSError, ValueError):
+        yield
+        return
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        try:
+            os.dup2(devnull, 2)
+        finally:
+            os.close(devnull)
+        yield
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+
+
+def import_sounddevice() -> ModuleType:
+    """The ``sounddevice`` module (PortAudio initialized), or a one-line SslvizError."""
+    try:
+        with _quiet_stderr():
+            import sounddevice as sd
+    except (OSError, ImportError) as exc:  # OSError: "PortAudio library not found"
+        reason = " ".join(str(exc).split()) or type(exc).__name__
+        raise SslvizError(
+            f"live audio needs PortAudio, which is not available ({reason}); {INSTALL_HINT}"
+        ) from None
+    return sd
+
+
+@dataclass(frozen=True)
+class InputDevice:
+    """One PortAudio device that can capture: ``max_channels`` inputs, ``default_rate_hz``."""
+
+    index: int
+    name: str
+    hostapi: str
+    max_channels: int
+    default_rate_hz: int
+    is_default: bool = False
+
+    @property
+    def preset(self) -> str | None:
+        """The array preset this device's name suggests (see :data:`DEVICE_PRESETS`)."""
+        return preset_for_name(self.name)
+
+    def describe(self) -> str:
+        """e.g. ``3 'ReSpeaker 4 Mic Array' (6 ch, 16000 Hz)``."""
+        return f"{self.index} {self.name!r} ({self.max_channels} ch, {self.default_rate_hz} Hz)"
+
+
+def preset_for_name(name: str) -> str | None:
+    low = name.lower()
+    for fragment, preset in DEVICE_PRESETS:
+        if fragment in low:
+            return preset
+    return None
+
+
+def list_input_devices() -> list[InputDevice]:
+    """Every device with at least one input channel, in PortAudio's order."""
+    sd = import_sounddevice()
+    try:
+        with _quiet_stderr():
+            devices = sd.query_devices()
+            hostapis = sd.query_hostapis()
+            default_in = sd.default.device[0]
+    except sd.PortAudioError as exc:
+        raise SslvizError(f"cannot list audio devices: {_one_line(exc)}") from None
+    if default_in is None or default_in < 0:
+        default_in = next(
+            (h["default_input_device"] for h in hostapis if h["default_input_device"] >= 0), -1
+        )
+    out = []
+    for d in devices:
+        if int(d["max_input_channels"]) <= 0:
+            continue
+        out.append(
+            InputDevice(
+                index=int(d["index"]),
+                name=str(d["name"]),
+                hostapi=str(hostapis[d["hostapi"]]["name"]),
+                max_channels=int(d["max_input_channels"]),
+                default_rate_hz=int(round(float(d["default_samplerate"]))),
+                is_default=int(d["index"]) == int(default_in),
+            )
+        )
+    return out
+
+
+def print_devices() -> int:
+    """``sslviz devices``: the input devices, their channel counts, rates and matching preset."""
+    devices = list_input_devices()
+    if not devices:
+        print("no audio input devices found (is the array plugged in?)")
+        return 0
+    print(f"{'':2}{'id':>3}  {'ch':>4}  {'rate Hz':>7}  {'host':6}  name  [preset]")
+    for d in devices:
+        mark = "*" if d.is_default else " "
+        preset = f"  [{d.preset}]" if d.preset else ""
+        print(
+            f"{mark:2}{d.index:>3}  {d.max_channels:>4}  {d.default_rate_hz:>7}  "
+            f"{d.hostapi[:6]:6}  {d.name}{preset}"
+        )
+    print("* default input; [preset] the array sslviz live picks for it without --array")
+    return 0
+
+
+def _one_line(exc: BaseException) -> str:
+    return " ".join(str(exc).split()) or type(exc).__name__
+
+
+# --------------------------------------------------------------------------------------------
+# Choosing the device, the array, the rate and the sample format
+
+
+@dataclass(frozen=True)
+class DeviceChoice:
+    """What ``sslviz live`` captures: ``channels`` at ``rate_hz`` as ``dtype`` from ``device``."""
+
+    device: InputDevice
+    preset: str | None  # the preset the device name picked (None: --array or the default)
+    rate_hz: int
+    channels: int
+    dtype: str  # "int16" or "float32"
+    latency: str | float = "high"  # PortAudio suggested input latency: "low", "high" or seconds
+
+
+def parse_latency(text: str | float | None) -> str | float:
+    """``low``/``high`` or a positive number of seconds (the --latency flag)."""
+    if text is None:
+        return "high"
+    if isinstance(text, int | float):
+        value = float(text)
+    elif str(text).strip().lower() in ("low", "high"):
+        return str(text).strip().lower()
+    else:
+        try:
+            value = float(text)
+        except ValueError:
+            value = math.nan
+    if not (math.isfinite(value) and value > 0):
+        raise SslvizError(f"--latency must be low, high or a positive number of seconds: {text!r}")
+    return value
+
+
+def _list_text(devices: list[InputDevice]) -> str:
+    return ", ".join(d.describe() for d in devices) if devices else "none"
+
+
+def find_device(spec: str, devices: list[InputDevice], need_channels: int | None) -> InputDevice:
+    """The device ``spec`` names: an index, or a case-insensitive part of its name.
+
+    Among several name matches, the first one with enough channels wins (an exact name first).
+    """
+    spec = spec.strip()
+    fits = [d for d in devices if need_channels is None or d.max_channels >= need_channels]
+    hint = "input devices" if need_channels is None else f"devices with >= {need_channels} ch"
+    if spec.lstrip("-").isdigit():
+        index = int(spec)
+        for d in devices:
+            if d.index == index:
+                return d
+        raise SslvizError(
+            f"no input device with index {index}; {hint}: {_list_text(fits)} (see sslviz devices)"
+        )
+    low = spec.lower()
+    matches = [d for d in devices if low in d.name.lower()]
+    if not matches:
+        raise SslvizError(
+            f"no input device matches {spec!r}; {hint}: {_list_text(fits)} (see sslviz devices)"
+        )
+    exact = [d for d in matches if d.name.lower() == low]
+    ranked = exact + [d for d in matches if d not in exact]
+    if need_channels is not None:
+        ranked = [d for d in ranked if d.max_channels >= need_channels] + [
+            d for d in ranked if d.max_channels < need_channels
+        ]
+    return ranked[0]
+
+
+def auto_device(devices: list[InputDevice], array_name: str | None) -> InputDevice | None:
+    """Without --device: a device whose name suggests a preset (that of --array if given)."""
+    for d in devices:
+        if d.preset is not None and (array_name is None or d.preset == array_name):
+            return d
+    return None
+
+
+def default_device(devices: list[InputDevice]) -> InputDevice:
+    if not devices:
+        raise SslvizError("no audio input device found (is the array plugged in?)")
+    return next((d for d in devices if d.is_default), devices[0])
+
+
+def check_channels(device: InputDevice, need: int, array: str, devices: list[InputDevice]) -> None:
+    """One-line error when ``device`` has fewer than ``need`` input channels."""
+    if device.max_channels >= need:
+        return
+    fits = [d for d in devices if d.max_channels >= need]
+    raise SslvizError(
+        f"device {device.describe()} has {device.max_channels} input channel(s) but array "
+        f"{array!r} needs {need}; devices with >= {need} ch: {_list_text(fits)}"
+    )
+
+
+def _settings_ok(sd: ModuleType, index: int, channels: int, dtype: str, rate: int) -> str | None:
+    """None if PortAudio accepts the settings, else its one-line reason."""
+    try:
+        with _quiet_stderr():
+            sd.check_input_settings(
+                device=index, channels=channels, dtype=dtype, samplerate=float(rate)
+            )
+    except (sd.PortAudioError, ValueError) as exc:
+        return _one_line(exc)
+    return None
+
+
+def choose_format(
+    device: InputDevice, channels: int, rate_hz: int, devices: list[InputDevice]
+) -> str:
+    """The sample format to capture (int16, else float32) at ``rate_hz``, or a one-line error.
+
+    A failure names the rates this device does accept (of :data:`COMMON_RATES_HZ`) and the
+    devices that accept ``channels`` at ``rate_hz``.
+    """
+    sd = import_sounddevice()
+    reasons = []
+    for dtype in ("int16", "float32"):
+        reason = _settings_ok(sd, device.index, channels, dtype, rate_hz)
+        if reason is None:
+            return dtype
+        reasons.append(reason)
+    reason = reasons[0]
+    if "channel" in reason.lower():
+        fits = [
+            d
+            for d in devices
+            if d.index != device.index
+            and _settings_ok(sd, d.index, channels, "int16", rate_hz) is None
+        ]
+        raise SslvizError(
+            f"device {device.describe()} cannot capture {channels} channels ({reason}); "
+            f"devices that can at {rate_hz} Hz: {_list_text(fits)}"
+        )
+    rates = [
+        r
+        for r in COMMON_RATES_HZ
+        if any(_settings_ok(sd, device.index, channels, t, r) is None for t in ("int16", "float32"))
+    ]
+    others = [
+        d
+        for d in devices
+        if d.index != device.index
+        and d.max_channels >= channels
+        and _settings_ok(sd, d.index, channels, "int16", rate_hz) is None
+    ]
+    can = ", ".join(str(r) for r in rates) + " Hz" if rates else "none of the common rates"
+    raise SslvizError(
+        f"device {device.describe()} cannot capture {channels} ch at {rate_hz} Hz ({reason}); "
+        f"it can do {can} (use --rate); other devices that can do {rate_hz} Hz: "
+        f"{_list_text(others)}"
+    )
+
+
+# --------------------------------------------------------------------------------------------
+# Capture
+
+
+@dataclass(frozen=True)
+class Block:
+    """One captured block: ``data`` is a view of the ring slot (valid until released)."""
+
+    slot: int
+    data: np.ndarray  # (n, channels), int16 or float32, a view into the ring
+    start: int  # index of its first sample in the device stream (input rate)
+    arrival: float  # time.monotonic() when the callback received it, s
+    overflow: bool  # PortAudio flagged an input overflow before this block
+
+
+class DeviceCapture:
+    """An input stream feeding a preallocated ring of ``(block, channels)`` slots.
+
+    ``queue_s`` seconds of audio fit in the ring: that is how far the consumer may fall
+    behind before blocks are dropped (counted in ``dropped_blocks`` / ``dropped_samples``).
+    Counters are written by the callback thread and read by the consumer; plain int updates
+    are atomic under the GIL, and the consumer only reads them for status and summaries.
+    """
+
+    def __init__(self, choice: DeviceChoice, block: int, queue_s: float = 4.0) -> None:
+        if block <= 0:
+            raise SslvizError(f"--block must be a positive number of samples, got {block}")
+        self.choice = choice
+        self.block = int(block)
+        n_slots = max(8, math.ceil(queue_s * choice.rate_hz / self.block))
+        self._buf = np.zeros((n_slots, self.block, choice.channels), dtype=choice.dtype)
+        self._start = np.zeros(n_slots, dtype=np.int64)
+        self._frames = np.zeros(n_slots, dtype=np.int64)
+        self._arrival = np.zeros(n_slots, dtype=np.float64)
+        self._overflow = np.zeros(n_slots, dtype=bool)
+        self._free: queue.SimpleQueue[int] = queue.SimpleQueue()
+        self._filled: queue.SimpleQueue[int] = queue.SimpleQueue()
+        for i in range(n_slots):
+            self._free.put(i)
+        self.n_slots = n_slots
+        self.next_sample = 0  # samples delivered by PortAudio so far (dropped ones included)
+        self.overflows = 0
+        self.dropped_blocks = 0
+        self.dropped_samples = 0
+        self.callbacks = 0
+        self.last_arrival = 0.0
+        self.error: BaseException | None = None
+        self.finished = threading.Event()
+        self._closing = False
+        self._stream: Any = None
+        self._abort_exc: type[BaseException] = RuntimeError
+        self._pending_overflow = False
+
+    # ---------------------------------------------------------------- callback thread
+
+    def _callback(self, indata: np.ndarray, frames: int, time_info: Any, status: Any) -> None:
+        # Runs on PortAudio's thread: copy into a free slot and hand its index over; nothing
+        # else (no allocation beyond small scalars, no logging, no waiting on the consumer).
+        try:
+            now = time.monotonic()
+            self.callbacks += 1
+            self.last_arrival = now
+            if status.input_overflow:
+                self.overflows += 1
+                self._pending_overflow = True
+            start = self.next_sample
+            self.next_sample = start + frames
+            if self._closing:
+                return
+            try:
+                slot = self._free.get_nowait()
+            except queue.Empty:
+                self.dropped_blocks += 1
+                self.dropped_samples += frames
+                return
+            n = frames if frames <= self.block else self.block
+            self._buf[slot, :n] = indata[:n]
+            self._start[slot] = start
+            self._frames[slot] = n
+            self._arrival[slot] = now
+            self._overflow[slot] = self._pending_overflow
+            self._pending_overflow = False
+            self._filled.put(slot)
+            if n < frames:  # PortAudio gives exactly `blocksize` frames; guard anyway
+                self.dropped_samples += frames - n
+        except Exception as exc:  # noqa: BLE001 - anything here ends the session cleanly
+            self.error = exc
+            raise self._abort_exc from None
+
+    def _finished(self) -> None:
+        self.finished.set()
+
+    # ---------------------------------------------------------------- consumer side
+
+    def start(self) -> None:
+        """Open and start the stream (PortAudio errors become one-line SslvizErrors)."""
+        sd = import_sounddevice()
+        self._abort_exc = sd.CallbackAbort
+        c = self.choice
+        try:
+            with _quiet_stderr():
+                self._stream = sd.InputStream(
+                    device=c.device.index,
+                    channels=c.channels,
+                    samplerate=float(c.rate_hz),
+                    dtype=c.dtype,
+                    blocksize=self.block,
+                    latency=c.latency,
+                    callback=self._callback,
+                    finished_callback=self._finished,
+                )
+                self.last_arrival = time.monotonic()
+                self._stream.start()
+        except (sd.PortAudioError, ValueError) as exc:
+            raise SslvizError(
+                f"cannot open device {c.device.describe()} with {c.channels} ch at "
+                f"{c.rate_hz} Hz: {_one_line(exc)}"
+            ) from None
+
+    @property
+    def active(self) -> bool:
+        """The stream still runs (False once it finished, was aborted or failed)."""
+        s = self._stream
+        if s is None or self.finished.is_set():
+            return False
+        try:
+            return bool(s.active)
+        except Exception:  # noqa: BLE001 - a stream whose device vanished may fail to answer
+            return False
+
+    def get(self, timeout: float) -> Block | None:
+        """The next captured block, or None after ``timeout`` seconds without one."""
+        try:
+            slot = self._filled.get(timeout=timeout)
+        except queue.Empty:
+            return None
+        return self._block(slot)
+
+    def get_nowait(self) -> Block | None:
+        try:
+            slot = self._filled.get_nowait()
+        except queue.Empty:
+            return None
+        return self._block(slot)
+
+    def _block(self, slot: int) -> Block:
+        n = int(self._frames[slot])
+        return Block(
+            slot=slot,
+            data=self._buf[slot, :n],
+            start=int(self._start[slot]),
+            arrival=float(self._arrival[slot]),
+            overflow=bool(self._overflow[slot]),
+        )
+
+    def release(self, block: Block) -> None:
+        """Give the slot back to the callback (after its data has been used)."""
+        self._free.put(block.slot)
+
+    def stop(self, timeout_s: float = 2.0) -> bool:
+        """Stop and close the stream; False when PortAudio did not return within ``timeout_s``.
+
+        A device that vanished can leave PortAudio's thread stuck in a driver read, and then
+        ``abort``/``close`` never return. They run on a daemon thread so the session can still
+        end; in that case sounddevice's exit handler (which would stop the same stream again
+        and hang the interpreter's exit) is unregistered.
+        """
+        self._closing = True
+        stream = self._stream
+        if stream is None:
+            return True
+        done = threading.Event()
+
+        def _close() -> None:
+            with contextlib.suppress(Exception):
+                stream.abort()  # abort: do not wait for pending buffers of a dead device
+            with contextlib.suppress(Exception):
+                stream.close()
+            done.set()
+
+        threading.Thread(target=_close, name="sslviz-close-stream", daemon=True).start()
+        if done.wait(timeout_s):
+            return True
+        sd = sys.modules.get("sounddevice")
+        handler = getattr(sd, "_exit_handler", None)
+        if handler is not None:
+            import atexit
+
+            atexit.unregister(handler)
+        return False
