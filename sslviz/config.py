@@ -65,6 +65,7 @@ class EngineConfig:
     tracker_speed_step_dps: float = 10.0
     tracker_switch_prob: float = 0.002  # chance per frame that the speed changes
     tracker_floor: float = 1e-4  # probability mass every state keeps, in total
+    tracker_predict_every: int = 1  # motion-model time step, frames (prediction is the costly part)
     # Activity gate: frames quieter than the tracked noise floor by less than this give no estimate.
     activity_gate_db: float | None = None
     # The noise floor is the lowest frame level over this much past audio (minimum statistics).
@@ -92,6 +93,7 @@ class EngineConfig:
             tracker=True,
             tracker_temperature=1.0,
             tracker_speed_step_dps=20.0,
+            tracker_predict_every=4,
             activity_gate_db=0.0,
             activity_ramp_db=12.0,
             source_distance_m=None,
@@ -159,6 +161,8 @@ class EngineConfig:
             problems.append("tracker_switch_prob must be in [0, 0.5), tracker_floor in [0, 1)")
         if not 0 <= self.onset_alpha <= 1 or not 0 <= self.onset_decay < 1:
             problems.append("onset_alpha must be in [0, 1], onset_decay in [0, 1)")
+        if not 1 <= self.tracker_predict_every <= 16:
+            problems.append("tracker_predict_every must be in 1..16")
         if self.noise_window_s <= 0:
             problems.append("noise_window_s must be positive")
         if self.activity_ramp_db < 0:

@@ -7,13 +7,17 @@ where the pairs' evidence is consistent by construction. The state is a joint di
 azimuth (the localization grid) and angular speed (a few constant-speed hypotheses), so a moving
 source is followed without the lag a random-walk model has:
 
-- prediction: each speed slice moves by ``speed * dt`` and is blurred by a Gaussian of
-  ``sigma_deg`` (one circular convolution, done in the Fourier domain); with probability
-  ``switch_prob`` the speed changes to any other; every state keeps at least ``floor / states``,
-  so a wrong lock can be left again quickly;
-- update: times ``exp(weight * log_evidence)``; a frame of weight 0 (silence) is prediction only.
+- prediction, every ``predict_every`` frames (the motion model's time step): each speed slice
+  moves by ``speed * step`` and is blurred by a Gaussian of ``sigma_deg * sqrt(frames per
+  step)`` (one circular convolution, done in the Fourier domain); with probability
+  ``switch_prob`` per frame the speed changes to any other; every state keeps at least
+  ``floor / states`` of the mass, so a wrong lock can be left again quickly;
+- update, every frame: times ``exp(weight * log_evidence)``; a frame of weight 0 (silence) adds
+  nothing, so a moving source keeps moving through pauses.
 
-Shapes: V speeds, A azimuths, F frames.
+The prediction is the costly part (two small FFTs), hence the option of a coarser motion step
+than the frame hop; the step is aligned to absolute frame numbers, so any split of the stream
+gives the same result. Shapes: V speeds, A azimuths, F frames.
 """
 
 from __future__ import annotations
@@ -35,31 +39,41 @@ class AzimuthTracker:
         speed_step_dps: float,
         switch_prob: float,
         floor: float,
+        predict_every: int = 1,
     ) -> None:
         n_side = int(round(max_speed_dps / speed_step_dps)) if speed_step_dps > 0 else 0
         self.speeds_dps = np.arange(-n_side, n_side + 1) * speed_step_dps  # (V,)
         n_speeds = self.speeds_dps.size
         self.n_azimuths = n_azimuths
-        # Fourier-domain kernel of "move by speed * dt, then blur": a phase ramp times the
+        self.predict_every = every = max(int(predict_every), 1)
+        # Fourier-domain kernel of "move by speed * step, then blur": a phase ramp times the
         # transform of a (periodized) Gaussian, one row per speed.
         k = np.arange(n_azimuths // 2 + 1)
-        shift_bins = self.speeds_dps * frame_dt_s / step_deg
-        sigma_bins = sigma_deg / step_deg
+        shift_bins = self.speeds_dps * frame_dt_s * every / step_deg
+        sigma_bins = sigma_deg * np.sqrt(every) / step_deg
         blur = np.exp(-2.0 * (np.pi * k / n_azimuths * sigma_bins) ** 2)
         ramp = np.exp(-2j * np.pi * k[None, :] * shift_bins[:, None] / n_azimuths)
-        # Speed switching: stay with 1 - p, go to each other speed with p / (V - 1). The stay
-        # factor is folded into the kernel; the rest is added back as a sum over speeds.
-        other = switch_prob / max(n_speeds - 1, 1) if n_speeds > 1 else 0.0
-        stay = 1.0 - switch_prob if n_speeds > 1 else 1.0
-        self._kernel = stay * (1.0 - other / stay) * blur[None, :] * ramp  # (V, A/2 + 1)
+        # Speed switching over one step: stay with 1 - p, go to each other speed with
+        # p / (V - 1). The stay factor is folded into the kernel; the rest is added back as a
+        # sum over speeds.
+        p = 1.0 - (1.0 - switch_prob) ** every
+        other = p / (n_speeds - 1) if n_speeds > 1 else 0.0
+        stay = 1.0 - p if n_speeds > 1 else 1.0
+        self._kernel = (stay - other) * blur[None, :] * ramp  # (V, A/2 + 1)
         self._spread = other / (stay - other) if n_speeds > 1 else 0.0
         self._floor = floor / (n_speeds * n_azimuths)
         self.reset()
 
     def reset(self) -> None:
         n = self.speeds_dps.size * self.n_azimuths
+        # The state as of the last prediction; the evidence since then is kept apart as one
+        # product over azimuth (it is the same for every speed), so frames between predictions
+        # cost a few vectorized operations and no Python loop.
         self.state = np.full((self.speeds_dps.size, self.n_azimuths), 1.0 / n)
+        self._pending = np.ones(self.n_azimuths)
+        self._marginal = self.state.sum(axis=0)
         self.has_evidence = False
+        self.next_frame = 0
 
     def run(self, log_evidence: np.ndarray, weight: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Step through F frames: ``log_evidence`` ``(F, A)``, ``weight`` ``(F,)`` in [0, 1].
@@ -69,26 +83,38 @@ class AzimuthTracker:
         """
         n_frames = log_evidence.shape[0]
         w = np.asarray(weight, dtype=np.float64)
-        # Element-wise over frames, so the same whatever the block split.
+        # Element-wise over frames, so the same whatever the block split. Weight 0 gives
+        # exactly 1: a silent frame leaves the state as it is.
         like = np.exp(w[:, None] * (log_evidence - log_evidence.max(axis=1, keepdims=True)))
         out = np.empty((n_frames, self.n_azimuths))
         seen = np.logical_or.accumulate(w > 0) | self.has_evidence
-        state, kernel, spread, floor = self.state, self._kernel, self._spread, self._floor
-        n_az = self.n_azimuths
-        for f in range(n_frames):
-            spec = scipy.fft.rfft(state, axis=1)
-            spec *= kernel
-            if spread:
-                spec += spread * spec.sum(axis=0)
-            prior = scipy.fft.irfft(spec, n=n_az, axis=1)
-            # The floor also removes the small negative ripple of the fractional shifts.
-            np.maximum(prior, floor, out=prior)
-            if w[f] > 0:
-                prior *= like[f]
-            prior /= prior.sum()
-            state = prior
-            np.sum(state, axis=0, out=out[f])
-        self.state = state
+        state, pending, marginal = self.state, self._pending, self._marginal
+        kernel, spread, floor = self._kernel, self._spread, self._floor
+        n_az, every, first = self.n_azimuths, self.predict_every, self.next_frame
+        f = 0
+        while f < n_frames:
+            if (first + f) % every == 0:
+                state = state * pending  # the evidence since the last prediction
+                state /= state.sum()
+                spec = scipy.fft.rfft(state, axis=1)
+                spec *= kernel
+                if spread:
+                    spec += spread * spec.sum(axis=0)
+                state = scipy.fft.irfft(spec, n=n_az, axis=1)
+                # The floor also removes the small negative ripple of the fractional shifts.
+                np.maximum(state, floor, out=state)
+                marginal = state.sum(axis=0)
+                pending = np.ones(n_az)
+            g = min(n_frames, f + every - (first + f) % every)  # up to the next prediction
+            # Running product of the evidence, continued from what is pending (so a block split
+            # mid-step multiplies in the same order).
+            running = np.cumprod(np.concatenate([pending[None], like[f:g]]), axis=0)[1:]
+            post = np.multiply(running, marginal, out=out[f:g])
+            post /= post.sum(axis=1, keepdims=True)
+            pending = running[-1]
+            f = g
+        self.state, self._pending, self._marginal = state, pending, marginal
+        self.next_frame = first + n_frames
         if n_frames:
             self.has_evidence = bool(seen[-1])
         return out, seen

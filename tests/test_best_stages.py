@@ -144,3 +144,17 @@ def test_onset_weights_keep_onsets_and_drop_decaying_tails() -> None:
         for a, b in ((0, 7), (7, 30), (30, None))
     ]
     np.testing.assert_array_equal(np.concatenate(parts), weight)
+
+
+@pytest.mark.parametrize("every", [1, 3, 4])
+def test_tracker_gives_the_same_result_for_any_block_split(every: int) -> None:
+    rng = np.random.default_rng(9)
+    evidence = 3.0 * _bump(wrap_deg(30.0 + 40.0 * np.arange(300) * 0.016)) + rng.random((300, 360))
+    weight = rng.random(300) * (rng.random(300) > 0.2)
+    whole, seen = _tracker(predict_every=every).run(evidence, weight)
+    tracker = _tracker(predict_every=every)
+    parts, start = [], 0
+    for size in (1, 2, 5, 64, 3, 100, 125):
+        parts.append(tracker.run(evidence[start : start + size], weight[start : start + size])[0])
+        start += size
+    np.testing.assert_array_equal(np.concatenate(parts), whole)
