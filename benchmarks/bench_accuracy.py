@@ -69,7 +69,8 @@ ABLATION: tuple[tuple[str, dict[str, Any]], ...] = (
             "activity_ramp_db": 12.0,
         },
     ),
-    ("+ onset weighting (direct-path emphasis)", {"onset_alpha": 0.5}),
+    ("+ onset weighting (direct-path emphasis)", {"onset_alpha": 0.7}),
+    ("- PHAT: plain band-limited correlation", {"weighting": "none", "phat_beta": 1.0}),
 )
 
 
@@ -295,11 +296,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--cache", type=Path, default=DEFAULT_CACHE, help="cache folder")
     ap.add_argument("--no-cache", action="store_true", help="simulate everything afresh")
     ap.add_argument("--no-pra", action="store_true", help="skip the pyroomacoustics rows")
+    ap.add_argument(
+        "--seed-offset", type=int, default=0, help="held-out rooms: shift every seed by this"
+    )
     ap.add_argument("--pra-stride", type=int, default=2, help="pyroomacoustics on every n-th frame")
     args = ap.parse_args(argv)
     cache = None if args.no_cache else args.cache
     t_start = time.perf_counter()
-    rooms = scenarios(quick=args.quick)
+    rooms = scenarios(quick=args.quick, seed_offset=args.seed_offset)
     rows = engine_rows()
     labels = [label for label, _ in rows]
     methods: list[EngineConfig | str] = [config for _, config in rows]

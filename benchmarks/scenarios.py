@@ -208,7 +208,7 @@ def _track(start: float, speed: float, duration: float) -> Track:
 MOVING_TRACKS = ((-70.0, 25.0), (100.0, -35.0), (-160.0, 45.0), (20.0, -50.0))
 
 
-def scenarios(quick: bool = False) -> list[Scenario]:
+def scenarios(quick: bool = False, seed_offset: int = 0) -> list[Scenario]:
     """All benchmark rooms (``quick``: a subset with every column, for a few-minute run).
 
     - ``1m``/``2m``/``3m``: the 20 cm triangle, azimuths every 30 deg (quick: every 90), RT60 0.3
@@ -217,13 +217,19 @@ def scenarios(quick: bool = False) -> list[Scenario]:
       (2 babble + 2 pink) plus sensor noise, 14 dB SNR;
     - ``4mic``: the square-4mic-10cm preset at 2 m, every 30 deg (quick: 90), both RT60s, white;
     - ``moving``: triangle at 2 m, 4 tracks at 25..50 deg/s (quick: 2), both RT60s, white.
+
+    ``seed_offset`` shifts every seed (other speech, rooms and noise): a held-out set to check
+    that settings tuned on the default set carry over.
     """
     step = 90 if quick else 30
     out: list[Scenario] = []
     for d, dist in enumerate((1.0, 2.0, 3.0)):
-        out += _static(f"{dist:g}m", "triangle", dist, range(0, 360, step), "white", 1000 * (d + 1))
+        seed0 = 1000 * (d + 1) + seed_offset
+        out += _static(f"{dist:g}m", "triangle", dist, range(0, 360, step), "white", seed0)
     out += _static("diffuse", "triangle", 2.0, range(0, 360, 90 if quick else 45), "diffuse", 5000)
-    out += _static("4mic", "square-4mic-10cm", 2.0, range(0, 360, step), "white", 6000)
+    out += _static(
+        "4mic", "square-4mic-10cm", 2.0, range(0, 360, step), "white", 6000 + seed_offset
+    )
     for r, rt60 in enumerate(RT60S):
         for k, (start, speed) in enumerate(MOVING_TRACKS):
             if quick and k % 2:
@@ -235,7 +241,7 @@ def scenarios(quick: bool = False) -> list[Scenario]:
                     2.0,
                     _track(start, speed, 6.0),
                     rt60,
-                    7000 + 100 * r + k,
+                    7000 + 100 * r + k + seed_offset,
                     duration_s=6.0,
                 )
             )

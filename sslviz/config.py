@@ -82,9 +82,7 @@ class EngineConfig:
     def best(cls, **overrides: Any) -> EngineConfig:
         base = cls(
             lag_step_samples=0.25,
-            weighting="phat",
-            phat_beta=0.7,
-            onset_alpha=0.5,
+            onset_alpha=0.7,
             subwindow_combine="average",
             band_hz=(300.0, 4000.0),
             likelihood="exp",
