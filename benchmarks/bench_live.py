@@ -60,6 +60,23 @@ def cpu_seconds(pid: int) -> float | None:
     return (int(fields[11]) + int(fields[12])) / ticks  # fields 14, 15 of stat(5)
 
 
+def running(pid: int) -> bool:
+    """The child has not exited (checked without reaping it, so wait4 still can)."""
+    return os.waitid(os.P_PID, pid, os.WEXITED | os.WNOHANG | os.WNOWAIT) is None
+
+
+def peak_rss_mib(pid: int) -> float | None:
+    """VmHWM (peak resident set) of ``pid``, MiB. (wait4's ru_maxrss is no good here: after
+    fork + exec it can report the parent's size from before the exec.)"""
+    try:
+        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+            if line.startswith("VmHWM:"):
+                return int(line.split()[1]) / 1024
+    except (FileNotFoundError, ProcessLookupError):
+        pass
+    return None
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=60.0, help="audio to feed (default 60)")
@@ -100,18 +117,22 @@ def main() -> int:
     with FifoFeeder(mic.feed, audio, args.rate) as feeder:
         t_launch = time.monotonic()
         proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-        while feeder.started_at is None and proc.poll() is None:
+        while feeder.started_at is None and running(proc.pid):
             time.sleep(0.01)
         # Steady state: from 1 s after capture started to the last sample before it ends.
         time.sleep(1.0)
         t0, c0 = time.monotonic(), cpu_seconds(proc.pid)
         t1, c1 = t0, c0
         end_at = feeder.started_at + args.seconds if feeder.started_at else t0
-        while proc.poll() is None and time.monotonic() < end_at - 0.3:
+        while running(proc.pid) and time.monotonic() < end_at - 0.3:
             time.sleep(0.25)
             c = cpu_seconds(proc.pid)
             if c is not None:
                 t1, c1 = time.monotonic(), c
+        rss = None
+        while running(proc.pid):  # until it exits: the peak of the final flush counts too
+            rss = peak_rss_mib(proc.pid) or rss
+            time.sleep(0.02)
         _, status, usage = os.wait4(proc.pid, 0)
         t_end = time.monotonic()
         out = proc.stdout.read().decode()
@@ -138,7 +159,7 @@ def main() -> int:
     print(
         f"CPU:      {steady:.1f} % of one core during capture ({t1 - t0:.1f} s), "
         f"{total:.1f} % over the whole run incl. start-up ({t_end - t_launch:.1f} s, "
-        f"max RSS {usage.ru_maxrss / 1024:.0f} MiB)  [target <= {TARGET_CPU_PCT:g} %: "
+        f"peak RSS {rss or float('nan'):.0f} MiB)  [target <= {TARGET_CPU_PCT:g} %: "
         f"{verdict(steady <= TARGET_CPU_PCT)}]"
     )
     print(

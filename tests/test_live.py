@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import csv
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -344,6 +345,44 @@ def test_device_named_like_an_array_is_picked_with_its_preset(
 
 
 @pytest.mark.live
+@pytest.mark.filterwarnings("ignore:RRD file has no footer")  # live .rrd files have none
+def test_overload_drops_are_counted_logged_and_zero_filled(
+    _portaudio_ok: None, tmp_path: Path
+) -> None:
+    # A regular file as the feed is not paced: PortAudio delivers audio hundreds of times
+    # faster than real time, the ring overflows and blocks are dropped.
+    mic = VirtualMic(tmp_path / "vmic", fifo=False)
+    rate = 16000
+    audio = feed_for("triangle-20cm", rate, 30)
+    mic.write_raw(audio)
+    rec, rrd, out_csv = tmp_path / "rec", tmp_path / "live.rrd", tmp_path / "live.csv"
+    r = run_live(
+        mic,
+        live_cmd(rec, "--device", DEVICE, "--array", "triangle-20cm", "--rate", str(rate),
+                 "--duration", "5", "--csv", str(out_csv), "--save", str(rrd)),
+    )  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    dropped = int(re.search(r"(\d+) dropped block\(s\)", r.stdout).group(1))
+    assert dropped > 0, r.stdout
+    assert "warning: at " in r.stderr and "dropped block(s)" in r.stderr
+    wav = the_wav(rec)
+    side = tomllib.loads(wav.with_suffix(".toml").read_text())["recording"]
+    assert side["dropped_blocks"] == dropped and side["dropped_samples_zero_filled"] > 0
+    assert side["samples"] == 5 * rate == sf.info(str(wav)).frames
+    assert rrd_frames(rrd, "/live/dropped_blocks").size > 0
+    from rerun.chunk import RrdReader
+
+    texts = []
+    for chunk in RrdReader(rrd).stream().to_chunks():
+        if chunk.entity_path == "/events":
+            texts += chunk.to_record_batch().column("TextLog:text").to_pylist()
+    assert any("dropped (processing fell behind; zero-filled)" in str(t) for t in texts), texts
+    replay_csv = tmp_path / "replay.csv"
+    assert main(["replay", str(wav), "--csv", str(replay_csv), "--quiet"]) == 0
+    assert read_csv(out_csv) == read_csv(replay_csv)
+
+
+@pytest.mark.live
 def test_wrong_channel_count_is_a_one_line_error(vmic: VirtualMic, tmp_path: Path) -> None:
     r = run_live(
         vmic, live_cmd(tmp_path, "--device", NARROW_DEVICE, "--array", "triangle-20cm", "--csv",
@@ -537,6 +576,17 @@ def test_capture_callback_copies_counts_and_drops_without_blocking() -> None:
         cap.release(g)
     cap._callback(blocks[9], 4, None, _FakeFlags())
     assert cap.get_nowait().start == 40  # the dropped blocks left a gap of 8 samples
+
+
+def test_capture_callback_error_aborts_the_stream_and_is_reported() -> None:
+    from sslviz.sources.device import DeviceCapture, DeviceChoice, InputDevice
+
+    choice = DeviceChoice(InputDevice(0, "x", "ALSA", 2, 16000), None, 16000, 2, "int16")
+    cap = DeviceCapture(choice, block=4, queue_s=0.0)
+    with pytest.raises(RuntimeError):  # sounddevice.CallbackAbort once the stream started
+        cap._callback(np.zeros((4, 3), dtype=np.int16), 4, None, _FakeFlags())  # wrong shape
+    assert isinstance(cap.error, ValueError)
+    assert not cap.active  # never started: the session loop treats it as gone
 
 
 _KILL_WRITER = """
