@@ -70,6 +70,7 @@ class Engine:
             config.tracker_speed_step_dps,
             config.tracker_switch_prob,
             config.tracker_floor,
+            config.tracker_predict_every,
         )
         self._uniform = self.valid / self.valid.sum(axis=1, keepdims=True)
         self.reset()
