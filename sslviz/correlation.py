@@ -120,7 +120,10 @@ class SubwindowCorrelator:
             cross = cross.sum(axis=2, keepdims=True) / n_k
         scale = self._scale
         onset = self._onset_weights(spectra) if self.onset_alpha else None
-        if onset is not None:
+        if onset is not None and not self.phat and self._band_limited:
+            onset *= self.band  # one pass over the cross-spectra for both weights
+            cross *= onset[:, None, None, :]
+        elif onset is not None:
             cross *= onset[:, None, None, :]
         if self.phat and self.beta == 1.0 and onset is None:
             power = cross.real * cross.real + cross.imag * cross.imag
@@ -141,7 +144,7 @@ class SubwindowCorrelator:
                 left = left / np.maximum(onset, 1e-12)[:, None, None, :] ** (1.0 - self.beta)
             total = np.einsum("...b,b->...", left, self._twin_band)
             scale = self.nfft / np.maximum(total, 1e-30)[..., None].astype(np.float64)
-        elif self._band_limited:
+        elif self._band_limited and onset is None:
             cross *= self.band
         corr = scipy.fft.irfft(cross, axis=-1, n=self.nfft)[..., self._coarse_index].astype(
             np.float64
@@ -159,10 +162,9 @@ class SubwindowCorrelator:
         ``recent`` is the power of the previous frames, smoothed with ``decay`` per frame; it is
         carried across calls, so the weights do not depend on how the stream was split.
         """
-        power = np.einsum("fmkb,fmkb->fb", spectra.real, spectra.real) + np.einsum(
-            "fmkb,fmkb->fb", spectra.imag, spectra.imag
-        )
-        power = power.astype(np.float64) / (spectra.shape[1] * spectra.shape[2])
+        power = spectra.real * spectra.real
+        power += spectra.imag * spectra.imag
+        power = power.sum(axis=(1, 2), dtype=np.float64) / (spectra.shape[1] * spectra.shape[2])
         a = self.onset_decay
         prev = np.zeros(power.shape[1]) if self._recent is None else self._recent
         # smoothed[f] = a * smoothed[f - 1] + (1 - a) * power[f], as a first-order IIR filter whose
@@ -171,9 +173,9 @@ class SubwindowCorrelator:
         recent = np.concatenate([prev[None], smoothed[:-1]])  # the power before each frame
         if power.shape[0]:
             self._recent = smoothed[-1]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            weight = 1.0 - self.onset_alpha * recent / power
-        return np.clip(np.nan_to_num(weight, nan=0.0), 0.0, 1.0).astype(np.float32)
+        # A bin with no power now has no onset (weight 0, never 0/0).
+        weight = 1.0 - self.onset_alpha * recent / np.maximum(power, 1e-30)
+        return np.clip(weight, 0.0, 1.0, out=weight).astype(np.float32)
 
     def _interpolate(self, coarse: np.ndarray) -> np.ndarray:
         """``(..., 2H + 1)`` values at whole lags -> ``(..., D)`` at the fine lag states."""
