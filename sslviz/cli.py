@@ -335,10 +335,13 @@ def open_rerun(
     from sslviz.sinks.blueprint import default_blueprint
     from sslviz.sinks.rerun_sink import RerunSink, recording_from_args
 
+    # The live-only keywords are passed only for live, so replay does not depend on them.
+    live_kw: dict = {"live": True} if live else {}
     blueprint = default_blueprint(
-        geometry, with_truth=truth_fn is not None, stage_variants=list(stage_variants), live=live
+        geometry, with_truth=truth_fn is not None, stage_variants=list(stage_variants), **live_kw
     )
-    rec = recording_from_args(args, blueprint, recording_name=recording_name, write_footer=not live)
+    footer_kw: dict = {"write_footer": False} if live else {}
+    rec = recording_from_args(args, blueprint, recording_name=recording_name, **footer_kw)
     sink = RerunSink(
         rec,
         geometry,
