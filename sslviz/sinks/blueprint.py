@@ -139,6 +139,7 @@ def default_blueprint(
     *,
     prefix: str = "",
     active_tab: int = 0,
+    live: bool = False,
 ) -> rrb.Blueprint:
     """The default layout: one column per mic pair, the polar view, azimuth plot and audio beside.
 
@@ -147,7 +148,9 @@ def default_blueprint(
     "Stage comparison" tab shows each variant's azimuth over time (with the truth when known).
     ``prefix`` is the sink shown in the Overview tab (default ``""``: the unprefixed main sink;
     pass e.g. ``stage_variants[-1]`` when only variants were logged). ``active_tab``: 0 overview,
-    then stage comparison (if any), then array & config.
+    then stage comparison (if any), then array & config. ``live`` adds a "Live" tab last:
+    processing latency, input overflows / dropped blocks and input level per channel
+    (``live/...`` entities of ``sslviz live``).
     """
     variants = [v.strip("/") for v in stage_variants]
     centered = geometry.positions_m - geometry.centroid_m
@@ -254,6 +257,27 @@ def default_blueprint(
             name="Array & config",
         )
     )
+    if live:
+        tabs.append(
+            rrb.Vertical(
+                rrb.TimeSeriesView(
+                    origin=main._p("live/latency_ms"),
+                    name="latency (ms): block arrival -> sinks, per frame",
+                    plot_legend=rrb.PlotLegend(visible=False),
+                ),
+                rrb.TimeSeriesView(
+                    origin=main._p("live"),
+                    contents=[main._p("live/overflows"), main._p("live/dropped_blocks")],
+                    name="input overflows and dropped blocks (totals)",
+                ),
+                rrb.TimeSeriesView(
+                    origin=main._p("live/level_dbfs"), name="input level per channel (dBFS)"
+                ),
+                rrb.TextLogView(origin=main.events, name="events"),
+                row_shares=[2.0, 1.5, 2.0, 1.0],
+                name="Live",
+            )
+        )
 
     return rrb.Blueprint(
         rrb.Tabs(*tabs, active_tab=min(active_tab, len(tabs) - 1)),

@@ -1217,8 +1217,14 @@ def recording_from_args(
     *,
     application_id: str = "sslviz",
     recording_name: str | None = None,
+    write_footer: bool = True,
 ) -> rr.RecordingStream:
     """A recording with the sinks the flags ask for (see :func:`add_rerun_args`).
+
+    ``write_footer=False`` saves ``--save`` files without the RRD footer (manifest): the file
+    sink otherwise keeps per-chunk metadata in memory until the end, which grows without
+    bound in a live session (measured ~1-2 MB per second of audio with 6 pairs). Such a file
+    still loads; ``rerun rrd optimize`` rewrites it with a footer.
 
     ``--save`` / ``--connect`` / ``--url`` / ``--serve`` may be combined; ``--stdout`` pipes the
     stream to a viewer (alone). ``--headless`` without any other sink logs nothing. With no
@@ -1237,7 +1243,7 @@ def recording_from_args(
         return rec
     sinks: list = []
     if save:
-        sinks.append(rr.FileSink(str(save)))
+        sinks.append(rr.FileSink(str(save), write_footer=write_footer))
     if connect:
         sinks.append(rr.GrpcSink(getattr(args, "url", None)))
     server = None
