@@ -80,6 +80,7 @@ TruthFn = Callable[[np.ndarray], np.ndarray]  # time_s (F,) -> azimuth deg (F,),
 
 MISLOCALIZED_DEG = 15.0
 HEATMAP_TILE_FRAMES = 4096  # image width limit per tile (GPU texture limits)
+HEAT_MERGE_EVERY = 64  # pieces of posterior heatmap kept before the older ones are merged
 
 # Colors (RGBA).
 C_XCORR = (150, 150, 150, 130)
@@ -762,6 +763,10 @@ class RerunSink:
         # fmax/fmin also send NaN to 0 (a NaN pixel is drawn as "no probability").
         u8 = np.rint(np.fmin(np.fmax(norm * 255.0, 0.0), 255.0)).astype(np.uint8)  # (F, P, D)
         self._heat.append(np.ascontiguousarray(u8[:, :, ::-1].transpose(1, 2, 0)))  # (P, D, F)
+        if len(self._heat) > HEAT_MERGE_EVERY:
+            # Merge all but the newest piece now and then, so live sessions keep a short list
+            # without copying the whole history at every rolling image.
+            self._heat = [np.concatenate(self._heat[:-1], axis=2), self._heat[-1]]
         self._truth_delay.append(
             expected if expected is not None else np.full((n, n_pairs), np.nan)
         )
@@ -778,16 +783,26 @@ class RerunSink:
             self._last_live_tile = self._heat_frames
             self._log_live_tile(int(batch.frame_index[-1]), int(ns_last))
 
+    def _heat_frames_total(self) -> int:
+        return sum(piece.shape[2] for piece in self._heat)
+
     def _heat_matrix(self) -> np.ndarray:
         return np.concatenate(self._heat, axis=2) if len(self._heat) > 1 else self._heat[0]
 
     def _log_live_tile(self, frame: int, ns: int) -> None:
         """Rolling image of the last ``live_heatmap_window`` frames, at time (``frame``, ``ns``)."""
-        if len(self._heat) > 1:
-            self._heat = [self._heat_matrix()]
-        heat = self._heat[0]
+        # Only the last window's pieces are copied, not the whole session.
+        recent, n_recent = [], 0
+        for piece in reversed(self._heat):
+            recent.append(piece)
+            n_recent += piece.shape[2]
+            if n_recent >= self.live_heatmap_window:
+                break
+        heat = np.concatenate(recent[::-1], axis=2) if len(recent) > 1 else recent[0]
+        n_total = self._heat_frames_total()
         w = min(self.live_heatmap_window, heat.shape[2])
-        x0 = heat.shape[2] - w
+        heat = heat[:, :, heat.shape[2] - w :]
+        x0 = n_total - w
         times = _time_columns(np.array([frame]), np.array([ns]))
         d = heat.shape[1]
         ky = max(self.live_heatmap_window, 1) / (self._aspect * d)
@@ -800,7 +815,7 @@ class RerunSink:
             self._send_row(
                 f"{plot}/image/live/pixels",
                 times,
-                rr.Image(_LUT[heat[p, :, x0:]], color_model="RGB"),
+                rr.Image(_LUT[heat[p]], color_model="RGB"),
             )
 
     def _send_row(self, path: str, times: list[rr.TimeColumn], archetype: rr.AsComponents) -> None:
