@@ -1,18 +1,24 @@
 """Accuracy benchmark on simulated rooms: sslviz stage by stage, and pyroomacoustics' own DOA.
 
-Run: ``python benchmarks/bench_accuracy.py [--quick] [--jobs 2] [--cache DIR]``.
+Run: ``python benchmarks/bench_accuracy.py [--quick] [--jobs 2] [--cache DIR] [--no-pra]``.
+The full run takes about 15 min the first time on 2 cores (mostly pyroomacoustics' DOA, which
+runs frame by frame) and about a minute once the rooms and the DOA estimates are cached;
+``--quick`` (44 rooms) takes about 4 min, then 15 s.
 
-Rooms (see :mod:`scenarios`): the 20 cm triangle at 1, 2 and 3 m over the full circle, RT60 0.3
-and 0.6 s, 14 dB SNR, espeak-ng speech; the triangle in diffuse noise from 4 point sources; the
-square-4mic-10cm array; a source moving at 25..50 deg/s. Simulated rooms and the
-pyroomacoustics estimates are cached on disk, so a re-run only runs the engine.
+Rooms (:mod:`scenarios`, all with espeak-ng speech, 14 dB SNR, RT60 0.3 and 0.6 s): the 20 cm
+triangle at 1, 2 and 3 m over the full circle (every 30 deg); the triangle at 2 m in diffuse
+noise from 4 point sources (2 babble, 2 pink) plus sensor noise; the square-4mic-10cm and the
+respeaker-usb-v2 presets at 2 m; the triangle at 2 m with a source moving at 25..50 deg/s.
+Rooms and estimates are cached on disk (``~/.cache/sslviz-bench`` or ``--cache``), keyed by
+every parameter and a hash of the simulator, so re-runs for tuning only run the engine.
+``--seed-offset N`` gives a held-out set (other speech, rooms and noise).
 
 Score: the share of speech frames (clean-source activity, not the engine's gate) whose estimate
 lies within +-15 deg of the truth; a frame with no estimate is a miss. For the moving source the
 lag is the time shift of the truth track that best fits the estimates (positive: estimate late).
 pyroomacoustics' SRP-PHAT and NormMUSIC get one 2048-sample (128 ms) Hann-windowed snapshot
 centred on each sslviz frame centre (300..3500 Hz, 1 deg grid); to keep the first run short they
-are evaluated on every ``--pra-stride``-th frame (2 by default) and cached.
+are evaluated on every ``--pra-stride``-th frame (2 by default).
 """
 
 from __future__ import annotations
@@ -40,7 +46,7 @@ from sslviz.engine import Engine
 from sslviz.localization import angular_error_deg, wrap_deg
 
 TOLERANCE_DEG = 15.0
-GROUPS = ("1m", "2m", "3m", "diffuse", "4mic", "moving")
+GROUPS = ("1m", "2m", "3m", "diffuse", "4mic", "respeaker", "moving")
 PRA_NFFT = 2048
 PRA_BAND_HZ = (300.0, 3500.0)
 PRA_METHODS = ("SRP", "NormMUSIC")
@@ -49,16 +55,17 @@ LAG_SEARCH_S = np.arange(-0.2, 0.5001, 0.002)
 # Cumulative ablation: each row adds one step to the one above, from the paper to best().
 # (label, overrides relative to EngineConfig.paper()).
 ABLATION: tuple[tuple[str, dict[str, Any]], ...] = (
-    ("+ PHAT, 300-4000 Hz", {"weighting": "phat", "band_hz": (300.0, 4000.0)}),
-    ("+ partial whitening (PHAT-beta 0.7)", {"phat_beta": 0.7}),
-    ("+ averaged sub-windows", {"subwindow_combine": "average"}),
+    ("+ averaged sub-windows (Welch)", {"subwindow_combine": "average"}),
     ("+ quarter-lag states", {"lag_step_samples": 0.25}),
+    ("+ band 300-4000 Hz", {"band_hz": (300.0, 4000.0)}),
     ("+ tempered likelihood", {"likelihood": "exp", "likelihood_temperature": 0.1}),
-    ("+ activity gate", {"activity_gate_db": 6.0}),
-    ("+ posterior-fed L(theta)", {"localize_from": "posterior"}),
-    ("+ far-field grid", {"source_distance_m": None}),
+    ("+ activity gate (noise floor)", {"activity_gate_db": 6.0}),
     (
-        "+ azimuth tracker on SRP L(theta), soft gate",
+        "+ posterior-fed L(theta), far field",
+        {"localize_from": "posterior", "source_distance_m": None},
+    ),
+    (
+        "+ azimuth tracker on L(theta) of the correlations",
         {
             "localize_from": "xcorr",
             "tracker": True,
@@ -70,12 +77,23 @@ ABLATION: tuple[tuple[str, dict[str, Any]], ...] = (
         },
     ),
     ("+ onset weighting (direct-path emphasis)", {"onset_alpha": 0.7}),
-    ("- PHAT: plain band-limited correlation", {"weighting": "none", "phat_beta": 1.0}),
+    ("+ speed drift in the tracker", {"tracker_drift_prob": 0.05, "tracker_drift_away": 0.8}),
+)
+
+# Variants of best(): what was tried and not kept, or what one step is worth in the final system.
+VARIANTS: tuple[tuple[str, dict[str, Any]], ...] = (
+    ("best with PHAT", {"weighting": "phat"}),
+    ("best with PHAT-beta 0.7", {"weighting": "phat", "phat_beta": 0.7}),
+    ("best without onset weighting", {"onset_alpha": 0.0}),
+    ("best, tracker without speed states", {"tracker_max_speed_dps": 0.0}),
+    ("best, speed drift without the pull to 0", {"tracker_drift_away": 1.0}),
+    ("best, tracker fed by the per-pair posteriors", {"localize_from": "posterior"}),
+    ("best, hard activity gate (6 dB)", {"activity_gate_db": 6.0, "activity_ramp_db": 0.0}),
 )
 
 
-def engine_rows() -> list[tuple[str, EngineConfig]]:
-    """The sslviz rows of the table: paper stages, the cumulative ablation, then best()."""
+def engine_rows(variants: bool = True) -> list[tuple[str, EngineConfig]]:
+    """The sslviz rows of the table: paper stages, the cumulative ablation, best(), variants."""
     paper = EngineConfig.paper()
     rows = [
         ("raw cross-correlation (paper, xcorr)", paper.with_stages("xcorr")),
@@ -94,7 +112,9 @@ def engine_rows() -> list[tuple[str, EngineConfig]]:
             if f.compare and getattr(best, f.name) != getattr(rows[-1][1], f.name)
         }
         raise AssertionError(f"the ablation does not end at best(); missing {diff}")
-    rows.append(("best (sslviz default)", best))
+    rows.append(("**best (sslviz default)**", best))
+    if variants:
+        rows += [(label, EngineConfig.best(**step)) for label, step in VARIANTS]
     return rows
 
 
@@ -271,8 +291,11 @@ def evaluate(
 
 
 def table(labels: Sequence[str], scores: Sequence[dict[str, GroupScore]]) -> str:
-    head = "| method | 1 m | 2 m | 3 m | diffuse | 4-mic | moving (lag) | median err |"
-    lines = [head, "|---|---:|---:|---:|---:|---:|---:|---:|"]
+    head = (
+        "| method | 1 m | 2 m | 3 m | diffuse | 4-mic square | ReSpeaker 4-mic | moving (lag) "
+        "| median err |"
+    )
+    lines = [head, "|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for label, per in zip(labels, scores, strict=True):
         cells = []
         for g in GROUPS:

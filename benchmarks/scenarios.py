@@ -39,7 +39,7 @@ Track = tuple[tuple[float, float], ...]
 class Scenario:
     """One simulated room. ``azimuth_deg`` is a fixed azimuth or a track ``((t_s, az), ...)``."""
 
-    group: str  # column of the benchmark table: "1m", "2m", "3m", "diffuse", "4mic", "moving"
+    group: str  # benchmark column: "1m", "2m", "3m", "diffuse", "4mic", "respeaker", "moving"
     array: str  # "triangle" or an sslviz preset name
     distance_m: float
     azimuth_deg: float | Track
@@ -216,6 +216,7 @@ def scenarios(quick: bool = False, seed_offset: int = 0) -> list[Scenario]:
     - ``diffuse``: triangle at 2 m, every 45 deg (quick: 90), both RT60s, 4 noise point sources
       (2 babble + 2 pink) plus sensor noise, 14 dB SNR;
     - ``4mic``: the square-4mic-10cm preset at 2 m, every 30 deg (quick: 90), both RT60s, white;
+    - ``respeaker``: the same with the respeaker-usb-v2 preset (4 mics on a 32 mm radius);
     - ``moving``: triangle at 2 m, 4 tracks at 25..50 deg/s (quick: 2), both RT60s, white.
 
     ``seed_offset`` shifts every seed (other speech, rooms and noise): a held-out set to check
@@ -229,6 +230,9 @@ def scenarios(quick: bool = False, seed_offset: int = 0) -> list[Scenario]:
     out += _static("diffuse", "triangle", 2.0, range(0, 360, 90 if quick else 45), "diffuse", 5000)
     out += _static(
         "4mic", "square-4mic-10cm", 2.0, range(0, 360, step), "white", 6000 + seed_offset
+    )
+    out += _static(
+        "respeaker", "respeaker-usb-v2", 2.0, range(0, 360, step), "white", 8000 + seed_offset
     )
     for r, rt60 in enumerate(RT60S):
         for k, (start, speed) in enumerate(MOVING_TRACKS):

@@ -64,6 +64,8 @@ class EngineConfig:
     tracker_max_speed_dps: float = 60.0  # constant-speed hypotheses -max..max, deg/s
     tracker_speed_step_dps: float = 10.0
     tracker_switch_prob: float = 0.002  # chance per frame that the speed changes
+    tracker_drift_prob: float = 0.0  # chance per frame of a move to a neighbouring speed state
+    tracker_drift_away: float = 1.0  # ... times this when away from standstill (< 1: pull to 0)
     tracker_floor: float = 1e-4  # probability mass every state keeps, in total
     tracker_predict_every: int = 1  # motion-model time step, frames (prediction is the costly part)
     # Activity gate: frames quieter than the tracked noise floor by less than this give no estimate.
@@ -92,6 +94,8 @@ class EngineConfig:
             tracker_temperature=1.0,
             tracker_speed_step_dps=20.0,
             tracker_predict_every=4,
+            tracker_drift_prob=0.05,
+            tracker_drift_away=0.8,
             activity_gate_db=0.0,
             activity_ramp_db=12.0,
             source_distance_m=None,
@@ -159,6 +163,8 @@ class EngineConfig:
             problems.append("tracker_switch_prob must be in [0, 0.5), tracker_floor in [0, 1)")
         if not 0 <= self.onset_alpha <= 1 or not 0 <= self.onset_decay < 1:
             problems.append("onset_alpha must be in [0, 1], onset_decay in [0, 1)")
+        if not 0 <= self.tracker_drift_prob <= 0.5 or not 0 <= self.tracker_drift_away <= 1:
+            problems.append("tracker_drift_prob must be in [0, 0.5], tracker_drift_away in [0, 1]")
         if not 1 <= self.tracker_predict_every <= 16:
             problems.append("tracker_predict_every must be in 1..16")
         if self.noise_window_s <= 0:

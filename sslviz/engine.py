@@ -71,6 +71,8 @@ class Engine:
             config.tracker_switch_prob,
             config.tracker_floor,
             config.tracker_predict_every,
+            config.tracker_drift_prob,
+            config.tracker_drift_away,
         )
         self._uniform = self.valid / self.valid.sum(axis=1, keepdims=True)
         self.reset()

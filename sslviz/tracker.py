@@ -10,8 +10,10 @@ source is followed without the lag a random-walk model has:
 - prediction, every ``predict_every`` frames (the motion model's time step): each speed slice
   moves by ``speed * step`` and is blurred by a Gaussian of ``sigma_deg * sqrt(frames per
   step)`` (one circular convolution, done in the Fourier domain); with probability
-  ``switch_prob`` per frame the speed changes to any other; every state keeps at least
-  ``floor / states`` of the mass, so a wrong lock can be left again quickly;
+  ``switch_prob`` per frame the speed changes to any other, with ``drift_prob`` to a
+  neighbouring one (so speeds between the grid's are followed without a steady lag), drifting
+  away from standstill ``drift_away`` times less often than towards it; every state keeps at
+  least ``floor / states`` of the mass, so a wrong lock can be left again quickly;
 - update, every frame: times ``exp(weight * log_evidence)``; a frame of weight 0 (silence) adds
   nothing, so a moving source keeps moving through pauses.
 
@@ -40,6 +42,8 @@ class AzimuthTracker:
         switch_prob: float,
         floor: float,
         predict_every: int = 1,
+        drift_prob: float = 0.0,
+        drift_away: float = 1.0,
     ) -> None:
         n_side = int(round(max_speed_dps / speed_step_dps)) if speed_step_dps > 0 else 0
         self.speeds_dps = np.arange(-n_side, n_side + 1) * speed_step_dps  # (V,)
@@ -53,14 +57,14 @@ class AzimuthTracker:
         sigma_bins = sigma_deg * np.sqrt(every) / step_deg
         blur = np.exp(-2.0 * (np.pi * k / n_azimuths * sigma_bins) ** 2)
         ramp = np.exp(-2j * np.pi * k[None, :] * shift_bins[:, None] / n_azimuths)
-        # Speed switching over one step: stay with 1 - p, go to each other speed with
-        # p / (V - 1). The stay factor is folded into the kernel; the rest is added back as a
-        # sum over speeds.
-        p = 1.0 - (1.0 - switch_prob) ** every
-        other = p / (n_speeds - 1) if n_speeds > 1 else 0.0
-        stay = 1.0 - p if n_speeds > 1 else 1.0
-        self._kernel = (stay - other) * blur[None, :] * ramp  # (V, A/2 + 1)
-        self._spread = other / (stay - other) if n_speeds > 1 else 0.0
+        # Speed changes over one step, as a (V, V) matrix from row speed to column speed: to any
+        # other speed with p_switch (a new movement), to a neighbouring one with p_drift (speed
+        # drifting between the grid's hypotheses, so that speeds between them are followed).
+        self.transition = speed_transition(
+            n_speeds, 1.0 - (1.0 - switch_prob) ** every, min(drift_prob * every, 0.5), drift_away
+        )
+        self._kernel = blur[None, :] * ramp  # (V, A/2 + 1)
+        self._mix = np.ascontiguousarray(self.transition.T).astype(np.complex128)
         self._floor = floor / (n_speeds * n_azimuths)
         self.reset()
 
@@ -89,7 +93,7 @@ class AzimuthTracker:
         out = np.empty((n_frames, self.n_azimuths))
         seen = np.logical_or.accumulate(w > 0) | self.has_evidence
         state, pending, marginal = self.state, self._pending, self._marginal
-        kernel, spread, floor = self._kernel, self._spread, self._floor
+        kernel, mix, floor = self._kernel, self._mix, self._floor
         n_az, every, first = self.n_azimuths, self.predict_every, self.next_frame
         f = 0
         while f < n_frames:
@@ -98,8 +102,8 @@ class AzimuthTracker:
                 state /= state.sum()
                 spec = scipy.fft.rfft(state, axis=1)
                 spec *= kernel
-                if spread:
-                    spec += spread * spec.sum(axis=0)
+                # Fixed (V, V) @ (V, bins) shapes: the same rounding whatever the block split.
+                spec = mix @ spec
                 state = scipy.fft.irfft(spec, n=n_az, axis=1)
                 # The floor also removes the small negative ripple of the fractional shifts.
                 np.maximum(state, floor, out=state)
@@ -118,3 +122,26 @@ class AzimuthTracker:
         if n_frames:
             self.has_evidence = bool(seen[-1])
         return out, seen
+
+
+def speed_transition(
+    n_speeds: int, p_switch: float, p_drift: float, away: float = 1.0
+) -> np.ndarray:
+    """``(V, V)`` row-stochastic speed transition over a symmetric speed grid (0 in the middle).
+
+    To any other speed with ``p_switch`` (shared evenly); to each neighbour on the grid with
+    ``p_drift / 2``, times ``away`` for the neighbour farther from standstill (``away < 1``: a
+    mild pull towards 0, so a static source is not taken for a slowly moving one).
+    """
+    m = np.zeros((n_speeds, n_speeds))
+    if n_speeds == 1:
+        return np.ones((1, 1))
+    m += p_switch / (n_speeds - 1)
+    np.fill_diagonal(m, 0.0)
+    mid = (n_speeds - 1) / 2
+    for v in range(n_speeds):
+        for u in (v - 1, v + 1):
+            if 0 <= u < n_speeds:
+                m[v, u] += 0.5 * p_drift * (away if abs(u - mid) > abs(v - mid) else 1.0)
+    np.fill_diagonal(m, 1.0 - m.sum(axis=1))
+    return m

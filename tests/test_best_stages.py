@@ -11,7 +11,7 @@ from sslviz.config import EngineConfig
 from sslviz.correlation import SubwindowCorrelator, lag_states
 from sslviz.framing import Framer
 from sslviz.localization import angular_error_deg, wrap_deg
-from sslviz.tracker import AzimuthTracker
+from sslviz.tracker import AzimuthTracker, speed_transition
 
 
 @pytest.mark.parametrize("beta", [0.5, 0.7, 1.0])
@@ -158,3 +158,27 @@ def test_tracker_gives_the_same_result_for_any_block_split(every: int) -> None:
         parts.append(tracker.run(evidence[start : start + size], weight[start : start + size])[0])
         start += size
     np.testing.assert_array_equal(np.concatenate(parts), whole)
+
+
+def test_speed_transition_is_stochastic_and_pulls_towards_standstill() -> None:
+    m = speed_transition(7, p_switch=0.01, p_drift=0.2, away=0.8)
+    np.testing.assert_allclose(m.sum(axis=1), 1.0)
+    assert np.all(m >= 0)
+    mid = 3
+    # From +20 deg/s (index 4): towards 0 more likely than towards +40.
+    assert m[mid + 1, mid] > m[mid + 1, mid + 2]
+    assert m[mid - 1, mid] > m[mid - 1, mid - 2]
+    np.testing.assert_allclose(m[mid, mid - 1], m[mid, mid + 1])
+    np.testing.assert_allclose(m, m[::-1, ::-1])  # symmetric in the sign of the speed
+
+
+def test_speed_drift_follows_a_speed_between_the_grid_speeds() -> None:
+    t = np.arange(400) * 256 / 16000
+    truth = wrap_deg(-20.0 + 30.0 * t)  # halfway between the 20 and 40 deg/s hypotheses
+    errors = {}
+    for drift in (0.0, 0.05):
+        tracker = _tracker(drift_prob=drift, predict_every=4)
+        post, _ = tracker.run(1.0 * _bump(truth, width_deg=20.0), np.ones(400))
+        grid = 180.0 - np.arange(360)[::-1]
+        errors[drift] = abs(np.mean(wrap_deg(grid[np.argmax(post, axis=1)][100:] - truth[100:])))
+    assert errors[0.05] < 0.5 * errors[0.0]
