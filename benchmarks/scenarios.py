@@ -217,7 +217,8 @@ def scenarios(quick: bool = False, seed_offset: int = 0) -> list[Scenario]:
       (2 babble + 2 pink) plus sensor noise, 14 dB SNR;
     - ``4mic``: the square-4mic-10cm preset at 2 m, every 30 deg (quick: 90), both RT60s, white;
     - ``respeaker``: the same with the respeaker-usb-v2 preset (4 mics on a 32 mm radius);
-    - ``moving``: triangle at 2 m, 4 tracks at 25..50 deg/s (quick: 2), both RT60s, white.
+    - ``moving``: triangle at 2 m, 4 tracks at 25..50 deg/s, 2 each way (quick: 1 each way),
+      both RT60s, white.
 
     ``seed_offset`` shifts every seed (other speech, rooms and noise): a held-out set to check
     that settings tuned on the default set carry over.
@@ -236,7 +237,7 @@ def scenarios(quick: bool = False, seed_offset: int = 0) -> list[Scenario]:
     )
     for r, rt60 in enumerate(RT60S):
         for k, (start, speed) in enumerate(MOVING_TRACKS):
-            if quick and k % 2:
+            if quick and k >= 2:  # one track each way, so an angle bias does not read as lag
                 continue
             out.append(
                 Scenario(
