@@ -82,6 +82,14 @@ class EngineConfig:
 
     @classmethod
     def best(cls, **overrides: Any) -> EngineConfig:
+        """The default: the paper's stages (still run and logged) plus, measured in
+        ``benchmarks/bench_accuracy.py``: sub-window cross-spectra averaged (Welch), quarter-lag
+        states, a 300-4000 Hz band, onset weighting (direct-path emphasis), a tempered per-pair
+        likelihood, a sliding-minimum noise floor with a soft evidence weight, and the azimuth
+        tracker (:mod:`sslviz.tracker`) on L(theta) read from each frame's correlations, which
+        gives the reported azimuth. No PHAT: with the tracker integrating over time, whitening
+        cost accuracy at 3 m (see the variants in the benchmark).
+        """
         base = cls(
             lag_step_samples=0.25,
             onset_alpha=0.7,
