@@ -66,6 +66,8 @@ class AzimuthTracker:
         self._kernel = blur[None, :] * ramp  # (V, A/2 + 1)
         self._mix = np.ascontiguousarray(self.transition.T).astype(np.complex128)
         self._floor = floor / (n_speeds * n_azimuths)
+        self._ones = np.ones(n_azimuths)
+        self._ones.setflags(write=False)
         self.reset()
 
     def reset(self) -> None:
@@ -98,8 +100,9 @@ class AzimuthTracker:
         f = 0
         while f < n_frames:
             if (first + f) % every == 0:
-                state = state * pending  # the evidence since the last prediction
-                state /= state.sum()
+                # The evidence since the last prediction, normalized: the state's total after
+                # it is the marginal times the pending product, summed over azimuth.
+                state = state * (pending / np.dot(marginal, pending))
                 spec = scipy.fft.rfft(state, axis=1)
                 spec *= kernel
                 # Fixed (V, V) @ (V, bins) shapes: the same rounding whatever the block split.
@@ -108,7 +111,7 @@ class AzimuthTracker:
                 # The floor also removes the small negative ripple of the fractional shifts.
                 np.maximum(state, floor, out=state)
                 marginal = state.sum(axis=0)
-                pending = np.ones(n_az)
+                pending = self._ones
             g = min(n_frames, f + every - (first + f) % every)  # up to the next prediction
             # Running product of the evidence, continued from what is pending (so a block split
             # mid-step multiplies in the same order).
