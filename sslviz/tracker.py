@@ -102,7 +102,8 @@ class AzimuthTracker:
             if (first + f) % every == 0:
                 # The evidence since the last prediction, normalized: the state's total after
                 # it is the marginal times the pending product, summed over azimuth.
-                state = state * (pending / np.dot(marginal, pending))
+                # (Not np.dot: BLAS may round differently with the operands' alignment.)
+                state = state * (pending / np.sum(marginal * pending))
                 spec = scipy.fft.rfft(state, axis=1)
                 spec *= kernel
                 # Fixed (V, V) @ (V, bins) shapes: the same rounding whatever the block split.
