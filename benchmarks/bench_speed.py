@@ -141,7 +141,7 @@ def main() -> int:
         wav = Path(tmp) / "bench.wav"
         sf.write(wav, tri, FS, subtype="PCM_16")
         rrd = Path(tmp) / "bench.rrd"
-        cpu, wall = timed(lambda: full_replay(wav, rrd))
+        cpu, wall = timed(lambda: full_replay(wav, rrd), args.repeat)  # later runs: imports warm
         size_mb = rrd.stat().st_size / 1e6
         add("sslviz replay --save (every stage to .rrd), 3 mics", seconds, cpu, wall,
             f".rrd {size_mb:.1f} MB for {seconds:.0f} s")  # fmt: skip
