@@ -37,6 +37,9 @@ from typing import Any
 
 import numpy as np
 
+# This tree's sslviz first (not whichever checkout an editable install points at), then the
+# shared scenarios next to this file.
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from scenarios import DEFAULT_CACHE, Room, Scenario, cache_key, frame_truth, load, scenarios
@@ -78,6 +81,7 @@ ABLATION: tuple[tuple[str, dict[str, Any]], ...] = (
     ),
     ("+ onset weighting (direct-path emphasis)", {"onset_alpha": 0.7}),
     ("+ speed drift in the tracker", {"tracker_drift_prob": 0.05, "tracker_drift_away": 0.8}),
+    ("+ frames failing the closure test count 1/5", {"tracker_reject_weight": 0.2}),
 )
 
 # Variants of best(): what was tried and not kept, or what one step is worth in the final system.

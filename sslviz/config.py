@@ -67,6 +67,8 @@ class EngineConfig:
     tracker_drift_prob: float = 0.0  # chance per frame of a move to a neighbouring speed state
     tracker_drift_away: float = 1.0  # ... times this when away from standstill (< 1: pull to 0)
     tracker_floor: float = 1e-4  # probability mass every state keeps, in total
+    # Evidence weight of a frame whose raw correlation peaks fail the closure test (1: no effect).
+    tracker_reject_weight: float = 1.0
     tracker_predict_every: int = 1  # motion-model time step, frames (prediction is the costly part)
     # Activity gate: frames quieter than the tracked noise floor by less than this give no estimate.
     activity_gate_db: float | None = None
@@ -87,7 +89,8 @@ class EngineConfig:
         states, a 300-4000 Hz band, onset weighting (direct-path emphasis), a tempered per-pair
         likelihood, a sliding-minimum noise floor with a soft evidence weight, and the azimuth
         tracker (:mod:`sslviz.tracker`) on L(theta) read from each frame's correlations, which
-        gives the reported azimuth. No PHAT: with the tracker integrating over time, whitening
+        gives the reported azimuth; frames whose raw correlation peaks fail the post-filter's
+        closure test count a fifth. No PHAT: with the tracker integrating over time, whitening
         cost accuracy at 3 m (see the variants in the benchmark).
         """
         base = cls(
@@ -104,6 +107,7 @@ class EngineConfig:
             tracker_predict_every=4,
             tracker_drift_prob=0.05,
             tracker_drift_away=0.8,
+            tracker_reject_weight=0.2,
             activity_gate_db=0.0,
             activity_ramp_db=12.0,
             source_distance_m=None,
@@ -173,6 +177,8 @@ class EngineConfig:
             problems.append("onset_alpha must be in [0, 1], onset_decay in [0, 1)")
         if not 0 <= self.tracker_drift_prob <= 0.5 or not 0 <= self.tracker_drift_away <= 1:
             problems.append("tracker_drift_prob must be in [0, 0.5], tracker_drift_away in [0, 1]")
+        if not 0 <= self.tracker_reject_weight <= 1:
+            problems.append("tracker_reject_weight must be in [0, 1]")
         if not 1 <= self.tracker_predict_every <= 16:
             problems.append("tracker_predict_every must be in 1..16")
         if self.noise_window_s <= 0:

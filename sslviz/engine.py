@@ -166,10 +166,19 @@ class Engine:
                 ratio = loc / np.where(peak > 0, peak, 1.0)
                 log_evidence = np.log(np.maximum(ratio, 1e-6)) / cfg.tracker_temperature
             track_weight = np.where(has_set & active, weight, 0.0)
+            if cfg.tracker_reject_weight < 1.0 and self.post_filter.triangles.size:
+                # The post-filter's closure test as a reliability test of this frame's raw
+                # correlation peaks: when they do not close on a mic triangle, reflections
+                # dominate the frame. (The full check with the grid test measured the same and
+                # costs ten times more.)
+                closure = self.post_filter.closure_residuals(xcorr_argmax).max(axis=1)
+                raw_ok = closure <= cfg.closure_tolerance_samples
+                track_weight *= np.where(raw_ok, 1.0, cfg.tracker_reject_weight)
             track_post, has_set = self.tracker.run(log_evidence, track_weight)
             azimuth, confidence = self.localizer.peak(track_post)
         else:
             track_post = np.zeros_like(loc)
+            track_weight = np.zeros(n_frames)
             azimuth, confidence = self.localizer.peak(loc)
         azimuth = np.where(has_set, azimuth, np.nan)
         confidence = np.where(has_set & active, confidence, 0.0)
@@ -201,6 +210,7 @@ class Engine:
             azimuth_grid_deg=self.localizer.azimuth_grid_deg,
             localization_likelihood=loc,
             tracker_posterior=track_post,
+            tracker_weight=track_weight,
             azimuth_deg=azimuth,
             confidence=confidence,
         )

@@ -52,6 +52,8 @@ class FrameResult:
     confidence: float  # in [0, 1]; 0 when there is no estimate
     # (A,) azimuth tracker posterior (best mode), sums to 1; all 0 when the tracker is off.
     tracker_posterior: np.ndarray = None  # type: ignore[assignment]
+    # Weight in [0, 1] the tracker gave this frame's evidence (activity, post-filter); 0 when off.
+    tracker_weight: float = 0.0
 
     def __post_init__(self) -> None:
         if self.tracker_posterior is None:
@@ -92,12 +94,15 @@ class FrameBatch:
     azimuth_deg: np.ndarray  # (F,)
     confidence: np.ndarray  # (F,)
     tracker_posterior: np.ndarray = None  # type: ignore[assignment]  # (F, A); zeros if absent
+    tracker_weight: np.ndarray = None  # type: ignore[assignment]  # (F,); zeros if absent
 
     def __post_init__(self) -> None:
         if self.tracker_posterior is None:
             object.__setattr__(
                 self, "tracker_posterior", np.zeros_like(self.localization_likelihood)
             )
+        if self.tracker_weight is None:
+            object.__setattr__(self, "tracker_weight", np.zeros(len(self.frame_index)))
 
     def __len__(self) -> int:
         return int(self.frame_index.shape[0])

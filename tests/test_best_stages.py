@@ -182,3 +182,23 @@ def test_speed_drift_follows_a_speed_between_the_grid_speeds() -> None:
         grid = 180.0 - np.arange(360)[::-1]
         errors[drift] = abs(np.mean(wrap_deg(grid[np.argmax(post, axis=1)][100:] - truth[100:])))
     assert errors[0.05] < 0.5 * errors[0.0]
+
+
+def test_frames_whose_raw_peaks_do_not_close_count_less(triangle) -> None:
+    from conftest import far_field_arrivals
+
+    from sslviz.engine import Engine
+
+    x = delayed_noise(far_field_arrivals(triangle, 30.0) + 30, 16000, seed=21).copy()
+    x[3000:12000, 2] = np.random.default_rng(22).standard_normal(9000) * 0.1  # mic 2 unrelated
+    engine = Engine(triangle, EngineConfig.best())
+    batch = engine.process(x)
+    closure = engine.post_filter.closure_residuals(batch.xcorr_argmax_samples).max(axis=1)
+    broken = closure > engine.config.closure_tolerance_samples
+    assert broken.sum() >= 5 and (~broken).sum() >= 20
+    off = Engine(triangle, EngineConfig.best(tracker_reject_weight=1.0)).process(x)
+    live = off.tracker_weight > 0
+    np.testing.assert_allclose(
+        batch.tracker_weight[broken & live], 0.2 * off.tracker_weight[broken & live]
+    )
+    np.testing.assert_array_equal(batch.tracker_weight[~broken], off.tracker_weight[~broken])
