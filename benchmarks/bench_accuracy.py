@@ -74,7 +74,7 @@ ABLATION: tuple[tuple[str, dict[str, Any]], ...] = (
             "tracker": True,
             "tracker_temperature": 1.0,
             "tracker_speed_step_dps": 20.0,
-            "tracker_predict_every": 4,
+            "tracker_predict_every": 8,
             "activity_gate_db": 0.0,
             "activity_ramp_db": 12.0,
         },

@@ -104,7 +104,7 @@ class EngineConfig:
             tracker=True,
             tracker_temperature=1.0,
             tracker_speed_step_dps=20.0,
-            tracker_predict_every=4,
+            tracker_predict_every=8,
             tracker_drift_prob=0.05,
             tracker_drift_away=0.8,
             tracker_reject_weight=0.2,

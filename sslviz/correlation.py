@@ -111,12 +111,24 @@ class SubwindowCorrelator:
             np.multiply(
                 spectra[:, self.pair_i[p]], np.conj(spectra[:, self.pair_j[p]]), cross[:, p]
             )
-        if not self.phat:
+        if not self.phat and self.average:
+            # Normalize each sub-window (eq. 5) and average them in one pass over the spectra.
+            energy = np.einsum("fmkn,fmkn->fmk", sub, sub)  # (F, mics, K)
+            norm = np.sqrt(energy[:, self.pair_i] * energy[:, self.pair_j])
+            # Silent sub-windows have no correlation at all: 0, not 0/0.
+            inv = (np.where(norm > 0, 1.0 / np.where(norm > 0, norm, 1.0), 0.0) / n_k).astype(
+                np.float32
+            )
+            mean = cross[:, :, 0] * inv[:, :, 0, None]
+            for k in range(1, n_k):
+                mean += cross[:, :, k] * inv[:, :, k, None]
+            cross = mean[:, :, None]
+        elif not self.phat:
             energy = np.sum(sub * sub, axis=-1)  # (F, mics, K)
             norm = np.sqrt(energy[:, self.pair_i] * energy[:, self.pair_j])
             # Silent sub-windows have no correlation at all: 0, not 0/0.
             cross /= np.where(norm > 0, norm, np.inf)[..., None]
-        if self.average:
+        elif self.average:
             cross = cross.sum(axis=2, keepdims=True) / n_k
         scale = self._scale
         onset = self._onset_weights(spectra) if self.onset_alpha else None

@@ -88,43 +88,56 @@ class AzimuthTracker:
         ``(F,)`` whether any frame so far (this call or before) carried evidence.
         """
         n_frames = log_evidence.shape[0]
+        n_az, every, first = self.n_azimuths, self.predict_every, self.next_frame
         w = np.asarray(weight, dtype=np.float64)
+        seen = np.logical_or.accumulate(w > 0) | self.has_evidence
         # Element-wise over frames, so the same whatever the block split. Weight 0 gives
         # exactly 1: a silent frame leaves the state as it is.
         like = np.exp(w[:, None] * (log_evidence - log_evidence.max(axis=1, keepdims=True)))
-        out = np.empty((n_frames, self.n_azimuths))
-        seen = np.logical_or.accumulate(w > 0) | self.has_evidence
-        state, pending, marginal = self.state, self._pending, self._marginal
+        # Predictions happen before the frames whose absolute number is a multiple of `every`.
+        # Between two of them the evidence is the same for every speed, so its running product
+        # over each motion step is computed for all frames at once: the head continues the
+        # product pending from the previous call, then whole steps, then a partial tail.
+        head = min((-first) % every, n_frames)
+        n_whole = (n_frames - head) // every
+        parts = []
+        if head:
+            parts.append(np.cumprod(np.concatenate([self._pending[None], like[:head]]), axis=0)[1:])
+        body = like[head : head + n_whole * every].reshape(n_whole, every, n_az)
+        parts.append(np.cumprod(body, axis=1).reshape(-1, n_az))
+        parts.append(np.cumprod(like[head + n_whole * every :], axis=0))
+        running = np.concatenate(parts) if n_frames else np.zeros((0, n_az))
+        # The predictions themselves, one per step that starts in this call.
+        starts = np.arange(head, n_frames, every)
+        marginals = np.empty((starts.size + 1, n_az))
+        marginals[0] = self._marginal
+        state, pending = self.state, self._pending
         kernel, mix, floor = self._kernel, self._mix, self._floor
-        n_az, every, first = self.n_azimuths, self.predict_every, self.next_frame
-        f = 0
-        while f < n_frames:
-            if (first + f) % every == 0:
-                # The evidence since the last prediction, normalized: the state's total after
-                # it is the marginal times the pending product, summed over azimuth.
-                # (Not np.dot: BLAS may round differently with the operands' alignment.)
-                state = state * (pending / np.sum(marginal * pending))
-                spec = scipy.fft.rfft(state, axis=1)
-                spec *= kernel
-                # Fixed (V, V) @ (V, bins) shapes: the same rounding whatever the block split.
-                spec = mix @ spec
-                state = scipy.fft.irfft(spec, n=n_az, axis=1)
-                # The floor also removes the small negative ripple of the fractional shifts.
-                np.maximum(state, floor, out=state)
-                marginal = state.sum(axis=0)
-                pending = self._ones
-            g = min(n_frames, f + every - (first + f) % every)  # up to the next prediction
-            # Running product of the evidence, continued from what is pending (so a block split
-            # mid-step multiplies in the same order).
-            running = np.cumprod(np.concatenate([pending[None], like[f:g]]), axis=0)[1:]
-            post = np.multiply(running, marginal, out=out[f:g])
-            post /= post.sum(axis=1, keepdims=True)
-            pending = running[-1]
-            f = g
-        self.state, self._pending, self._marginal = state, pending, marginal
-        self.next_frame = first + n_frames
+        for k, f in enumerate(starts):
+            if f > 0:
+                pending = running[f - 1]
+            # The evidence since the last prediction, normalized: the state's total after it
+            # is the marginal times the pending product, summed over azimuth. (Not np.dot: BLAS
+            # may round differently with the operands' alignment.)
+            state = state * (pending / np.sum(marginals[k] * pending))
+            spec = scipy.fft.rfft(state, axis=1)
+            spec *= kernel
+            # Fixed (V, V) @ (V, bins) shapes: the same rounding whatever the block split.
+            spec = mix @ spec
+            state = scipy.fft.irfft(spec, n=n_az, axis=1)
+            # The floor also removes the small negative ripple of the fractional shifts.
+            np.maximum(state, floor, out=state)
+            np.sum(state, axis=0, out=marginals[k + 1])
+        # Each frame: the marginal of its step's prediction times its running product.
+        step = np.searchsorted(starts, np.arange(n_frames), side="right")
+        out = running * marginals[step]
+        out /= out.sum(axis=1, keepdims=True)
         if n_frames:
+            self._pending = running[-1]
+            self._marginal = marginals[-1]
             self.has_evidence = bool(seen[-1])
+        self.state = state
+        self.next_frame = first + n_frames
         return out, seen
 
 
