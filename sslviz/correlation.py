@@ -96,7 +96,10 @@ class SubwindowCorrelator:
         cross-spectra are averaged first (a Welch estimate), then whitened or normalized.
 
         Plain mode is eq. 5: ``sum x_i(t) x_j(t - tau) / sqrt(sum x_i^2 sum x_j^2)``. PHAT mode
-        whitens the cross-spectrum first (GCC-PHAT); its peak is then 1 for a pure delay.
+        whitens the cross-spectrum first (GCC-PHAT, or partly with ``phat_beta < 1``); its peak
+        is then 1 for a pure delay. With ``onset_alpha > 0`` each bin is also weighted by its
+        onset weight (:meth:`_onset_weights`): after whitening in PHAT mode (the peak stays 1),
+        as is in plain mode (frames of reverberant tail give less evidence).
         """
         # Time last, so every FFT runs over contiguous memory.
         n_frames, n_pairs, n_k = frames.shape[0], self.pair_i.size, self.offsets.size
@@ -131,33 +134,35 @@ class SubwindowCorrelator:
         elif self.average:
             cross = cross.sum(axis=2, keepdims=True) / n_k
         scale = self._scale
-        onset = self._onset_weights(spectra) if self.onset_alpha else None
-        if onset is not None and not self.phat and self._band_limited:
-            onset *= self.band  # one pass over the cross-spectra for both weights
-            cross *= onset[:, None, None, :]
-        elif onset is not None:
-            cross *= onset[:, None, None, :]
-        if self.phat and self.beta == 1.0 and onset is None:
+        onset = self._onset_weights(spectra) if self.onset_alpha else None  # (F, bins) or None
+        if not self.phat:
+            if onset is not None:
+                # Not renormalized: a frame that is mostly reverberant tail gives less evidence.
+                if self._band_limited:
+                    onset *= self.band  # one pass over the cross-spectra for both weights
+                cross *= onset[:, None, None, :]
+            elif self._band_limited:
+                cross *= self.band
+        elif self.beta == 1.0 and onset is None:
             power = cross.real * cross.real + cross.imag * cross.imag
             # Bins with no energy carry no phase information: weight them zero, not 1/eps.
             cross *= np.where(power > 1e-30, 1.0 / np.sqrt(np.maximum(power, 1e-30)), 0.0)
             cross *= self._phat_weight
-        elif self.phat:
+        else:
             power = cross.real * cross.real + cross.imag * cross.imag
             live = power > 1e-30
             power = np.maximum(power, 1e-30)
-            cross *= np.where(live, power ** (-0.5 * self.beta), 0.0) * self._phat_weight
-            # What is left of each bin's magnitude, |cross|^(1 - beta): their sum over the whole
-            # spectrum is the peak of a pure delay, so dividing by it scales that peak to 1.
+            # Whiten (wholly or partly), then weight the bins by band (and onset).
+            weight = self._phat_weight if onset is None else onset[:, None, None, :] * self.band
+            cross *= np.where(live, power ** (-0.5 * self.beta), 0.0) * weight
+            # What is left of each bin's magnitude, |cross|^(1 - beta), times its onset weight:
+            # their sum over the whole spectrum is the peak of a pure delay, so dividing by it
+            # scales that peak to 1.
             left = np.where(live, power ** (0.5 - 0.5 * self.beta), 0.0)
             if onset is not None:
-                # The onset weight is already in cross (and so in power): take it out of what is
-                # left of the magnitude, keep it once as a weight.
-                left = left / np.maximum(onset, 1e-12)[:, None, None, :] ** (1.0 - self.beta)
+                left *= onset[:, None, None, :]
             total = np.einsum("...b,b->...", left, self._twin_band)
             scale = self.nfft / np.maximum(total, 1e-30)[..., None].astype(np.float64)
-        elif self._band_limited and onset is None:
-            cross *= self.band
         corr = scipy.fft.irfft(cross, axis=-1, n=self.nfft)[..., self._coarse_index].astype(
             np.float64
         )

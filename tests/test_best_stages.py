@@ -14,13 +14,16 @@ from sslviz.localization import angular_error_deg, wrap_deg
 from sslviz.tracker import AzimuthTracker, speed_transition
 
 
+@pytest.mark.parametrize("onset", [0.0, 0.7])
 @pytest.mark.parametrize("beta", [0.5, 0.7, 1.0])
 @pytest.mark.parametrize("delay", [-6, 0, 4])
-def test_phat_beta_peaks_at_the_delay_with_height_one(beta: float, delay: int) -> None:
+def test_phat_beta_peaks_at_the_delay_with_height_one(beta: float, delay: int, onset: float):
     # A pure delay: every bin has the same phase slope, so the partly whitened correlation is 1
-    # at the delay whatever beta, and the argmax is exact.
+    # at the delay whatever beta (and whatever onset weights), and the argmax is exact.
     x = delayed_noise(np.array([delay, 0.0]) + 20, 4096, seed=delay + 70)
-    config = EngineConfig(weighting="phat", phat_beta=beta, subwindow_combine="average")
+    config = EngineConfig(
+        weighting="phat", phat_beta=beta, subwindow_combine="average", onset_alpha=onset
+    )
     lags = lag_states(10, 1.0)
     frames, _ = Framer(512, 256, 2).push(x)
     corr = SubwindowCorrelator(config, ((0, 1),), lags).correlate(frames)[:, 0, 0]
