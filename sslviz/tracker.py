@@ -66,8 +66,6 @@ class AzimuthTracker:
         self._kernel = blur[None, :] * ramp  # (V, A/2 + 1)
         self._mix = np.ascontiguousarray(self.transition.T).astype(np.complex128)
         self._floor = floor / (n_speeds * n_azimuths)
-        self._ones = np.ones(n_azimuths)
-        self._ones.setflags(write=False)
         self.reset()
 
     def reset(self) -> None:
