@@ -1,9 +1,9 @@
 """Accuracy benchmark on simulated rooms: sslviz stage by stage, and pyroomacoustics' own DOA.
 
 Run: ``python benchmarks/bench_accuracy.py [--quick] [--jobs 2] [--cache DIR] [--no-pra]``.
-The full run takes about 15 min the first time on 2 cores (mostly pyroomacoustics' DOA, which
-runs frame by frame) and about a minute once the rooms and the DOA estimates are cached;
-``--quick`` (44 rooms) takes about 4 min, then 15 s.
+The full run (144 rooms, 12 min of audio) took 10.5 min the first time on 2 cores (mostly
+pyroomacoustics' DOA, which runs frame by frame) and about a minute once the rooms and the DOA
+estimates are cached; ``--quick`` (52 rooms) takes about 4 min, then about 20 s.
 
 Rooms (:mod:`scenarios`, all with espeak-ng speech, 14 dB SNR, RT60 0.3 and 0.6 s): the 20 cm
 triangle at 1, 2 and 3 m over the full circle (every 30 deg); the triangle at 2 m in diffuse
