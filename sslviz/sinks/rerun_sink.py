@@ -53,6 +53,7 @@ from sslviz import result as res
 from sslviz.config import EngineConfig
 from sslviz.errors import SslvizError
 from sslviz.geometry import ArrayGeometry
+from sslviz.localization import wrap_deg
 from sslviz.result import FrameBatch
 from sslviz.sinks.blueprint import (
     AUDIO_TIMELINE,
@@ -828,6 +829,32 @@ class RerunSink:
 
     # ---------------------------------------------------------------- localization
 
+    def _log_direction(
+        self,
+        batch: FrameBatch,
+        times: list[rr.TimeColumn],
+        ns: np.ndarray,
+        name: str,
+        azimuth_deg: np.ndarray,
+        length: float,
+    ) -> np.ndarray:
+        """Arrow in the polar view and azimuth series ``name``; returns where it is defined."""
+        defined = np.isfinite(azimuth_deg)
+        rad = np.deg2rad(np.where(defined, azimuth_deg, 0.0))
+        vec = np.stack([np.cos(rad), np.sin(rad)], axis=1)[defined] * length
+        self.rec.send_columns(
+            f"{self.paths.polar_top}/{name}",
+            times,
+            rr.Arrows2D.columns(vectors=vec.astype(np.float32)).partition(defined.astype(np.int32)),
+        )
+        if defined.any():
+            self.rec.send_columns(
+                f"{self.paths.azimuth}/{name}",
+                self._sub_times(batch, ns, defined),
+                rr.Scalars.columns(scalars=azimuth_deg[defined]),
+            )
+        return defined
+
     def _log_localization(
         self,
         batch: FrameBatch,
@@ -850,37 +877,11 @@ class RerunSink:
         rec.send_columns(f"{top}/likelihood", times, [_strips_column(pts)])
 
         az = np.asarray(batch.azimuth_deg, dtype=np.float64)
-        has = np.isfinite(az)
-        rad = np.deg2rad(np.where(has, az, 0.0))
-        vec = np.stack([np.cos(rad), np.sin(rad)], axis=1)[has] * (r1 * 1.05)
-        rec.send_columns(
-            f"{top}/estimate",
-            times,
-            rr.Arrows2D.columns(vectors=vec.astype(np.float32)).partition(has.astype(np.int32)),
-        )
-        if has.any():
-            rec.send_columns(
-                f"{paths.azimuth}/estimate",
-                self._sub_times(batch, ns, has),
-                rr.Scalars.columns(scalars=az[has]),
-            )
+        has = self._log_direction(batch, times, ns, "estimate", az, r1 * 1.05)
         rec.send_columns(paths.confidence, times, rr.Scalars.columns(scalars=batch.confidence))
         if truth_az is None:
             return
-        known = np.isfinite(truth_az)
-        trad = np.deg2rad(np.where(known, truth_az, 0.0))
-        tvec = np.stack([np.cos(trad), np.sin(trad)], axis=1)[known] * (r1 * 0.95)
-        rec.send_columns(
-            f"{top}/truth",
-            times,
-            rr.Arrows2D.columns(vectors=tvec.astype(np.float32)).partition(known.astype(np.int32)),
-        )
-        if known.any():
-            rec.send_columns(
-                f"{paths.azimuth}/truth",
-                self._sub_times(batch, ns, known),
-                rr.Scalars.columns(scalars=truth_az[known]),
-            )
+        known = self._log_direction(batch, times, ns, "truth", truth_az, r1 * 0.95)
         both = known & has
         if both.any():
             err = wrap_deg(az[both] - truth_az[both])
@@ -1144,11 +1145,6 @@ class RerunSink:
 
 # --------------------------------------------------------------------------------------------
 # Helpers
-
-
-def wrap_deg(x: np.ndarray | float) -> np.ndarray:
-    """Angles in degrees wrapped to [-180, 180)."""
-    return (np.asarray(x, dtype=np.float64) + 180.0) % 360.0 - 180.0
 
 
 def _jump_text(delta: float, step: float) -> str:
