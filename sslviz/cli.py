@@ -150,14 +150,13 @@ def print_presets() -> int:
 
 def view(rrd: Path) -> int:
     """Open ``rrd`` in the native viewer that ships with rerun-sdk (as ``rerun out.rrd`` does)."""
-    import os
     import subprocess
+
+    from sslviz.sinks.rerun_sink import has_display
 
     if not rrd.is_file():
         raise SslvizError(f"{rrd}: no such file")
-    if sys.platform not in ("darwin", "win32") and not (
-        os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
-    ):
+    if not has_display():
         raise SslvizError(f"{rrd}: no display to open a viewer on; copy it to a machine with one")
     return subprocess.call([sys.executable, "-m", "rerun", str(rrd)])
 
