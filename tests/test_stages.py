@@ -238,3 +238,24 @@ def test_geometry_sign_convention(triangle: ArrayGeometry) -> None:
     assert t[0] < 0 and t[1] < 0
     assert t[2] == pytest.approx(0.0, abs=1e-9)
     assert triangle.pairs == ((0, 1), (0, 2), (1, 2))
+
+
+def test_bayes_matches_step_by_step_normalization_and_never_underflows() -> None:
+    # The evidence jumps between the two ends of the lag range, 1e-100 elsewhere: each frame
+    # shrinks the unnormalized mass by about 1e-100, so without rescaling it underflows.
+    lags = lag_states(6, 1.0)
+    valid = np.ones((2, lags.size), dtype=bool)
+    like = np.full((40, 2, lags.size), 1e-100)
+    like[0::2, :, 0] = 1.0
+    like[1::2, :, -1] = 1.0
+    like[:, 1] *= np.random.default_rng(11).uniform(0.5, 1.0, size=(40, lags.size))
+    active = np.ones(40, dtype=bool)
+    active[[5, 17, 18]] = False
+    _, post = DelayBayesFilter(lags, valid, sigma_samples=0.5).run(like, active)
+    transition = gaussian_transition(lags, 0.5)
+    expected = np.full((2, lags.size), 1.0 / lags.size)
+    for f in range(40):
+        if active[f]:
+            expected = (expected @ transition) * like[f]
+            expected /= expected.sum(axis=1, keepdims=True)
+        np.testing.assert_allclose(post[f], expected, rtol=1e-9, atol=1e-300)
