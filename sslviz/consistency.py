@@ -19,6 +19,11 @@ import numpy as np
 from sslviz.geometry import ArrayGeometry
 from sslviz.result import ACCEPTED, REJECT_CLOSURE, REJECT_GRID
 
+# Newton steps for the distance to the producible set: a relative step below NEWTON_RTOL is
+# converged: 6 steps for a triangle, 11 for one 0.3 mm off a line (the cap is far above).
+NEWTON_RTOL = 1e-13
+NEWTON_MAX_STEPS = 60
+
 
 @dataclass(frozen=True)
 class ConsistencyCheck:
@@ -72,18 +77,34 @@ class ConsistencyFilter:
         c = b / s
         outside = np.sum(c * c, axis=1) > 1.0
         if np.any(outside):
-            # Minimize |S c - b| subject to |c| = 1: c = s b / (s^2 + lam), lam > 0 by bisection.
-            bo = b[outside]
-            lo = np.zeros(bo.shape[0])
-            hi = np.linalg.norm(bo, axis=1) * s.max() + 1.0  # |c| < 1 beyond this
-            for _ in range(24):  # 2^-24 of the bracket: far finer than the tolerance
-                lam = 0.5 * (lo + hi)
-                co = s * bo / (s * s + lam[:, None])
-                too_long = np.sum(co * co, axis=1) > 1.0
-                lo = np.where(too_long, lam, lo)
-                hi = np.where(too_long, hi, lam)
-            c[outside] = s * bo / (s * s + hi[:, None])
+            c[outside] = self._to_unit_ball(b[outside])
         return np.sum((c * s)[:, None, :] * self._u[None], axis=2)
+
+    def _to_unit_ball(self, b: np.ndarray) -> np.ndarray:
+        """``(n, r)`` -> ``(n, r)``: c minimizing ``|S c - b|`` subject to ``|c| = 1``.
+
+        ``c = s b / (s^2 + lam)`` with ``lam > 0`` the root of ``phi(lam) = 1 - 1 / |c(lam)|``
+        (the More-Sorensen form of the trust-region equation): Newton's method started left of
+        the root climbs to it monotonically (quadratically near it). Each row
+        stops on its own, so a row's result never depends on the others in its batch.
+        """
+        s = self._s
+        s2 = s * s
+        sb2 = s2 * b * b
+        # A lower bound of the root: |c| >= s_min |b| / (s_max^2 + lam).
+        lam = np.maximum(s.min() * np.linalg.norm(b, axis=1) - s2.max(), 0.0)
+        done = np.zeros(b.shape[0], dtype=bool)
+        for _ in range(NEWTON_MAX_STEPS):
+            d = s2 + lam[:, None]
+            w = sb2 / (d * d)
+            n2 = np.sum(w, axis=1)
+            n = np.sqrt(n2)
+            step = np.where(done, 0.0, n2 * (n - 1.0) / np.sum(w / d, axis=1))
+            lam = lam + np.maximum(step, 0.0)
+            done |= step <= NEWTON_RTOL * lam
+            if done.all():
+                break
+        return s * b / (s2 + lam[:, None])
 
     def check(self, delays: np.ndarray) -> ConsistencyCheck:
         """Check ``(F, P)`` delay sets, samples."""

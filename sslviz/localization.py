@@ -48,6 +48,8 @@ class GridLocalizer:
         self._read = scipy.sparse.csr_matrix(
             (vals, (rows, cols)), shape=(n_pairs * n_lags, n_az)
         ).T.tocsr()
+        # One contiguous (A,) row per pair, for eq. 7's sum over pairs.
+        self._grid_by_pair = np.ascontiguousarray(self.grid_delays_samples.T)  # (P, A)
         exclusion = int(round(CONFIDENCE_EXCLUSION_DEG / azimuth_step_deg))
         dist = np.abs(np.arange(n_az)[:, None] - np.arange(n_az)[None, :])
         self._near = np.minimum(dist, n_az - dist) <= exclusion  # (A, A)
@@ -56,8 +58,14 @@ class GridLocalizer:
 
     def from_delays(self, delays_samples: np.ndarray) -> np.ndarray:
         """Eq. 7 for ``(F, P)`` delays: ``(F, A)`` of ``1 / sum_p (t_p(theta) - t_hat_p)^2``."""
-        err = self.grid_delays_samples[None, :, :] - delays_samples[:, None, :]
-        return 1.0 / (np.sum(err * err, axis=2) + self.epsilon)
+        # Pair by pair over (F, A): contiguous passes, added in the order np.sum would use.
+        total = None
+        for p, grid in enumerate(self._grid_by_pair):
+            err = grid[None, :] - delays_samples[:, p, None]
+            err *= err
+            total = err if total is None else np.add(total, err, out=total)
+        total += self.epsilon
+        return np.divide(1.0, total, out=total)
 
     def from_posteriors(self, posterior: np.ndarray) -> np.ndarray:
         """``(F, P, D)`` posteriors -> ``(F, A)``: mean over pairs of posterior at t_p(theta).
@@ -87,10 +95,12 @@ class GridLocalizer:
             shift = np.where(denom < 0, 0.5 * (y0 - y2) / denom, 0.0)
         azimuth = self.azimuth_grid_deg[best] + np.clip(shift, -0.5, 0.5) * self.step_deg
         azimuth = wrap_deg(azimuth)
-        is_peak = (likelihood >= np.roll(likelihood, 1, axis=1)) & (
-            likelihood >= np.roll(likelihood, -1, axis=1)
-        )
-        far = np.where(self._near[best] | ~is_peak, -np.inf, likelihood)
+        # Local peaks on the circle: >= both neighbours (views into one wrapped copy, not rolls).
+        wrapped = np.concatenate([likelihood[:, -1:], likelihood, likelihood[:, :1]], axis=1)
+        not_peak = likelihood < wrapped[:, :-2]
+        not_peak |= likelihood < wrapped[:, 2:]
+        not_peak |= self._near[best]
+        far = np.where(not_peak, -np.inf, likelihood)
         second = np.maximum(far.max(axis=1), 0.0)
         with np.errstate(invalid="ignore", divide="ignore"):
             confidence = np.where(y1 > 0, 1.0 - second / y1, 0.0)

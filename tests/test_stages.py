@@ -191,6 +191,29 @@ def test_post_filter_accepts_elevated_sources(triangle: ArrayGeometry) -> None:
     assert _consistency(triangle).check(delays).accepted[0]
 
 
+@pytest.mark.parametrize("spread_m", [0.1, 0.004])  # a triangle, and one nearly on a line
+def test_post_filter_nearest_producible_set_matches_brute_force(spread_m: float) -> None:
+    geometry = ArrayGeometry(np.array([[0.1, 0.0, 0.0], [-0.1, spread_m, 0.0], [0.0, -0.08, 0.0]]))
+    post_filter = _consistency(geometry)
+    rng = np.random.default_rng(3)
+    delays = rng.normal(0.0, 12.0, size=(50, 3))
+    nearest = post_filter.nearest_producible(delays)
+    # Every direction of the plane, at every length up to 1 (all elevations project there).
+    phi = np.linspace(0.0, 2.0 * np.pi, 4001)
+    radius = np.linspace(0.0, 1.0, 101)
+    u = (radius[:, None, None] * np.stack([np.cos(phi), np.sin(phi)], axis=1)[None]).reshape(-1, 2)
+    i, j = np.array(geometry.pairs).T
+    a = (geometry.positions_m[j] - geometry.positions_m[i])[:, :2] * FS / 343.0  # (P, 2)
+    candidates = u @ a.T  # (n, P)
+    for d, got in zip(delays, nearest, strict=True):
+        best = np.min(np.sum((candidates - d) ** 2, axis=1))
+        assert np.sum((got - d) ** 2) <= best + 1e-6
+        # ... and it is producible itself: A u with |u| <= 1.
+        u_got = np.linalg.lstsq(a, got, rcond=None)[0]
+        np.testing.assert_allclose(a @ u_got, got, atol=1e-9)
+        assert np.linalg.norm(u_got) <= 1.0 + 1e-9
+
+
 @pytest.mark.parametrize("azimuth", [-150.0, -90.0, 0.0, 37.0, 90.0, 179.0])
 @pytest.mark.parametrize("distance", [None, 2.0])
 def test_grid_localizer_inverts_the_grid(triangle, azimuth: float, distance) -> None:
