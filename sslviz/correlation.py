@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 import scipy.fft
 import scipy.signal
@@ -10,6 +12,9 @@ from sslviz.config import EngineConfig
 
 # Half-length of the windowed-sinc kernel that interpolates fractional lags, in whole lags.
 INTERP_TAPS = 8
+# Fine states per block of the interpolation: each block needs only the whole lags its kernels
+# reach, so blocks skip most of the dense matrix's zeros; more blocks cost more calls.
+INTERP_BLOCKS = 8
 
 
 def lag_states(max_lag_samples: int, lag_step_samples: float) -> np.ndarray:
@@ -18,11 +23,78 @@ def lag_states(max_lag_samples: int, lag_step_samples: float) -> np.ndarray:
     return np.arange(-n_side, n_side + 1) * lag_step_samples
 
 
+@dataclass(frozen=True)
+class _SharePlan:
+    """Where each frame's sub-windows live among the distinct sub-windows of one call.
+
+    ``rows[f, k]`` is the row of sub-window k of frame f in the ``(U, ...)`` per-sub-window
+    arrays; ``fill`` lists ``(k, frames, rows)`` copies that load every row once (index arrays,
+    or slices when regular). With ``step`` set, ``rows[f, k] = step * f + rows[0, k]``, so the
+    rows of one k are a strided slice (a view, no gather).
+    """
+
+    rows: np.ndarray  # (F, K) int
+    n_rows: int
+    step: int | None
+    fill: tuple[tuple[int, slice | np.ndarray, slice | np.ndarray], ...]
+
+    def take(self, per_row: np.ndarray, k: int) -> np.ndarray:
+        """``(U, ...)`` -> ``(F, ...)``: sub-window k of every frame (a view when regular)."""
+        if self.step is None:
+            return per_row[self.rows[:, k]]
+        first = int(self.rows[0, k])
+        return per_row[first : first + self.step * (self.rows.shape[0] - 1) + 1 : self.step]
+
+
+def _share_plan(n_frames: int, offsets: np.ndarray, hop: int | None) -> _SharePlan:
+    """Sub-window k of frame f starts at ``f * hop + offsets[k]`` in each channel's memory.
+
+    Equal starts are the same memory, hence the same samples: such sub-windows share one row.
+    ``hop=None``: frames do not share memory (only equal offsets within a frame share).
+    """
+    n_k = offsets.size
+    frame_index = np.arange(n_frames)[:, None]
+    if hop is None:
+        # Distinct per frame: any stride larger than every offset keeps frames apart.
+        starts = frame_index * (int(offsets.max()) + 1) + offsets[None, :]
+    else:
+        starts = frame_index * hop + offsets[None, :]
+    _, first, inverse = np.unique(starts.ravel(), return_index=True, return_inverse=True)
+    # Rows in order of first appearance (frame by frame), so a regular pattern is strided.
+    order = np.argsort(first, kind="stable")
+    rank = np.empty_like(order)
+    rank[order] = np.arange(order.size)
+    rows = rank[inverse.reshape(-1)].reshape(n_frames, n_k)
+    is_first = np.zeros(n_frames * n_k, dtype=bool)
+    is_first[first] = True
+    is_first = is_first.reshape(n_frames, n_k)
+    step = int(rows[1, 0] - rows[0, 0]) if n_frames > 1 else 1
+    regular = step > 0 and np.array_equal(rows, step * frame_index + rows[0][None, :])
+    fill: list[tuple[int, slice | np.ndarray, slice | np.ndarray]] = []
+    for k in range(n_k):
+        frames_k = np.flatnonzero(is_first[:, k])
+        if not frames_k.size:
+            continue
+        lo, hi = int(frames_k[0]), int(frames_k[-1]) + 1
+        if regular and frames_k.size == hi - lo:
+            first_row = int(rows[lo, k])
+            fill.append((k, slice(lo, hi), slice(first_row, first_row + step * (hi - lo), step)))
+        else:
+            fill.append((k, frames_k, rows[frames_k, k]))
+    return _SharePlan(rows, order.size, step if regular else None, tuple(fill))
+
+
 class SubwindowCorrelator:
     """Normalized cross-correlation of every mic pair over K sub-windows of each frame.
 
-    Each channel's FFT is taken once per sub-window and reused by all its pairs. With
-    ``lag_step_samples = 1/R`` the correlation is interpolated onto a grid R times finer.
+    Each channel's FFT is taken once per distinct sub-window and reused by all its pairs: with
+    hop 256 and offsets 0, 85, 171, 256, a frame's last sub-window is the next frame's first,
+    so a call of F frames takes 3F + 1 FFTs, not 4F. With ``lag_step_samples = 1/R`` the
+    correlation is interpolated onto a grid R times finer.
+
+    Every shortcut here gives bit-identical results to the direct computation: the same
+    floating-point operations on the same values, only fewer of them (repeats and exact zeros
+    skipped).
     """
 
     def __init__(
@@ -54,6 +126,7 @@ class SubwindowCorrelator:
                 x, np.arange(-INTERP_TAPS, INTERP_TAPS + 1), np.kaiser(2 * INTERP_TAPS + 1, 8.0)
             )
             self._interp = np.sinc(x) * taper * (np.abs(x) < INTERP_TAPS)
+            self._interp_blocks = self._split_interp(self._interp)
         n_bins = self.nfft // 2 + 1
         freqs_hz = np.arange(n_bins) * config.sample_rate_hz / self.nfft
         if config.band_hz is None:
@@ -62,6 +135,11 @@ class SubwindowCorrelator:
             band = ((freqs_hz >= config.band_hz[0]) & (freqs_hz <= config.band_hz[1])).astype(float)
         self.band = band.astype(np.float32)
         self._band_limited = bool(np.any(band == 0))
+        # The band is one run of bins; outside it every weight is 0, so those bins of the
+        # cross-spectra and onset weights are never computed (their product would be 0).
+        in_band_bins = np.flatnonzero(band)
+        self._lo = int(in_band_bins[0]) if in_band_bins.size else 0
+        self._hi = int(in_band_bins[-1]) + 1 if in_band_bins.size else 0
         self.phat = config.weighting == "phat"
         # After whitening, a pure delay peaks at (full-spectrum bins in band) / nfft; scale it to 1.
         in_band = 2.0 * band.sum() - band[0] - band[-1]
@@ -83,11 +161,99 @@ class SubwindowCorrelator:
         self.onset_alpha = config.onset_alpha
         self.onset_decay = config.onset_decay
         self.average = config.subwindow_combine == "average"
+        self._plans: dict[tuple[int, int | None], _SharePlan] = {}
+        # Zero-padded float32 sub-windows (rows, mics, nfft), reused: only [:n_sub] is written.
+        self._padded = np.zeros((0, 0, self.nfft), dtype=np.float32)
+        # Band-limited cross-spectra to invert (rows, bins), reused: bins outside stay 0.
+        self._spectrum_rows = np.zeros((0, n_bins), dtype=np.complex64)
         self.reset()
 
     def reset(self) -> None:
         """Forget the recent power (the onset weighting's only state)."""
         self._recent: np.ndarray | None = None
+
+    @staticmethod
+    def _split_interp(
+        weights: np.ndarray,
+    ) -> tuple[tuple[int, int, int, int, np.ndarray], ...]:
+        """``(2H + 1, D)`` weights -> ``(d0, d1, n0, n1, weights[n0:n1, d0:d1])`` blocks.
+
+        ``n0:n1`` spans the whole lags with a nonzero weight for any state in ``d0:d1``.
+        """
+        n_states = weights.shape[1]
+        edges = np.linspace(0, n_states, min(INTERP_BLOCKS, n_states) + 1).round().astype(int)
+        blocks = []
+        for d0, d1 in zip(edges[:-1], edges[1:], strict=True):
+            used = np.flatnonzero(np.any(weights[:, d0:d1] != 0, axis=1))
+            n0, n1 = (int(used[0]), int(used[-1]) + 1) if used.size else (0, 0)
+            blocks.append((int(d0), int(d1), n0, n1, np.ascontiguousarray(weights[n0:n1, d0:d1])))
+        return tuple(blocks)
+
+    def _plan(self, frames: np.ndarray) -> _SharePlan:
+        """The sharing plan for these frames, from their memory layout."""
+        s_frame, _, s_time = frames.strides
+        hop = None
+        # Sub-window (f, k) of channel c starts at f * s_frame + c * s_chan + offset * s_time
+        # bytes: when s_frame is a whole number of samples, equal starts are the same memory.
+        if s_time > 0 and s_frame > 0 and s_frame % s_time == 0:
+            hop = s_frame // s_time
+        key = (frames.shape[0], hop)
+        plan = self._plans.get(key)
+        if plan is None:
+            if len(self._plans) > 64:
+                self._plans.clear()
+            plan = self._plans[key] = _share_plan(frames.shape[0], self.offsets, hop)
+        return plan
+
+    def _load(self, frames: np.ndarray, plan: _SharePlan) -> np.ndarray:
+        """``(F, mics, frame)`` -> ``(U, mics, nfft)`` float32 distinct sub-windows, zero padded."""
+        n_mics = frames.shape[1]
+        if self._padded.shape[0] < plan.n_rows or self._padded.shape[1] != n_mics:
+            self._padded = np.zeros((max(plan.n_rows, 4 * 64 + 1), n_mics, self.nfft), np.float32)
+        padded = self._padded[: plan.n_rows]
+        sub = padded[..., : self.n_sub]
+        for k, frame_sel, row_sel in plan.fill:
+            offset = int(self.offsets[k])
+            sub[row_sel] = frames[frame_sel, :, offset : offset + self.n_sub]
+        return padded
+
+    def _band_rows(self, n_rows: int) -> np.ndarray:
+        """``(n_rows, bins)`` complex64 scratch; only the band is ever written, the rest stays 0."""
+        if self._spectrum_rows.shape[0] < n_rows:
+            self._spectrum_rows = np.zeros(
+                (max(n_rows, 4 * 64 * self.pair_i.size), self.nfft // 2 + 1), np.complex64
+            )
+        return self._spectrum_rows[:n_rows]
+
+    def _cross(self, spectra: np.ndarray, lo: int, hi: int) -> np.ndarray:
+        """``(U, mics, bins)`` spectra -> ``(U, P, hi - lo)`` cross-spectra of bins lo:hi."""
+        n_rows, n_pairs = spectra.shape[0], self.pair_i.size
+        cross = np.empty((n_rows, n_pairs, hi - lo), dtype=spectra.dtype)
+        conj = np.empty((n_rows, hi - lo), dtype=spectra.dtype)
+        for p in range(n_pairs):
+            # With out= (never a temporary the multiply could reuse in place) numpy takes its
+            # SIMD complex multiply, whose rounding (fused) every call here shares.
+            np.conjugate(spectra[:, self.pair_j[p], lo:hi], out=conj)
+            np.multiply(spectra[:, self.pair_i[p], lo:hi], conj, out=cross[:, p])
+        return cross
+
+    def _mean_power(self, spectra: np.ndarray, plan: _SharePlan) -> np.ndarray:
+        """``(U, mics, bins)`` spectra -> ``(F, hi - lo)`` float64 power, mean over mics and K."""
+        band = spectra[..., self._lo : self._hi]
+        power = band.real * band.real
+        power += band.imag * band.imag
+        n_mics, n_k = spectra.shape[1], self.offsets.size
+        # Summed in float64 mic by mic, sub-window by sub-window: np.sum's order over (mics, K).
+        total: np.ndarray | None = None
+        for m in range(n_mics):
+            for k in range(n_k):
+                term = plan.take(power[:, m], k)
+                if total is None:
+                    total = term.astype(np.float64)
+                else:
+                    total += term
+        assert total is not None
+        return total / (n_mics * n_k)
 
     def correlate(self, frames: np.ndarray) -> np.ndarray:
         """``(F, mics, frame)`` frames -> ``(F, P, K, D)`` normalized correlation in [-1, 1].
@@ -101,49 +267,89 @@ class SubwindowCorrelator:
         onset weight (:meth:`_onset_weights`): after whitening in PHAT mode (the peak stays 1),
         as is in plain mode (frames of reverberant tail give less evidence).
         """
-        # Time last, so every FFT runs over contiguous memory.
         n_frames, n_pairs, n_k = frames.shape[0], self.pair_i.size, self.offsets.size
+        k_out = 1 if self.average else n_k
+        if n_frames == 0:
+            return np.zeros((0, n_pairs, k_out, self.n_states))
+        plan = self._plan(frames)
+        padded = self._load(frames, plan)  # (U, mics, nfft)
         # float32 spectra: twice the FFT speed, and 1e-7 relative error is far below the noise.
-        padded = np.zeros((n_frames, frames.shape[1], n_k, self.nfft), dtype=np.float32)
-        sub = padded[..., : self.n_sub]  # (F, mics, K, n_sub), zero padded to nfft
-        for k, offset in enumerate(self.offsets):
-            sub[:, :, k] = frames[:, :, offset : offset + self.n_sub]
-        spectra = scipy.fft.rfft(padded, axis=-1)  # (F, mics, K, bins)
-        cross = np.empty((n_frames, n_pairs, n_k, spectra.shape[-1]), dtype=spectra.dtype)
-        for p in range(n_pairs):
-            np.multiply(
-                spectra[:, self.pair_i[p]], np.conj(spectra[:, self.pair_j[p]]), cross[:, p]
-            )
-        if not self.phat and self.average:
+        spectra = scipy.fft.rfft(padded, axis=-1)  # (U, mics, bins)
+        onset = self._onset_in_band(self._mean_power(spectra, plan)) if self.onset_alpha else None
+        if self.phat:
+            return self._correlate_phat(spectra, plan, onset)
+        sub = padded[..., : self.n_sub]
+        lo, hi = self._lo, self._hi
+        cross = self._cross(spectra, lo, hi)  # (U, P, hi - lo)
+        cross_re = cross.view(np.float32)  # (U, P, 2 (hi - lo)): re, im interleaved
+        if self.average:
             # Normalize each sub-window (eq. 5) and average them in one pass over the spectra.
-            energy = np.einsum("fmkn,fmkn->fmk", sub, sub)  # (F, mics, K)
+            energy = np.einsum("umn,umn->um", sub, sub)  # (U, mics)
             norm = np.sqrt(energy[:, self.pair_i] * energy[:, self.pair_j])
             # Silent sub-windows have no correlation at all: 0, not 0/0.
             inv = (np.where(norm > 0, 1.0 / np.where(norm > 0, norm, 1.0), 0.0) / n_k).astype(
                 np.float32
-            )
-            mean = cross[:, :, 0] * inv[:, :, 0, None]
+            )[..., None]  # (U, P, 1)
+            # Scaling re and im by a real factor is exactly the complex product by (factor + 0j).
+            mean = plan.take(cross_re, 0) * plan.take(inv, 0)  # (F, P, 2 (hi - lo))
+            term = np.empty_like(mean)
             for k in range(1, n_k):
-                mean += cross[:, :, k] * inv[:, :, k, None]
-            cross = mean[:, :, None]
-        elif not self.phat:
-            energy = np.sum(sub * sub, axis=-1)  # (F, mics, K)
-            norm = np.sqrt(energy[:, self.pair_i] * energy[:, self.pair_j])
-            # Silent sub-windows have no correlation at all: 0, not 0/0.
-            cross /= np.where(norm > 0, norm, np.inf)[..., None]
-        elif self.average:
-            cross = cross.sum(axis=2, keepdims=True) / n_k
-        scale = self._scale
-        onset = self._onset_weights(spectra) if self.onset_alpha else None  # (F, bins) or None
-        if not self.phat:
+                np.multiply(plan.take(cross_re, k), plan.take(inv, k), out=term)
+                mean += term
+            rows = self._band_rows(n_frames * n_pairs)
+            target = rows.view(np.float32).reshape(n_frames, n_pairs, -1)[..., 2 * lo : 2 * hi]
             if onset is not None:
                 # Not renormalized: a frame that is mostly reverberant tail gives less evidence.
-                if self._band_limited:
-                    onset *= self.band  # one pass over the cross-spectra for both weights
-                cross *= onset[:, None, None, :]
-            elif self._band_limited:
-                cross *= self.band
-        elif self.beta == 1.0 and onset is None:
+                # (In the band, onset * band is onset itself.)
+                np.multiply(mean, np.repeat(onset, 2, axis=1)[:, None, :], out=target)
+            else:
+                target[...] = mean
+            inverse = scipy.fft.irfft(rows, axis=-1, n=self.nfft)  # (F * P, nfft)
+            return self._finish(inverse, (n_frames, n_pairs, 1), 1.0)
+        energy = np.sum(sub * sub, axis=-1)  # (U, mics)
+        norm = np.sqrt(energy[:, self.pair_i] * energy[:, self.pair_j])
+        # Silent sub-windows have no correlation at all: 0, not 0/0. numpy divides a complex
+        # by (norm + 0j) as re * (1 / norm), im * (1 / norm); so does this.
+        cross_re *= (np.float32(1.0) / np.where(norm > 0, norm, np.inf))[..., None]
+        if onset is None:
+            # Every frame's sub-window k is an inverse FFT shared by its other occurrences.
+            rows = self._band_rows(plan.n_rows * n_pairs)
+            rows.reshape(plan.n_rows, n_pairs, -1)[..., lo:hi] = cross
+            inverse = scipy.fft.irfft(rows, axis=-1, n=self.nfft)  # (U * P, nfft)
+            lags = self._coarse(inverse).reshape(plan.n_rows, n_pairs, -1)
+            if self.upsample == 1:
+                np.clip(lags, -1.0, 1.0, out=lags)  # before the float64 copy: same values
+                corr = np.empty((n_frames, n_pairs, n_k, self.n_states))
+                for k in range(n_k):
+                    corr[:, :, k] = plan.take(lags, k)
+                return corr
+            coarse = np.empty((n_frames, n_pairs, n_k, lags.shape[-1]))
+            for k in range(n_k):
+                coarse[:, :, k] = plan.take(lags, k)
+            return np.clip(self._interpolate(coarse), -1.0, 1.0)
+        # Onset weights differ per frame: each frame's sub-windows are weighted apart.
+        rows = self._band_rows(n_frames * n_pairs * n_k)
+        target = rows.reshape(n_frames, n_pairs, n_k, -1)[..., lo:hi]
+        for k in range(n_k):
+            np.multiply(plan.take(cross, k), onset[:, None, :], out=target[:, :, k])
+        inverse = scipy.fft.irfft(rows, axis=-1, n=self.nfft)
+        return self._finish(inverse, (n_frames, n_pairs, n_k), 1.0)
+
+    def _correlate_phat(
+        self, spectra: np.ndarray, plan: _SharePlan, onset_in_band: np.ndarray | None
+    ) -> np.ndarray:
+        """PHAT (or PHAT-beta) whitening of the per-frame cross-spectra -> ``(F, P, K, D)``."""
+        n_frames, n_k = plan.rows.shape
+        shared = self._cross(spectra, 0, spectra.shape[-1])  # (U, P, bins)
+        cross = np.stack([plan.take(shared, k) for k in range(n_k)], axis=2)  # (F, P, K, bins)
+        if self.average:
+            cross = cross.sum(axis=2, keepdims=True) / n_k
+        onset = None
+        if onset_in_band is not None:
+            onset = np.zeros((n_frames, spectra.shape[-1]), dtype=np.float32)
+            onset[:, self._lo : self._hi] = onset_in_band
+        scale = self._scale
+        if self.beta == 1.0 and onset is None:
             power = cross.real * cross.real + cross.imag * cross.imag
             # Bins with no energy carry no phase information: weight them zero, not 1/eps.
             cross *= np.where(power > 1e-30, 1.0 / np.sqrt(np.maximum(power, 1e-30)), 0.0)
@@ -163,25 +369,47 @@ class SubwindowCorrelator:
                 left *= onset[:, None, None, :]
             total = np.einsum("...b,b->...", left, self._twin_band)
             scale = self.nfft / np.maximum(total, 1e-30)[..., None].astype(np.float64)
-        corr = scipy.fft.irfft(cross, axis=-1, n=self.nfft)[..., self._coarse_index].astype(
-            np.float64
-        )
-        if self.upsample > 1:
-            # Windowed-sinc interpolation onto the fine lag grid; at the whole lags it returns
-            # the coarse values exactly. Cheaper than a zero-padded inverse FFT R times longer.
-            corr = self._interpolate(corr)
-        corr *= scale
+        inverse = scipy.fft.irfft(cross, axis=-1, n=self.nfft)
+        return self._finish(inverse.reshape(-1, self.nfft), cross.shape[:3], scale)
+
+    def _coarse(self, inverse: np.ndarray) -> np.ndarray:
+        """``(rows, nfft)`` inverse FFTs -> ``(rows, C)`` float32 values at the coarse lags."""
+        return inverse[:, self._coarse_index]
+
+    def _finish(
+        self, inverse: np.ndarray, lead: tuple[int, ...], scale: float | np.ndarray
+    ) -> np.ndarray:
+        """``(rows, nfft)`` inverse FFTs -> ``lead + (D,)`` correlation, scaled and clipped."""
+        if self.upsample == 1:
+            corr = self._coarse(inverse).astype(np.float64).reshape(*lead, -1)
+        else:
+            # Whole lags first, one column per row: the interpolation then runs along rows.
+            coarse_t = np.empty((self._coarse_index.size, inverse.shape[0]))
+            coarse_t[...] = inverse.T[self._coarse_index]
+            corr = np.ascontiguousarray(self._interpolate_t(coarse_t).T).reshape(*lead, -1)
+        if not (isinstance(scale, float) and scale == 1.0):
+            corr *= scale
         return np.clip(corr, -1.0, 1.0, out=corr)
 
     def _onset_weights(self, spectra: np.ndarray) -> np.ndarray:
         """``(F, mics, K, bins)`` spectra -> ``(F, bins)`` onset weights in [0, 1].
 
-        ``recent`` is the power of the previous frames, smoothed with ``decay`` per frame; it is
-        carried across calls, so the weights do not depend on how the stream was split.
+        Bins outside the band get 0 (the band weights them out anyway). ``recent`` is the power
+        of the previous frames, smoothed with ``decay`` per frame; it is carried across calls,
+        so the weights do not depend on how the stream was split.
         """
-        power = spectra.real * spectra.real
-        power += spectra.imag * spectra.imag
+        band = spectra[..., self._lo : self._hi]
+        power = band.real * band.real
+        power += band.imag * band.imag
         power = power.sum(axis=(1, 2), dtype=np.float64) / (spectra.shape[1] * spectra.shape[2])
+        weight = np.zeros((spectra.shape[0], spectra.shape[-1]), dtype=np.float32)
+        weight[:, self._lo : self._hi] = self._onset_in_band(power)
+        return weight
+
+    def _onset_in_band(self, power: np.ndarray) -> np.ndarray:
+        """``(F, band bins)`` float64 mean power -> ``(F, band bins)`` float32 onset weights."""
+        if not power.shape[1]:
+            return np.zeros(power.shape, dtype=np.float32)  # an empty band: nothing to weigh
         a = self.onset_decay
         prev = np.zeros(power.shape[1]) if self._recent is None else self._recent
         # smoothed[f] = a * smoothed[f - 1] + (1 - a) * power[f], as a first-order IIR filter whose
@@ -196,9 +424,21 @@ class SubwindowCorrelator:
 
     def _interpolate(self, coarse: np.ndarray) -> np.ndarray:
         """``(..., 2H + 1)`` values at whole lags -> ``(..., D)`` at the fine lag states."""
-        # einsum, not matmul: BLAS rounding depends on the batch shape, einsum's does not,
-        # and results must not depend on how the stream was split into blocks.
-        return np.einsum("...n,nd->...d", coarse, self._interp)
+        lead = coarse.shape[:-1]
+        coarse_t = np.ascontiguousarray(coarse.reshape(-1, coarse.shape[-1]).T)
+        return np.ascontiguousarray(self._interpolate_t(coarse_t).T).reshape(*lead, -1)
+
+    def _interpolate_t(self, coarse_t: np.ndarray) -> np.ndarray:
+        """``(2H + 1, rows)`` values at whole lags -> ``(D, rows)`` at the fine lag states."""
+        fine_t = np.empty((self.n_states, coarse_t.shape[1]))
+        # einsum, not matmul: BLAS rounding depends on the batch shape, einsum's does not, and
+        # results must not depend on how the stream was split into blocks. Each state is
+        # summed over the whole lags in order, a product then an add each; the whole lags a
+        # block skips have weight exactly 0 (adding 0 changes nothing), and rows innermost
+        # make the loops long.
+        for d0, d1, n0, n1, weights in self._interp_blocks:
+            np.einsum("nr,nd->dr", coarse_t[n0:n1], weights, out=fine_t[d0:d1])
+        return fine_t
 
 
 def likelihood_from_correlation(
