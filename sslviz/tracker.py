@@ -27,6 +27,25 @@ from __future__ import annotations
 import numpy as np
 import scipy.fft
 
+try:
+    # The transforms behind scipy.fft.rfft / irfft (the same code, so the same numbers), called
+    # directly: on (V, A) arrays the public functions' argument checks and backend dispatch
+    # cost about as much as the transform itself.
+    from scipy.fft._pocketfft.pypocketfft import c2r as _c2r
+    from scipy.fft._pocketfft.pypocketfft import r2c as _r2c
+except ImportError:  # pragma: no cover - a SciPy without this private module
+
+    def _r2c(
+        a: np.ndarray, axes: tuple[int], forward: bool, inorm: int, out: np.ndarray, nthreads: int
+    ) -> np.ndarray:
+        out[...] = scipy.fft.rfft(a, axis=axes[0])
+        return out
+
+    def _c2r(
+        a: np.ndarray, axes: tuple[int], n: int, forward: bool, inorm: int, out: None, nthreads: int
+    ) -> np.ndarray:
+        return scipy.fft.irfft(a, n=n, axis=axes[0])
+
 
 class AzimuthTracker:
     """Joint (speed, azimuth) grid filter; the azimuth grid is circular with ``step_deg`` bins."""
@@ -64,8 +83,19 @@ class AzimuthTracker:
             n_speeds, 1.0 - (1.0 - switch_prob) ** every, min(drift_prob * every, 0.5), drift_away
         )
         self._kernel = blur[None, :] * ramp  # (V, A/2 + 1)
-        self._mix = np.ascontiguousarray(self.transition.T).astype(np.complex128)
+        # The mix is real, so it is applied to the spectrum's (re, im) pairs as one real matmul
+        # at half the work of the complex one: with a zero imaginary part the complex product
+        # only adds exact zeros, and the numbers are the same (checked bit for bit against it).
+        self._mix = np.ascontiguousarray(self.transition.T)  # (V, V)
         self._floor = floor / (n_speeds * n_azimuths)
+        # Scratch of the prediction, reused: (A,) scale, (V, A) scaled state, 2 x (V, A/2 + 1).
+        n_bins = n_azimuths // 2 + 1
+        self._scale = np.empty(n_azimuths)
+        self._scaled = np.empty((n_speeds, n_azimuths))
+        self._spec = np.empty((n_speeds, n_bins), dtype=np.complex128)
+        self._mixed = np.empty((n_speeds, n_bins), dtype=np.complex128)
+        self._work_frames = np.empty((0, n_azimuths))
+        self._work_marginals = np.empty((0, n_azimuths))
         self.reset()
 
     def reset(self) -> None:
@@ -79,6 +109,16 @@ class AzimuthTracker:
         self.has_evidence = False
         self.next_frame = 0
 
+    def _work(self, n_rows: int) -> tuple[np.ndarray, np.ndarray]:
+        """Scratch for ``n_rows`` steps: ``(rows * every, A)`` frames, ``(rows, A)`` marginals.
+
+        Kept from call to call: measured faster than fresh arrays (the memory stays in cache).
+        """
+        if self._work_frames.shape[0] < n_rows * self.predict_every:
+            self._work_frames = np.empty((n_rows * self.predict_every, self.n_azimuths))
+            self._work_marginals = np.empty((n_rows, self.n_azimuths))
+        return self._work_frames[: n_rows * self.predict_every], self._work_marginals[:n_rows]
+
     def run(self, log_evidence: np.ndarray, weight: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Step through F frames: ``log_evidence`` ``(F, A)``, ``weight`` ``(F,)`` in [0, 1].
 
@@ -89,54 +129,71 @@ class AzimuthTracker:
         n_az, every, first = self.n_azimuths, self.predict_every, self.next_frame
         w = np.asarray(weight, dtype=np.float64)
         seen = np.logical_or.accumulate(w > 0) | self.has_evidence
+        if not n_frames:
+            return np.zeros((0, n_az)), seen
+        # Predictions happen before the frames whose absolute number is a multiple of `every`.
+        # The frames are laid out in whole motion steps, (rows, every, A), the first row
+        # starting `offset` slots before this call's first frame: the slot just before it holds
+        # the product pending from the previous call and the earlier ones 1, so one running
+        # product along each row continues it exactly (1 * x is x).
+        offset = first % every
+        n_rows = -(-(offset + n_frames) // every)
+        end = offset + n_frames
+        slots, marginals = self._work(n_rows)
+        like = slots[offset:end]
         # Element-wise over frames, so the same whatever the block split. Weight 0 gives
         # exactly 1: a silent frame leaves the state as it is.
-        like = np.exp(w[:, None] * (log_evidence - log_evidence.max(axis=1, keepdims=True)))
-        # Predictions happen before the frames whose absolute number is a multiple of `every`.
-        # Between two of them the evidence is the same for every speed, so its running product
-        # over each motion step is computed for all frames at once: the head continues the
-        # product pending from the previous call, then whole steps, then a partial tail.
-        head = min((-first) % every, n_frames)
-        n_whole = (n_frames - head) // every
-        parts = []
-        if head:
-            parts.append(np.cumprod(np.concatenate([self._pending[None], like[:head]]), axis=0)[1:])
-        body = like[head : head + n_whole * every].reshape(n_whole, every, n_az)
-        parts.append(np.cumprod(body, axis=1).reshape(-1, n_az))
-        parts.append(np.cumprod(like[head + n_whole * every :], axis=0))
-        running = np.concatenate(parts) if n_frames else np.zeros((0, n_az))
-        # The predictions themselves, one per step that starts in this call.
-        starts = np.arange(head, n_frames, every)
-        marginals = np.empty((starts.size + 1, n_az))
-        marginals[0] = self._marginal
-        state, pending = self.state, self._pending
+        np.subtract(log_evidence, np.maximum.reduce(log_evidence, 1, None, None, True), out=like)
+        np.multiply(like, w[:, None], out=like)
+        np.exp(like, out=like)
+        if offset:
+            slots[: offset - 1] = 1.0
+            slots[offset - 1] = self._pending
+        slots[end:] = 1.0
+        # Between two predictions the evidence is the same for every speed, so its running
+        # product over each step is computed for all steps at once: a loop over the slots of
+        # a step (np.cumprod along the middle axis is several times slower).
+        rows = slots.reshape(n_rows, every, n_az)
+        for j in range(1, every):
+            np.multiply(rows[:, j], rows[:, j - 1], out=rows[:, j])
+        step_products = rows[:, every - 1]  # (rows, A): the evidence over each whole step
+        # The predictions themselves, one per row that starts in this call; marginals[r] is
+        # the azimuth marginal of the prediction that row r's frames follow.
+        state, pending, marginal = self.state, self._pending, self._marginal
+        if offset:
+            marginals[0] = marginal
+        scale, scaled, spec, mixed = self._scale, self._scaled, self._spec, self._mixed
+        spec_re, mixed_re = spec.view(np.float64), mixed.view(np.float64)  # (V, 2 * bins)
         kernel, mix, floor = self._kernel, self._mix, self._floor
-        for k, f in enumerate(starts):
-            if f > 0:
-                pending = running[f - 1]
+        # Bound once: the prediction works on small arrays, where per-call overhead counts.
+        multiply, divide, maximum, matmul = np.multiply, np.divide, np.maximum, np.matmul
+        add_reduce, r2c, c2r, axes = np.add.reduce, _r2c, _c2r, (1,)
+        for r in range(1 if offset else 0, n_rows):
+            if r:
+                pending = step_products[r - 1]
             # The evidence since the last prediction, normalized: the state's total after it
             # is the marginal times the pending product, summed over azimuth. (Not np.dot: BLAS
             # may round differently with the operands' alignment.)
-            state = state * (pending / np.sum(marginals[k] * pending))
-            spec = scipy.fft.rfft(state, axis=1)
-            spec *= kernel
-            # Fixed (V, V) @ (V, bins) shapes: the same rounding whatever the block split.
-            spec = mix @ spec
-            state = scipy.fft.irfft(spec, n=n_az, axis=1)
+            divide(pending, add_reduce(multiply(marginal, pending, out=scale)), out=scale)
+            multiply(state, scale, out=scaled)
+            r2c(scaled, axes, True, 0, spec, 1)
+            multiply(spec, kernel, out=spec)
+            # Fixed (V, V) @ (V, 2 bins) shapes: the same rounding whatever the block split.
+            matmul(mix, spec_re, out=mixed_re)
+            state = c2r(mixed, axes, n_az, False, 2, None, 1)
             # The floor also removes the small negative ripple of the fractional shifts.
-            np.maximum(state, floor, out=state)
-            np.sum(state, axis=0, out=marginals[k + 1])
-        # Each frame: the marginal of its step's prediction times its running product.
-        step = np.searchsorted(starts, np.arange(n_frames), side="right")
-        out = running * marginals[step]
-        out /= out.sum(axis=1, keepdims=True)
-        if n_frames:
-            self._pending = running[-1]
-            self._marginal = marginals[-1]
-            self.has_evidence = bool(seen[-1])
+            maximum(state, floor, out=state)
+            marginal = add_reduce(state, 0, None, marginals[r])
+        self._pending = slots[end - 1].copy()
+        self._marginal = marginal.copy()  # a row of the reused scratch
+        # Each frame: the marginal of its step's prediction times its running product,
+        # normalized (into a new array: the scratch is reused by the next call).
+        np.multiply(rows, marginals[:, None, :], out=rows)
+        posterior = np.divide(like, add_reduce(like, 1, None, None, True))
+        self.has_evidence = bool(seen[-1])
         self.state = state
         self.next_frame = first + n_frames
-        return out, seen
+        return posterior, seen
 
 
 def speed_transition(
