@@ -20,8 +20,8 @@ def gaussian_transition(lags_samples: np.ndarray, sigma_samples: float) -> np.nd
 # from the stream's start, so any block split rescales at the same frames), and at any frame
 # whose likelihood falls below RESCALE_BELOW somewhere: a frame shrinks the mass by at most
 # about its smallest likelihood, so it cannot underflow in between.
-RESCALE_EVERY_FRAMES = 8
-RESCALE_BELOW = 1e-30
+RESCALE_EVERY_FRAMES = 16
+RESCALE_BELOW = 1e-15
 
 
 class DelayBayesFilter:
@@ -34,6 +34,7 @@ class DelayBayesFilter:
     def __init__(self, lags_samples: np.ndarray, valid: np.ndarray, sigma_samples: float) -> None:
         self.transition = gaussian_transition(lags_samples, sigma_samples)
         self.valid = valid.astype(np.float64)
+        self._all_valid = bool(valid.all())
         self.reset()
 
     def reset(self) -> None:
@@ -54,7 +55,8 @@ class DelayBayesFilter:
         multiply = np.multiply
         first = self.next_frame
         frames = np.arange(first, first + active.size)
-        lowest = np.where(self.valid > 0, likelihood, np.inf).min(axis=(1, 2))
+        scored = likelihood if self._all_valid else np.where(self.valid > 0, likelihood, np.inf)
+        lowest = scored.min(axis=(1, 2))
         rescale = ((frames % RESCALE_EVERY_FRAMES == 0) | (lowest < RESCALE_BELOW)).tolist()
         # Only the prediction and the update run per frame; normalizing (eq. 6's denominator)
         # commutes with both, so it is done for all frames at once afterwards. The prediction
@@ -79,7 +81,8 @@ class DelayBayesFilter:
             # Unnormalized, as the loop would carry it on: the same rounding for any split.
             self.posterior = posteriors[-1].copy()
         posteriors /= posteriors.sum(axis=2, keepdims=True)
-        priors *= self.valid
+        if not self._all_valid:
+            priors *= self.valid
         priors /= priors.sum(axis=2, keepdims=True)
         self.next_frame = first + active.size
         return priors, posteriors

@@ -74,6 +74,7 @@ class Engine:
             config.tracker_drift_prob,
             config.tracker_drift_away,
         )
+        self._all_valid = bool(self.valid.all())
         self._uniform = self.valid / self.valid.sum(axis=1, keepdims=True)
         self.reset()
 
@@ -110,9 +111,10 @@ class Engine:
         active, weight, _ = self.gate.process(level_db)
 
         corr = self.correlator.correlate(frames)  # (F, P, K, D)
-        xcorr = corr.mean(axis=2)
+        xcorr = corr[:, :, 0] if corr.shape[2] == 1 else corr.mean(axis=2)
         lags = self.lags_samples
-        xcorr_argmax = lags[np.argmax(np.where(self.valid[None], xcorr, -np.inf), axis=2)]
+        scored = xcorr if self._all_valid else np.where(self.valid[None], xcorr, -np.inf)
+        xcorr_argmax = lags[np.argmax(scored, axis=2)]
         likelihood = likelihood_from_correlation(corr, self.valid, cfg)
         if cfg.use_bayes:
             prior, posterior = self.bayes.run(likelihood, active)

@@ -35,6 +35,7 @@ This module (with :mod:`sslviz.sinks.blueprint`) is the only place that imports 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import io
 import os
 import sys
@@ -212,6 +213,22 @@ def tensor_data_array(values: np.ndarray) -> pa.StructArray:
     offsets = pa.py_buffer(np.arange(n_rows, dtype=np.int32))
     buffer = pa.Array.from_buffers(_UNION_T, n_rows, [None, type_ids, offsets], children=children)
     return pa.StructArray.from_arrays([shape, names, buffer], fields=list(_TENSOR_TYPE))
+
+
+def _as_logged(batch: FrameBatch) -> FrameBatch:
+    """``batch`` as the sink keeps it while buffering: the curves it logs already float32 (as
+    they are logged), the two it never logs (likelihood, tracker posterior) emptied, so holding
+    and joining ~16 s of frames copies a third of the bytes."""
+    n = len(batch)
+    return dataclasses.replace(
+        batch,
+        xcorr=batch.xcorr.astype(np.float32),
+        prior=batch.prior.astype(np.float32),
+        posterior=batch.posterior.astype(np.float32),
+        localization_likelihood=batch.localization_likelihood.astype(np.float32),
+        likelihood=np.zeros((n, 0), dtype=np.float32),
+        tracker_posterior=np.zeros((n, 0), dtype=np.float32),
+    )
 
 
 def _bar_values_column(values: np.ndarray) -> rr.ComponentColumn:
@@ -589,7 +606,7 @@ class RerunSink:
         if self.buffer_frames <= 0:
             self._log_now(batch)
             return
-        self._pending.append(batch)
+        self._pending.append(_as_logged(batch))
         self._pending_frames += len(batch)
         if self._pending_frames >= self.buffer_frames:
             self.flush()
