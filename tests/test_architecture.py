@@ -50,7 +50,9 @@ def test_engine_modules_do_no_io(name: str) -> None:
         pytest.skip(f"{name}.py not in this tree")
     allowed = {"numpy", "scipy", "scipy.fft", "scipy.signal", "scipy.sparse", "__future__",
                "dataclasses", "typing", "collections.abc", "itertools", "math", "warnings",
-               "functools", "enum"}  # fmt: skip
+               "functools", "enum",
+               # scipy.fft's own transforms, called without its dispatch layer (tracker.py)
+               "scipy.fft._pocketfft.pypocketfft"}  # fmt: skip
     engine_imports = {f"sslviz.{m}" for m in ENGINE} | {"sslviz"}
     bad = {m for m in imported_modules(path) if m not in allowed and m not in engine_imports}
     assert not bad, f"{name}.py imports {bad}"

@@ -38,7 +38,7 @@ def test_framer_is_independent_of_block_sizes() -> None:
     for size in [1, 7, 300, 511, 512, 1000, 2669]:
         frames, first = framer.push(x[start : start + size])
         assert first == sum(len(p) for p in parts)
-        parts.append(frames)
+        parts.append(frames.copy())  # a view, valid until the next push
         start += size
     np.testing.assert_array_equal(np.concatenate(parts), whole)
 

@@ -93,6 +93,8 @@ def read_blocks(info: WavInfo, block_samples: int) -> Iterator[np.ndarray]:
 
 def check_content(info: WavInfo, channels: tuple[int, ...], block_samples: int = 1 << 16) -> None:
     """Reject a recording whose mic channels are all zero, or hold NaN or inf (float files)."""
+    # Integer samples are always finite, so for them the scan stops at the first sound.
+    can_be_nonfinite = info.subtype in ("FLOAT", "DOUBLE") or not info.subtype.startswith("PCM")
     any_signal = False
     start = 0
     for block in read_blocks(info, block_samples):
@@ -103,6 +105,8 @@ def check_content(info: WavInfo, channels: tuple[int, ...], block_samples: int =
                 f"{info.path}: non-finite sample (NaN or inf) at {bad / info.sample_rate_hz:.3f} s"
             )
         any_signal = any_signal or bool(np.any(block))
+        if any_signal and not can_be_nonfinite:
+            return
         start += block.shape[0]
     if not any_signal:
         raise SslvizError(f"{info.path}: the mic channels are all zero (silent recording)")
