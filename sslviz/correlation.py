@@ -27,23 +27,40 @@ def lag_states(max_lag_samples: int, lag_step_samples: float) -> np.ndarray:
 class _SharePlan:
     """Where each frame's sub-windows live among the distinct sub-windows of one call.
 
-    ``rows[f, k]`` is the row of sub-window k of frame f in the ``(U, ...)`` per-sub-window
-    arrays; ``fill`` lists ``(k, frames, rows)`` copies that load every row once (index arrays,
-    or slices when regular). With ``step`` set, ``rows[f, k] = step * f + rows[0, k]``, so the
-    rows of one k are a strided slice (a view, no gather).
+    ``rows[f, k]`` is the row of sub-window k of frame f in the per-sub-window arrays (their
+    ``U`` axis); ``fill`` lists ``(k, frames, rows)`` copies that load every row once (index
+    arrays, or slices when regular). With ``step`` set, ``rows[f, k] = step * f + rows[0, k]``,
+    so the rows of one k are a strided slice (a view, no gather); with ``k_step`` set too,
+    ``rows[0, k] = rows[0, 0] + k_step * k``, so all (k, f) rows are one strided view.
     """
 
     rows: np.ndarray  # (F, K) int
     n_rows: int
     step: int | None
+    k_step: int | None
     fill: tuple[tuple[int, slice | np.ndarray, slice | np.ndarray], ...]
 
-    def take(self, per_row: np.ndarray, k: int) -> np.ndarray:
-        """``(U, ...)`` -> ``(F, ...)``: sub-window k of every frame (a view when regular)."""
+    def take(self, per_row: np.ndarray, k: int, axis: int = 0) -> np.ndarray:
+        """Rows ``(U)`` on ``axis`` -> frames ``(F)``: sub-window k of every frame."""
         if self.step is None:
-            return per_row[self.rows[:, k]]
+            return np.take(per_row, self.rows[:, k], axis=axis)
         first = int(self.rows[0, k])
-        return per_row[first : first + self.step * (self.rows.shape[0] - 1) + 1 : self.step]
+        stop = first + self.step * (self.rows.shape[0] - 1) + 1
+        return per_row[(slice(None),) * axis + (slice(first, stop, self.step),)]
+
+    def subwindows(self, per_row: np.ndarray, axis: int) -> np.ndarray | None:
+        """Rows ``(U)`` on ``axis`` -> ``(K, F)`` there, as a read-only view (None if irregular)."""
+        if self.step is None or self.k_step is None:
+            return None
+        base = per_row[(slice(None),) * axis + (slice(int(self.rows[0, 0]), None),)]
+        stride = per_row.strides[axis]
+        shape = per_row.shape[:axis] + self.rows.shape[::-1] + per_row.shape[axis + 1 :]
+        strides = (
+            per_row.strides[:axis]
+            + (self.k_step * stride, self.step * stride)
+            + per_row.strides[axis + 1 :]
+        )
+        return np.lib.stride_tricks.as_strided(base, shape, strides, writeable=False)
 
 
 def _share_plan(n_frames: int, offsets: np.ndarray, hop: int | None) -> _SharePlan:
@@ -70,6 +87,9 @@ def _share_plan(n_frames: int, offsets: np.ndarray, hop: int | None) -> _SharePl
     is_first = is_first.reshape(n_frames, n_k)
     step = int(rows[1, 0] - rows[0, 0]) if n_frames > 1 else 1
     regular = step > 0 and np.array_equal(rows, step * frame_index + rows[0][None, :])
+    k_step = int(rows[0, 1] - rows[0, 0]) if n_k > 1 else 0
+    if k_step < 0 or not np.array_equal(rows[0], rows[0, 0] + k_step * np.arange(n_k)):
+        k_step = None
     fill: list[tuple[int, slice | np.ndarray, slice | np.ndarray]] = []
     for k in range(n_k):
         frames_k = np.flatnonzero(is_first[:, k])
@@ -81,7 +101,7 @@ def _share_plan(n_frames: int, offsets: np.ndarray, hop: int | None) -> _SharePl
             fill.append((k, slice(lo, hi), slice(first_row, first_row + step * (hi - lo), step)))
         else:
             fill.append((k, frames_k, rows[frames_k, k]))
-    return _SharePlan(rows, order.size, step if regular else None, tuple(fill))
+    return _SharePlan(rows, order.size, step if regular else None, k_step, tuple(fill))
 
 
 class SubwindowCorrelator:
@@ -206,15 +226,19 @@ class SubwindowCorrelator:
         return plan
 
     def _load(self, frames: np.ndarray, plan: _SharePlan) -> np.ndarray:
-        """``(F, mics, frame)`` -> ``(U, mics, nfft)`` float32 distinct sub-windows, zero padded."""
+        """``(F, mics, frame)`` -> ``(mics, U, nfft)`` float32 distinct sub-windows, zero padded.
+
+        Mic-major, so each mic's spectra are one contiguous block for the pair products.
+        """
         n_mics = frames.shape[1]
-        if self._padded.shape[0] < plan.n_rows or self._padded.shape[1] != n_mics:
-            self._padded = np.zeros((max(plan.n_rows, 4 * 64 + 1), n_mics, self.nfft), np.float32)
-        padded = self._padded[: plan.n_rows]
+        if self._padded.shape[1] < plan.n_rows or self._padded.shape[0] != n_mics:
+            rows = max(plan.n_rows, 4 * 64 + 1)
+            self._padded = np.zeros((n_mics, rows, self.nfft), np.float32)
+        padded = self._padded[:, : plan.n_rows]
         sub = padded[..., : self.n_sub]
         for k, frame_sel, row_sel in plan.fill:
             offset = int(self.offsets[k])
-            sub[row_sel] = frames[frame_sel, :, offset : offset + self.n_sub]
+            sub[:, row_sel] = frames[frame_sel, :, offset : offset + self.n_sub].transpose(1, 0, 2)
         return padded
 
     def _band_rows(self, n_rows: int) -> np.ndarray:
@@ -226,34 +250,38 @@ class SubwindowCorrelator:
         return self._spectrum_rows[:n_rows]
 
     def _cross(self, spectra: np.ndarray, lo: int, hi: int) -> np.ndarray:
-        """``(U, mics, bins)`` spectra -> ``(U, P, hi - lo)`` cross-spectra of bins lo:hi."""
-        n_rows, n_pairs = spectra.shape[0], self.pair_i.size
-        cross = np.empty((n_rows, n_pairs, hi - lo), dtype=spectra.dtype)
-        conj = np.empty((n_rows, hi - lo), dtype=spectra.dtype)
+        """``(mics, U, bins)`` spectra -> ``(P, U, hi - lo)`` cross-spectra of bins lo:hi."""
+        n_rows, n_pairs = spectra.shape[1], self.pair_i.size
+        cross = np.empty((n_pairs, n_rows, hi - lo), dtype=spectra.dtype)
+        conj = {int(j): np.conjugate(spectra[j, :, lo:hi]) for j in np.unique(self.pair_j)}
         for p in range(n_pairs):
             # With out= (never a temporary the multiply could reuse in place) numpy takes its
             # SIMD complex multiply, whose rounding (fused) every call here shares.
-            np.conjugate(spectra[:, self.pair_j[p], lo:hi], out=conj)
-            np.multiply(spectra[:, self.pair_i[p], lo:hi], conj, out=cross[:, p])
+            np.multiply(spectra[self.pair_i[p], :, lo:hi], conj[int(self.pair_j[p])], out=cross[p])
         return cross
 
     def _mean_power(self, spectra: np.ndarray, plan: _SharePlan) -> np.ndarray:
-        """``(U, mics, bins)`` spectra -> ``(F, hi - lo)`` float64 power, mean over mics and K."""
-        band = spectra[..., self._lo : self._hi]
-        power = band.real * band.real
-        power += band.imag * band.imag
-        n_mics, n_k = spectra.shape[1], self.offsets.size
-        # Summed in float64 mic by mic, sub-window by sub-window: np.sum's order over (mics, K).
-        total: np.ndarray | None = None
-        for m in range(n_mics):
-            for k in range(n_k):
-                term = plan.take(power[:, m], k)
-                if total is None:
-                    total = term.astype(np.float64)
-                else:
-                    total += term
-        assert total is not None
-        return total / (n_mics * n_k)
+        """``(mics, U, bins)`` spectra -> ``(F, hi - lo)`` float64 power, mean over mics and K."""
+        band = spectra.view(np.float32)[..., 2 * self._lo : 2 * self._hi]
+        squares = band * band  # re^2, im^2 interleaved
+        # (re^2 + i im^2) * (1 - i) has real part re^2 + im^2, rounded once whether or not the
+        # multiply is fused (the products by 1 are exact): the float32 re * re + im * im, in
+        # one contiguous pass instead of two strided ones.
+        mixed = squares.view(np.complex64) * np.complex64(1 - 1j)
+        power = mixed.real.astype(np.float64)  # (mics, U, hi - lo)
+        n_mics, n_k = spectra.shape[0], self.offsets.size
+        # Summed mic by mic, sub-window by sub-window: np.sum's order over (mics, K). einsum
+        # keeps that order when the mic axis has the largest stride and k its own (k_step > 0).
+        terms = plan.subwindows(power, 1) if plan.k_step else None  # (mics, K, F, hi - lo)
+        if terms is not None:
+            total = np.einsum("mkfb->fb", terms)
+        else:
+            total = plan.take(power[0], 0).copy()
+            for m in range(n_mics):
+                for k in range(1 if m == 0 else 0, n_k):
+                    total += plan.take(power[m], k)
+        total /= n_mics * n_k
+        return total
 
     def correlate(self, frames: np.ndarray) -> np.ndarray:
         """``(F, mics, frame)`` frames -> ``(F, P, K, D)`` normalized correlation in [-1, 1].
@@ -272,30 +300,36 @@ class SubwindowCorrelator:
         if n_frames == 0:
             return np.zeros((0, n_pairs, k_out, self.n_states))
         plan = self._plan(frames)
-        padded = self._load(frames, plan)  # (U, mics, nfft)
+        padded = self._load(frames, plan)  # (mics, U, nfft)
         # float32 spectra: twice the FFT speed, and 1e-7 relative error is far below the noise.
-        spectra = scipy.fft.rfft(padded, axis=-1)  # (U, mics, bins)
+        spectra = scipy.fft.rfft(padded, axis=-1)  # (mics, U, bins)
         onset = self._onset_in_band(self._mean_power(spectra, plan)) if self.onset_alpha else None
         if self.phat:
             return self._correlate_phat(spectra, plan, onset)
         sub = padded[..., : self.n_sub]
         lo, hi = self._lo, self._hi
-        cross = self._cross(spectra, lo, hi)  # (U, P, hi - lo)
-        cross_re = cross.view(np.float32)  # (U, P, 2 (hi - lo)): re, im interleaved
+        cross = self._cross(spectra, lo, hi)  # (P, U, hi - lo)
+        cross_re = cross.view(np.float32)  # (P, U, 2 (hi - lo)): re, im interleaved
         if self.average:
             # Normalize each sub-window (eq. 5) and average them in one pass over the spectra.
-            energy = np.einsum("umn,umn->um", sub, sub)  # (U, mics)
-            norm = np.sqrt(energy[:, self.pair_i] * energy[:, self.pair_j])
+            energy = np.einsum("mun,mun->mu", sub, sub)  # (mics, U)
+            norm = np.sqrt(energy[self.pair_i] * energy[self.pair_j])
             # Silent sub-windows have no correlation at all: 0, not 0/0.
             inv = (np.where(norm > 0, 1.0 / np.where(norm > 0, norm, 1.0), 0.0) / n_k).astype(
                 np.float32
-            )[..., None]  # (U, P, 1)
+            )  # (P, U)
             # Scaling re and im by a real factor is exactly the complex product by (factor + 0j).
-            mean = plan.take(cross_re, 0) * plan.take(inv, 0)  # (F, P, 2 (hi - lo))
-            term = np.empty_like(mean)
-            for k in range(1, n_k):
-                np.multiply(plan.take(cross_re, k), plan.take(inv, k), out=term)
-                mean += term
+            # einsum sums over k in order, a product then an add each, as a loop over k would.
+            cross_k, inv_k = plan.subwindows(cross_re, 1), plan.subwindows(inv, 1)
+            if cross_k is not None and inv_k is not None:
+                mean = np.einsum("pkfb,pkf->fpb", cross_k, inv_k)  # (F, P, 2 (hi - lo))
+            else:
+                mean = (plan.take(cross_re, 0, 1) * plan.take(inv, 0, 1)[..., None]).transpose(
+                    1, 0, 2
+                )
+                for k in range(1, n_k):
+                    term = plan.take(cross_re, k, 1) * plan.take(inv, k, 1)[..., None]
+                    mean += term.transpose(1, 0, 2)
             rows = self._band_rows(n_frames * n_pairs)
             target = rows.view(np.float32).reshape(n_frames, n_pairs, -1)[..., 2 * lo : 2 * hi]
             if onset is not None:
@@ -306,32 +340,46 @@ class SubwindowCorrelator:
                 target[...] = mean
             inverse = scipy.fft.irfft(rows, axis=-1, n=self.nfft)  # (F * P, nfft)
             return self._finish(inverse, (n_frames, n_pairs, 1), 1.0)
-        energy = np.sum(sub * sub, axis=-1)  # (U, mics)
-        norm = np.sqrt(energy[:, self.pair_i] * energy[:, self.pair_j])
+        # np.sum(sub * sub): squares of whole padded rows (the zeros too: one contiguous pass),
+        # then the same pairwise sum over each row's n_sub samples.
+        energy = np.add.reduce((padded * padded)[..., : self.n_sub], axis=-1)  # (mics, U)
+        norm = np.sqrt(energy[self.pair_i] * energy[self.pair_j])
         # Silent sub-windows have no correlation at all: 0, not 0/0. numpy divides a complex
-        # by (norm + 0j) as re * (1 / norm), im * (1 / norm); so does this.
-        cross_re *= (np.float32(1.0) / np.where(norm > 0, norm, np.inf))[..., None]
+        # by (norm + 0j) as re * (1 / norm), im * (1 / norm); so does this (einsum: one
+        # product per element, with less overhead per row than a broadcast multiply).
+        recip = np.float32(1.0) / np.where(norm > 0, norm, np.inf)  # (P, U)
+        cross = np.einsum("pub,pu->pub", cross_re, recip).view(np.complex64)
         if onset is None:
             # Every frame's sub-window k is an inverse FFT shared by its other occurrences.
-            rows = self._band_rows(plan.n_rows * n_pairs)
-            rows.reshape(plan.n_rows, n_pairs, -1)[..., lo:hi] = cross
-            inverse = scipy.fft.irfft(rows, axis=-1, n=self.nfft)  # (U * P, nfft)
-            lags = self._coarse(inverse).reshape(plan.n_rows, n_pairs, -1)
+            if self._band_limited:
+                rows = self._band_rows(n_pairs * plan.n_rows)
+                rows.reshape(n_pairs, plan.n_rows, -1)[..., lo:hi] = cross
+            else:
+                rows = cross.reshape(n_pairs * plan.n_rows, -1)
+            inverse = scipy.fft.irfft(rows, axis=-1, n=self.nfft)  # (P * U, nfft)
+            lags = self._coarse(inverse).reshape(n_pairs, plan.n_rows, -1)
             if self.upsample == 1:
                 np.clip(lags, -1.0, 1.0, out=lags)  # before the float64 copy: same values
-                corr = np.empty((n_frames, n_pairs, n_k, self.n_states))
+                # numpy sums over K (the likelihood, the engine's mean) in order, unless K is the
+                # innermost axis and K >= 8 (pairwise then). The direct gather gave lag-major
+                # memory, K innermost; keep it when it matters, else C order (faster sums).
+                if n_k >= 8:
+                    corr = np.empty((self.n_states, n_frames, n_pairs, n_k)).transpose(1, 2, 3, 0)
+                else:
+                    corr = np.empty((n_frames, n_pairs, n_k, self.n_states))
                 for k in range(n_k):
-                    corr[:, :, k] = plan.take(lags, k)
+                    corr[:, :, k] = plan.take(lags, k, 1).transpose(1, 0, 2)
                 return corr
             coarse = np.empty((n_frames, n_pairs, n_k, lags.shape[-1]))
             for k in range(n_k):
-                coarse[:, :, k] = plan.take(lags, k)
+                coarse[:, :, k] = plan.take(lags, k, 1).transpose(1, 0, 2)
             return np.clip(self._interpolate(coarse), -1.0, 1.0)
         # Onset weights differ per frame: each frame's sub-windows are weighted apart.
         rows = self._band_rows(n_frames * n_pairs * n_k)
         target = rows.reshape(n_frames, n_pairs, n_k, -1)[..., lo:hi]
         for k in range(n_k):
-            np.multiply(plan.take(cross, k), onset[:, None, :], out=target[:, :, k])
+            cross_k = plan.take(cross, k, 1).transpose(1, 0, 2)  # (F, P, hi - lo)
+            np.multiply(cross_k, onset[:, None, :], out=target[:, :, k])
         inverse = scipy.fft.irfft(rows, axis=-1, n=self.nfft)
         return self._finish(inverse, (n_frames, n_pairs, n_k), 1.0)
 
@@ -340,8 +388,10 @@ class SubwindowCorrelator:
     ) -> np.ndarray:
         """PHAT (or PHAT-beta) whitening of the per-frame cross-spectra -> ``(F, P, K, D)``."""
         n_frames, n_k = plan.rows.shape
-        shared = self._cross(spectra, 0, spectra.shape[-1])  # (U, P, bins)
-        cross = np.stack([plan.take(shared, k) for k in range(n_k)], axis=2)  # (F, P, K, bins)
+        shared = self._cross(spectra, 0, spectra.shape[-1])  # (P, U, bins)
+        cross = np.stack(
+            [plan.take(shared, k, 1).transpose(1, 0, 2) for k in range(n_k)], axis=2
+        )  # (F, P, K, bins)
         if self.average:
             cross = cross.sum(axis=2, keepdims=True) / n_k
         onset = None
@@ -382,14 +432,22 @@ class SubwindowCorrelator:
         """``(rows, nfft)`` inverse FFTs -> ``lead + (D,)`` correlation, scaled and clipped."""
         if self.upsample == 1:
             corr = self._coarse(inverse).astype(np.float64).reshape(*lead, -1)
+            if not (isinstance(scale, float) and scale == 1.0):
+                corr *= scale
+            return np.clip(corr, -1.0, 1.0, out=corr)
+        # Whole lags first, one column per row: the interpolation then runs along rows.
+        half = self._coarse_index.size // 2  # the whole lags -H..-1 wrap to the end
+        coarse_t = np.empty((self._coarse_index.size, inverse.shape[0]))
+        coarse_t[:half] = inverse[:, self.nfft - half :].T
+        coarse_t[half:] = inverse[:, : half + 1].T
+        fine_t = self._interpolate_t(coarse_t)  # (D, rows)
+        corr = np.empty((inverse.shape[0], self.n_states))
+        if isinstance(scale, float) and scale == 1.0:
+            np.clip(fine_t.T, -1.0, 1.0, out=corr)  # transposed back in the same pass
         else:
-            # Whole lags first, one column per row: the interpolation then runs along rows.
-            coarse_t = np.empty((self._coarse_index.size, inverse.shape[0]))
-            coarse_t[...] = inverse.T[self._coarse_index]
-            corr = np.ascontiguousarray(self._interpolate_t(coarse_t).T).reshape(*lead, -1)
-        if not (isinstance(scale, float) and scale == 1.0):
-            corr *= scale
-        return np.clip(corr, -1.0, 1.0, out=corr)
+            np.multiply(fine_t.T, np.reshape(scale, (-1, 1)), out=corr)
+            np.clip(corr, -1.0, 1.0, out=corr)
+        return corr.reshape(*lead, -1)
 
     def _onset_weights(self, spectra: np.ndarray) -> np.ndarray:
         """``(F, mics, K, bins)`` spectra -> ``(F, bins)`` onset weights in [0, 1].
@@ -419,7 +477,10 @@ class SubwindowCorrelator:
         if power.shape[0]:
             self._recent = smoothed[-1]
         # A bin with no power now has no onset (weight 0, never 0/0).
-        weight = 1.0 - self.onset_alpha * recent / np.maximum(power, 1e-30)
+        # 1 - alpha * recent / max(power, 1e-30), in that order, in place.
+        recent *= self.onset_alpha
+        recent /= np.maximum(power, 1e-30)
+        weight = np.subtract(1.0, recent, out=recent)
         return np.clip(weight, 0.0, 1.0, out=weight).astype(np.float32)
 
     def _interpolate(self, coarse: np.ndarray) -> np.ndarray:
@@ -460,11 +521,21 @@ def likelihood_from_correlation(
     With ``"average"`` the correlator already averaged them into one observation (K axis of 1).
     """
     if config.likelihood == "clip":
-        log_like = np.log(np.maximum(corr, 0.0) + config.likelihood_floor)
+        log_like = np.maximum(corr, 0.0)
+        log_like += config.likelihood_floor
+        log_like = np.sum(np.log(log_like, out=log_like), axis=2)  # (F, P, D)
+    elif corr.shape[2] == 1:
+        log_like = corr[:, :, 0] / config.likelihood_temperature  # a sum of one term
     else:
-        log_like = corr / config.likelihood_temperature
-    log_like = np.sum(log_like, axis=2)  # (F, P, D)
-    log_like = np.where(valid[None], log_like, -np.inf)
+        log_like = np.sum(corr / config.likelihood_temperature, axis=2)
+    # Invalid states get -inf (exp: 0). Adding 0 leaves the valid ones exactly as they are.
+    # C order from here on, as np.where gave: the sums over D below then run along rows.
+    mask = np.where(valid, 0.0, -np.inf)
+    if log_like.flags.c_contiguous:
+        log_like += mask
+    else:
+        log_like = np.add(log_like, mask, order="C")
     log_like -= log_like.max(axis=2, keepdims=True)
-    like = np.exp(log_like)
-    return like / like.sum(axis=2, keepdims=True)
+    like = np.exp(log_like, out=log_like)
+    like /= like.sum(axis=2, keepdims=True)
+    return like
