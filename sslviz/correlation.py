@@ -23,6 +23,17 @@ def lag_states(max_lag_samples: int, lag_step_samples: float) -> np.ndarray:
     return np.arange(-n_side, n_side + 1) * lag_step_samples
 
 
+def _strided(
+    array: np.ndarray, offset: int, shape: tuple[int, ...], strides: tuple[int, ...]
+) -> np.ndarray:
+    """A read-only view into C-contiguous ``array`` from byte ``offset`` (cheaper than
+    ``as_strided``). The view must stay inside ``array``.
+    """
+    view = np.ndarray(shape, array.dtype, buffer=array, offset=offset, strides=strides)
+    view.flags.writeable = False
+    return view
+
+
 @dataclass(frozen=True)
 class _SharePlan:
     """Where each frame's sub-windows live among the distinct sub-windows of one call.
@@ -49,10 +60,10 @@ class _SharePlan:
         return per_row[(slice(None),) * axis + (slice(first, stop, self.step),)]
 
     def subwindows(self, per_row: np.ndarray, axis: int) -> np.ndarray | None:
-        """Rows ``(U)`` on ``axis`` -> ``(K, F)`` there, as a read-only view (None if irregular)."""
-        if self.step is None or self.k_step is None:
+        """Rows ``(U)`` on ``axis`` of a C-contiguous array -> ``(K, F)`` there, as a read-only
+        view (None if irregular)."""
+        if self.step is None or self.k_step is None or not per_row.flags.c_contiguous:
             return None
-        base = per_row[(slice(None),) * axis + (slice(int(self.rows[0, 0]), None),)]
         stride = per_row.strides[axis]
         shape = per_row.shape[:axis] + self.rows.shape[::-1] + per_row.shape[axis + 1 :]
         strides = (
@@ -60,7 +71,7 @@ class _SharePlan:
             + (self.k_step * stride, self.step * stride)
             + per_row.strides[axis + 1 :]
         )
-        return np.lib.stride_tricks.as_strided(base, shape, strides, writeable=False)
+        return _strided(per_row, int(self.rows[0, 0]) * stride, shape, strides)
 
 
 def _share_plan(n_frames: int, offsets: np.ndarray, hop: int | None) -> _SharePlan:
@@ -147,6 +158,7 @@ class SubwindowCorrelator:
             )
             self._interp = np.sinc(x) * taper * (np.abs(x) < INTERP_TAPS)
             self._interp_blocks = self._split_interp(self._interp)
+            self._polyphase = self._split_polyphase(self._interp, self.upsample)
         n_bins = self.nfft // 2 + 1
         freqs_hz = np.arange(n_bins) * config.sample_rate_hz / self.nfft
         if config.band_hz is None:
@@ -209,6 +221,36 @@ class SubwindowCorrelator:
             blocks.append((int(d0), int(d1), n0, n1, np.ascontiguousarray(weights[n0:n1, d0:d1])))
         return tuple(blocks)
 
+    @staticmethod
+    def _split_polyphase(
+        weights: np.ndarray, upsample: int
+    ) -> tuple[tuple[int, int, np.ndarray], ...] | None:
+        """``(2H + 1, D)`` weights -> per phase r ``(first whole lag, states, taps)``, or None.
+
+        State ``d = upsample * m + r`` is lag ``m`` whole lags after state r: its kernel is
+        phase r's taps, starting ``m`` whole lags later. None if the weights are not exactly
+        that (then the blocks of :meth:`_split_interp` are used).
+        """
+        n_whole, n_states = weights.shape
+        spans = [np.flatnonzero(weights[:, d]) for d in range(n_states)]
+        if any(not span.size for span in spans):
+            return None
+        n_taps = max(int(span[-1] - span[0]) + 1 for span in spans)
+        phases = []
+        for r in range(min(upsample, n_states)):
+            first = int(spans[r][0])
+            n_m = len(range(r, n_states, upsample))
+            if first + n_m - 1 + n_taps > n_whole:
+                return None
+            taps = weights[first : first + n_taps, r].copy()
+            for m in range(n_m):
+                column = np.zeros(n_whole)
+                column[first + m : first + m + n_taps] = taps
+                if not np.array_equal(column, weights[:, r + upsample * m]):
+                    return None
+            phases.append((first, n_m, taps))
+        return tuple(phases)
+
     def _plan(self, frames: np.ndarray) -> _SharePlan:
         """The sharing plan for these frames, from their memory layout."""
         s_frame, _, s_time = frames.strides
@@ -249,27 +291,40 @@ class SubwindowCorrelator:
             )
         return self._spectrum_rows[:n_rows]
 
-    def _cross(self, spectra: np.ndarray, lo: int, hi: int) -> np.ndarray:
-        """``(mics, U, bins)`` spectra -> ``(P, U, hi - lo)`` cross-spectra of bins lo:hi."""
-        n_rows, n_pairs = spectra.shape[1], self.pair_i.size
-        cross = np.empty((n_pairs, n_rows, hi - lo), dtype=spectra.dtype)
-        conj = {int(j): np.conjugate(spectra[j, :, lo:hi]) for j in np.unique(self.pair_j)}
+    def _band(self, spectra: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+        """``(mics, U, bins)`` spectra -> their band and its conjugate, ``(mics, U, band bins)``.
+
+        Band-limited: both C-contiguous copies (one strided pass), so everything after runs
+        over contiguous memory. Otherwise the spectra themselves, and no conjugate yet.
+        """
+        if not self._band_limited:
+            return spectra, None
+        conj = np.conjugate(spectra[..., self._lo : self._hi])
+        return np.conjugate(conj), conj  # conj(conj(x)) is x exactly
+
+    def _cross(self, band: np.ndarray, conj: np.ndarray | None) -> np.ndarray:
+        """``(mics, U, b)`` spectra (and conjugates, if at hand) -> ``(P, U, b)`` cross-spectra."""
+        n_pairs = self.pair_i.size
+        cross = np.empty((n_pairs, *band.shape[1:]), dtype=band.dtype)
+        if conj is None:
+            conj = {int(j): np.conjugate(band[j]) for j in np.unique(self.pair_j)}
         for p in range(n_pairs):
             # With out= (never a temporary the multiply could reuse in place) numpy takes its
             # SIMD complex multiply, whose rounding (fused) every call here shares.
-            np.multiply(spectra[self.pair_i[p], :, lo:hi], conj[int(self.pair_j[p])], out=cross[p])
+            np.multiply(band[self.pair_i[p]], conj[int(self.pair_j[p])], out=cross[p])
         return cross
 
-    def _mean_power(self, spectra: np.ndarray, plan: _SharePlan) -> np.ndarray:
-        """``(mics, U, bins)`` spectra -> ``(F, hi - lo)`` float64 power, mean over mics and K."""
-        band = spectra.view(np.float32)[..., 2 * self._lo : 2 * self._hi]
-        squares = band * band  # re^2, im^2 interleaved
+    def _mean_power(self, band: np.ndarray, plan: _SharePlan) -> np.ndarray:
+        """``(mics, U, b)`` C-contiguous spectra (or conjugates) -> ``(F, b)`` float64 power,
+        mean over mics and K."""
+        values = band.view(np.float32)
+        squares = values * values  # re^2, im^2 interleaved
         # (re^2 + i im^2) * (1 - i) has real part re^2 + im^2, rounded once whether or not the
         # multiply is fused (the products by 1 are exact): the float32 re * re + im * im, in
         # one contiguous pass instead of two strided ones.
         mixed = squares.view(np.complex64) * np.complex64(1 - 1j)
-        power = mixed.real.astype(np.float64)  # (mics, U, hi - lo)
-        n_mics, n_k = spectra.shape[0], self.offsets.size
+        power = mixed.real.astype(np.float64)  # (mics, U, b)
+        n_mics, n_k = band.shape[0], self.offsets.size
         # Summed mic by mic, sub-window by sub-window: np.sum's order over (mics, K). einsum
         # keeps that order when the mic axis has the largest stride and k its own (k_step > 0).
         terms = plan.subwindows(power, 1) if plan.k_step else None  # (mics, K, F, hi - lo)
@@ -303,12 +358,15 @@ class SubwindowCorrelator:
         padded = self._load(frames, plan)  # (mics, U, nfft)
         # float32 spectra: twice the FFT speed, and 1e-7 relative error is far below the noise.
         spectra = scipy.fft.rfft(padded, axis=-1)  # (mics, U, bins)
-        onset = self._onset_in_band(self._mean_power(spectra, plan)) if self.onset_alpha else None
+        if self.phat and not self.onset_alpha:
+            return self._correlate_phat(spectra, plan, None)
+        band, conj = self._band(spectra)  # (mics, U, hi - lo)
+        onset = self._onset_in_band(self._mean_power(band, plan)) if self.onset_alpha else None
         if self.phat:
             return self._correlate_phat(spectra, plan, onset)
         sub = padded[..., : self.n_sub]
         lo, hi = self._lo, self._hi
-        cross = self._cross(spectra, lo, hi)  # (P, U, hi - lo)
+        cross = self._cross(band, conj)  # (P, U, hi - lo)
         cross_re = cross.view(np.float32)  # (P, U, 2 (hi - lo)): re, im interleaved
         if self.average:
             # Normalize each sub-window (eq. 5) and average them in one pass over the spectra.
@@ -388,7 +446,7 @@ class SubwindowCorrelator:
     ) -> np.ndarray:
         """PHAT (or PHAT-beta) whitening of the per-frame cross-spectra -> ``(F, P, K, D)``."""
         n_frames, n_k = plan.rows.shape
-        shared = self._cross(spectra, 0, spectra.shape[-1])  # (P, U, bins)
+        shared = self._cross(spectra, None)  # (P, U, bins)
         cross = np.stack(
             [plan.take(shared, k, 1).transpose(1, 0, 2) for k in range(n_k)], axis=2
         )  # (F, P, K, bins)
@@ -440,12 +498,18 @@ class SubwindowCorrelator:
         coarse_t = np.empty((self._coarse_index.size, inverse.shape[0]))
         coarse_t[:half] = inverse[:, self.nfft - half :].T
         coarse_t[half:] = inverse[:, : half + 1].T
-        fine_t = self._interpolate_t(coarse_t)  # (D, rows)
-        corr = np.empty((inverse.shape[0], self.n_states))
+        fine = self._fine_phases(coarse_t)  # (phases, M, rows)
+        # State phases * m + r is fine[r, m]: interleave the phases (a copy of contiguous rows),
+        # then back to one row per (frame, pair), scaled and clipped in the same pass.
+        n_phases, n_m, n_rows = fine.shape
+        states = np.empty((n_m, n_phases, n_rows))
+        np.copyto(states, fine.transpose(1, 0, 2))
+        source = states.reshape(n_m * n_phases, n_rows)[: self.n_states].T
+        corr = np.empty((n_rows, self.n_states))
         if isinstance(scale, float) and scale == 1.0:
-            np.clip(fine_t.T, -1.0, 1.0, out=corr)  # transposed back in the same pass
+            np.clip(source, -1.0, 1.0, out=corr)
         else:
-            np.multiply(fine_t.T, np.reshape(scale, (-1, 1)), out=corr)
+            np.multiply(source, np.reshape(scale, (-1, 1)), out=corr)
             np.clip(corr, -1.0, 1.0, out=corr)
         return corr.reshape(*lead, -1)
 
@@ -487,19 +551,37 @@ class SubwindowCorrelator:
         """``(..., 2H + 1)`` values at whole lags -> ``(..., D)`` at the fine lag states."""
         lead = coarse.shape[:-1]
         coarse_t = np.ascontiguousarray(coarse.reshape(-1, coarse.shape[-1]).T)
-        return np.ascontiguousarray(self._interpolate_t(coarse_t).T).reshape(*lead, -1)
+        fine = self._fine_phases(coarse_t)  # (phases, M, rows)
+        flat = fine.transpose(2, 1, 0).reshape(coarse_t.shape[1], -1)  # a copy, C order
+        return np.ascontiguousarray(flat[:, : self.n_states]).reshape(*lead, -1)
 
-    def _interpolate_t(self, coarse_t: np.ndarray) -> np.ndarray:
-        """``(2H + 1, rows)`` values at whole lags -> ``(D, rows)`` at the fine lag states."""
-        fine_t = np.empty((self.n_states, coarse_t.shape[1]))
+    def _fine_phases(self, coarse_t: np.ndarray) -> np.ndarray:
+        """``(2H + 1, rows)`` contiguous values at whole lags -> ``(R, M, rows)`` fine states.
+
+        State ``d = R * m + r`` is at ``[r, m]``; entries past the last state are 0.
+        """
         # einsum, not matmul: BLAS rounding depends on the batch shape, einsum's does not, and
         # results must not depend on how the stream was split into blocks. Each state is
-        # summed over the whole lags in order, a product then an add each; the whole lags a
-        # block skips have weight exactly 0 (adding 0 changes nothing), and rows innermost
-        # make the loops long.
-        for d0, d1, n0, n1, weights in self._interp_blocks:
-            np.einsum("nr,nd->dr", coarse_t[n0:n1], weights, out=fine_t[d0:d1])
-        return fine_t
+        # summed over the whole lags in order, a product then an add each, as the dense
+        # matrix product would; the whole lags it skips have weight exactly 0 (adding 0
+        # changes nothing). Rows innermost make the loops long.
+        n_rows = coarse_t.shape[1]
+        if self._polyphase is None:
+            fine = np.empty((1, self.n_states, n_rows))
+            for d0, d1, n0, n1, weights in self._interp_blocks:
+                np.einsum("nr,nd->dr", coarse_t[n0:n1], weights, out=fine[0, d0:d1])
+            return fine
+        n_m = self._polyphase[0][1]
+        fine = np.empty((len(self._polyphase), n_m, n_rows))
+        row = coarse_t.strides[0]
+        for r, (first, states, taps) in enumerate(self._polyphase):
+            # windows[j, m] = coarse_t[first + m + j]: all of phase r's states at once, so
+            # each tap is one loop over (states x rows) contiguous values.
+            shape, strides = (taps.size, states, n_rows), (row, row, coarse_t.strides[1])
+            windows = _strided(coarse_t, first * row, shape, strides)
+            np.einsum("jmr,j->mr", windows, taps, out=fine[r, :states])
+            fine[r, states:] = 0.0
+        return fine
 
 
 def likelihood_from_correlation(
