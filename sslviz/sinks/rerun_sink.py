@@ -215,6 +215,19 @@ def tensor_data_array(values: np.ndarray) -> pa.StructArray:
     return pa.StructArray.from_arrays([shape, names, buffer], fields=list(_TENSOR_TYPE))
 
 
+def _pair_state(reason: str, blamed: bool) -> str:
+    """A pair's post-filter state for the frame's decision ``reason``."""
+    if reason == res.ACCEPTED:
+        return "accepted"
+    if reason in (res.REJECT_CLOSURE, res.REJECT_GRID):
+        return ("rejected:" if blamed else "held:") + reason
+    if reason == res.HELD_INACTIVE:
+        return "held:inactive"
+    if reason == res.NOT_CHECKED:
+        return "off"
+    return reason
+
+
 def _as_logged(batch: FrameBatch) -> FrameBatch:
     """``batch`` as the sink keeps it while buffering: the curves it logs already float32 (as
     they are logged), the two it never logs (likelihood, tracker posterior) emptied, so holding
@@ -724,28 +737,30 @@ class RerunSink:
                 rr.StateChange.columns(state=list(reason[changed])),
             )
         self._prev.global_state = str(reason[-1])
-        # Per pair.
-        rejected = np.isin(reason, (res.REJECT_CLOSURE, res.REJECT_GRID))
+        # Per pair. The states are compared as integer keys (reason, blamed) and spelled out
+        # only where they change: string arrays cost several us a frame.
+        names, inverse = np.unique(reason, return_inverse=True)
+        is_reject = np.isin(names, (res.REJECT_CLOSURE, res.REJECT_GRID))[inverse]
         prev_states = self._prev.pair_state or [None] * n_pairs
         new_prev = []
         for p in range(n_pairs):
-            blame = np.char.add(np.where(batch.pair_rejected[:, p], "rejected:", "held:"), reason)
-            other = np.where(reason == res.HELD_INACTIVE, "held:inactive", reason)
-            other = np.where(reason == res.NOT_CHECKED, "off", other)
-            state = np.where(
-                reason == res.ACCEPTED, "accepted", np.where(rejected, blame, other)
-            ).astype(str)
-            ch = np.ones(len(state), dtype=bool)
-            ch[1:] = state[1:] != state[:-1]
-            if prev_states[p] is not None:
-                ch[0] = state[0] != prev_states[p]
-            if ch.any():
+            blamed = batch.pair_rejected[:, p] & is_reject
+            key = 2 * inverse + blamed
+            ch = np.ones(len(key), dtype=bool)
+            ch[1:] = key[1:] != key[:-1]
+            at = np.flatnonzero(ch)
+            states = [_pair_state(str(names[inverse[i]]), bool(blamed[i])) for i in at]
+            if prev_states[p] is not None and states[0] == prev_states[p]:
+                at, states = at[1:], states[1:]
+            if at.size:
+                ch = np.zeros(len(key), dtype=bool)
+                ch[at] = True
                 rec.send_columns(
                     f"{self._pair_path(p)}/decision",
                     self._sub_times(batch, ns, ch),
-                    rr.StateChange.columns(state=list(state[ch])),
+                    rr.StateChange.columns(state=states),
                 )
-            new_prev.append(str(state[-1]))
+            new_prev.append(_pair_state(str(reason[-1]), bool(blamed[-1])))
         self._prev.pair_state = new_prev
         pf = self.paths.postfilter
         rec.send_columns(
@@ -888,7 +903,9 @@ class RerunSink:
         radius = np.fmin(np.fmax(like, 0.0), 1.0) * np.float32(r1 - r0) + np.float32(r0)
         n, a = radius.shape
         pts = np.empty((n, a + 1, 2), dtype=np.float32)  # closed curve: first point repeated
-        np.multiply(radius[:, :, None], unit[None, :, :], out=pts[:, :a])
+        # x and y apart: a broadcast over a trailing axis of 2 runs numpy's slowest inner loop.
+        np.multiply(radius, unit[:, 0], out=pts[:, :a, 0])
+        np.multiply(radius, unit[:, 1], out=pts[:, :a, 1])
         pts[:, a] = pts[:, 0]
         top = paths.polar_top
         rec.send_columns(f"{top}/likelihood", times, [_strips_column(pts)])
