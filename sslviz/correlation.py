@@ -144,6 +144,7 @@ class SubwindowCorrelator:
         self.n_states = lags_samples.size
         self.pair_i = np.array([p[0] for p in pairs])
         self.pair_j = np.array([p[1] for p in pairs])
+        self._second_mics = sorted({int(j) for j in self.pair_j})
         if self.upsample == 1:
             self._coarse_index = np.round(lags_samples).astype(np.int64) % self.nfft
         else:
@@ -159,6 +160,16 @@ class SubwindowCorrelator:
             self._interp = np.sinc(x) * taper * (np.abs(x) < INTERP_TAPS)
             self._interp_blocks = self._split_interp(self._interp)
             self._polyphase = self._split_polyphase(self._interp, self.upsample)
+            # All phases in one einsum when they start at the same whole lag and the rows cover
+            # every phase's padded last state (its value is then computed, never read).
+            self._joint_taps: np.ndarray | None = None
+            if self._polyphase is not None:
+                first, n_m = self._polyphase[0][0], self._polyphase[0][1]
+                n_taps = self._polyphase[0][2].size
+                if all(phase[0] == first for phase in self._polyphase) and (
+                    first + n_m - 1 + n_taps <= self._interp.shape[0]
+                ):
+                    self._joint_taps = np.stack([phase[2] for phase in self._polyphase], axis=1)
         n_bins = self.nfft // 2 + 1
         freqs_hz = np.arange(n_bins) * config.sample_rate_hz / self.nfft
         if config.band_hz is None:
@@ -307,7 +318,7 @@ class SubwindowCorrelator:
         n_pairs = self.pair_i.size
         cross = np.empty((n_pairs, *band.shape[1:]), dtype=band.dtype)
         if conj is None:
-            conj = {int(j): np.conjugate(band[j]) for j in np.unique(self.pair_j)}
+            conj = {j: np.conjugate(band[j]) for j in self._second_mics}
         for p in range(n_pairs):
             # With out= (never a temporary the multiply could reuse in place) numpy takes its
             # SIMD complex multiply, whose rounding (fused) every call here shares.
@@ -558,7 +569,7 @@ class SubwindowCorrelator:
     def _fine_phases(self, coarse_t: np.ndarray) -> np.ndarray:
         """``(2H + 1, rows)`` contiguous values at whole lags -> ``(R, M, rows)`` fine states.
 
-        State ``d = R * m + r`` is at ``[r, m]``; entries past the last state are 0.
+        State ``d = R * m + r`` is at ``[r, m]``; entries past the last state are not states.
         """
         # einsum, not matmul: BLAS rounding depends on the batch shape, einsum's does not, and
         # results must not depend on how the stream was split into blocks. Each state is
@@ -574,6 +585,14 @@ class SubwindowCorrelator:
         n_m = self._polyphase[0][1]
         fine = np.empty((len(self._polyphase), n_m, n_rows))
         row = coarse_t.strides[0]
+        if self._joint_taps is not None:
+            # windows[j, m] = coarse_t[first + m + j]; each (tap, phase) is one loop over
+            # (states x rows) contiguous values.
+            first = self._polyphase[0][0]
+            shape = (self._joint_taps.shape[0], n_m, n_rows)
+            strides = (row, row, coarse_t.strides[1])
+            windows = _strided(coarse_t, first * row, shape, strides)
+            return np.einsum("jmr,jp->pmr", windows, self._joint_taps, out=fine)
         for r, (first, states, taps) in enumerate(self._polyphase):
             # windows[j, m] = coarse_t[first + m + j]: all of phase r's states at once, so
             # each tap is one loop over (states x rows) contiguous values.
@@ -582,6 +601,17 @@ class SubwindowCorrelator:
             np.einsum("jmr,j->mr", windows, taps, out=fine[r, :states])
             fine[r, states:] = 0.0
         return fine
+
+
+def _sum_subwindows(values: np.ndarray) -> np.ndarray:
+    """``(F, P, K, D)`` -> ``(F, P, D)``: ``np.sum(values, axis=2)``, bit for bit.
+
+    In C order np.sum adds the K terms one after the other, and so does einsum (one loop over
+    D per term), in one cheaper call. In other layouts (K innermost: pairwise) keep np.sum.
+    """
+    if values.flags.c_contiguous and values.shape[3] > 1:
+        return np.einsum("fpkd->fpd", values)
+    return np.sum(values, axis=2)
 
 
 def likelihood_from_correlation(
@@ -605,11 +635,11 @@ def likelihood_from_correlation(
     if config.likelihood == "clip":
         log_like = np.maximum(corr, 0.0)
         log_like += config.likelihood_floor
-        log_like = np.sum(np.log(log_like, out=log_like), axis=2)  # (F, P, D)
+        log_like = _sum_subwindows(np.log(log_like, out=log_like))  # (F, P, D)
     elif corr.shape[2] == 1:
         log_like = corr[:, :, 0] / config.likelihood_temperature  # a sum of one term
     else:
-        log_like = np.sum(corr / config.likelihood_temperature, axis=2)
+        log_like = _sum_subwindows(corr / config.likelihood_temperature)
     # Invalid states get -inf (exp: 0). Adding 0 leaves the valid ones exactly as they are.
     # C order from here on, as np.where gave: the sums over D below then run along rows.
     mask = np.where(valid, 0.0, -np.inf)
