@@ -12,6 +12,8 @@ from sslviz.config import EngineConfig
 
 # Half-length of the windowed-sinc kernel that interpolates fractional lags, in whole lags.
 INTERP_TAPS = 8
+# Reused scratch buffers grow to at most this many sub-window rows (a few engine chunks).
+KEEP_ROWS = 4096
 # Fine states per block of the interpolation: each block needs only the whole lags its kernels
 # reach, so blocks skip most of the dense matrix's zeros; more blocks cost more calls.
 INTERP_BLOCKS = 8
@@ -205,7 +207,7 @@ class SubwindowCorrelator:
         self.onset_decay = config.onset_decay
         self.average = config.subwindow_combine == "average"
         self._plans: dict[tuple[int, int | None], _SharePlan] = {}
-        # Zero-padded float32 sub-windows (rows, mics, nfft), reused: only [:n_sub] is written.
+        # Zero-padded float32 sub-windows (mics, rows, nfft), reused: only [:n_sub] is written.
         self._padded = np.zeros((0, 0, self.nfft), dtype=np.float32)
         # Band-limited cross-spectra to invert (rows, bins), reused: bins outside stay 0.
         self._spectrum_rows = np.zeros((0, n_bins), dtype=np.complex64)
@@ -273,9 +275,11 @@ class SubwindowCorrelator:
         key = (frames.shape[0], hop)
         plan = self._plans.get(key)
         if plan is None:
+            plan = _share_plan(frames.shape[0], self.offsets, hop)
             if len(self._plans) > 64:
                 self._plans.clear()
-            plan = self._plans[key] = _share_plan(frames.shape[0], self.offsets, hop)
+            if frames.shape[0] <= KEEP_ROWS:
+                self._plans[key] = plan
         return plan
 
     def _load(self, frames: np.ndarray, plan: _SharePlan) -> np.ndarray:
@@ -285,9 +289,12 @@ class SubwindowCorrelator:
         """
         n_mics = frames.shape[1]
         if self._padded.shape[1] < plan.n_rows or self._padded.shape[0] != n_mics:
-            rows = max(plan.n_rows, 4 * 64 + 1)
-            self._padded = np.zeros((n_mics, rows, self.nfft), np.float32)
-        padded = self._padded[:, : plan.n_rows]
+            padded = np.zeros((n_mics, max(plan.n_rows, 4 * 64 + 1), self.nfft), np.float32)
+            if plan.n_rows <= KEEP_ROWS:  # a huge call keeps no huge buffer
+                self._padded = padded
+        else:
+            padded = self._padded
+        padded = padded[:, : plan.n_rows]
         sub = padded[..., : self.n_sub]
         for k, frame_sel, row_sel in plan.fill:
             offset = int(self.offsets[k])
@@ -296,11 +303,12 @@ class SubwindowCorrelator:
 
     def _band_rows(self, n_rows: int) -> np.ndarray:
         """``(n_rows, bins)`` complex64 scratch; only the band is ever written, the rest stays 0."""
-        if self._spectrum_rows.shape[0] < n_rows:
-            self._spectrum_rows = np.zeros(
-                (max(n_rows, 4 * 64 * self.pair_i.size), self.nfft // 2 + 1), np.complex64
-            )
-        return self._spectrum_rows[:n_rows]
+        if self._spectrum_rows.shape[0] >= n_rows:
+            return self._spectrum_rows[:n_rows]
+        rows = np.zeros((max(n_rows, 4 * 64 * self.pair_i.size), self.nfft // 2 + 1), np.complex64)
+        if n_rows <= KEEP_ROWS * self.pair_i.size:  # a huge call keeps no huge buffer
+            self._spectrum_rows = rows
+        return rows[:n_rows]
 
     def _band(self, spectra: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
         """``(mics, U, bins)`` spectra -> their band and its conjugate, ``(mics, U, band bins)``.
