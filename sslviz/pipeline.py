@@ -44,12 +44,15 @@ class Pipeline:
         )
         self.sinks = list(sinks)
         self._channels = np.array(geometry.channels)
+        # Mic m on input channel m: a block with exactly those channels is used as it is.
+        self._identity_map = bool(np.array_equal(self._channels, np.arange(self._channels.size)))
         self.input_samples = 0
         self.n_frames = 0
 
     def feed(self, block: np.ndarray) -> FrameBatch:
         self.input_samples += block.shape[0]
-        mics = block[:, self._channels]
+        same = self._identity_map and block.shape[1] == self._channels.size
+        mics = block if same else block[:, self._channels]
         if not self.resampler.is_identity:
             mics = self.resampler.push(mics)
         return self._run(mics)
