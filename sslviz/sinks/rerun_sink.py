@@ -594,18 +594,19 @@ class RerunSink:
     def _log_lag_statics(self, lags: np.ndarray) -> None:
         """Bar chart abscissa/colors/widths (static), once the lag states are known."""
         step = float(np.median(np.diff(lags))) if lags.size > 1 else 1.0
-        for p in range(self.geometry.n_pairs):
-            curves = f"{self._pair_path(p)}/curves"
+        # The same three for every pair: built once (an archetype costs about a millisecond).
+        statics = {
+            name: _bar_static(color, lags, np.full(lags.size, width * step))
             for name, color, width in (
                 ("xcorr", C_XCORR, 0.95),
                 ("posterior", C_POSTERIOR, 0.65),
                 ("prior", C_PRIOR, 0.3),
-            ):
-                self.rec.log(
-                    f"{curves}/{name}",
-                    _bar_static(color, lags, np.full(lags.size, width * step)),
-                    static=True,
-                )
+            )
+        }
+        for p in range(self.geometry.n_pairs):
+            curves = f"{self._pair_path(p)}/curves"
+            for name, batches in statics.items():
+                self.rec.log(f"{curves}/{name}", batches, static=True)
 
     # ---------------------------------------------------------------- per batch
 
@@ -848,7 +849,7 @@ class RerunSink:
             self._send_row(
                 f"{plot}/image/live/pixels",
                 times,
-                rr.Image(_LUT[heat[p]], color_model="RGB"),
+                rr.Image(np.take(_LUT, heat[p], axis=0), color_model="RGB"),
             )
 
     def _send_row(self, path: str, times: list[rr.TimeColumn], archetype: rr.AsComponents) -> None:
@@ -1084,8 +1085,10 @@ class RerunSink:
                     rr.Transform3D(translation=[float(x0), 0.0, 0.0]),
                     static=True,
                 )
+                # np.take, not _LUT[tile]: the same pixels, five times faster.
+                rgb = np.take(_LUT, tile, axis=0)
                 self.rec.log(
-                    f"{plot}/image/{i}/pixels", rr.Image(_LUT[tile], color_model="RGB"), static=True
+                    f"{plot}/image/{i}/pixels", rr.Image(rgb, color_model="RGB"), static=True
                 )
             if truth is not None and np.isfinite(truth[:, p]).any():
                 y = self._lag_to_row(truth[:, p])
