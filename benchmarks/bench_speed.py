@@ -1,9 +1,11 @@
 """Speed: engine-only replay, pyroomacoustics SRP-PHAT on the same frames, and full replay to .rrd.
 
-Runs on one core (CPU affinity and single-threaded BLAS), on 60 s of simulated speech in a
-room (the default triangle, or a 4-mic array), and prints multiples of real time side by side.
-Timings are CPU time of this process (``time.process_time``), so other load on the machine
-inflates them less than wall time would; wall time is printed too.
+The engine and SRP rows run on one core (CPU affinity and single-threaded BLAS), on 60 s of
+simulated speech in a room (the default triangle, or a 4-mic array), and print multiples of
+real time side by side: CPU time of this process (``time.process_time``, which other load on
+the machine inflates less than wall time) and wall time. The last row, the whole
+``sslviz replay --save`` command, runs on all cores (Rerun encodes the .rrd on threads of its
+own); its wall time is the figure that counts.
 
     python benchmarks/bench_speed.py [--seconds 60] [--srp-seconds 10]
 """
@@ -107,8 +109,9 @@ def main() -> int:
     parser.add_argument("--srp-seconds", type=float, default=10.0)
     parser.add_argument("--repeat", type=int, default=3)
     args = parser.parse_args()
-    if hasattr(os, "sched_setaffinity"):
-        os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
+    all_cores = os.sched_getaffinity(0) if hasattr(os, "sched_setaffinity") else None
+    if all_cores:
+        os.sched_setaffinity(0, {sorted(all_cores)[0]})
 
     rows: list[tuple[str, float, float, str]] = []
 
@@ -141,13 +144,25 @@ def main() -> int:
         wav = Path(tmp) / "bench.wav"
         sf.write(wav, tri, FS, subtype="PCM_16")
         rrd = Path(tmp) / "bench.rrd"
+        # The whole command, as a user runs it, on the machine's cores: Rerun encodes the .rrd
+        # on threads of its own. CPU time then counts those threads too; wall time is the figure.
+        if all_cores:
+            os.sched_setaffinity(0, all_cores)
         cpu, wall = timed(lambda: full_replay(wav, rrd), args.repeat)  # later runs: imports warm
         size_mb = rrd.stat().st_size / 1e6
         add("sslviz replay --save (every stage to .rrd), 3 mics", seconds, cpu, wall,
-            f".rrd {size_mb:.1f} MB for {seconds:.0f} s")  # fmt: skip
+            f"all cores; .rrd {size_mb:.1f} MB for {seconds:.0f} s")  # fmt: skip
+        # The same audio 10 times over: the fixed costs (opening the .rrd, the static entities,
+        # the final heatmap) spread over 10 min, as on a long session.
+        long_wav = Path(tmp) / "bench-long.wav"
+        sf.write(long_wav, np.tile(tri, (10, 1)), FS, subtype="PCM_16")
+        cpu, wall = timed(lambda: full_replay(long_wav, rrd), 1)
+        size_mb = rrd.stat().st_size / 1e6
+        add("the same on 10 min (the 60 s ten times over)", 10 * seconds, cpu, wall,
+            f"all cores; .rrd {size_mb:.0f} MB")  # fmt: skip
 
     print()
-    print(f"| {seconds:.0f} s of audio, one core | x real time (CPU) | x real time (wall) | |")
+    print(f"| {seconds:.0f} s of audio | x real time (CPU) | x real time (wall) | |")
     print("|---|---:|---:|---|")
     for name, cpu_x, wall_x, note in rows:
         print(f"| {name} | {cpu_x:.0f} | {wall_x:.0f} | {note} |")
