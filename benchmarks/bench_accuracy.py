@@ -59,7 +59,7 @@ LAG_SEARCH_S = np.arange(-0.2, 0.5001, 0.002)
 # (label, overrides relative to EngineConfig.paper()).
 ABLATION: tuple[tuple[str, dict[str, Any]], ...] = (
     ("+ averaged sub-windows (Welch)", {"subwindow_combine": "average"}),
-    ("+ quarter-lag states", {"lag_step_samples": 0.25}),
+    ("+ half-lag states", {"lag_step_samples": 0.5}),
     ("+ band 300-4000 Hz", {"band_hz": (300.0, 4000.0)}),
     ("+ tempered likelihood", {"likelihood": "exp", "likelihood_temperature": 0.1}),
     ("+ activity gate (noise floor)", {"activity_gate_db": 6.0}),
@@ -74,7 +74,7 @@ ABLATION: tuple[tuple[str, dict[str, Any]], ...] = (
             "tracker": True,
             "tracker_temperature": 1.0,
             "tracker_speed_step_dps": 20.0,
-            "tracker_predict_every": 8,
+            "tracker_predict_every": 16,
             "activity_gate_db": 0.0,
             "activity_ramp_db": 12.0,
         },
@@ -93,6 +93,8 @@ VARIANTS: tuple[tuple[str, dict[str, Any]], ...] = (
     ("best, speed drift without the pull to 0", {"tracker_drift_away": 1.0}),
     ("best, tracker fed by the per-pair posteriors", {"localize_from": "posterior"}),
     ("best, hard activity gate (6 dB)", {"activity_gate_db": 6.0, "activity_ramp_db": 0.0}),
+    ("best with quarter-lag states", {"lag_step_samples": 0.25}),
+    ("best, tracker predicting every 8 frames", {"tracker_predict_every": 8}),
 )
 
 

@@ -1,6 +1,6 @@
 """Benchmark the Rerun sink: log a synthetic 60-s FrameBatch to a .rrd file.
 
-3 mics (3 pairs), D = 97 lag states, A = 360 azimuths, 62.5 frames/s at 16 kHz / hop 256.
+3 mics (3 pairs), D = 49 lag states, A = 360 azimuths, 62.5 frames/s at 16 kHz / hop 256.
 Prints frames/s, times real time and the .rrd size. Run: ``python benchmarks/bench_logging.py``.
 """
 
@@ -86,7 +86,7 @@ def main() -> None:
     )
     args = parser.parse_args()
 
-    # A 20-cm triangle: ceil(max delay 9.33) + margin 2 = +-12 samples at step 1/4: D = 97.
+    # A 20-cm triangle: ceil(max delay 9.33) + margin 2 = +-12 samples at step 1/2: D = 49.
     side = 0.2
     r = side / np.sqrt(3.0)
     ang = np.deg2rad([0.0, 120.0, 240.0])

@@ -85,7 +85,7 @@ class EngineConfig:
     @classmethod
     def best(cls, **overrides: Any) -> EngineConfig:
         """The default: the paper's stages (still run and logged) plus, measured in
-        ``benchmarks/bench_accuracy.py``: sub-window cross-spectra averaged (Welch), quarter-lag
+        ``benchmarks/bench_accuracy.py``: sub-window cross-spectra averaged (Welch), half-lag
         states, a 300-4000 Hz band, onset weighting (direct-path emphasis), a tempered per-pair
         likelihood, a sliding-minimum noise floor with a soft evidence weight, and the azimuth
         tracker (:mod:`sslviz.tracker`) on L(theta) read from each frame's correlations, which
@@ -94,7 +94,7 @@ class EngineConfig:
         cost accuracy at 3 m (see the variants in the benchmark).
         """
         base = cls(
-            lag_step_samples=0.25,
+            lag_step_samples=0.5,
             onset_alpha=0.7,
             subwindow_combine="average",
             band_hz=(300.0, 4000.0),
@@ -104,7 +104,7 @@ class EngineConfig:
             tracker=True,
             tracker_temperature=1.0,
             tracker_speed_step_dps=20.0,
-            tracker_predict_every=8,
+            tracker_predict_every=16,
             tracker_drift_prob=0.05,
             tracker_drift_away=0.8,
             tracker_reject_weight=0.2,
