@@ -742,6 +742,11 @@ class RerunSink:
         # only where they change: string arrays cost several us a frame.
         names, inverse = np.unique(reason, return_inverse=True)
         is_reject = np.isin(names, (res.REJECT_CLOSURE, res.REJECT_GRID))[inverse]
+        # Every (reason, blamed) key spelled out once: key = 2 * reason index + blamed.
+        spelled = np.array(
+            [_pair_state(str(name), blamed) for name in names for blamed in (False, True)],
+            dtype=object,
+        )
         prev_states = self._prev.pair_state or [None] * n_pairs
         new_prev = []
         for p in range(n_pairs):
@@ -750,7 +755,7 @@ class RerunSink:
             ch = np.ones(len(key), dtype=bool)
             ch[1:] = key[1:] != key[:-1]
             at = np.flatnonzero(ch)
-            states = [_pair_state(str(names[inverse[i]]), bool(blamed[i])) for i in at]
+            states = spelled[key[at]].tolist()
             if prev_states[p] is not None and states[0] == prev_states[p]:
                 at, states = at[1:], states[1:]
             if at.size:
@@ -761,7 +766,7 @@ class RerunSink:
                     self._sub_times(batch, ns, ch),
                     rr.StateChange.columns(state=states),
                 )
-            new_prev.append(_pair_state(str(reason[-1]), bool(blamed[-1])))
+            new_prev.append(spelled[key[-1]])
         self._prev.pair_state = new_prev
         pf = self.paths.postfilter
         rec.send_columns(
