@@ -28,6 +28,7 @@ import numpy as np  # noqa: E402
 import soundfile as sf  # noqa: E402
 
 from sslviz.arrayfile import load_array  # noqa: E402
+from sslviz.cli import REPLAY_BLOCK_S  # noqa: E402
 from sslviz.config import EngineConfig  # noqa: E402
 from sslviz.engine import Engine  # noqa: E402
 from sslviz.geometry import ArrayGeometry  # noqa: E402
@@ -57,8 +58,9 @@ def timed(fn, repeat: int = 1) -> tuple[float, float]:  # noqa: ANN001
 
 def engine_only(geometry: ArrayGeometry, config: EngineConfig, audio: np.ndarray) -> None:
     engine = Engine(geometry, config)
-    for start in range(0, audio.shape[0], FS):  # 1-s blocks, as replay feeds them
-        engine.process(audio[start : start + FS])
+    block = int(FS * REPLAY_BLOCK_S)  # blocks as replay feeds them
+    for start in range(0, audio.shape[0], block):
+        engine.process(audio[start : start + block])
 
 
 def srp_frame_by_frame(positions_m: np.ndarray, audio: np.ndarray) -> int:

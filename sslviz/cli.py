@@ -29,7 +29,7 @@ from sslviz.progress import Progress
 from sslviz.result import FrameBatch
 
 RERUN_FLAGS = ("save", "connect", "url", "serve", "headless", "stdout")
-REPLAY_BLOCK_S = 1.0
+REPLAY_BLOCK_S = 2.0
 REPLAY_BUFFER_FRAMES = 1000
 
 

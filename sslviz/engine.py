@@ -17,7 +17,11 @@ from sslviz.localization import GridLocalizer
 from sslviz.result import ACCEPTED, HELD_INACTIVE, NOT_CHECKED, FrameBatch
 from sslviz.tracker import AzimuthTracker
 
-CHUNK_FRAMES = 64
+# Frames per chunk: enough of them that numpy's per-call overhead is spread thin, few enough
+# that a chunk's (frames, pairs, sub-windows, lags) arrays stay small (fresh large arrays cost
+# page faults). Measured: 128 frames for best mode's 3 x 49 states, 64 for paper mode's 3 x 4 x 25.
+CHUNK_STATES = 20000
+MIN_CHUNK_FRAMES, MAX_CHUNK_FRAMES = 32, 256
 
 
 class CollinearArrayWarning(UserWarning):
@@ -74,6 +78,9 @@ class Engine:
             config.tracker_drift_prob,
             config.tracker_drift_away,
         )
+        n_k = 1 if config.subwindow_combine == "average" else config.n_subwindows
+        states = geometry.n_pairs * n_k * self.lags_samples.size
+        self.chunk_frames = int(np.clip(CHUNK_STATES // states, MIN_CHUNK_FRAMES, MAX_CHUNK_FRAMES))
         self._all_valid = bool(self.valid.all())
         self._uniform = self.valid / self.valid.sum(axis=1, keepdims=True)
         self.reset()
@@ -95,7 +102,7 @@ class Engine:
     def process(self, block: np.ndarray) -> FrameBatch:
         # Work in chunks of a few dozen frames: the temporaries stay in cache, and large fresh
         # allocations (page faults) cost more than the arithmetic here.
-        step = CHUNK_FRAMES * self.config.hop_samples
+        step = self.chunk_frames * self.config.hop_samples
         batches = [self._process_chunk(block[k : k + step]) for k in range(0, len(block), step)]
         if not batches:
             batches = [self._process_chunk(block)]
