@@ -86,18 +86,9 @@ def _one_line(exc: BaseException) -> str:
 
 
 def read_blocks(info: WavInfo, block_samples: int) -> Iterator[np.ndarray]:
-    """Yield ``(n, n_channels)`` float64 blocks of every file channel, in order.
-
-    Each block is the same buffer refilled (half the cost of fresh arrays): it is valid until
-    the next one is read; copy it to keep it.
-    """
-    buffer = np.empty((block_samples, info.n_channels))
+    """Yield ``(n, n_channels)`` float64 blocks of every file channel, in order."""
     with sf.SoundFile(str(info.path)) as f:
-        while True:
-            block = f.read(block_samples, dtype="float64", always_2d=True, out=buffer)
-            if not block.shape[0]:
-                return
-            yield block
+        yield from f.blocks(blocksize=block_samples, dtype="float64", always_2d=True)
 
 
 def check_content(info: WavInfo, channels: tuple[int, ...], block_samples: int = 1 << 16) -> None:
