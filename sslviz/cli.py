@@ -337,7 +337,11 @@ def open_rerun(
     # The live-only keywords are passed only for live, so replay does not depend on them.
     live_kw: dict = {"live": True} if live else {}
     blueprint = default_blueprint(
-        geometry, with_truth=truth_fn is not None, stage_variants=list(stage_variants), **live_kw
+        geometry,
+        with_truth=truth_fn is not None,
+        stage_variants=list(stage_variants),
+        with_tracker=config.tracker,
+        **live_kw,
     )
     footer_kw: dict = {"write_footer": False} if live else {}
     rec = recording_from_args(args, blueprint, recording_name=recording_name, **footer_kw)

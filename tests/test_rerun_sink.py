@@ -131,6 +131,7 @@ def make_batch(
         level_db=np.full(n_frames, -30.0),
         azimuth_grid_deg=az_grid,
         localization_likelihood=loc,
+        tracker_posterior=loc / loc.sum(axis=1, keepdims=True),
         azimuth_deg=az_est,
         confidence=conf,
     )
@@ -355,6 +356,31 @@ def test_heatmap_static_image_and_cursor(three_mic_rrd) -> None:
         assert np.array_equal(frames, batch.frame_index)
         assert cursor[10][0][0][0] == pytest.approx(10.5)
         assert "/pairs/0-1/heatmap/plot/truth" in store
+
+
+def test_tracker_heatmap_shows_the_tracker_posterior(three_mic_rrd, tmp_path: Path) -> None:
+    path, geometry, _, batch, _ = three_mic_rrd
+    store = read_rrd(path)
+    base = "/tracker/heatmap/plot"
+    fmt = static_value(store, f"{base}/image/0/pixels", "Image:format")[0]
+    n_az = batch.azimuth_grid_deg.size
+    assert fmt["width"] == len(batch) and fmt["height"] == n_az
+    pixels = np.frombuffer(
+        bytes(static_value(store, f"{base}/image/0/pixels", "Image:buffer")[0]), np.uint8
+    ).reshape(n_az, len(batch), 3)
+    # Row 0 is the last azimuth of the grid: each frame's posterior peak, counted from the top,
+    # is its brightest pixel (a tie with a neighbour is fine).
+    brightness = pixels.astype(int).sum(axis=2)  # (rows, frames)
+    peak_row = n_az - 1 - batch.tracker_posterior.argmax(axis=1)
+    assert np.array_equal(brightness[peak_row, np.arange(len(batch))], brightness.max(axis=0))
+    assert np.all(brightness.min(axis=0) < brightness.max(axis=0))
+    frames, _, _ = temporal_rows(store, f"{base}/cursor", "LineStrips2D:strips")
+    assert np.array_equal(frames, batch.frame_index)
+    assert f"{base}/truth" in store
+    # Paper mode has no tracker: nothing is logged for it.
+    paper = tmp_path / "paper.rrd"
+    write_rrd(paper, geometry, EngineConfig.paper(), [batch])
+    assert not [k for k in read_rrd(paper) if k.startswith("/tracker")]
 
 
 def test_polar_and_azimuth(three_mic_rrd) -> None:

@@ -43,12 +43,22 @@ shots = _load_screenshot_module()
 
 
 def _write(
-    path: Path, geometry, variants: list[str] | None, active_tab: int = 0, live: bool = False
+    path: Path,
+    geometry,
+    variants: list[str] | None,
+    active_tab: int = 0,
+    live: bool = False,
+    tracker: bool = False,
 ) -> Path:
     base = EngineConfig.best()
     rec = make_recording()
     bp = default_blueprint(
-        geometry, True, variants or (), prefix=(variants or [""])[-1], active_tab=active_tab
+        geometry,
+        True,
+        variants or (),
+        prefix=(variants or [""])[-1],
+        active_tab=active_tab,
+        with_tracker=tracker,
     )
     rec.save(path, default_blueprint=bp)
     for i, name in enumerate(variants or [""]):
@@ -109,19 +119,28 @@ def _png_size(png: bytes) -> tuple[int, int]:
         ("stages", 3, ["stages/xcorr", "stages/bayes", "stages/full"], 1),
         ("config", 3, None, 1),
         ("live", 3, None, 0),
+        ("tracker", 3, None, 1),
     ],
 )
 def test_views_render_without_errors(viewer, tmp_path: Path, name, n_mics, variants, tab) -> None:
     t0 = time.monotonic()
     geometry = triangle_geometry() if n_mics == 3 else square_geometry()
-    rrd = _write(tmp_path / f"{name}.rrd", geometry, variants, active_tab=tab, live=name == "live")
+    tracker = name == "tracker"
+    rrd = _write(
+        tmp_path / f"{name}.rrd",
+        geometry,
+        variants,
+        active_tab=tab,
+        live=name == "live",
+        tracker=tracker,
+    )
     shot = shots.take(viewer, rrd, time_s=3.0, settle_s=1.0)
     (tmp_path / f"{name}.png").write_bytes(shot.png)
     width, height = _png_size(shot.png)
     assert width >= 1000 and height >= 600
     assert len(shot.png) > 50_000  # something was drawn
     views = shot.state.views
-    n_tabs_views = 5 + 5 + (len(variants) + 1 if variants else 0)
+    n_tabs_views = 5 + 5 + (len(variants) + 1 if variants else 0) + (2 if tracker else 0)
     assert len(views) == 4 * geometry.n_pairs + n_tabs_views
     assert shot.problems() == []
     assert time.monotonic() - t0 < 30

@@ -98,6 +98,10 @@ class Paths:
     def audio(self) -> str:
         return self._p("audio")
 
+    @property
+    def tracker(self) -> str:
+        return self._p("tracker")
+
     # Per pair.
     def pair(self, label: str) -> str:
         return self._p(f"pairs/{label}")
@@ -140,6 +144,7 @@ def default_blueprint(
     prefix: str = "",
     active_tab: int = 0,
     live: bool = False,
+    with_tracker: bool = False,
 ) -> rrb.Blueprint:
     """The default layout: one column per mic pair, the polar view, azimuth plot and audio beside.
 
@@ -147,7 +152,9 @@ def default_blueprint(
     engine stages (e.g. ``["stages/xcorr", "stages/bayes", "stages/full"]``); with them a
     "Stage comparison" tab shows each variant's azimuth over time (with the truth when known).
     ``prefix`` is the sink shown in the Overview tab (default ``""``: the unprefixed main sink;
-    pass e.g. ``stage_variants[-1]`` when only variants were logged). ``active_tab``: 0 overview,
+    pass e.g. ``stage_variants[-1]`` when only variants were logged). ``with_tracker`` (best
+    mode) adds a "Tracker" tab: the azimuth tracker's posterior over time, which picks the
+    reported azimuth, above the azimuth plot. ``active_tab``: 0 overview, then tracker (if any),
     then stage comparison (if any), then array & config. ``live`` adds a "Live" tab last:
     processing latency, input overflows / dropped blocks and input level per channel
     (``live/...`` entities of ``sslviz live``).
@@ -206,6 +213,25 @@ def default_blueprint(
     )
 
     tabs: list[rrb.Container] = [overview]
+    if with_tracker:
+        tabs.append(
+            rrb.Vertical(
+                rrb.Spatial2DView(
+                    origin=f"{main.tracker}/heatmap",
+                    name="tracker posterior over time (azimuth ↑ from −180° to +180°, frame →)"
+                    + ("; truth green" if with_truth else ""),
+                ),
+                rrb.TimeSeriesView(
+                    origin=main.azimuth,
+                    contents=azimuth_contents,
+                    name="azimuth (deg): estimate" + (", truth, error" if with_truth else ""),
+                    axis_y=rrb.ScalarAxis(range=(-180.0, 180.0)),
+                    plot_legend=rrb.PlotLegend(corner="LeftTop"),
+                ),
+                row_shares=[3.0, 2.0],
+                name="Tracker",
+            )
+        )
     if variants:
         views = []
         for v in variants:

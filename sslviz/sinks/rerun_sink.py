@@ -9,7 +9,7 @@ Usage::
     sink.log_audio("in.wav")
     for batch in engine_batches:                 # one batch for replay, many for live
         sink.log_batch(batch)                    # columnar: one send_columns per entity
-    sink.finish()                                # static heatmap image of the whole posterior
+    sink.finish()                                # static heatmap images of the whole session
 
 Timelines: ``audio_time`` (duration, ns from the first input sample, exact whenever
 ``1e9 / sample_rate_hz`` is a whole number, e.g. 62 500 ns at 16 kHz; otherwise rounded to the
@@ -23,6 +23,7 @@ Entity layout (below ``prefix``, see :class:`sslviz.sinks.blueprint.Paths`)::
     azimuth/{estimate,truth,error,mislocalized}, confidence     time series (deg, [0, 1])
     pairs/<i-j>/curves/{xcorr,prior,posterior}                 BarChart over lags (samples)
     pairs/<i-j>/heatmap/plot/{image/*,cursor,truth}            posterior over time
+    tracker/heatmap/plot/{image/*,cursor,truth}     azimuth tracker's posterior over time
     pairs/<i-j>/delay/{selected,xcorr_argmax,posterior_argmax,truth}   samples
     pairs/<i-j>/decision, postfilter/decision                  StateChange
     postfilter/{closure_residual,grid_residual}                 samples
@@ -83,6 +84,7 @@ TruthFn = Callable[[np.ndarray], np.ndarray]  # time_s (F,) -> azimuth deg (F,),
 MISLOCALIZED_DEG = 15.0
 HEATMAP_TILE_FRAMES = 4096  # image width limit per tile (GPU texture limits)
 HEAT_MERGE_EVERY = 64  # pieces of posterior heatmap kept before the older ones are merged
+TRACKER_HEATMAP_ASPECT = 4.0  # width/height of the drawn tracker heatmap (its own tab)
 
 # Colors (RGBA).
 C_XCORR = (150, 150, 150, 130)
@@ -230,8 +232,9 @@ def _pair_state(reason: str, blamed: bool) -> str:
 
 def _as_logged(batch: FrameBatch) -> FrameBatch:
     """``batch`` as the sink keeps it while buffering: the curves it logs already float32 (as
-    they are logged), the two it never logs (likelihood, tracker posterior) emptied, so holding
-    and joining ~16 s of frames copies a third of the bytes."""
+    they are logged), the likelihood (never logged) and the tracker posterior (kept as its
+    heatmap on arrival) emptied, so holding and joining ~16 s of frames copies a third of the
+    bytes."""
     n = len(batch)
     return dataclasses.replace(
         batch,
@@ -330,8 +333,10 @@ class RerunSink:
         self._aspect = heatmap_aspect(geometry.n_pairs)
         self._prev = _Previous()
         self._lags: np.ndarray | None = None
-        self._heat: list[np.ndarray] = []  # per batch (P, D, f) uint8, rows from largest lag down
-        self._heat_frames = 0
+        self._heat = _HeatStore()  # (P, D, frames) uint8, rows from the largest lag down
+        # (1, A, frames) uint8, rows from +180 deg down; only when the engine runs the tracker
+        self._track_heat = _HeatStore() if config.tracker else None
+        self._truth_azimuth: list[np.ndarray] = []  # per batch (f,) truth, deg (NaN unknown)
         self._first_frame: int | None = None
         self._last_live_tile = 0
         self._truth_delay: list[np.ndarray] = []  # per batch (f, P) expected delays (NaN unknown)
@@ -582,13 +587,9 @@ class RerunSink:
                     rr.SeriesLines(colors=[C_TRUTH], names=["truth"], widths=[1.5]),
                     static=True,
                 )
-            rec.log(
-                f"{base}/heatmap/plot/cursor",
-                rr.LineStrips2D.from_fields(
-                    colors=[(255, 255, 255, 255)], radii=rr.Radius.ui_points(1.0), draw_order=40.0
-                ),
-                static=True,
-            )
+            rec.log(f"{base}/heatmap/plot/cursor", _cursor_style(), static=True)
+        if self._track_heat is not None:
+            rec.log(f"{self._tracker_plot}/cursor", _cursor_style(), static=True)
         self._static_done = True
 
     def _log_lag_statics(self, lags: np.ndarray) -> None:
@@ -617,6 +618,14 @@ class RerunSink:
         """
         if len(batch) == 0:
             return
+        if self._track_heat is not None:
+            # Kept as uint8 at once: the heatmap is all that is logged of the tracker posterior.
+            track = np.asarray(batch.tracker_posterior, dtype=np.float32)[:, None, ::-1]
+            self._track_heat.append(_to_u8(track).transpose(1, 2, 0))  # (1, A, F)
+            truth_az = self._truth_at(batch)
+            self._truth_azimuth.append(
+                truth_az if truth_az is not None else np.full(len(batch), np.nan)
+            )
         if self.buffer_frames <= 0:
             self._log_now(batch)
             return
@@ -795,58 +804,52 @@ class RerunSink:
         ns_last: int,
         expected: np.ndarray | None,
     ) -> None:
-        """Keep a uint8 copy of the posterior, log the per-frame cursor (and live tiles)."""
+        """Keep uint8 copies of the posteriors, log the per-frame cursors (and live tiles)."""
         n, n_pairs, d = post.shape
-        peak = post.max(axis=2, keepdims=True)
-        norm = post / np.where(peak > 0, peak, 1.0)
-        # fmax/fmin also send NaN to 0 (a NaN pixel is drawn as "no probability").
-        u8 = np.rint(np.fmin(np.fmax(norm * 255.0, 0.0), 255.0)).astype(np.uint8)  # (F, P, D)
-        self._heat.append(np.ascontiguousarray(u8[:, :, ::-1].transpose(1, 2, 0)))  # (P, D, F)
-        if len(self._heat) > HEAT_MERGE_EVERY:
-            # Merge all but the newest piece now and then, so live sessions keep a short list
-            # without copying the whole history at every rolling image.
-            self._heat = [np.concatenate(self._heat[:-1], axis=2), self._heat[-1]]
+        self._heat.append(_to_u8(post)[:, :, ::-1].transpose(1, 2, 0))  # (P, D, F)
         self._truth_delay.append(
             expected if expected is not None else np.full((n, n_pairs), np.nan)
         )
-        x = (np.asarray(batch.frame_index, dtype=np.float64) - self._first_frame) + 0.5
-        cursor = np.zeros((n, 2, 2), dtype=np.float32)
-        cursor[:, :, 0] = x[:, None]
-        cursor[:, 1, 1] = d
-        col = _strips_column(cursor)
-        for p in range(n_pairs):
-            self.rec.send_columns(f"{self._pair_path(p)}/heatmap/plot/cursor", times, [col])
-        self._heat_frames += n
+        plots = [f"{self._pair_path(p)}/heatmap/plot" for p in range(n_pairs)]
+        self._log_cursor(batch, times, plots, d)
+        if self._track_heat is not None:
+            n_az = batch.azimuth_grid_deg.size
+            self._log_cursor(batch, times, [self._tracker_plot], n_az)
         every = self.live_heatmap_every
-        if every and self._heat_frames - self._last_live_tile >= every:
-            self._last_live_tile = self._heat_frames
-            self._log_live_tile(int(batch.frame_index[-1]), int(ns_last))
+        if every and self._heat.frames - self._last_live_tile >= every:
+            self._last_live_tile = self._heat.frames
+            times = _time_columns(np.array([batch.frame_index[-1]]), np.array([ns_last]))
+            self._log_live_tiles(self._heat, plots, self._aspect, times)
+            if self._track_heat is not None:
+                self._log_live_tiles(
+                    self._track_heat, [self._tracker_plot], TRACKER_HEATMAP_ASPECT, times
+                )
 
-    def _heat_frames_total(self) -> int:
-        return sum(piece.shape[2] for piece in self._heat)
+    @property
+    def _tracker_plot(self) -> str:
+        return f"{self.paths.tracker}/heatmap/plot"
 
-    def _heat_matrix(self) -> np.ndarray:
-        return np.concatenate(self._heat, axis=2) if len(self._heat) > 1 else self._heat[0]
+    def _log_cursor(
+        self, batch: FrameBatch, times: list[rr.TimeColumn], plots: list[str], n_rows: int
+    ) -> None:
+        """A vertical line at each frame's column of the heatmaps at ``plots``."""
+        x = (np.asarray(batch.frame_index, dtype=np.float64) - self._first_frame) + 0.5
+        cursor = np.zeros((x.size, 2, 2), dtype=np.float32)
+        cursor[:, :, 0] = x[:, None]
+        cursor[:, 1, 1] = n_rows
+        col = _strips_column(cursor)
+        for plot in plots:
+            self.rec.send_columns(f"{plot}/cursor", times, [col])
 
-    def _log_live_tile(self, frame: int, ns: int) -> None:
-        """Rolling image of the last ``live_heatmap_window`` frames, at time (``frame``, ``ns``)."""
-        # Only the last window's pieces are copied, not the whole session.
-        recent, n_recent = [], 0
-        for piece in reversed(self._heat):
-            recent.append(piece)
-            n_recent += piece.shape[2]
-            if n_recent >= self.live_heatmap_window:
-                break
-        heat = np.concatenate(recent[::-1], axis=2) if len(recent) > 1 else recent[0]
-        n_total = self._heat_frames_total()
-        w = min(self.live_heatmap_window, heat.shape[2])
-        heat = heat[:, :, heat.shape[2] - w :]
-        x0 = n_total - w
-        times = _time_columns(np.array([frame]), np.array([ns]))
-        d = heat.shape[1]
-        ky = max(self.live_heatmap_window, 1) / (self._aspect * d)
-        for p in range(heat.shape[0]):
-            plot = f"{self._pair_path(p)}/heatmap/plot"
+    def _log_live_tiles(
+        self, store: _HeatStore, plots: list[str], aspect: float, times: list[rr.TimeColumn]
+    ) -> None:
+        """Rolling image of the last ``live_heatmap_window`` frames of ``store``, one per plot."""
+        heat = store.recent(self.live_heatmap_window)
+        w = heat.shape[2]
+        x0 = store.frames - w
+        ky = max(self.live_heatmap_window, 1) / (aspect * heat.shape[1])
+        for plot, image in zip(plots, heat, strict=True):
             self.rec.log(plot, rr.Transform3D(scale=[1.0, ky, 1.0]), static=True)
             self._send_row(
                 f"{plot}/image/live", times, rr.Transform3D(translation=[float(x0), 0.0, 0.0])
@@ -854,7 +857,38 @@ class RerunSink:
             self._send_row(
                 f"{plot}/image/live/pixels",
                 times,
-                rr.Image(np.take(_LUT, heat[p], axis=0), color_model="RGB"),
+                rr.Image(np.take(_LUT, image, axis=0), color_model="RGB"),
+            )
+
+    def _log_static_tiles(
+        self, plot: str, image: np.ndarray, aspect: float, truth_rows: np.ndarray | None
+    ) -> None:
+        """``(rows, frames)`` uint8 as static image tiles at ``plot``, with the truth line."""
+        d, n = image.shape
+        self.rec.log(plot, rr.Transform3D(scale=[1.0, max(n, 1) / (aspect * d), 1.0]), static=True)
+        if self.live_heatmap_every:
+            self.rec.log(f"{plot}/image/live", rr.Clear(recursive=True), static=True)
+        for i, x0 in enumerate(range(0, n, HEATMAP_TILE_FRAMES)):
+            tile = image[:, x0 : x0 + HEATMAP_TILE_FRAMES]
+            self.rec.log(
+                f"{plot}/image/{i}", rr.Transform3D(translation=[float(x0), 0.0, 0.0]), static=True
+            )
+            # np.take, not _LUT[tile]: the same pixels, five times faster.
+            rgb = np.take(_LUT, tile, axis=0)
+            self.rec.log(f"{plot}/image/{i}/pixels", rr.Image(rgb, color_model="RGB"), static=True)
+        if truth_rows is None or not np.isfinite(truth_rows).any():
+            return
+        strips = _finite_runs(np.stack([np.arange(n) + 0.5, truth_rows], axis=1))
+        if strips:
+            self.rec.log(
+                f"{plot}/truth",
+                rr.LineStrips2D(
+                    strips,
+                    colors=[(80, 220, 120, 160)],
+                    radii=rr.Radius.ui_points(0.7),
+                    draw_order=30.0,
+                ),
+                static=True,
             )
 
     def _send_row(self, path: str, times: list[rr.TimeColumn], archetype: rr.AsComponents) -> None:
@@ -1069,47 +1103,22 @@ class RerunSink:
     # ---------------------------------------------------------------- end
 
     def finish(self) -> None:
-        """Flush, then log the whole posterior heatmap (static image tiles) and truth overlay."""
+        """Flush, then log the whole heatmaps (static image tiles) with their truth overlays."""
         self.flush()
-        if not self._heat:
+        if not self._heat.frames:
             return
-        heat = self._heat_matrix()
-        self._heat = [heat]
-        n_pairs, d, n = heat.shape
+        heat = self._heat.whole()
         truth = np.concatenate(self._truth_delay, axis=0) if self._truth_delay else None
-        ky = max(n, 1) / (self._aspect * d)
-        for p in range(n_pairs):
-            plot = f"{self._pair_path(p)}/heatmap/plot"
-            self.rec.log(plot, rr.Transform3D(scale=[1.0, ky, 1.0]), static=True)
-            if self.live_heatmap_every:
-                self.rec.log(f"{plot}/image/live", rr.Clear(recursive=True), static=True)
-            for i, x0 in enumerate(range(0, n, HEATMAP_TILE_FRAMES)):
-                tile = heat[p, :, x0 : x0 + HEATMAP_TILE_FRAMES]
-                self.rec.log(
-                    f"{plot}/image/{i}",
-                    rr.Transform3D(translation=[float(x0), 0.0, 0.0]),
-                    static=True,
-                )
-                # np.take, not _LUT[tile]: the same pixels, five times faster.
-                rgb = np.take(_LUT, tile, axis=0)
-                self.rec.log(
-                    f"{plot}/image/{i}/pixels", rr.Image(rgb, color_model="RGB"), static=True
-                )
-            if truth is not None and np.isfinite(truth[:, p]).any():
-                y = self._lag_to_row(truth[:, p])
-                x = np.arange(n) + 0.5
-                strips = _finite_runs(np.stack([x, y], axis=1))
-                if strips:
-                    self.rec.log(
-                        f"{plot}/truth",
-                        rr.LineStrips2D(
-                            strips,
-                            colors=[(80, 220, 120, 160)],
-                            radii=rr.Radius.ui_points(0.7),
-                            draw_order=30.0,
-                        ),
-                        static=True,
-                    )
+        for p in range(heat.shape[0]):
+            rows = self._lag_to_row(truth[:, p]) if truth is not None else None
+            self._log_static_tiles(
+                f"{self._pair_path(p)}/heatmap/plot", heat[p], self._aspect, rows
+            )
+        if self._track_heat is not None and self._track_heat.frames:
+            track = self._track_heat.whole()[0]
+            truth_az = np.concatenate(self._truth_azimuth)
+            rows = _azimuth_to_row(truth_az, track.shape[0])
+            self._log_static_tiles(self._tracker_plot, track, TRACKER_HEATMAP_ASPECT, rows)
 
     # ---------------------------------------------------------------- audio
 
@@ -1197,6 +1206,63 @@ def _jump_text(delta: float, step: float) -> str:
     if lags == 0:
         return ""
     return f" jumped {abs(lags)} lag{'s' if abs(lags) != 1 else ''} ({delta:+.2f})"
+
+
+def _azimuth_to_row(azimuth_deg: np.ndarray, n_rows: int) -> np.ndarray:
+    """Tracker heatmap y of azimuths (row units, 0 = top = +180 deg); NaN where it wraps."""
+    rows = (180.0 - wrap_deg(azimuth_deg)) / (360.0 / n_rows) + 0.5
+    # A step across +-180 deg is no motion: break the line there, not across the image.
+    jump = np.zeros(rows.shape, dtype=bool)
+    jump[1:] = np.abs(np.diff(rows)) > n_rows / 2
+    return np.where(jump, np.nan, rows)
+
+
+def _cursor_style() -> rr.LineStrips2D:
+    """The heatmaps' frame cursor: a thin white line over everything."""
+    return rr.LineStrips2D.from_fields(
+        colors=[(255, 255, 255, 255)], radii=rr.Radius.ui_points(1.0), draw_order=40.0
+    )
+
+
+def _to_u8(values: np.ndarray) -> np.ndarray:
+    """``(F, P, D)`` non-negative values -> uint8, each (frame, P) row scaled to its peak."""
+    peak = values.max(axis=2, keepdims=True)
+    norm = values / np.where(peak > 0, peak, 1.0)
+    # fmax/fmin also send NaN to 0 (a NaN pixel is drawn as "no probability").
+    return np.rint(np.fmin(np.fmax(norm * 255.0, 0.0), 255.0)).astype(np.uint8)
+
+
+class _HeatStore:
+    """A heatmap's ``(P, rows, frames)`` uint8 columns, kept as the pieces they came in."""
+
+    def __init__(self) -> None:
+        self.pieces: list[np.ndarray] = []
+        self.frames = 0
+
+    def append(self, piece: np.ndarray) -> None:
+        self.pieces.append(np.ascontiguousarray(piece))
+        self.frames += piece.shape[2]
+        if len(self.pieces) > HEAT_MERGE_EVERY:
+            # Merge all but the newest piece now and then, so live sessions keep a short list
+            # without copying the whole history at every rolling image.
+            self.pieces = [np.concatenate(self.pieces[:-1], axis=2), self.pieces[-1]]
+
+    def whole(self) -> np.ndarray:
+        """All frames as one ``(P, rows, frames)`` array (kept as the only piece)."""
+        if len(self.pieces) > 1:
+            self.pieces = [np.concatenate(self.pieces, axis=2)]
+        return self.pieces[0]
+
+    def recent(self, window: int) -> np.ndarray:
+        """The last ``window`` frames (fewer at the start); copies only those pieces."""
+        recent, n_recent = [], 0
+        for piece in reversed(self.pieces):
+            recent.append(piece)
+            n_recent += piece.shape[2]
+            if n_recent >= window:
+                break
+        heat = np.concatenate(recent[::-1], axis=2) if len(recent) > 1 else recent[0]
+        return heat[:, :, max(heat.shape[2] - window, 0) :]
 
 
 def _finite_runs(points: np.ndarray) -> list[np.ndarray]:
