@@ -488,6 +488,12 @@ def test_live_heatmap_tiles(tmp_path: Path) -> None:
     )
     assert list(frames) == [31, 63, 95]
     assert [f[0]["width"] for f in fmts] == [32, 50, 50]
+    # The tracker heatmap rolls with them.
+    frames, _, fmts = temporal_rows(
+        store, "/tracker/heatmap/plot/image/live/pixels", "Image:format"
+    )
+    assert list(frames) == [31, 63, 95]
+    assert [(f[0]["width"], f[0]["height"]) for f in fmts] == [(32, 360), (50, 360), (50, 360)]
     # The same frames as one batch give the same per-frame data.
     _, _, sel = temporal_rows(store, "/pairs/1-2/delay/selected", "Measurements:values")
     assert [s[0] for s in sel] == list(full.selected_delay_samples[:, 2])
