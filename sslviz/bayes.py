@@ -25,7 +25,10 @@ RESCALE_BELOW = 1e-15
 
 
 class DelayBayesFilter:
-    """One independent filter per pair, stepped together: state ``(P, D)``, rows sum to 1.
+    """One independent filter per pair, stepped together: state ``(P, D)``, one row per pair.
+
+    :meth:`run` returns priors and posteriors whose rows sum to 1; the state carried between
+    frames (``posterior``) is the same up to one scale factor per pair.
 
     ``valid`` ``(P, D)`` marks the states a pair can take (|lag| <= its own maximum + margin);
     the others keep probability 0.
