@@ -112,6 +112,17 @@ def heatmap_aspect(n_pairs: int) -> float:
     return 3.0 if n_pairs <= 3 else 4.5
 
 
+def _azimuth_view(paths: Paths, with_truth: bool) -> rrb.TimeSeriesView:
+    """Azimuth estimate (and truth, error, mislocalization marks) over time, degrees."""
+    return rrb.TimeSeriesView(
+        origin=paths.azimuth,
+        contents=[f"{paths.azimuth}/**"],
+        name="azimuth (deg): estimate" + (", truth, error" if with_truth else ""),
+        axis_y=rrb.ScalarAxis(range=(-180.0, 180.0)),
+        plot_legend=rrb.PlotLegend(corner="LeftTop"),
+    )
+
+
 def _pair_column(paths: Paths, label: str, legend: bool, compact: bool) -> rrb.Vertical:
     """Curves, heatmap, delays and decision of one pair; ``legend`` shows the plot legends."""
     base = paths.pair(label)
@@ -180,7 +191,6 @@ def default_blueprint(
         ]
         pairs_container = rrb.Vertical(*rows, name="pairs")
 
-    azimuth_contents = [f"{main.azimuth}/**"]
     side = rrb.Vertical(
         rrb.Spatial2DView(
             origin=main.polar,
@@ -189,13 +199,7 @@ def default_blueprint(
             + "; top view, x →",
             background=[20, 20, 24],
         ),
-        rrb.TimeSeriesView(
-            origin=main.azimuth,
-            contents=azimuth_contents,
-            name="azimuth (deg): estimate" + (", truth, error" if with_truth else ""),
-            axis_y=rrb.ScalarAxis(range=(-180.0, 180.0)),
-            plot_legend=rrb.PlotLegend(corner="LeftTop"),
-        ),
+        _azimuth_view(main, with_truth),
         rrb.TimeSeriesView(
             origin=main.confidence,
             name="confidence",
@@ -221,13 +225,7 @@ def default_blueprint(
                     name="tracker posterior over time (azimuth ↑ from −180° to +180°, frame →)"
                     + ("; truth green" if with_truth else ""),
                 ),
-                rrb.TimeSeriesView(
-                    origin=main.azimuth,
-                    contents=azimuth_contents,
-                    name="azimuth (deg): estimate" + (", truth, error" if with_truth else ""),
-                    axis_y=rrb.ScalarAxis(range=(-180.0, 180.0)),
-                    plot_legend=rrb.PlotLegend(corner="LeftTop"),
-                ),
+                _azimuth_view(main, with_truth),
                 row_shares=[3.0, 2.0],
                 name="Tracker",
             )
