@@ -340,9 +340,30 @@ def test_decisions_and_mislocalization_events(three_mic_rrd) -> None:
     first = texts[0][0]
     assert "pair 0-1 xcorr peak" in first and "posterior peak jumped" in first
     assert "post-filter rejected (closure, blamed 0-1); held previous set" in first
-    assert "[xcorr → bayes → localization]" in first  # the held set was right
+    # Best mode: this frame's L(theta) points where the estimate does, and the tracker followed.
+    assert "this frame's L(θ) peaks at" in first and "the tracker followed" in first
+    assert "[xcorr → bayes → L(θ) → tracker]" in first
     marks, _, _ = temporal_rows(store, "/azimuth/mislocalized", "Scalars:scalars")
     assert np.array_equal(marks, frames)
+
+
+def test_mislocalization_texts_name_the_tracker_or_the_localizer(tmp_path: Path) -> None:
+    geometry = triangle_geometry()
+    batch = make_batch(geometry, EngineConfig.best(), 120)
+    # Paper mode: the held set was right, so eq. 7's L(theta) peak is to blame.
+    write_rrd(tmp_path / "paper.rrd", geometry, EngineConfig.paper(), [batch])
+    _, _, texts = temporal_rows(read_rrd(tmp_path / "paper.rrd"), "/events", "TextLog:text")
+    assert "[xcorr → bayes → localization]" in texts[0][0]
+    # Best mode, L(theta) peaked at the truth while the estimate is off: the tracker held on.
+    truth = default_truth(batch.center_time_s)
+    grid = batch.azimuth_grid_deg
+    near_truth = np.exp(4.0 * (np.cos(np.deg2rad(grid[None, :] - truth[:, None])) - 1.0))
+    held = dataclasses.replace(batch, localization_likelihood=near_truth)
+    write_rrd(tmp_path / "best.rrd", geometry, EngineConfig.best(), [held])
+    _, _, texts = temporal_rows(read_rrd(tmp_path / "best.rrd"), "/events", "TextLog:text")
+    first = texts[0][0]
+    assert "near the truth, but the tracker holds" in first
+    assert first.split("[")[1].startswith("xcorr → bayes → tracker]")
 
 
 def test_heatmap_static_image_and_cursor(three_mic_rrd) -> None:

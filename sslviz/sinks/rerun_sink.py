@@ -1004,6 +1004,8 @@ class RerunSink:
         Compares each pair's xcorr argmax, posterior argmax and selected delay with the delays
         expected at the true azimuth (``expected`` (F, P), samples) and with the previous frame
         (row ``k - 1``, or for ``k = 0`` the last frame of the previous batch the sink logged).
+        With the tracker (best mode), says whether this frame's L(θ) pointed at the truth while
+        the tracker held another azimuth, or pointed off too.
         """
         lags = np.asarray(batch.lags_samples, dtype=np.float64)
         step = float(lags[1] - lags[0]) if lags.size > 1 else 1.0
@@ -1031,6 +1033,12 @@ class RerunSink:
         f_list = np.asarray(batch.frame_index)[frames].tolist()
         conf_list = np.asarray(batch.confidence, dtype=np.float64)[frames].tolist()
         labels = self.labels
+        tracker = self.config.tracker
+        if tracker:
+            # Best mode: the tracker, fed by each frame's L(theta), gives the azimuth.
+            like = np.asarray(batch.localization_likelihood)[frames]
+            grid = np.asarray(batch.azimuth_grid_deg, dtype=np.float64)
+            peak_list = grid[np.argmax(like, axis=1)].tolist() if like.size else []
 
         texts = []
         for i in range(len(f_list)):
@@ -1090,7 +1098,21 @@ class RerunSink:
                     stages.append("held set wrong")
             else:
                 parts.append("post-filter off")
-            if not wrong_sel:
+            if tracker:
+                peak = peak_list[i]
+                if abs((peak - tr + 180.0) % 360.0 - 180.0) <= self.mislocalized_deg:
+                    stages.append("tracker")
+                    parts.append(
+                        f"this frame's L(θ) peaks at {peak:.0f}°, near the truth, but the "
+                        f"tracker holds {az:.0f}° (confidence {conf_list[i]:.2f})"
+                    )
+                else:
+                    stages += ["L(θ)", "tracker"]
+                    parts.append(
+                        f"this frame's L(θ) peaks at {peak:.0f}° too, and the tracker "
+                        f"followed (confidence {conf_list[i]:.2f})"
+                    )
+            elif not wrong_sel:
                 stages.append("localization")
                 parts.append(
                     f"selected delays all within ±{tol:g} of truth, so the L(θ) peak is off "
