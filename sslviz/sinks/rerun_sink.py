@@ -55,7 +55,7 @@ from sslviz import result as res
 from sslviz.config import EngineConfig
 from sslviz.errors import SslvizError
 from sslviz.geometry import ArrayGeometry
-from sslviz.localization import wrap_deg
+from sslviz.localization import angular_error_deg, wrap_deg
 from sslviz.result import FrameBatch
 from sslviz.sinks.blueprint import (
     AUDIO_TIMELINE,
@@ -561,26 +561,17 @@ class RerunSink:
                 ),
                 static=True,
             )
-            rec.log(
-                f"{d}/posterior_argmax",
-                rr.SeriesLines(
-                    colors=[C_POST_PEAK],
-                    names=["posterior peak"],
-                    widths=[1.0],
-                    interpolation_mode="StepAfter",
-                ),
-                static=True,
-            )
-            rec.log(
-                f"{d}/xcorr_argmax",
-                rr.SeriesLines(
-                    colors=[C_XCORR],
-                    names=["xcorr argmax"],
-                    widths=[1.0],
-                    interpolation_mode="StepAfter",
-                ),
-                static=True,
-            )
+            for name, color, label in (
+                ("posterior_argmax", C_POST_PEAK, "posterior peak"),
+                ("xcorr_argmax", C_XCORR, "xcorr argmax"),
+            ):
+                rec.log(
+                    f"{d}/{name}",
+                    rr.SeriesLines(
+                        colors=[color], names=[label], widths=[1.0], interpolation_mode="StepAfter"
+                    ),
+                    static=True,
+                )
             if self.truth is not None:
                 rec.log(
                     f"{d}/truth",
@@ -622,10 +613,6 @@ class RerunSink:
             # Kept as uint8 at once: the heatmap is all that is logged of the tracker posterior.
             track = np.asarray(batch.tracker_posterior, dtype=np.float32)[:, None, ::-1]
             self._track_heat.append(_to_u8(track).transpose(1, 2, 0))  # (1, A, F)
-            truth_az = self._truth_at(batch)
-            self._truth_azimuth.append(
-                truth_az if truth_az is not None else np.full(len(batch), np.nan)
-            )
         if self.buffer_frames <= 0:
             self._log_now(batch)
             return
@@ -708,7 +695,7 @@ class RerunSink:
                         rr.Scalars.columns(scalars=expected[ok, p]),
                     )
         self._log_decisions(batch, times, ns)
-        self._log_heatmap_columns(batch, post, times, int(ns[-1]), expected)
+        self._log_heatmap_columns(batch, post, times, int(ns[-1]), expected, truth_az)
         self._log_localization(batch, times, ns, truth_az)
         self._log_events(batch, ns, truth_az, expected)
 
@@ -803,8 +790,10 @@ class RerunSink:
         times: list[rr.TimeColumn],
         ns_last: int,
         expected: np.ndarray | None,
+        truth_az: np.ndarray | None,
     ) -> None:
-        """Keep uint8 copies of the posteriors, log the per-frame cursors (and live tiles)."""
+        """Keep uint8 copies of the posteriors (and the truth they are drawn with), log the
+        per-frame cursors (and live tiles)."""
         n, n_pairs, d = post.shape
         self._heat.append(_to_u8(post)[:, :, ::-1].transpose(1, 2, 0))  # (P, D, F)
         self._truth_delay.append(
@@ -813,6 +802,7 @@ class RerunSink:
         plots = [f"{self._pair_path(p)}/heatmap/plot" for p in range(n_pairs)]
         self._log_cursor(batch, times, plots, d)
         if self._track_heat is not None:
+            self._truth_azimuth.append(truth_az if truth_az is not None else np.full(n, np.nan))
             n_az = batch.azimuth_grid_deg.size
             self._log_cursor(batch, times, [self._tracker_plot], n_az)
         every = self.live_heatmap_every
@@ -1038,7 +1028,10 @@ class RerunSink:
             # Best mode: the tracker, fed by each frame's L(theta), gives the azimuth.
             like = np.asarray(batch.localization_likelihood)[frames]
             grid = np.asarray(batch.azimuth_grid_deg, dtype=np.float64)
-            peak_list = grid[np.argmax(like, axis=1)].tolist() if like.size else []
+            peaks = grid[np.argmax(like, axis=1)] if like.size else np.zeros(0)
+            peak_list = peaks.tolist()
+            peak_near = angular_error_deg(peaks, truth_az[frames]) <= self.mislocalized_deg
+            peak_near_list = peak_near.tolist()
 
         texts = []
         for i in range(len(f_list)):
@@ -1100,7 +1093,7 @@ class RerunSink:
                 parts.append("post-filter off")
             if tracker:
                 peak = peak_list[i]
-                if abs((peak - tr + 180.0) % 360.0 - 180.0) <= self.mislocalized_deg:
+                if peak_near_list[i]:
                     stages.append("tracker")
                     parts.append(
                         f"this frame's L(θ) peaks at {peak:.0f}°, near the truth, but the "

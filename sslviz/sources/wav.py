@@ -94,7 +94,7 @@ def read_blocks(info: WavInfo, block_samples: int) -> Iterator[np.ndarray]:
 def check_content(info: WavInfo, channels: tuple[int, ...], block_samples: int = 1 << 16) -> None:
     """Reject a recording whose mic channels are all zero, or hold NaN or inf (float files)."""
     # Integer samples are always finite, so for them the scan stops at the first sound.
-    can_be_nonfinite = info.subtype in ("FLOAT", "DOUBLE") or not info.subtype.startswith("PCM")
+    can_be_nonfinite = not info.subtype.startswith("PCM")
     any_signal = False
     start = 0
     for block in read_blocks(info, block_samples):
