@@ -366,7 +366,7 @@ class SubwindowCorrelator:
         Plain mode is eq. 5: ``sum x_i(t) x_j(t - tau) / sqrt(sum x_i^2 sum x_j^2)``. PHAT mode
         whitens the cross-spectrum first (GCC-PHAT, or partly with ``phat_beta < 1``); its peak
         is then 1 for a pure delay. With ``onset_alpha > 0`` each bin is also weighted by its
-        onset weight (:meth:`_onset_weights`): after whitening in PHAT mode (the peak stays 1),
+        onset weight (:meth:`_onset_in_band`): after whitening in PHAT mode (the peak stays 1),
         as is in plain mode (frames of reverberant tail give less evidence).
         """
         n_frames, n_pairs, n_k = frames.shape[0], self.pair_i.size, self.offsets.size
@@ -531,21 +531,6 @@ class SubwindowCorrelator:
             np.multiply(source, np.reshape(scale, (-1, 1)), out=corr)
             np.clip(corr, -1.0, 1.0, out=corr)
         return corr.reshape(*lead, -1)
-
-    def _onset_weights(self, spectra: np.ndarray) -> np.ndarray:
-        """``(F, mics, K, bins)`` spectra -> ``(F, bins)`` onset weights in [0, 1].
-
-        Bins outside the band get 0 (the band weights them out anyway). ``recent`` is the power
-        of the previous frames, smoothed with ``decay`` per frame; it is carried across calls,
-        so the weights do not depend on how the stream was split.
-        """
-        band = spectra[..., self._lo : self._hi]
-        power = band.real * band.real
-        power += band.imag * band.imag
-        power = power.sum(axis=(1, 2), dtype=np.float64) / (spectra.shape[1] * spectra.shape[2])
-        weight = np.zeros((spectra.shape[0], spectra.shape[-1]), dtype=np.float32)
-        weight[:, self._lo : self._hi] = self._onset_in_band(power)
-        return weight
 
     def _onset_in_band(self, power: np.ndarray) -> np.ndarray:
         """``(F, band bins)`` float64 mean power -> ``(F, band bins)`` float32 onset weights."""

@@ -136,16 +136,15 @@ def test_onset_weights_keep_onsets_and_drop_decaying_tails() -> None:
     correlator = SubwindowCorrelator(config, ((0, 1),), lag_states(5, 1.0))
     frames, _ = Framer(512, 256, 2).push(x)
     spectra = np.fft.rfft(frames[:, :, None, :256], n=correlator.nfft, axis=-1)
-    weight = correlator._onset_weights(spectra.astype(np.complex64))
+    # Mean power over mics and sub-windows (no band: every bin counts), as the correlator feeds it.
+    power = (np.abs(spectra.astype(np.complex64)) ** 2).mean(axis=(1, 2), dtype=np.float64)
+    weight = correlator._onset_in_band(power)
     onset = 4000 // 256  # first frame whose (first) sub-window reaches into the burst
     assert weight[onset : onset + 2].mean() > 0.8
     assert weight[onset + 8 :].mean() < 0.1  # the tail: its power is all old
     # Split invariance: the recent power is carried across calls.
     correlator.reset()
-    parts = [
-        correlator._onset_weights(spectra[a:b].astype(np.complex64))
-        for a, b in ((0, 7), (7, 30), (30, None))
-    ]
+    parts = [correlator._onset_in_band(power[a:b]) for a, b in ((0, 7), (7, 30), (30, None))]
     np.testing.assert_array_equal(np.concatenate(parts), weight)
 
 
