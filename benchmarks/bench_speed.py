@@ -150,7 +150,9 @@ def main() -> int:
         # on threads of its own. CPU time then counts those threads too; wall time is the figure.
         if all_cores:
             os.sched_setaffinity(0, all_cores)
-        cpu, wall = timed(lambda: full_replay(wav, rrd), args.repeat)  # later runs: imports warm
+        import sslviz.sinks.rerun_sink  # noqa: F401 - rerun's import (~0.5 s) is not replay work
+
+        cpu, wall = timed(lambda: full_replay(wav, rrd), args.repeat)
         size_mb = rrd.stat().st_size / 1e6
         add("sslviz replay --save (every stage to .rrd), 3 mics", seconds, cpu, wall,
             f"all cores; .rrd {size_mb:.1f} MB for {seconds:.0f} s")  # fmt: skip
@@ -160,7 +162,8 @@ def main() -> int:
         sf.write(long_wav, np.tile(tri, (10, 1)), FS, subtype="PCM_16")
         cpu, wall = timed(lambda: full_replay(long_wav, rrd), 1)
         size_mb = rrd.stat().st_size / 1e6
-        add("the same on 10 min (the 60 s ten times over)", 10 * seconds, cpu, wall,
+        add(f"the same on {10 * seconds / 60:.3g} min (the {seconds:g} s ten times over)",
+            10 * seconds, cpu, wall,
             f"all cores; .rrd {size_mb:.0f} MB")  # fmt: skip
 
     print()
