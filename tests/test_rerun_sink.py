@@ -371,7 +371,7 @@ def test_heatmap_static_image_and_cursor(three_mic_rrd) -> None:
     store = read_rrd(path)
     for label in geometry.pair_labels:
         base = f"/pairs/{label}/heatmap/plot"
-        fmt = static_value(store, f"{base}/image/0/pixels", "Image:format")[0]
+        fmt = static_value(store, f"{base}/image/0/pixels", "DepthImage:format")[0]
         assert fmt["width"] == len(batch) and fmt["height"] == batch.lags_samples.size
         frames, _, cursor = temporal_rows(store, f"{base}/cursor", "LineStrips2D:strips")
         assert np.array_equal(frames, batch.frame_index)
@@ -383,15 +383,18 @@ def test_tracker_heatmap_shows_the_tracker_posterior(three_mic_rrd, tmp_path: Pa
     path, geometry, _, batch, _ = three_mic_rrd
     store = read_rrd(path)
     base = "/tracker/heatmap/plot"
-    fmt = static_value(store, f"{base}/image/0/pixels", "Image:format")[0]
+    fmt = static_value(store, f"{base}/image/0/pixels", "DepthImage:format")[0]
     n_az = batch.azimuth_grid_deg.size
     assert fmt["width"] == len(batch) and fmt["height"] == n_az
-    pixels = np.frombuffer(
-        bytes(static_value(store, f"{base}/image/0/pixels", "Image:buffer")[0]), np.uint8
-    ).reshape(n_az, len(batch), 3)
+    # One byte a pixel, coloured by the viewer (viridis over 0..255).
+    assert static_value(store, f"{base}/image/0/pixels", "DepthImage:colormap") == [
+        rr.components.Colormap.Viridis.value
+    ]
+    brightness = np.frombuffer(
+        bytes(static_value(store, f"{base}/image/0/pixels", "DepthImage:buffer")[0]), np.uint8
+    ).reshape(n_az, len(batch))
     # Row 0 is the last azimuth of the grid: each frame's posterior peak, counted from the top,
     # is its brightest pixel (a tie with a neighbour is fine).
-    brightness = pixels.astype(int).sum(axis=2)  # (rows, frames)
     peak_row = n_az - 1 - batch.tracker_posterior.argmax(axis=1)
     assert np.array_equal(brightness[peak_row, np.arange(len(batch))], brightness.max(axis=0))
     assert np.all(brightness.min(axis=0) < brightness.max(axis=0))
@@ -505,13 +508,13 @@ def test_live_heatmap_tiles(tmp_path: Path) -> None:
     write_rrd(path, geometry, config, parts, live_heatmap_every=32, live_heatmap_window=50)
     store = read_rrd(path)
     frames, _, fmts = temporal_rows(
-        store, "/pairs/0-1/heatmap/plot/image/live/pixels", "Image:format"
+        store, "/pairs/0-1/heatmap/plot/image/live/pixels", "DepthImage:format"
     )
     assert list(frames) == [31, 63, 95]
     assert [f[0]["width"] for f in fmts] == [32, 50, 50]
     # The tracker heatmap rolls with them.
     frames, _, fmts = temporal_rows(
-        store, "/tracker/heatmap/plot/image/live/pixels", "Image:format"
+        store, "/tracker/heatmap/plot/image/live/pixels", "DepthImage:format"
     )
     assert list(frames) == [31, 63, 95]
     assert [(f[0]["width"], f[0]["height"]) for f in fmts] == [(32, 360), (50, 360), (50, 360)]

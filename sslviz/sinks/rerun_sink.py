@@ -118,26 +118,6 @@ _GLOBAL_STATES: tuple[tuple[str, str, tuple[int, int, int, int]], ...] = (
     (res.NOT_CHECKED, "post-filter off", (80, 130, 220, 255)),
 )
 
-# Viridis, sampled at 9 points.
-_VIRIDIS = np.array(
-    [
-        [68, 1, 84],
-        [71, 44, 122],
-        [59, 81, 139],
-        [44, 113, 142],
-        [33, 144, 141],
-        [39, 173, 129],
-        [92, 200, 99],
-        [170, 220, 50],
-        [253, 231, 37],
-    ],
-    dtype=np.float64,
-)
-_LUT = np.stack(
-    [np.interp(np.linspace(0, 1, 256), np.linspace(0, 1, 9), _VIRIDIS[:, c]) for c in range(3)],
-    axis=1,
-).astype(np.uint8)  # (256, 3)
-
 
 # --------------------------------------------------------------------------------------------
 # Timelines
@@ -847,7 +827,7 @@ class RerunSink:
             self._send_row(
                 f"{plot}/image/live/pixels",
                 times,
-                rr.Image(np.take(_LUT, image, axis=0), color_model="RGB"),
+                _heat_pixels(image),
             )
 
     def _log_static_tiles(
@@ -863,9 +843,7 @@ class RerunSink:
             self.rec.log(
                 f"{plot}/image/{i}", rr.Transform3D(translation=[float(x0), 0.0, 0.0]), static=True
             )
-            # np.take, not _LUT[tile]: the same pixels, five times faster.
-            rgb = np.take(_LUT, tile, axis=0)
-            self.rec.log(f"{plot}/image/{i}/pixels", rr.Image(rgb, color_model="RGB"), static=True)
+            self.rec.log(f"{plot}/image/{i}/pixels", _heat_pixels(tile), static=True)
         if truth_rows is None or not np.isfinite(truth_rows).any():
             return
         strips = _finite_runs(np.stack([np.arange(n) + 0.5, truth_rows], axis=1))
@@ -1236,6 +1214,17 @@ def _cursor_style() -> rr.LineStrips2D:
     """The heatmaps' frame cursor: a thin white line over everything."""
     return rr.LineStrips2D.from_fields(
         colors=[(255, 255, 255, 255)], radii=rr.Radius.ui_points(1.0), draw_order=40.0
+    )
+
+
+def _heat_pixels(image: np.ndarray) -> rr.DepthImage:
+    """``(rows, frames)`` uint8 heatmap (255 = the frame's peak), coloured by the viewer.
+
+    One byte a pixel, mapped through viridis on the GPU: a third of the bytes of an RGB image,
+    and no colouring pass here. Hovering a pixel reads its value over 255, as "depth".
+    """
+    return rr.DepthImage(
+        np.ascontiguousarray(image), meter=255.0, colormap="viridis", depth_range=[0.0, 255.0]
     )
 
 
