@@ -85,10 +85,27 @@ def _one_line(exc: BaseException) -> str:
     return " ".join(str(exc).split()) or type(exc).__name__
 
 
+# Integer subtypes read as integers and scaled here: the same float64 values libsndfile gives
+# (a power-of-two scale is exact), in about half the time of its per-sample conversion.
+_INT_READ: dict[str, tuple[str, float]] = {
+    "PCM_16": ("int16", 2.0**-15),
+    "PCM_24": ("int32", 2.0**-31),
+    "PCM_32": ("int32", 2.0**-31),
+}
+
+
 def read_blocks(info: WavInfo, block_samples: int) -> Iterator[np.ndarray]:
-    """Yield ``(n, n_channels)`` float64 blocks of every file channel, in order."""
+    """Yield ``(n, n_channels)`` float64 blocks in [-1, 1) of every file channel, in order."""
     with sf.SoundFile(str(info.path)) as f:
-        yield from f.blocks(blocksize=block_samples, dtype="float64", always_2d=True)
+        if info.subtype not in _INT_READ:
+            yield from f.blocks(blocksize=block_samples, dtype="float64", always_2d=True)
+            return
+        dtype, scale = _INT_READ[info.subtype]
+        while True:
+            block = f.read(block_samples, dtype=dtype, always_2d=True)
+            if not block.shape[0]:
+                return
+            yield block * scale
 
 
 def check_content(info: WavInfo, channels: tuple[int, ...], block_samples: int = 1 << 16) -> None:

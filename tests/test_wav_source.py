@@ -1,0 +1,24 @@
+"""The WAV block source: the same float64 samples as libsndfile's own conversion, in order."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import soundfile as sf
+
+from sslviz.sources.wav import open_wav, read_blocks
+
+
+@pytest.mark.parametrize("subtype", ["PCM_16", "PCM_24", "PCM_32", "PCM_U8", "FLOAT", "DOUBLE"])
+def test_blocks_equal_libsndfile_float64(tmp_path: Path, subtype: str) -> None:
+    x = np.random.default_rng(4).uniform(-1.0, 1.0, (10_007, 3))
+    x[:3] = [[-1.0, 0.0, 1.0 - 2.0**-15]] * 3  # full scale, zero, largest positive
+    path = tmp_path / f"{subtype}.wav"
+    sf.write(path, x, 16000, subtype=subtype)
+    expected, _ = sf.read(str(path), dtype="float64", always_2d=True)
+    blocks = list(read_blocks(open_wav(path), 4096))
+    assert [b.shape for b in blocks] == [(4096, 3), (4096, 3), (1815, 3)]
+    assert all(b.dtype == np.float64 for b in blocks)
+    assert np.array_equal(np.concatenate(blocks), expected)
