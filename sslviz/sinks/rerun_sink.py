@@ -1131,23 +1131,24 @@ class RerunSink:
         if isinstance(source, str | os.PathLike):
             path = Path(source)
             if channel is None and path.suffix.lower() in (".wav", ".flac", ".ogg"):
-                asset = rr.AssetAudio(path=path)
-                self._send_audio(asset)
+                self._send_audio(rr.AssetAudio(path=path))
                 return
-            import soundfile as sf
+            from sslviz.sources.wav import open_wav, read_int16
 
-            data, rate = sf.read(str(path), dtype="int16", always_2d=True)
-            sample_rate_hz = rate
+            info = open_wav(path)
+            if channel is not None and not 0 <= channel < info.n_channels:
+                raise SslvizError(f"log_audio: channel {channel} of {info.n_channels} channels")
+            data, sample_rate_hz = read_int16(info, channel), info.sample_rate_hz
         else:
             if sample_rate_hz is None:
                 raise SslvizError("log_audio: samples need a sample_rate_hz")
             data = np.asarray(source)
             if data.ndim == 1:
                 data = data[:, None]
-        if channel is not None:
-            if not 0 <= channel < data.shape[1]:
-                raise SslvizError(f"log_audio: channel {channel} of {data.shape[1]} channels")
-            data = data[:, channel : channel + 1]
+            if channel is not None:
+                if not 0 <= channel < data.shape[1]:
+                    raise SslvizError(f"log_audio: channel {channel} of {data.shape[1]} channels")
+                data = data[:, channel : channel + 1]
         self._send_audio(
             rr.AssetAudio(
                 contents=wav_bytes(data, int(round(float(sample_rate_hz)))), media_type="audio/wav"

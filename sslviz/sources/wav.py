@@ -32,24 +32,30 @@ class WavInfo:
         return self.n_samples / self.sample_rate_hz
 
 
-def _declared_wav_samples(path: Path, block_align: int) -> tuple[int, int] | None:
-    """(declared, present) sample counts of a RIFF/WAVE data chunk, or None if not plain RIFF."""
+def _wav_data_chunk(path: Path) -> tuple[int, int] | None:
+    """(byte offset, declared byte size) of a RIFF/WAVE data chunk, or None if not plain RIFF
+    or its size is left unknown."""
     with path.open("rb") as f:
         header = f.read(12)
         if len(header) < 12 or header[:4] != b"RIFF" or header[8:12] != b"WAVE":
             return None
-        size = path.stat().st_size
         while True:
             chunk = f.read(8)
             if len(chunk) < 8:
                 return None
             chunk_id, chunk_size = chunk[:4], struct.unpack("<I", chunk[4:])[0]
             if chunk_id == b"data":
-                if chunk_size in UNKNOWN_DATA_SIZES:
-                    return None
-                present = (size - f.tell()) // block_align
-                return chunk_size // block_align, present
+                return None if chunk_size in UNKNOWN_DATA_SIZES else (f.tell(), chunk_size)
             f.seek(chunk_size + (chunk_size & 1), 1)
+
+
+def _declared_wav_samples(path: Path, block_align: int) -> tuple[int, int] | None:
+    """(declared, present) sample counts of a RIFF/WAVE data chunk, or None if not plain RIFF."""
+    chunk = _wav_data_chunk(path)
+    if chunk is None:
+        return None
+    offset, size = chunk
+    return size // block_align, (path.stat().st_size - offset) // block_align
 
 
 def open_wav(path: str | Path) -> WavInfo:
@@ -127,3 +133,21 @@ def check_content(info: WavInfo, channels: tuple[int, ...], block_samples: int =
         start += block.shape[0]
     if not any_signal:
         raise SslvizError(f"{info.path}: the mic channels are all zero (silent recording)")
+
+
+def read_int16(info: WavInfo, channel: int | None = None) -> np.ndarray:
+    """``(n_samples, 1)`` int16 samples of file channel ``channel``, or all ``(n, n_channels)``.
+
+    A 16-bit PCM WAV is mapped and the channel copied out, without decoding the others.
+    """
+    cols = slice(None) if channel is None else slice(channel, channel + 1)
+    if info.subtype == "PCM_16" and sf.info(str(info.path)).format == "WAV":
+        chunk = _wav_data_chunk(info.path)
+        if chunk is not None:
+            shape = (info.n_samples, info.n_channels)
+            data = np.memmap(info.path, dtype="<i2", mode="r", offset=chunk[0], shape=shape)
+            out = np.array(data[:, cols], dtype=np.int16)
+            del data  # unmapped now, not at garbage collection
+            return out
+    data, _ = sf.read(str(info.path), dtype="int16", always_2d=True)
+    return np.ascontiguousarray(data[:, cols])
