@@ -45,10 +45,12 @@ def room_audio(positions_m: np.ndarray, seconds: float) -> np.ndarray:
     return sim.audio / np.abs(sim.audio).max() * 0.5
 
 
-def timed(fn, repeat: int = 1) -> tuple[float, float]:  # noqa: ANN001
-    """Best (CPU s, wall s) of ``repeat`` runs of ``fn()``."""
+def timed(fn, repeat: int = 1, setup=None) -> tuple[float, float]:  # noqa: ANN001
+    """Best (CPU s, wall s) of ``repeat`` runs of ``fn()``, each after an untimed ``setup()``."""
     best_cpu = best_wall = float("inf")
     for _ in range(repeat):
+        if setup is not None:
+            setup()
         c0, w0 = time.process_time(), time.perf_counter()
         fn()
         best_cpu = min(best_cpu, time.process_time() - c0)
@@ -152,7 +154,11 @@ def main() -> int:
             os.sched_setaffinity(0, all_cores)
         import sslviz.sinks.rerun_sink  # noqa: F401 - rerun's import (~0.5 s) is not replay work
 
-        cpu, wall = timed(lambda: full_replay(wav, rrd), args.repeat)
+        # Each run writes a new file, as a first save does: truncating the last run's 20 MB
+        # .rrd costs the kernel ~10 ms more on this VM.
+        cpu, wall = timed(
+            lambda: full_replay(wav, rrd), args.repeat, lambda: rrd.unlink(missing_ok=True)
+        )
         size_mb = rrd.stat().st_size / 1e6
         add("sslviz replay --save (every stage to .rrd), 3 mics", seconds, cpu, wall,
             f"all cores; .rrd {size_mb:.1f} MB for {seconds:.0f} s")  # fmt: skip
@@ -160,7 +166,9 @@ def main() -> int:
         # the final heatmap) spread over 10 min, as on a long session.
         long_wav = Path(tmp) / "bench-long.wav"
         sf.write(long_wav, np.tile(tri, (10, 1)), FS, subtype="PCM_16")
-        cpu, wall = timed(lambda: full_replay(long_wav, rrd), 1)
+        cpu, wall = timed(
+            lambda: full_replay(long_wav, rrd), 1, lambda: rrd.unlink(missing_ok=True)
+        )
         size_mb = rrd.stat().st_size / 1e6
         add(f"the same on {10 * seconds / 60:.3g} min (the {seconds:g} s ten times over)",
             10 * seconds, cpu, wall,
