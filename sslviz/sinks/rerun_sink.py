@@ -905,16 +905,20 @@ class RerunSink:
         rec, paths = self.rec, self.paths
         r0, r1 = self._polar_radii()
         grid = np.deg2rad(np.asarray(batch.azimuth_grid_deg, dtype=np.float64))
-        unit = np.stack([np.cos(grid), np.sin(grid)], axis=1).astype(np.float32)  # (A, 2)
+        unit = (np.cos(grid) + 1j * np.sin(grid)).astype(np.complex64)  # (A,) x + iy
         like = np.asarray(batch.localization_likelihood, dtype=np.float32)
-        # fmax/fmin map NaN to the bound: NaN -> 0.
-        radius = np.fmin(np.fmax(like, 0.0), 1.0) * np.float32(r1 - r0) + np.float32(r0)
+        # fmax/fmin map NaN to the bound: NaN -> 0. In place: fresh temporaries page-fault.
+        radius = np.fmax(like, 0.0)
+        np.fmin(radius, 1.0, out=radius)
+        radius *= np.float32(r1 - r0)
+        radius += np.float32(r0)
         n, a = radius.shape
         pts = np.empty((n, a + 1, 2), dtype=np.float32)  # closed curve: first point repeated
-        # x and y apart: a broadcast over a trailing axis of 2 runs numpy's slowest inner loop.
-        np.multiply(radius, unit[:, 0], out=pts[:, :a, 0])
-        np.multiply(radius, unit[:, 1], out=pts[:, :a, 1])
-        pts[:, a] = pts[:, 0]
+        # (x, y) pairs written as complex64 in one pass: a broadcast over a trailing axis of 2
+        # runs numpy's slowest inner loop, and x and y apart are two strided passes.
+        xy = pts.view(np.complex64)[:, :, 0]
+        np.multiply(radius, unit, out=xy[:, :a])
+        xy[:, a] = xy[:, 0]
         top = paths.polar_top
         rec.send_columns(f"{top}/likelihood", times, [_strips_column(pts)])
 
