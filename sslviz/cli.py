@@ -30,7 +30,7 @@ from sslviz.result import FrameBatch
 
 RERUN_FLAGS = ("save", "connect", "url", "serve", "headless", "stdout")
 REPLAY_BLOCK_S = 2.0
-REPLAY_BUFFER_FRAMES = 1000
+REPLAY_BUFFER_FRAMES = 3000
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -377,7 +377,9 @@ def _rerun_pipelines(
         source_path=str(info.path),
         truth_fn=truth_fn,
         stage_variants=variants,
-        # Replay sends ~16 s of frames per call: columnar logging costs per call, not per row.
+        # Replay sends ~48 s of frames per call: each send_columns costs ~0.1 ms whatever its
+        # length, ~6 ms a flush (1000 -> 3000 frames: 10 min replayed 266x -> 297x). The
+        # pending curves, float32, take ~10 MB.
         buffer_frames=REPLAY_BUFFER_FRAMES,
     )
     main_sink.log_audio(info.path, channel=geometry.channels[0])

@@ -213,7 +213,7 @@ def _pair_state(reason: str, blamed: bool) -> str:
 def _as_logged(batch: FrameBatch) -> FrameBatch:
     """``batch`` as the sink keeps it while buffering: the curves it logs already float32 (as
     they are logged), the likelihood (never logged) and the tracker posterior (kept as its
-    heatmap on arrival) emptied, so holding and joining ~16 s of frames copies a third of the
+    heatmap on arrival) emptied, so holding and joining ~48 s of frames copies a third of the
     bytes."""
     n = len(batch)
     return dataclasses.replace(
@@ -1236,9 +1236,13 @@ def _heat_pixels(image: np.ndarray) -> rr.DepthImage:
 def _to_u8(values: np.ndarray) -> np.ndarray:
     """``(F, P, D)`` non-negative values -> uint8, each (frame, P) row scaled to its peak."""
     peak = values.max(axis=2, keepdims=True)
-    norm = values / np.where(peak > 0, peak, 1.0)
-    # fmax/fmin also send NaN to 0 (a NaN pixel is drawn as "no probability").
-    return np.rint(np.fmin(np.fmax(norm * 255.0, 0.0), 255.0)).astype(np.uint8)
+    norm = values / np.where(peak > 0, peak, 1.0).astype(values.dtype, copy=False)
+    # fmax/fmin also send NaN to 0 (a NaN pixel is drawn as "no probability"). In place:
+    # fresh temporaries page-fault.
+    norm *= 255.0
+    np.fmax(norm, 0.0, out=norm)
+    np.fmin(norm, 255.0, out=norm)
+    return np.rint(norm, out=norm).astype(np.uint8)
 
 
 class _HeatStore:
