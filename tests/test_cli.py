@@ -257,3 +257,22 @@ def test_presets_command_lists_every_preset(capsys) -> None:
     assert code == 0
     for name in ("triangle-20cm", "respeaker-usb-v2", "respeaker-6mic", "minidsp-uma8"):
         assert name in out
+
+
+def test_keep_freed_memory_reuses_freed_arrays() -> None:
+    import resource
+
+    from sslviz.cli import keep_freed_memory
+
+    if not keep_freed_memory():
+        pytest.skip("no glibc mallopt on this platform")
+
+    def faults_for_a_fresh_array() -> int:
+        before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+        a = np.ones(3 << 17)  # 3 MB: 768 pages if the kernel has to hand them out again
+        after = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+        del a
+        return after - before
+
+    faults_for_a_fresh_array()  # the heap grows once
+    assert faults_for_a_fresh_array() < 100
