@@ -3,22 +3,25 @@
 The engine and SRP rows run on one core (CPU affinity and single-threaded BLAS), on 60 s of
 simulated speech in a room (the default triangle, or a 4-mic array), and print multiples of
 real time side by side: CPU time of this process (``time.process_time``, which other load on
-the machine inflates less than wall time) and wall time. The last row, the whole
-``sslviz replay --save`` command, runs on all cores (Rerun encodes the .rrd on threads of its
-own); its wall time is the figure that counts.
+the machine inflates less than wall time) and wall time. The last rows, the whole
+``sslviz replay --save`` command, run on all cores (Rerun encodes the .rrd on threads of its
+own), each in a fresh process as a user runs it; its wall time is the figure that counts.
 
-    python benchmarks/bench_speed.py [--seconds 60] [--srp-seconds 10]
+    python benchmarks/bench_speed.py [--seconds 60] [--srp-seconds 10] [--repeat 3] [--replay-only]
 """
 
 from __future__ import annotations
 
 import os
 
-# One core, one thread: set before numpy loads its BLAS.
-for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-    os.environ.setdefault(_var, "1")
+# One core, one thread: set before numpy loads its BLAS (and not passed on to the replays).
+_SET_HERE = [v for v in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+             if v not in os.environ]  # fmt: skip
+for _var in _SET_HERE:
+    os.environ[_var] = "1"
 
 import argparse  # noqa: E402
+import subprocess  # noqa: E402
 import sys  # noqa: E402
 import tempfile  # noqa: E402
 import time  # noqa: E402
@@ -45,12 +48,10 @@ def room_audio(positions_m: np.ndarray, seconds: float) -> np.ndarray:
     return sim.audio / np.abs(sim.audio).max() * 0.5
 
 
-def timed(fn, repeat: int = 1, setup=None) -> tuple[float, float]:  # noqa: ANN001
-    """Best (CPU s, wall s) of ``repeat`` runs of ``fn()``, each after an untimed ``setup()``."""
+def timed(fn, repeat: int = 1) -> tuple[float, float]:  # noqa: ANN001
+    """Best (CPU s, wall s) of ``repeat`` runs of ``fn()``."""
     best_cpu = best_wall = float("inf")
     for _ in range(repeat):
-        if setup is not None:
-            setup()
         c0, w0 = time.process_time(), time.perf_counter()
         fn()
         best_cpu = min(best_cpu, time.process_time() - c0)
@@ -99,37 +100,45 @@ def srp_batched(positions_m: np.ndarray, audio: np.ndarray) -> None:
         np.argmax(power, axis=1)
 
 
-def full_replay(wav: Path, rrd: Path) -> None:
-    from sslviz.cli import main
+# One replay in a fresh interpreter, as a user runs the command: its first-run costs (the heap
+# growing, FFT plans, Rerun's threads starting) are counted. The imports (~0.6 s: rerun,
+# scipy) are not; they are the same for any length of recording.
+_REPLAY_SNIPPET = """
+import sys, time
+import sslviz.sinks.rerun_sink
+from sslviz.cli import main
+c0, w0 = time.process_time(), time.perf_counter()
+code = main(["replay", sys.argv[1], "--save", sys.argv[2], "--quiet"])
+print(time.process_time() - c0, time.perf_counter() - w0, code)
+"""
 
-    code = main(["replay", str(wav), "--save", str(rrd), "--quiet"])
-    if code:
-        raise SystemExit(f"replay failed with {code}")
+
+def fresh_replay(wav: Path, rrd: Path, repeat: int) -> tuple[float, float]:
+    """Best (CPU s, wall s) of ``repeat`` replays of ``wav`` to a new ``rrd``, each in a fresh
+    process. CPU time counts Rerun's encoder threads too."""
+    best_cpu = best_wall = float("inf")
+    for _ in range(repeat):
+        rrd.unlink(missing_ok=True)  # a first save: truncating an old file costs ~10 ms more
+        out = subprocess.run(
+            [sys.executable, "-c", _REPLAY_SNIPPET, str(wav), str(rrd)],
+            capture_output=True,
+            text=True,
+            check=True,
+            env={k: v for k, v in os.environ.items() if k not in _SET_HERE},
+        )
+        cpu, wall, code = out.stdout.split()[-3:]
+        if code != "0":
+            raise SystemExit(f"replay failed with {code}: {out.stderr.strip()}")
+        best_cpu, best_wall = min(best_cpu, float(cpu)), min(best_wall, float(wall))
+    return best_cpu, best_wall
 
 
-def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seconds", type=float, default=60.0)
-    parser.add_argument("--srp-seconds", type=float, default=10.0)
-    parser.add_argument("--repeat", type=int, default=3)
-    args = parser.parse_args()
-    all_cores = os.sched_getaffinity(0) if hasattr(os, "sched_setaffinity") else None
-    if all_cores:
-        os.sched_setaffinity(0, {sorted(all_cores)[0]})
-
-    rows: list[tuple[str, float, float, str]] = []
-
-    def add(name: str, audio_s: float, cpu_s: float, wall_s: float, note: str = "") -> None:
-        rows.append((name, audio_s / cpu_s, audio_s / wall_s, note))
-        print(f"  {name}: {audio_s / cpu_s:.0f}x (CPU), {audio_s / wall_s:.0f}x (wall)", flush=True)
-
-    print(f"simulating {args.seconds:g} s of speech in a room ...", flush=True)
-    tri = room_audio(TRIANGLE_M, args.seconds)
+def engine_rows(args: argparse.Namespace, tri: np.ndarray, add) -> None:  # noqa: ANN001
+    """The one-core rows: the engine in both modes (3 and 4 mics) and SRP-PHAT."""
     square = load_array("square-4mic-10cm")
     quad = room_audio(square.positions_m, args.seconds)
     triangle = ArrayGeometry(TRIANGLE_M, name="triangle-20cm")
     seconds = tri.shape[0] / FS
-
     for mode in ("paper", "best"):
         config = EngineConfig.for_mode(mode)
         cpu, wall = timed(lambda c=config: engine_only(triangle, c, tri), args.repeat)
@@ -144,6 +153,30 @@ def main() -> int:
     cpu, wall = timed(lambda: srp_batched(TRIANGLE_M, tri), args.repeat)
     add("SRP-PHAT (pyroomacoustics steering), batched, 3 mics", seconds, cpu, wall)
 
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seconds", type=float, default=60.0)
+    parser.add_argument("--srp-seconds", type=float, default=10.0)
+    parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--replay-only", action="store_true", help="only the replay rows")
+    args = parser.parse_args()
+    all_cores = os.sched_getaffinity(0) if hasattr(os, "sched_setaffinity") else None
+    if all_cores:
+        os.sched_setaffinity(0, {sorted(all_cores)[0]})
+
+    rows: list[tuple[str, float, float, str]] = []
+
+    def add(name: str, audio_s: float, cpu_s: float, wall_s: float, note: str = "") -> None:
+        rows.append((name, audio_s / cpu_s, audio_s / wall_s, note))
+        print(f"  {name}: {audio_s / cpu_s:.0f}x (CPU), {audio_s / wall_s:.0f}x (wall)", flush=True)
+
+    print(f"simulating {args.seconds:g} s of speech in a room ...", flush=True)
+    tri = room_audio(TRIANGLE_M, args.seconds)
+    seconds = tri.shape[0] / FS
+    if not args.replay_only:
+        engine_rows(args, tri, add)
+
     with tempfile.TemporaryDirectory() as tmp:
         wav = Path(tmp) / "bench.wav"
         sf.write(wav, tri, FS, subtype="PCM_16")
@@ -152,27 +185,19 @@ def main() -> int:
         # on threads of its own. CPU time then counts those threads too; wall time is the figure.
         if all_cores:
             os.sched_setaffinity(0, all_cores)
-        import sslviz.sinks.rerun_sink  # noqa: F401 - rerun's import (~0.5 s) is not replay work
-
-        # Each run writes a new file, as a first save does: truncating the last run's 20 MB
-        # .rrd costs the kernel ~10 ms more on this VM.
-        cpu, wall = timed(
-            lambda: full_replay(wav, rrd), args.repeat, lambda: rrd.unlink(missing_ok=True)
-        )
+        cpu, wall = fresh_replay(wav, rrd, args.repeat)
         size_mb = rrd.stat().st_size / 1e6
         add("sslviz replay --save (every stage to .rrd), 3 mics", seconds, cpu, wall,
-            f"all cores; .rrd {size_mb:.1f} MB for {seconds:.0f} s")  # fmt: skip
+            f"fresh process, all cores; .rrd {size_mb:.1f} MB for {seconds:.0f} s")  # fmt: skip
         # The same audio 10 times over: the fixed costs (opening the .rrd, the static entities,
         # the final heatmap) spread over 10 min, as on a long session.
         long_wav = Path(tmp) / "bench-long.wav"
         sf.write(long_wav, np.tile(tri, (10, 1)), FS, subtype="PCM_16")
-        cpu, wall = timed(
-            lambda: full_replay(long_wav, rrd), 1, lambda: rrd.unlink(missing_ok=True)
-        )
+        cpu, wall = fresh_replay(long_wav, rrd, 1)
         size_mb = rrd.stat().st_size / 1e6
         add(f"the same on {10 * seconds / 60:.3g} min (the {seconds:g} s ten times over)",
             10 * seconds, cpu, wall,
-            f"all cores; .rrd {size_mb:.0f} MB")  # fmt: skip
+            f"fresh process, all cores; .rrd {size_mb:.0f} MB")  # fmt: skip
 
     print()
     print(f"| {seconds:.0f} s of audio | x real time (CPU) | x real time (wall) | |")
