@@ -6,7 +6,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.fft
-import scipy.signal
 
 from sslviz.config import EngineConfig
 
@@ -538,12 +537,20 @@ class SubwindowCorrelator:
             return np.zeros(power.shape, dtype=np.float32)  # an empty band: nothing to weigh
         a = self.onset_decay
         prev = np.zeros(power.shape[1]) if self._recent is None else self._recent
-        # smoothed[f] = a * smoothed[f - 1] + (1 - a) * power[f], as a first-order IIR filter whose
-        # state carries over between calls (same arithmetic whatever the split).
-        smoothed, _ = scipy.signal.lfilter([1.0 - a], [1.0, -a], power, axis=0, zi=a * prev[None])
-        recent = np.concatenate([prev[None], smoothed[:-1]])  # the power before each frame
-        if power.shape[0]:
-            self._recent = smoothed[-1]
+        # smoothed[f] = a * smoothed[f - 1] + (1 - a) * power[f], its state carried over between
+        # calls (the same arithmetic whatever the split); recent[f] is smoothed[f - 1], the
+        # power before frame f. A loop over frames, each a vector over bins: the same products
+        # and sums as scipy.signal.lfilter([1 - a], [1, -a], ...), without importing
+        # scipy.signal (half a second at every start).
+        fresh = power * (1.0 - a)
+        n = power.shape[0]
+        recent = np.empty_like(power)
+        if n:
+            recent[0] = prev
+            for f in range(1, n):
+                np.multiply(recent[f - 1], a, out=recent[f])
+                recent[f] += fresh[f - 1]
+            self._recent = recent[n - 1] * a + fresh[n - 1]
         # A bin with no power now has no onset (weight 0, never 0/0).
         # 1 - alpha * recent / max(power, 1e-30), in that order, in place.
         recent *= self.onset_alpha

@@ -28,7 +28,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.signal import firwin
 
 # Chunk sizing: about this many window elements (channels x outputs x taps) per chunk, and at
 # most this many outputs unless one period of `up` outputs is longer. Only speed depends on
@@ -80,6 +79,8 @@ class StreamingResampler:
         up, down, n_ch = self._up, self._down, self._n_channels
         # Same filter as scipy.signal.resample_poly: firwin low-pass at the lower Nyquist,
         # 2 * 10 * max_rate + 1 taps, gain `up` to make up for the zeros upsampling inserts.
+        from scipy.signal import firwin  # here: scipy.signal takes half a second to import
+
         max_rate = max(up, down)
         half_len = 10 * max_rate
         h = firwin(2 * half_len + 1, 1.0 / max_rate, window=("kaiser", 5.0)) * up

@@ -69,6 +69,8 @@ def test_replay_needs_neither_portaudio_nor_rerun_for_csv(tmp_path: Path) -> Non
         f"{str(tmp_path / 'r.csv')!r}, '--quiet'])\n"
         "assert code == 0, code\n"
         "assert 'sounddevice' not in sys.modules, 'replay imported sounddevice'\n"
+        # No resampling at 16 kHz: scipy.signal (half a second to import) stays unloaded.
+        "assert 'scipy.signal' not in sys.modules, 'replay imported scipy.signal'\n"
     )
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert result.returncode == 0, result.stderr
