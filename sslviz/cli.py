@@ -100,7 +100,7 @@ def _add_engine_args(parser: argparse.ArgumentParser) -> None:
 
 
 def _add_rerun_args(parser: argparse.ArgumentParser) -> None:
-    from sslviz.sinks.rerun_sink import add_rerun_args
+    from sslviz.sinks.rerun_args import add_rerun_args
 
     group = parser.add_argument_group("Rerun (as Rerun's own tools)")
     add_rerun_args(group)  # type: ignore[arg-type]
@@ -153,7 +153,7 @@ def view(rrd: Path) -> int:
     """Open ``rrd`` in the native viewer that ships with rerun-sdk (as ``rerun out.rrd`` does)."""
     import subprocess
 
-    from sslviz.sinks.rerun_sink import has_display
+    from sslviz.sinks.rerun_args import has_display
 
     if not rrd.is_file():
         raise SslvizError(f"{rrd}: no such file")

@@ -69,6 +69,8 @@ def test_replay_needs_neither_portaudio_nor_rerun_for_csv(tmp_path: Path) -> Non
         f"{str(tmp_path / 'r.csv')!r}, '--quiet'])\n"
         "assert code == 0, code\n"
         "assert 'sounddevice' not in sys.modules, 'replay imported sounddevice'\n"
+        # Nothing goes to Rerun: its flags are parsed without importing it (~0.4 s).
+        "assert 'rerun' not in sys.modules, 'replay --csv imported rerun'\n"
         # No resampling at 16 kHz: scipy.signal (half a second to import) stays unloaded.
         "assert 'scipy.signal' not in sys.modules, 'replay imported scipy.signal'\n"
     )

@@ -581,3 +581,19 @@ def _slice(batch: FrameBatch, a: int, b: int) -> FrameBatch:
             for f in dataclasses.fields(FrameBatch)
         }
     )
+
+
+def test_rerun_flags_are_rerun_s_own() -> None:
+    """sslviz declares Rerun's flags itself (no rerun import to parse a command line): the
+    same options, destinations, defaults, types and help as ``rr.script_add_args``."""
+    from sslviz.sinks.rerun_args import add_rerun_args as declared_here
+
+    def flags(add: Callable[[argparse.ArgumentParser], None]) -> list[tuple]:
+        parser = argparse.ArgumentParser(add_help=False)
+        add(parser)
+        return [
+            (a.option_strings, a.dest, a.default, a.type, a.nargs, a.const, a.help, type(a))
+            for a in parser._actions
+        ]
+
+    assert flags(declared_here) == flags(rr.script_add_args)

@@ -39,7 +39,6 @@ import argparse
 import dataclasses
 import io
 import os
-import sys
 import uuid
 import wave
 from collections.abc import Callable, Sequence
@@ -65,6 +64,7 @@ from sslviz.sinks.blueprint import (
     heatmap_aspect,
     variant_color,
 )
+from sslviz.sinks.rerun_args import add_rerun_args, has_display
 
 __all__ = [
     "AUDIO_TIMELINE",
@@ -1329,18 +1329,6 @@ def make_recording(
     if recording_name and enabled:
         rec.send_recording_name(recording_name)
     return rec
-
-
-def has_display() -> bool:
-    """True when a native viewer window can open ($DISPLAY/$WAYLAND_DISPLAY, or macOS/Windows)."""
-    if sys.platform in ("darwin", "win32"):
-        return True
-    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
-
-
-def add_rerun_args(parser: argparse.ArgumentParser) -> None:
-    """Rerun's own flags: ``--save --connect --url --serve --headless --stdout``."""
-    rr.script_add_args(parser)
 
 
 def recording_from_args(

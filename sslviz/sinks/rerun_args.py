@@ -1,0 +1,43 @@
+"""Rerun's standard command-line flags, declared without importing rerun.
+
+Importing rerun takes ~0.4 s; ``sslviz replay --csv``, ``presets`` and ``devices`` never log to
+Rerun, so parsing their command line must not pay for it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+
+
+def add_rerun_args(parser: argparse.ArgumentParser | argparse._ArgumentGroup) -> None:
+    """``--headless --connect --serve --url --save --stdout``, exactly as Rerun's own
+    ``rr.script_add_args`` declares them (a test compares the two)."""
+    parser.add_argument("--headless", action="store_true", help="Don't show GUI")
+    parser.add_argument(
+        "--connect", dest="connect", action="store_true", help="Connect to an external viewer"
+    )
+    parser.add_argument(
+        "--serve",
+        dest="serve",
+        action="store_true",
+        help="Host a GRPC & web server and open a web viewer connecting to it.",
+    )
+    parser.add_argument("--url", type=str, default=None, help="Connect to this Rerun URL")
+    parser.add_argument(
+        "--save", type=str, default=None, help="Save data to a .rrd file at this path"
+    )
+    parser.add_argument(
+        "--stdout",
+        dest="stdout",
+        action="store_true",
+        help="Log data to standard output, to be piped into a Rerun Viewer",
+    )
+
+
+def has_display() -> bool:
+    """True when a native viewer window can open ($DISPLAY/$WAYLAND_DISPLAY, or macOS/Windows)."""
+    if sys.platform in ("darwin", "win32"):
+        return True
+    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
