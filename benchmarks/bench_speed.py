@@ -7,7 +7,7 @@ the machine inflates less than wall time) and wall time. The last rows, the whol
 ``sslviz replay --save`` command, run on all cores (Rerun encodes the .rrd on threads of its
 own), each in a fresh process as a user runs it; its wall time is the figure that counts.
 
-    python benchmarks/bench_speed.py [--seconds 60] [--srp-seconds 10] [--repeat 3] [--replay-only]
+    python benchmarks/bench_speed.py [--seconds 60] [--srp-seconds 10] [--repeat 5] [--replay-only]
 """
 
 from __future__ import annotations
@@ -158,7 +158,7 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=60.0)
     parser.add_argument("--srp-seconds", type=float, default=10.0)
-    parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--repeat", type=int, default=5, help="best of this many runs")
     parser.add_argument("--replay-only", action="store_true", help="only the replay rows")
     args = parser.parse_args()
     all_cores = os.sched_getaffinity(0) if hasattr(os, "sched_setaffinity") else None
