@@ -26,6 +26,7 @@ class WavInfo:
     n_channels: int
     n_samples: int
     subtype: str
+    format: str  # libsndfile's container name: WAV, FLAC, W64, RF64, ...
 
     @property
     def duration_s(self) -> float:
@@ -79,7 +80,9 @@ def open_wav(path: str | Path) -> WavInfo:
                 f"{path}: truncated WAV: the header declares {counts[0]} samples per channel "
                 f"but the file holds {counts[1]}"
             )
-    return WavInfo(path, int(info.samplerate), int(info.channels), int(info.frames), info.subtype)
+    return WavInfo(
+        path, int(info.samplerate), int(info.channels), int(info.frames), info.subtype, info.format
+    )
 
 
 def _bytes_per_sample(subtype: str) -> int:
@@ -141,7 +144,7 @@ def read_int16(info: WavInfo, channel: int | None = None) -> np.ndarray:
     A 16-bit PCM WAV is mapped and the channel copied out, without decoding the others.
     """
     cols = slice(None) if channel is None else slice(channel, channel + 1)
-    if info.subtype == "PCM_16" and sf.info(str(info.path)).format == "WAV":
+    if info.subtype == "PCM_16" and info.format == "WAV":
         chunk = _wav_data_chunk(info.path)
         if chunk is not None:
             shape = (info.n_samples, info.n_channels)
