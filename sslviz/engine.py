@@ -19,7 +19,8 @@ from sslviz.tracker import AzimuthTracker
 
 # Frames per chunk: enough of them that numpy's per-call overhead is spread thin, few enough
 # that a chunk's (frames, pairs, sub-windows, lags) arrays stay small (fresh large arrays cost
-# page faults). Measured: 128 frames for best mode's 3 x 49 states, 64 for paper mode's 3 x 4 x 25.
+# page faults). Measured best near 128 frames for best mode's 3 x 49 states and 64 for paper
+# mode's 3 x 4 x 25; this budget gives 136 and 66.
 CHUNK_STATES = 20000
 MIN_CHUNK_FRAMES, MAX_CHUNK_FRAMES = 32, 256
 
