@@ -44,9 +44,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from scenarios import DEFAULT_CACHE, Room, Scenario, cache_key, frame_truth, load, scenarios
 
-from sslviz.config import EngineConfig
-from sslviz.engine import Engine
-from sslviz.localization import angular_error_deg, wrap_deg
+from sslviz.engine.config import EngineConfig
+from sslviz.engine.engine import Engine
+from sslviz.engine.localization import angular_error_deg, wrap_deg
 
 TOLERANCE_DEG = 15.0
 GROUPS = ("1m", "2m", "3m", "diffuse", "4mic", "respeaker", "moving")

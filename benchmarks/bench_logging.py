@@ -13,10 +13,10 @@ import time
 
 import numpy as np
 
-from sslviz import result as res
-from sslviz.config import EngineConfig
-from sslviz.geometry import ArrayGeometry
-from sslviz.result import FrameBatch
+from sslviz.engine import result as res
+from sslviz.engine.config import EngineConfig
+from sslviz.engine.geometry import ArrayGeometry
+from sslviz.engine.result import FrameBatch
 from sslviz.sinks.rerun_sink import RerunSink, default_blueprint, make_recording
 
 

@@ -30,11 +30,11 @@ from pathlib import Path  # noqa: E402
 import numpy as np  # noqa: E402
 import soundfile as sf  # noqa: E402
 
-from sslviz.arrayfile import load_array  # noqa: E402
+from sslviz.files.arrayfile import load_array  # noqa: E402
 from sslviz.cli import REPLAY_BLOCK_S  # noqa: E402
-from sslviz.config import EngineConfig  # noqa: E402
-from sslviz.engine import Engine  # noqa: E402
-from sslviz.geometry import ArrayGeometry  # noqa: E402
+from sslviz.engine.config import EngineConfig  # noqa: E402
+from sslviz.engine.engine import Engine  # noqa: E402
+from sslviz.engine.geometry import ArrayGeometry  # noqa: E402
 from sslviz.simulate import simulate, speech_phrases  # noqa: E402
 
 FS = 16000

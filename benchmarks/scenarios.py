@@ -22,8 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
-from sslviz.arrayfile import load_array
-from sslviz.geometry import ArrayGeometry
+from sslviz.files.arrayfile import load_array
+from sslviz.engine.geometry import ArrayGeometry
 
 FS = 16000
 TRIANGLE_M = ((0.11547, 0.0, 0.0), (-0.05774, 0.1, 0.0), (-0.05774, -0.1, 0.0))

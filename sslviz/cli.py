@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from sslviz import __version__
-from sslviz.arrayfile import (
+from sslviz.files.arrayfile import (
     DEFAULT_PRESET,
     RecordingMeta,
     list_presets,
@@ -21,13 +21,13 @@ from sslviz.arrayfile import (
     load_sidecar,
     read_toml,
 )
-from sslviz.config import MODES, STAGES, EngineConfig
+from sslviz.engine.config import MODES, STAGES, EngineConfig
 from sslviz.errors import SslvizError
-from sslviz.evaluation import score
-from sslviz.geometry import ArrayGeometry
+from sslviz.analysis.evaluation import score
+from sslviz.engine.geometry import ArrayGeometry
 from sslviz.pipeline import Pipeline, Sink
-from sslviz.progress import Progress
-from sslviz.result import FrameBatch
+from sslviz.app.progress import Progress
+from sslviz.engine.result import FrameBatch
 
 RERUN_FLAGS = ("save", "connect", "url", "serve", "headless", "stdout")
 REPLAY_BLOCK_S = 2.0
@@ -116,7 +116,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             if args.command == "replay":
                 return replay(args)
             if args.command == "live":
-                from sslviz.live import run_live
+                from sslviz.app.live import run_live
 
                 return run_live(args)
             if args.command == "devices":

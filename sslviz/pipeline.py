@@ -7,11 +7,11 @@ from typing import Protocol
 
 import numpy as np
 
-from sslviz.config import EngineConfig
-from sslviz.engine import Engine
-from sslviz.geometry import ArrayGeometry
-from sslviz.resample import StreamingResampler
-from sslviz.result import FrameBatch
+from sslviz.engine.config import EngineConfig
+from sslviz.engine.engine import Engine
+from sslviz.engine.geometry import ArrayGeometry
+from sslviz.engine.resample import StreamingResampler
+from sslviz.engine.result import FrameBatch
 
 
 class Sink(Protocol):

@@ -1,7 +1,7 @@
 """Simulated rooms for tests, benchmarks and the demo recordings.
 
 Speech comes from the ``espeak-ng`` command line; rooms come from pyroomacoustics (an optional
-``[test]`` extra, imported lazily). Conventions are those of :mod:`sslviz.geometry`: mic
+``[test]`` extra, imported lazily). Conventions are those of :mod:`sslviz.engine.geometry`: mic
 positions ``(n_mics, 3)`` metres, x forward, y left, z up, azimuth 0 deg = +x, counter-clockwise
 positive; audio is ``(n_samples, n_channels)``.
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from sslviz.geometry import ArrayGeometry
+from sslviz.engine.geometry import ArrayGeometry
 
 TRIANGLE_M = np.array([[0.11547, 0.0, 0.0], [-0.05774, 0.1, 0.0], [-0.05774, -0.1, 0.0]])
 SQUARE_M = np.array(

@@ -10,10 +10,7 @@ from pathlib import Path
 import pytest
 
 PACKAGE = Path(__file__).resolve().parents[1] / "sslviz"
-ENGINE = [
-    *("geometry", "framing", "activity", "correlation", "bayes", "consistency"),
-    *("localization", "engine", "result", "config", "errors", "resample", "tracker"),
-]
+ENGINE = sorted(p.stem for p in (PACKAGE / "engine").glob("*.py") if p.stem != "__init__")
 
 
 def imported_modules(path: Path) -> set[str]:
@@ -45,7 +42,7 @@ def test_only_the_device_source_imports_sounddevice() -> None:
 
 @pytest.mark.parametrize("name", ENGINE)
 def test_engine_modules_do_no_io(name: str) -> None:
-    path = PACKAGE / f"{name}.py"
+    path = PACKAGE / "engine" / f"{name}.py"
     if not path.exists():
         pytest.skip(f"{name}.py not in this tree")
     allowed = {"numpy", "scipy", "scipy.fft", "scipy.signal", "scipy.sparse", "__future__",
@@ -53,7 +50,7 @@ def test_engine_modules_do_no_io(name: str) -> None:
                "functools", "enum",
                # scipy.fft's own transforms, called without its dispatch layer (tracker.py)
                "scipy.fft._pocketfft.pypocketfft"}  # fmt: skip
-    engine_imports = {f"sslviz.{m}" for m in ENGINE} | {"sslviz"}
+    engine_imports = {f"sslviz.engine.{m}" for m in ENGINE} | {"sslviz.engine", "sslviz.errors"}
     bad = {m for m in imported_modules(path) if m not in allowed and m not in engine_imports}
     assert not bad, f"{name}.py imports {bad}"
 

@@ -1,4 +1,4 @@
-"""Array files, sidecars, presets and ground truth (sslviz.arrayfile)."""
+"""Array files, sidecars, presets and ground truth (sslviz.files.arrayfile)."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from sslviz.arrayfile import (
+from sslviz.files.arrayfile import (
     DEFAULT_PRESET,
     PRESETS_DIR,
     RecordingMeta,
@@ -21,9 +21,9 @@ from sslviz.arrayfile import (
     read_toml,
     write_sidecar,
 )
-from sslviz.config import EngineConfig
+from sslviz.engine.config import EngineConfig
 from sslviz.errors import SslvizError
-from sslviz.geometry import ArrayGeometry
+from sslviz.engine.geometry import ArrayGeometry
 
 CONVENTION = (
     "# one row per microphone, metres; x forward, y left, z up; "

@@ -6,12 +6,12 @@ import numpy as np
 import pytest
 from conftest import delayed_noise
 
-from sslviz.activity import WARMUP_MARGIN_DB, ActivityGate
-from sslviz.config import EngineConfig
-from sslviz.correlation import SubwindowCorrelator, lag_states
-from sslviz.framing import Framer
-from sslviz.localization import angular_error_deg, wrap_deg
-from sslviz.tracker import AzimuthTracker, speed_transition
+from sslviz.engine.activity import WARMUP_MARGIN_DB, ActivityGate
+from sslviz.engine.config import EngineConfig
+from sslviz.engine.correlation import SubwindowCorrelator, lag_states
+from sslviz.engine.framing import Framer
+from sslviz.engine.localization import angular_error_deg, wrap_deg
+from sslviz.engine.tracker import AzimuthTracker, speed_transition
 
 
 @pytest.mark.parametrize("onset", [0.0, 0.7])
@@ -189,7 +189,7 @@ def test_speed_drift_follows_a_speed_between_the_grid_speeds() -> None:
 def test_frames_whose_raw_peaks_do_not_close_count_less(triangle) -> None:
     from conftest import far_field_arrivals
 
-    from sslviz.engine import Engine
+    from sslviz.engine.engine import Engine
 
     x = delayed_noise(far_field_arrivals(triangle, 30.0) + 30, 16000, seed=21).copy()
     x[3000:12000, 2] = np.random.default_rng(22).standard_normal(9000) * 0.1  # mic 2 unrelated

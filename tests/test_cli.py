@@ -11,7 +11,7 @@ import soundfile as sf
 from conftest import TRIANGLE_M, delayed_noise, far_field_arrivals
 
 from sslviz.cli import main
-from sslviz.geometry import ArrayGeometry
+from sslviz.engine.geometry import ArrayGeometry
 
 SIDECAR = """[array]
 name = "triangle-20cm"

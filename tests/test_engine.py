@@ -9,12 +9,12 @@ import numpy as np
 import pytest
 from conftest import delayed_noise, far_field_arrivals
 
-from sslviz.config import EngineConfig
-from sslviz.engine import CollinearArrayWarning, Engine
+from sslviz.engine.config import EngineConfig
+from sslviz.engine.engine import CollinearArrayWarning, Engine
 from sslviz.errors import SslvizError
-from sslviz.geometry import ArrayGeometry
-from sslviz.localization import angular_error_deg
-from sslviz.result import FrameBatch, FrameResult
+from sslviz.engine.geometry import ArrayGeometry
+from sslviz.engine.localization import angular_error_deg
+from sslviz.engine.result import FrameBatch, FrameResult
 
 
 def bursts(x: np.ndarray, fs: int = 16000) -> np.ndarray:

@@ -38,7 +38,7 @@ from virtual_mic import (
     unavailable_reason,
 )
 
-from sslviz.arrayfile import load_array
+from sslviz.files.arrayfile import load_array
 from sslviz.cli import main
 from sslviz.errors import SslvizError
 from sslviz.sources.wav import open_wav
@@ -432,7 +432,7 @@ def test_devices_lists_inputs_with_channels_rates_and_presets(vmic: VirtualMic) 
 
 
 def test_status_line_format_flags_dead_mics_and_unused_channels() -> None:
-    from sslviz.live import Status, format_status
+    from sslviz.app.live import Status, format_status
 
     line = format_status(
         Status(
@@ -552,7 +552,7 @@ def test_missing_portaudio_is_a_one_line_error(monkeypatch: pytest.MonkeyPatch) 
 def test_replay_never_imports_sounddevice(tmp_path: Path) -> None:
     code = (
         "import sys; sys.modules['sounddevice'] = None\n"
-        "import sslviz.cli, sslviz.live, sslviz.sources.device, sslviz.sources.recorder\n"
+        "import sslviz.cli, sslviz.app.live, sslviz.sources.device, sslviz.sources.recorder\n"
     )
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert r.returncode == 0, r.stderr
@@ -628,8 +628,8 @@ def test_dropped_blocks_are_zero_filled_in_wav_and_engine_alike(tmp_path: Path) 
     """Blocks the ring dropped become zeros in the WAV and the pipeline: replay still agrees."""
     import argparse
 
-    from sslviz.config import EngineConfig
-    from sslviz.live import LiveSession, _Setup, _Stop
+    from sslviz.engine.config import EngineConfig
+    from sslviz.app.live import LiveSession, _Setup, _Stop
     from sslviz.pipeline import Pipeline
     from sslviz.sources.device import DeviceChoice, InputDevice
 

@@ -15,11 +15,11 @@ import rerun as rr
 import rerun.blueprint as rrb
 from rerun.chunk import RrdReader
 
-from sslviz import result as res
-from sslviz.config import EngineConfig
+from sslviz.engine import result as res
+from sslviz.engine.config import EngineConfig
 from sslviz.errors import SslvizError
-from sslviz.geometry import ArrayGeometry
-from sslviz.result import FrameBatch
+from sslviz.engine.geometry import ArrayGeometry
+from sslviz.engine.result import FrameBatch
 from sslviz.sinks.rerun_sink import (
     RerunSink,
     add_rerun_args,

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.signal import resample_poly
 
-from sslviz.resample import StreamingResampler
+from sslviz.engine.resample import StreamingResampler
 
 # (rate_in, expected up, expected down) for rate_out = 16000.
 RATES = [(48000, 1, 3), (44100, 160, 441), (8000, 2, 1), (22050, 320, 441), (32000, 1, 2)]

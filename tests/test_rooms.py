@@ -29,7 +29,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 from bench_accuracy import GroupScore, run_engine, score_room  # noqa: E402
 from scenarios import Room, Scenario, load  # noqa: E402
 
-from sslviz.config import EngineConfig  # noqa: E402
+from sslviz.engine.config import EngineConfig  # noqa: E402
 
 SEED = 90_000  # not a benchmark seed
 AZIMUTHS = (-135.0, -30.0, 60.0, 150.0)

@@ -12,7 +12,7 @@ from scipy.signal import correlate, correlation_lags
 pytest.importorskip("pyroomacoustics")
 
 from sslviz.errors import SslvizError  # noqa: E402
-from sslviz.geometry import ArrayGeometry  # noqa: E402
+from sslviz.engine.geometry import ArrayGeometry  # noqa: E402
 from sslviz.simulate import activity_mask, simulate, speech, speech_phrases  # noqa: E402
 
 FS = 16000

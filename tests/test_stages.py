@@ -6,14 +6,14 @@ import numpy as np
 import pytest
 from conftest import delayed_noise
 
-from sslviz.bayes import DelayBayesFilter, gaussian_transition
-from sslviz.config import EngineConfig
-from sslviz.consistency import ConsistencyFilter
-from sslviz.correlation import SubwindowCorrelator, lag_states, likelihood_from_correlation
-from sslviz.framing import Framer
-from sslviz.geometry import ArrayGeometry
-from sslviz.localization import GridLocalizer, angular_error_deg, wrap_deg
-from sslviz.result import ACCEPTED, REJECT_CLOSURE, REJECT_GRID
+from sslviz.engine.bayes import DelayBayesFilter, gaussian_transition
+from sslviz.engine.config import EngineConfig
+from sslviz.engine.consistency import ConsistencyFilter
+from sslviz.engine.correlation import SubwindowCorrelator, lag_states, likelihood_from_correlation
+from sslviz.engine.framing import Framer
+from sslviz.engine.geometry import ArrayGeometry
+from sslviz.engine.localization import GridLocalizer, angular_error_deg, wrap_deg
+from sslviz.engine.result import ACCEPTED, REJECT_CLOSURE, REJECT_GRID
 
 FS = 16000
 

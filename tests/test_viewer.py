@@ -20,7 +20,7 @@ from test_rerun_sink import (
     triangle_geometry,
 )
 
-from sslviz.config import EngineConfig
+from sslviz.engine.config import EngineConfig
 from sslviz.sinks.rerun_sink import RerunSink, default_blueprint, make_recording
 
 pytestmark = pytest.mark.viewer

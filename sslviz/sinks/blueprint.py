@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 import rerun.blueprint as rrb
 
-from sslviz.geometry import ArrayGeometry
+from sslviz.engine.geometry import ArrayGeometry
 
 AUDIO_TIMELINE = "audio_time"  # duration timeline driven by the sample clock
 FRAME_TIMELINE = "frame"  # sequence timeline: engine frame index

@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 
 from sslviz.errors import SslvizError
-from sslviz.localization import angular_error_deg
-from sslviz.result import FrameBatch
+from sslviz.engine.localization import angular_error_deg
+from sslviz.engine.result import FrameBatch
 
 
 class CsvSink:

@@ -50,12 +50,12 @@ import pyarrow as pa
 import rerun as rr
 import rerun.blueprint as rrb
 
-from sslviz import result as res
-from sslviz.config import EngineConfig
+from sslviz.engine import result as res
+from sslviz.engine.config import EngineConfig
 from sslviz.errors import SslvizError
-from sslviz.geometry import ArrayGeometry
-from sslviz.localization import angular_error_deg, wrap_deg
-from sslviz.result import FrameBatch
+from sslviz.engine.geometry import ArrayGeometry
+from sslviz.engine.localization import angular_error_deg, wrap_deg
+from sslviz.engine.result import FrameBatch
 from sslviz.sinks.blueprint import (
     AUDIO_TIMELINE,
     FRAME_TIMELINE,

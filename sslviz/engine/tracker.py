@@ -2,7 +2,7 @@
 
 This stage is not in the paper. The paper filters each pair's delay on its own and then maps
 the delays to an azimuth; here the evidence of all pairs is first combined per frame into
-L(theta) (see :class:`sslviz.localization.GridLocalizer`) and then filtered over time in azimuth,
+L(theta) (see :class:`sslviz.engine.localization.GridLocalizer`) and then filtered over time in azimuth,
 where the pairs' evidence is consistent by construction. The state is a joint distribution over
 azimuth (the localization grid) and angular speed (a few constant-speed hypotheses), so a moving
 source is followed without the lag a random-walk model has:

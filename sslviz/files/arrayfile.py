@@ -36,12 +36,12 @@ from typing import Any
 
 import numpy as np
 
-from sslviz.config import EngineConfig
+from sslviz.engine.config import EngineConfig
 from sslviz.errors import SslvizError
-from sslviz.geometry import ArrayGeometry
-from sslviz.localization import wrap_deg
+from sslviz.engine.geometry import ArrayGeometry
+from sslviz.engine.localization import wrap_deg
 
-PRESETS_DIR: Path = Path(__file__).resolve().parent / "presets"
+PRESETS_DIR: Path = Path(__file__).resolve().parents[1] / "presets"
 DEFAULT_PRESET = "triangle-20cm"
 
 _KNOWN_TABLES = ("array", "truth", "engine", "recording")

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sslviz.localization import angular_error_deg
+from sslviz.engine.localization import angular_error_deg
 
 TOLERANCE_DEG = 15.0
 

@@ -6,16 +6,16 @@ import warnings
 
 import numpy as np
 
-from sslviz.activity import ActivityGate, frame_level_db
-from sslviz.bayes import DelayBayesFilter
-from sslviz.config import EngineConfig
-from sslviz.consistency import ConsistencyFilter
-from sslviz.correlation import SubwindowCorrelator, lag_states, likelihood_from_correlation
-from sslviz.framing import Framer
-from sslviz.geometry import ArrayGeometry
-from sslviz.localization import GridLocalizer
-from sslviz.result import ACCEPTED, HELD_INACTIVE, NOT_CHECKED, FrameBatch
-from sslviz.tracker import AzimuthTracker
+from sslviz.engine.activity import ActivityGate, frame_level_db
+from sslviz.engine.bayes import DelayBayesFilter
+from sslviz.engine.config import EngineConfig
+from sslviz.engine.consistency import ConsistencyFilter
+from sslviz.engine.correlation import SubwindowCorrelator, lag_states, likelihood_from_correlation
+from sslviz.engine.framing import Framer
+from sslviz.engine.geometry import ArrayGeometry
+from sslviz.engine.localization import GridLocalizer
+from sslviz.engine.result import ACCEPTED, HELD_INACTIVE, NOT_CHECKED, FrameBatch
+from sslviz.engine.tracker import AzimuthTracker
 
 # Frames per chunk: enough of them that numpy's per-call overhead is spread thin, few enough
 # that a chunk's (frames, pairs, sub-windows, lags) arrays stay small (fresh large arrays cost

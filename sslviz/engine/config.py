@@ -88,7 +88,7 @@ class EngineConfig:
         ``benchmarks/bench_accuracy.py``: sub-window cross-spectra averaged (Welch), half-lag
         states, a 300-4000 Hz band, onset weighting (direct-path emphasis), a tempered per-pair
         likelihood, a sliding-minimum noise floor with a soft evidence weight, and the azimuth
-        tracker (:mod:`sslviz.tracker`) on L(theta) read from each frame's correlations, which
+        tracker (:mod:`sslviz.engine.tracker`) on L(theta) read from each frame's correlations, which
         gives the reported azimuth; frames whose raw correlation peaks fail the post-filter's
         closure test count a fifth. No PHAT: with the tracker integrating over time, whitening
         cost accuracy at 3 m (see the variants in the benchmark).

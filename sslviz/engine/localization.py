@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse
 
-from sslviz.geometry import ArrayGeometry
+from sslviz.engine.geometry import ArrayGeometry
 
 # Secondary peaks closer than this to the main peak belong to it.
 CONFIDENCE_EXCLUSION_DEG = 30.0

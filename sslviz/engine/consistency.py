@@ -16,8 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sslviz.geometry import ArrayGeometry
-from sslviz.result import ACCEPTED, REJECT_CLOSURE, REJECT_GRID
+from sslviz.engine.geometry import ArrayGeometry
+from sslviz.engine.result import ACCEPTED, REJECT_CLOSURE, REJECT_GRID
 
 # Newton steps for the distance to the producible set: a relative step below NEWTON_RTOL is
 # converged: 6 steps for a triangle, 11 for one 0.3 mm off a line (the cap is far above).

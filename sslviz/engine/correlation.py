@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.fft
 
-from sslviz.config import EngineConfig
+from sslviz.engine.config import EngineConfig
 
 # Half-length of the windowed-sinc kernel that interpolates fractional lags, in whole lags.
 INTERP_TAPS = 8

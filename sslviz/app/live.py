@@ -43,12 +43,12 @@ from typing import Any, TextIO
 
 import numpy as np
 
-from sslviz.arrayfile import DEFAULT_PRESET, RecordingMeta, load_array, write_sidecar
-from sslviz.config import EngineConfig
+from sslviz.files.arrayfile import DEFAULT_PRESET, RecordingMeta, load_array, write_sidecar
+from sslviz.engine.config import EngineConfig
 from sslviz.errors import SslvizError
-from sslviz.geometry import ArrayGeometry
+from sslviz.engine.geometry import ArrayGeometry
 from sslviz.pipeline import Pipeline, Sink
-from sslviz.result import FrameBatch
+from sslviz.engine.result import FrameBatch
 
 BATCH_FRAMES = 8  # hops of audio per engine call / Rerun batch: 8 x 16 ms = 128 ms
 STALL_S = 2.0  # no block for this long: the device is gone

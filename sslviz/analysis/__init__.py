@@ -1,0 +1,1 @@
+"""Pure functions over engine results: scoring against a truth."""

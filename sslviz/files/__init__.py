@@ -1,0 +1,1 @@
+"""Array files, sidecars and presets: reading and writing the TOML that describes a run."""
