@@ -31,7 +31,7 @@ import numpy as np  # noqa: E402
 import soundfile as sf  # noqa: E402
 
 from sslviz.files.arrayfile import load_array  # noqa: E402
-from sslviz.cli import REPLAY_BLOCK_S  # noqa: E402
+from sslviz.app.replay import REPLAY_BLOCK_S  # noqa: E402
 from sslviz.engine.config import EngineConfig  # noqa: E402
 from sslviz.engine.engine import Engine  # noqa: E402
 from sslviz.engine.geometry import ArrayGeometry  # noqa: E402

@@ -1,37 +1,21 @@
-"""The ``sslviz`` command: replay, live, devices, presets, view."""
+"""The ``sslviz`` command: argparse and dispatch. Flags become typed requests here and go no
+further; :mod:`sslviz.app` does the work."""
 
 from __future__ import annotations
 
 import argparse
-import ctypes
 import sys
-import time
 import warnings
 from collections.abc import Sequence
 from pathlib import Path
-
-import numpy as np
+from typing import TextIO
 
 from sslviz import __version__
-from sslviz.files.arrayfile import (
-    DEFAULT_PRESET,
-    RecordingMeta,
-    list_presets,
-    load_array,
-    load_sidecar,
-    read_toml,
-)
-from sslviz.engine.config import MODES, STAGES, EngineConfig
+from sslviz.app.setup import EngineRequest, LiveRequest, Outputs, ReplayRequest
+from sslviz.engine.config import MODES, STAGES
 from sslviz.errors import SslvizError
-from sslviz.analysis.evaluation import score
-from sslviz.engine.geometry import ArrayGeometry
-from sslviz.pipeline import Pipeline, Sink
-from sslviz.app.progress import Progress
-from sslviz.engine.result import FrameBatch
-
-RERUN_FLAGS = ("save", "connect", "url", "serve", "headless", "stdout")
-REPLAY_BLOCK_S = 2.0
-REPLAY_BUFFER_FRAMES = 3000
+from sslviz.files.arrayfile import DEFAULT_PRESET
+from sslviz.sinks.rerun_args import RerunOptions
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -113,309 +97,91 @@ def main(argv: Sequence[str] | None = None) -> int:
         with warnings.catch_warnings():
             warnings.simplefilter("default")
             warnings.showwarning = _show_warning
-            if args.command == "replay":
-                return replay(args)
-            if args.command == "live":
-                from sslviz.app.live import run_live
-
-                return run_live(args)
-            if args.command == "devices":
-                from sslviz.sources.device import print_devices
-
-                return print_devices()
-            if args.command == "presets":
-                return print_presets()
-            if args.command == "view":
-                return view(args.rrd)
+            return _dispatch(args)
     except SslvizError as exc:
         print(f"sslviz: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("sslviz: interrupted", file=sys.stderr)
         return 130
-    parser.error(f"unknown command {args.command!r}")
-    return 2
 
 
-def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:  # noqa: ANN001
+def _dispatch(args: argparse.Namespace) -> int:
+    if args.command == "replay":
+        from sslviz.app.memory import keep_freed_memory
+        from sslviz.app.replay import run_replay
+
+        keep_freed_memory()
+        return run_replay(replay_request(args))
+    if args.command == "live":
+        from sslviz.app.live import run_live
+
+        return run_live(live_request(args))
+    if args.command == "devices":
+        from sslviz.sources.device import print_devices
+
+        return print_devices()
+    if args.command == "presets":
+        from sslviz.app.presets import print_presets
+
+        return print_presets()
+    if args.command == "view":
+        from sslviz.app.view import view
+
+        return view(args.rrd)
+    raise SslvizError(f"unknown command {args.command!r}")
+
+
+def _show_warning(
+    message: Warning | str,
+    category: type[Warning],
+    filename: str,
+    lineno: int,
+    file: TextIO | None = None,
+    line: str | None = None,
+) -> None:
     print(f"sslviz: warning: {message}", file=sys.stderr)
 
 
-def print_presets() -> int:
-    for name in list_presets():
-        geometry = load_array(name)
-        about = geometry.description.splitlines()[0] if geometry.description else ""
-        print(f"{name:20s} {geometry.n_mics} mics, {geometry.n_input_channels} channels  {about}")
-    return 0
-
-
-def view(rrd: Path) -> int:
-    """Open ``rrd`` in the native viewer that ships with rerun-sdk (as ``rerun out.rrd`` does)."""
-    import subprocess
-
-    from sslviz.sinks.rerun_args import has_display
-
-    if not rrd.is_file():
-        raise SslvizError(f"{rrd}: no such file")
-    if not has_display():
-        raise SslvizError(f"{rrd}: no display to open a viewer on; copy it to a machine with one")
-    return subprocess.call([sys.executable, "-m", "rerun", str(rrd)])
-
-
-def resolve_engine(
-    args: argparse.Namespace, meta: RecordingMeta | None
-) -> tuple[ArrayGeometry, EngineConfig]:
-    """The array (flag, else sidecar, else default preset) and the engine config.
-
-    Config layers, last wins: the mode, the sidecar's [engine], --config's [engine], --stages.
-    """
-    if args.array:
-        geometry = load_array(args.array)
-    elif meta is not None and meta.array is not None:
-        geometry = meta.array
-    else:
-        geometry = load_array(DEFAULT_PRESET)
-        print(f"sslviz: no --array and no sidecar: using preset {DEFAULT_PRESET}", file=sys.stderr)
-    config = EngineConfig.for_mode(args.mode)
-    if meta is not None and meta.engine:
-        config = meta.engine_config(config)
-    if args.config:
-        config_meta = read_toml(args.config)
-        if not config_meta.engine:
-            raise SslvizError(f"{args.config}: no [engine] table")
-        config = config_meta.engine_config(config)
-    if args.stages:
-        config = config.with_stages(args.stages)
-    return geometry, config
-
-
-def wants_rerun(args: argparse.Namespace) -> bool:
-    """Rerun flags log to Rerun; --csv alone is the scripting path; no flag spawns a viewer."""
-    if any(getattr(args, flag, None) for flag in RERUN_FLAGS):
-        return True
-    return not getattr(args, "csv", None)
-
-
-class _RerunWriter:
-    """Adapts a RerunSink to the pipeline's Sink protocol."""
-
-    def __init__(self, sink) -> None:  # noqa: ANN001
-        self.sink = sink
-
-    def write(self, batch: FrameBatch) -> None:
-        self.sink.log_batch(batch)
-
-    def close(self) -> None:
-        self.sink.finish()
-
-
-class _Collector:
-    """Keeps the few per-frame columns the summary needs."""
-
-    def __init__(self) -> None:
-        self.time_s: list[np.ndarray] = []
-        self.azimuth: list[np.ndarray] = []
-        self.active: list[np.ndarray] = []
-
-    def write(self, batch: FrameBatch) -> None:
-        self.time_s.append(batch.center_time_s)
-        self.azimuth.append(batch.azimuth_deg)
-        self.active.append(batch.active)
-
-    def close(self) -> None:
-        pass
-
-    def columns(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        if not self.time_s:
-            return np.zeros(0), np.zeros(0), np.zeros(0, dtype=bool)
-        return (np.concatenate(self.time_s), np.concatenate(self.azimuth),
-                np.concatenate(self.active))  # fmt: skip
-
-
-def keep_freed_memory() -> bool:
-    """glibc: serve allocations up to 32 MB from the heap and keep freed memory for reuse.
-
-    Replay allocates and frees the same few-MB arrays for every block; by default glibc hands
-    them back to the kernel (unmap, heap trim) and takes them again, page-faulting every time.
-    Measured on a 60-s replay: 43k -> 24k page faults, the engine's 21k -> 3.5k. Memory is
-    used as before; it is returned at exit. False where there is no glibc ``mallopt``.
-    """
-    try:
-        mallopt = ctypes.CDLL(None).mallopt
-    except (OSError, AttributeError):
-        return False
-    m_trim_threshold, m_mmap_threshold = -1, -3  # <malloc.h>
-    return bool(mallopt(m_mmap_threshold, 32 << 20)) and bool(mallopt(m_trim_threshold, 1 << 30))
-
-
-def replay(args: argparse.Namespace) -> int:
-    from sslviz.sources.wav import check_content, open_wav, read_blocks
-
-    keep_freed_memory()
-
-    path: Path = args.recording
-    info = open_wav(path)
-    meta = load_sidecar(path)
-    geometry, config = resolve_engine(args, meta)
-    if info.n_channels < geometry.n_input_channels:
-        raise SslvizError(
-            f"{path}: has {info.n_channels} channel(s) but array {geometry.name!r} needs "
-            f"{geometry.n_input_channels} (mic channels {list(geometry.channels)})"
-        )
-    engine_samples = info.n_samples * config.sample_rate_hz / info.sample_rate_hz
-    if engine_samples < config.frame_samples:
-        raise SslvizError(
-            f"{path}: {info.duration_s * 1000:.1f} ms of audio is shorter than one frame "
-            f"({config.frame_samples / config.sample_rate_hz * 1000:.0f} ms)"
-        )
-    check_content(info, geometry.channels)
-    truth = meta.truth if meta is not None else None
-    truth_fn = truth.azimuth_at if truth is not None else None
-
-    sinks: list[Sink] = []
-    collector = _Collector()
-    sinks.append(collector)
-    if args.csv:
-        from sslviz.sinks.csv import CsvSink
-
-        sinks.append(CsvSink(args.csv, geometry.pair_labels, truth_fn))
-    pipelines = []
-    if wants_rerun(args):
-        pipelines = _rerun_pipelines(args, info, geometry, config, truth_fn, sinks)
-    else:
-        pipelines = [Pipeline(geometry, config, info.sample_rate_hz, sinks)]
-
-    if not args.quiet:
-        print(
-            f"sslviz: {path.name}: {info.duration_s:.1f} s, {info.n_channels} ch at "
-            f"{info.sample_rate_hz} Hz; array {geometry.describe()}; mode {config.mode}, "
-            f"stages {config.stages}",
-            file=sys.stderr,
-        )
-    progress = Progress(info.n_samples, enabled=not args.quiet and info.duration_s > 20)
-    block = max(1, int(info.sample_rate_hz * REPLAY_BLOCK_S))
-    t0 = time.perf_counter()
-    try:
-        for raw in read_blocks(info, block):
-            for pipeline in pipelines:
-                pipeline.feed(raw)
-            progress.update(raw.shape[0])
-        for pipeline in pipelines:
-            pipeline.finish()
-    finally:
-        progress.close()
-        for pipeline in pipelines:
-            pipeline.close()
-    elapsed = time.perf_counter() - t0
-
-    time_s, azimuth, active = collector.columns()
-    lines = [
-        f"frames: {len(time_s)} ({info.duration_s:.2f} s of audio) in {elapsed:.2f} s, "
-        f"{info.duration_s / max(elapsed, 1e-9):.0f}x real time"
-    ]
-    if truth is not None:
-        speech = truth.speech_at(time_s)
-        basis = "speech spans from the sidecar"
-        if speech is None:
-            speech, basis = active, "frames the activity gate passed"
-            if config.activity_gate_db is None:
-                speech, basis = np.ones_like(active), "all frames"
-        result = score(azimuth, truth.azimuth_at(time_s), speech)
-        lines.append(f"truth: {truth.describe()}; scored on {basis}")
-        lines.append(result.describe())
-    if args.csv:
-        lines.append(f"csv: {args.csv}")
-    if getattr(args, "save", None):
-        lines.append(f"rrd: {args.save}")
-    print("\n".join(lines))
-    return 0
-
-
-def open_rerun(
-    args: argparse.Namespace,
-    geometry: ArrayGeometry,
-    config: EngineConfig,
-    *,
-    recording_name: str,
-    source_path: str | None = None,
-    truth_fn=None,  # noqa: ANN001
-    stage_variants: Sequence[str] = (),
-    live_heatmap_every: int | None = None,
-    buffer_frames: int = 0,
-    live: bool = False,
-):  # noqa: ANN201 - (rr.RecordingStream, RerunSink); rerun is imported lazily
-    """The recording the Rerun flags ask for (default blueprint) and its main sink, statics logged.
-
-    Shared by replay and live so both honour ``--save --connect --url --serve --headless
-    --stdout`` the same way. ``live``: the blueprint gets the Live tab and ``--save`` writes
-    no RRD footer (its per-chunk metadata would grow in memory for the whole session).
-    """
-    from sslviz.sinks.blueprint import default_blueprint
-    from sslviz.sinks.rerun_sink import RerunSink, recording_from_args
-
-    # The live-only keywords are passed only for live, so replay does not depend on them.
-    live_kw: dict = {"live": True} if live else {}
-    blueprint = default_blueprint(
-        geometry,
-        with_truth=truth_fn is not None,
-        stage_variants=list(stage_variants),
-        with_tracker=config.tracker,
-        **live_kw,
+def engine_request(args: argparse.Namespace) -> EngineRequest:
+    return EngineRequest(
+        array=args.array, mode=args.mode, stages=args.stages, config_path=args.config
     )
-    footer_kw: dict = {"write_footer": False} if live else {}
-    rec = recording_from_args(args, blueprint, recording_name=recording_name, **footer_kw)
-    sink = RerunSink(
-        rec,
-        geometry,
-        config,
-        truth=truth_fn,
-        source_path=source_path,
-        live_heatmap_every=live_heatmap_every,
-        buffer_frames=buffer_frames,
+
+
+def outputs(args: argparse.Namespace) -> Outputs:
+    rerun = RerunOptions(
+        save=Path(args.save) if args.save else None,
+        connect=args.connect,
+        url=args.url,
+        serve=args.serve,
+        headless=args.headless,
+        stdout=args.stdout,
     )
-    sink.log_static()
-    return rec, sink
+    return Outputs(csv=args.csv, rerun=rerun)
 
 
-def _rerun_pipelines(
-    args: argparse.Namespace,
-    info,  # noqa: ANN001
-    geometry: ArrayGeometry,
-    config: EngineConfig,
-    truth_fn,  # noqa: ANN001
-    sinks: list[Sink],
-) -> list[Pipeline]:
-    from sslviz.sinks.rerun_sink import RerunSink
-
-    variants = ["stages/xcorr", "stages/bayes", "stages/full"] if args.compare_stages else []
-    rec, main_sink = open_rerun(
-        args,
-        geometry,
-        config,
-        recording_name=info.path.stem,
-        source_path=str(info.path),
-        truth_fn=truth_fn,
-        stage_variants=variants,
-        # Replay sends ~48 s of frames per call: each send_columns costs ~0.1 ms whatever its
-        # length, ~6 ms a flush (1000 -> 3000 frames: 10 min replayed 266x -> 297x). The
-        # pending curves, float32, take ~10 MB.
-        buffer_frames=REPLAY_BUFFER_FRAMES,
+def replay_request(args: argparse.Namespace) -> ReplayRequest:
+    return ReplayRequest(
+        recording=args.recording,
+        engine=engine_request(args),
+        outputs=outputs(args),
+        compare_stages=args.compare_stages,
+        quiet=args.quiet,
     )
-    main_sink.log_audio(info.path, channel=geometry.channels[0])
-    pipelines = [Pipeline(geometry, config, info.sample_rate_hz, [*sinks, _RerunWriter(main_sink)])]
-    for prefix in variants:
-        variant = config.with_stages(prefix.split("/")[-1])
-        sink = RerunSink(
-            rec,
-            geometry,
-            variant,
-            prefix=prefix,
-            truth=truth_fn,
-            buffer_frames=REPLAY_BUFFER_FRAMES,
-        )
-        sink.log_static()
-        pipelines.append(Pipeline(geometry, variant, info.sample_rate_hz, [_RerunWriter(sink)]))
-    return pipelines
+
+
+def live_request(args: argparse.Namespace) -> LiveRequest:
+    return LiveRequest(
+        device=None if args.device is None else str(args.device),
+        engine=engine_request(args),
+        outputs=outputs(args),
+        rate_hz=args.rate,
+        duration_s=args.duration,
+        record_dir=None if args.no_record else args.record_dir,
+        block_samples=args.block,
+        latency=args.latency,
+    )
 
 
 if __name__ == "__main__":

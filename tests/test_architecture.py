@@ -33,7 +33,8 @@ def modules_importing(top: str) -> set[str]:
 
 
 def test_only_the_rerun_sink_imports_rerun() -> None:
-    assert modules_importing("rerun") <= {"sinks/rerun_sink.py", "sinks/blueprint.py"}
+    allowed = {"sinks/rerun_sink.py", "sinks/blueprint.py", "sinks/rerun_session.py"}
+    assert modules_importing("rerun") <= allowed
 
 
 def test_only_the_device_source_imports_sounddevice() -> None:
@@ -73,3 +74,99 @@ def test_replay_needs_neither_portaudio_nor_rerun_for_csv(tmp_path: Path) -> Non
     )
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert result.returncode == 0, result.stderr
+
+
+# The layers, lowest first: a module may import its own layer's package and the layers below.
+# files, sources and sinks are one layer of independent edges: none imports another.
+LAYERS: list[tuple[str, ...]] = [
+    ("engine",),
+    ("analysis",),
+    ("pipeline",),
+    ("files", "sources", "sinks"),
+    ("app", "api"),
+    ("cli",),
+    ("__main__",),
+]
+SHARED = {"errors", ""}  # sslviz.errors, and sslviz itself (__version__)
+TOOLS = {"simulate", "testing"}  # for tests, benchmarks and demo recordings: above the engine
+
+
+def _part(module: str) -> str:
+    """``sslviz.engine.bayes`` -> ``engine``; ``sslviz`` -> ``""``."""
+    parts = module.split(".")
+    return parts[1] if len(parts) > 1 else ""
+
+
+def _layer(part: str) -> int | None:
+    return next((i for i, names in enumerate(LAYERS) if part in names), None)
+
+
+def _own_modules() -> list[tuple[str, Path]]:
+    out = []
+    for path in sorted(PACKAGE.rglob("*.py")):
+        rel = path.relative_to(PACKAGE.parent).with_suffix("")
+        parts = [p for p in rel.parts if p != "__init__"]
+        out.append((".".join(parts), path))
+    return out
+
+
+def layer_violations(modules: list[tuple[str, Path]]) -> list[str]:
+    """``module imports other`` for each import that does not point down the layers."""
+    bad = []
+    for module, path in modules:
+        here = _part(module)
+        if here in SHARED or here in TOOLS:
+            continue
+        level = _layer(here)
+        if level is None:
+            bad.append(f"{module} is in no layer of LAYERS")
+            continue
+        for imported in imported_modules(path):
+            if not imported.startswith("sslviz.") or _part(imported) in SHARED | {here}:
+                continue
+            there = _layer(_part(imported))
+            if there is None or there >= level:
+                bad.append(f"{module} imports {imported}")
+    return bad
+
+
+def test_layers_only_import_downwards() -> None:
+    bad = layer_violations(_own_modules())
+    assert not bad, "\n".join(bad)
+
+
+def test_the_layer_check_catches_upward_and_sideways_imports(tmp_path: Path) -> None:
+    up = tmp_path / "up.py"
+    up.write_text("def f():\n    from sslviz.app.replay import run_replay\n")
+    side = tmp_path / "side.py"
+    side.write_text("from sslviz.sources.wav import open_wav\n")
+    fine = tmp_path / "fine.py"
+    fine.write_text("import numpy\nfrom sslviz.engine.result import FrameBatch\n")
+    found = layer_violations(
+        [("sslviz.engine.x", up), ("sslviz.sinks.y", side), ("sslviz.app.z", fine)]
+    )
+    assert found == [
+        "sslviz.engine.x imports sslviz.app.replay",
+        "sslviz.sinks.y imports sslviz.sources.wav",
+    ]
+
+
+def test_no_layer_imports_the_tools() -> None:
+    bad = [
+        f"{module} imports {imported}"
+        for module, path in _own_modules()
+        if _part(module) not in TOOLS
+        for imported in imported_modules(path)
+        if _part(imported) in TOOLS and imported.startswith("sslviz.")
+    ]
+    assert not bad, "\n".join(bad)
+
+
+def test_pipeline_is_pure() -> None:
+    allowed = {"__future__", "collections.abc", "typing", "numpy"}
+    bad = {
+        m
+        for m in imported_modules(PACKAGE / "pipeline.py")
+        if m not in allowed and not m.startswith("sslviz.engine")
+    }
+    assert not bad, f"pipeline.py imports {bad}"

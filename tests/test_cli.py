@@ -262,7 +262,7 @@ def test_presets_command_lists_every_preset(capsys) -> None:
 def test_keep_freed_memory_reuses_freed_arrays() -> None:
     import resource
 
-    from sslviz.cli import keep_freed_memory
+    from sslviz.app.memory import keep_freed_memory
 
     if not keep_freed_memory():
         pytest.skip("no glibc mallopt on this platform")

@@ -432,7 +432,7 @@ def test_devices_lists_inputs_with_channels_rates_and_presets(vmic: VirtualMic) 
 
 
 def test_status_line_format_flags_dead_mics_and_unused_channels() -> None:
-    from sslviz.app.live import Status, format_status
+    from sslviz.app.progress import Status, format_status
 
     line = format_status(
         Status(
@@ -626,23 +626,21 @@ def test_recorder_wav_survives_sigkill(tmp_path: Path, dtype: str) -> None:
 
 def test_dropped_blocks_are_zero_filled_in_wav_and_engine_alike(tmp_path: Path) -> None:
     """Blocks the ring dropped become zeros in the WAV and the pipeline: replay still agrees."""
-    import argparse
-
+    from sslviz.app.live import LiveSession, LiveSetup, _Stop
+    from sslviz.app.setup import LiveRequest, Outputs
     from sslviz.engine.config import EngineConfig
-    from sslviz.app.live import LiveSession, _Setup, _Stop
     from sslviz.pipeline import Pipeline
     from sslviz.sources.device import DeviceChoice, InputDevice
 
     rate, block = 16000, 256
     g = load_array("triangle-20cm")
     audio = speech_array(g.positions_m, g.channels, 3, AZIMUTH_DEG, 2.0, rate)
-    args = argparse.Namespace(
-        no_record=False, record_dir=tmp_path, csv=tmp_path / "live.csv", block=block,
-        duration=None, config=None, save=None, connect=False, url=None, serve=False,
-        headless=False, stdout=False,
-    )  # fmt: skip
+    request = LiveRequest(
+        record_dir=tmp_path, outputs=Outputs(csv=tmp_path / "live.csv"), block_samples=block
+    )
     choice = DeviceChoice(InputDevice(0, "fake", "ALSA", 3, rate), None, rate, 3, "int16")
-    session = LiveSession(args, _Setup(choice, g, EngineConfig.for_mode("best")), _Stop())
+    setup = LiveSetup(choice, g, EngineConfig.for_mode("best"), request)
+    session = LiveSession(setup, _Stop())
     session.wav_path = tmp_path / "s.wav"
     session.pipeline = Pipeline(g, session.setup.config, rate, session._open_sinks())
     session._open_recorder()

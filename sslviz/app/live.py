@@ -28,27 +28,33 @@ by zeros in both, so time stays aligned with the device clock.
 
 from __future__ import annotations
 
-import argparse
 import collections
 import contextlib
 import datetime as dt
 import math
-import os
 import signal
 import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, TextIO
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from sslviz.files.arrayfile import DEFAULT_PRESET, RecordingMeta, load_array, write_sidecar
+from sslviz.app.progress import Status, StatusLine
+from sslviz.app.setup import LiveRequest, resolve_config
 from sslviz.engine.config import EngineConfig
-from sslviz.errors import SslvizError
 from sslviz.engine.geometry import ArrayGeometry
-from sslviz.pipeline import Pipeline, Sink
 from sslviz.engine.result import FrameBatch
+from sslviz.errors import SslvizError
+from sslviz.files.arrayfile import DEFAULT_PRESET, load_array, write_sidecar
+from sslviz.pipeline import Pipeline, Sink
+from sslviz.sinks.summary import SummarySink
+
+if TYPE_CHECKING:
+    from sslviz.sinks.rerun_sink import RerunSink
+    from sslviz.sources.device import DeviceCapture, DeviceChoice
+    from sslviz.sources.recorder import WavRecorder
 
 BATCH_FRAMES = 8  # hops of audio per engine call / Rerun batch: 8 x 16 ms = 128 ms
 STALL_S = 2.0  # no block for this long: the device is gone
@@ -57,7 +63,6 @@ RRD_FLUSH_EVERY_S = 1.0  # the .rrd on disk is at most this stale (plus Rerun's 
 WAV_HEADER_EVERY_S = 0.5  # the WAV header on disk is at most this stale
 LIVE_HEATMAP_EVERY = 64  # frames (~1 s) between rolling posterior-heatmap images
 QUEUE_S = 4.0  # seconds of audio the capture ring holds before blocks are dropped
-DEAD_DBFS = -80.0  # a channel below this level is shown as dead in the status line
 MAX_AUDIO_ASSET_S = 600.0  # longer sessions are not embedded in the .rrd as audio
 
 EXIT_OK = 0
@@ -65,148 +70,55 @@ EXIT_DEVICE_LOST = 1
 
 
 # --------------------------------------------------------------------------------------------
-# Status line
-
-
-@dataclass
-class Status:
-    """What the status line shows."""
-
-    elapsed_s: float = 0.0
-    azimuth_deg: float = math.nan
-    confidence: float = 0.0
-    level_dbfs: np.ndarray | None = None  # (n_channels,)
-    mic_channels: tuple[int, ...] = ()
-    overflows: int = 0
-    dropped: int = 0
-    latency_ms: float = math.nan
-
-
-def format_status(s: Status) -> str:
-    """One line: ``12.3 s  az +45°  conf 0.82  in dBFS -32 -31 -99! ...  ovf 0  drop 0  lat 95 ms``.
-
-    Mic channels below :data:`DEAD_DBFS` get a ``!`` (a dead or unplugged mic shows at once);
-    channels the array does not use are shown in parentheses.
-    """
-    az = f"{s.azimuth_deg:+4.0f}°" if math.isfinite(s.azimuth_deg) else "  --"
-    levels = ""
-    if s.level_dbfs is not None:
-        parts = []
-        for c, v in enumerate(np.asarray(s.level_dbfs, dtype=np.float64)):
-            text = f"{max(v, -99.0):.0f}" if math.isfinite(v) else "-99"
-            if c in s.mic_channels:
-                parts.append(text + ("!" if not v > DEAD_DBFS else ""))
-            else:
-                parts.append(f"({text})")
-        levels = "  in dBFS " + " ".join(parts)
-    lat = f"{s.latency_ms:.0f} ms" if math.isfinite(s.latency_ms) else "--"
-    return (
-        f"{s.elapsed_s:7.1f} s  az {az}  conf {s.confidence:.2f}{levels}"
-        f"  ovf {s.overflows}  drop {s.dropped}  lat {lat}"
-    )
-
-
-class StatusLine:
-    """Rewrites one line of ``stream`` with ``\\r``; on a TTY only, or with SSLVIZ_STATUS=1."""
-
-    def __init__(self, stream: TextIO = sys.stderr, enabled: bool | None = None) -> None:
-        self.stream = stream
-        if enabled is None:
-            forced = os.environ.get("SSLVIZ_STATUS", "")
-            try:
-                tty = stream.isatty()
-            except (AttributeError, ValueError):
-                tty = False
-            enabled = tty or forced not in ("", "0")
-        self.enabled = enabled
-        self._tty = enabled and stream.isatty()
-        self._shown = False
-
-    def show(self, status: Status) -> None:
-        if not self.enabled:
-            return
-        line = format_status(status)
-        # \033[K clears what a longer previous line left behind (terminals only).
-        self.stream.write("\r" + line + ("\033[K" if self._tty else ""))
-        self.stream.flush()
-        self._shown = True
-
-    def end(self) -> None:
-        """Move off the status line so following output starts on a fresh line."""
-        if self._shown:
-            self.stream.write("\n")
-            self.stream.flush()
-            self._shown = False
-
-
-# --------------------------------------------------------------------------------------------
-# Sinks used only here
-
-
-class _Tracker:
-    """Sink that keeps the few things the status line and the summary need."""
-
-    def __init__(self) -> None:
-        self.frames = 0
-        self.azimuth_deg = math.nan
-        self.confidence = 0.0
-        self.last_frame = -1
-        self.last_center = 0
-
-    def write(self, batch: FrameBatch) -> None:
-        self.frames += len(batch)
-        self.azimuth_deg = float(batch.azimuth_deg[-1])
-        self.confidence = float(batch.confidence[-1])
-        self.last_frame = int(batch.frame_index[-1])
-        self.last_center = int(batch.center_sample[-1])
-
-    def close(self) -> None:
-        pass
-
-
-# --------------------------------------------------------------------------------------------
 # The session
 
 
-@dataclass
-class _Setup:
+@dataclass(frozen=True)
+class LiveSetup:
     """Everything decided before capture starts."""
 
-    choice: Any  # sslviz.sources.device.DeviceChoice
+    choice: DeviceChoice
     geometry: ArrayGeometry
     config: EngineConfig
+    request: LiveRequest
 
 
-def _choose(args: argparse.Namespace) -> _Setup:
-    """Device, array, rate and format from the flags (see the module docs of sources.device)."""
-    from sslviz.cli import resolve_engine
+def resolve_live(request: LiveRequest) -> LiveSetup:
+    """Device, array, rate and format (see the module docs of :mod:`sslviz.sources.device`)."""
     from sslviz.sources import device as dev
 
+    if request.rate_hz is not None and request.rate_hz <= 0:
+        raise SslvizError(f"--rate must be a positive number of Hz, got {request.rate_hz}")
+    if request.block_samples <= 0:
+        raise SslvizError(
+            f"--block must be a positive number of samples, got {request.block_samples}"
+        )
+    if request.duration_s is not None and not request.duration_s > 0:
+        raise SslvizError(
+            f"--duration must be a positive number of seconds, got {request.duration_s}"
+        )
+    latency = dev.parse_latency(request.latency)
     devices = dev.list_input_devices()
     if not devices:
         raise SslvizError("no audio input device found (is the array plugged in?)")
-    flagged = load_array(args.array) if args.array else None
-    need = flagged.n_input_channels if flagged is not None else None
-    preset: str | None = None
-    if args.device is not None:
-        device = dev.find_device(str(args.device), devices, need)
-        if flagged is None and device.preset is not None:
-            preset = device.preset
-    else:
-        device = dev.auto_device(devices, flagged.name if flagged is not None else None)
-        if device is not None:
-            preset = device.preset if flagged is None else None
-            print(
-                f"sslviz: no --device: picked {device.describe()}, whose name matches preset "
-                f"{device.preset}",
-                file=sys.stderr,
-            )
-        else:
-            device = dev.default_device(devices)
+    flagged = load_array(request.engine.array) if request.engine.array else None
+    pick = dev.pick_device(
+        devices,
+        request.device,
+        flagged.name if flagged is not None else None,
+        flagged.n_input_channels if flagged is not None else None,
+    )
+    device = pick.device
+    if pick.auto:
+        print(
+            f"sslviz: no --device: picked {device.describe()}, whose name matches preset "
+            f"{device.preset}",
+            file=sys.stderr,
+        )
     if flagged is not None:
         geometry = flagged
-    elif preset is not None:
-        geometry = load_array(preset)
+    elif pick.preset is not None:
+        geometry = load_array(pick.preset)
     else:
         geometry = load_array(DEFAULT_PRESET)
         print(
@@ -214,27 +126,19 @@ def _choose(args: argparse.Namespace) -> _Setup:
             f"(choose with --array; see sslviz presets)",
             file=sys.stderr,
         )
-    _, config = resolve_engine(args, RecordingMeta(array=geometry))
-
+    config = resolve_config(request.engine, None)
     channels = geometry.n_input_channels
     dev.check_channels(device, channels, geometry.name, devices)
-    if args.rate is not None and args.rate <= 0:
-        raise SslvizError(f"--rate must be a positive number of Hz, got {args.rate}")
-    rate = int(args.rate) if args.rate is not None else device.default_rate_hz
-    dtype = dev.choose_format(device, channels, rate, devices)
-    if args.block <= 0:
-        raise SslvizError(f"--block must be a positive number of samples, got {args.block}")
-    if args.duration is not None and not args.duration > 0:
-        raise SslvizError(f"--duration must be a positive number of seconds, got {args.duration}")
+    rate = request.rate_hz if request.rate_hz is not None else device.default_rate_hz
     choice = dev.DeviceChoice(
         device=device,
-        preset=preset,
+        preset=pick.preset,
         rate_hz=rate,
         channels=channels,
-        dtype=dtype,
-        latency=dev.parse_latency(getattr(args, "latency", None)),
+        dtype=dev.choose_format(device, channels, rate, devices),
+        latency=latency,
     )
-    return _Setup(choice=choice, geometry=geometry, config=config)
+    return LiveSetup(choice=choice, geometry=geometry, config=config, request=request)
 
 
 class _Stop:
@@ -264,8 +168,9 @@ class _Stop:
 class LiveSession:
     """One ``sslviz live`` run; :meth:`run` returns the exit status."""
 
-    def __init__(self, args: argparse.Namespace, setup: _Setup, stop: _Stop) -> None:
-        self.args = args
+    def __init__(self, setup: LiveSetup, stop: _Stop) -> None:
+        self.request = request = setup.request
+        self.outputs = request.outputs
         self.setup = setup
         self.stop = stop
         c = setup.choice
@@ -278,25 +183,27 @@ class LiveSession:
         self.scale = 1.0 / 32768.0 if c.dtype == "int16" else None
         # Input samples per engine call: BATCH_FRAMES hops at the input rate.
         self.batch_in = max(1, round(BATCH_FRAMES * self.hop * self.rate / self.fs))
-        self.block = int(args.block)
+        self.block = int(request.block_samples)
         self._stage = np.zeros((self.batch_in + self.block, c.channels), dtype=np.float64)
         self._fill = 0
         self._stage_since = 0.0  # arrival of the oldest staged block
         self.batch_s = self.batch_in / self.rate
         self.samples_in = 0  # input samples consumed (recorded and fed), gap zeros included
         self.gap_samples = 0
-        self.target = round(args.duration * self.rate) if getattr(args, "duration", None) else None
+        self.target = (
+            round(request.duration_s * self.rate) if request.duration_s is not None else None
+        )
         # (end sample, arrival) of recent blocks, to date frames (latency).
         self._blocks: collections.deque[tuple[int, float]] = collections.deque(maxlen=512)
         self.latency_ms: list[np.ndarray] = []
         self.level_dbfs = np.full(c.channels, -np.inf)
-        self.recorder = None
+        self.recorder: WavRecorder | None = None
         self.wav_path: Path | None = None
-        self.rec = None
-        self.rerun_sink = None
-        self.tracker = _Tracker()
+        self.rec: Any = None  # rr.RecordingStream; rerun is imported only when it logs
+        self.rerun_sink: RerunSink | None = None
+        self.summary = SummarySink(keep_columns=False)
         self.pipeline: Pipeline | None = None
-        self.capture = None
+        self.capture: DeviceCapture | None = None
         self.status = StatusLine()
         self.end_reason = ""
         self.exit_code = EXIT_OK
@@ -324,7 +231,9 @@ class LiveSession:
             "started": self.started.isoformat(timespec="seconds"),
             "mode": self.setup.config.mode,
             "stages": self.setup.config.stages,
-            "engine_config": str(self.args.config) if self.args.config else None,
+            "engine_config": (
+                str(self.request.engine.config_path) if self.request.engine.config_path else None
+            ),
         }
         if final:
             cap = self.capture
@@ -339,18 +248,18 @@ class LiveSession:
         return info
 
     def _open_sinks(self) -> list[Sink]:
-        from sslviz.cli import _RerunWriter, open_rerun, wants_rerun
-
-        args, g = self.args, self.setup.geometry
-        sinks: list[Sink] = [self.tracker]
-        if args.csv:
+        out, g = self.outputs, self.setup.geometry
+        sinks: list[Sink] = [self.summary]
+        if out.csv:
             from sslviz.sinks.csv import CsvSink
 
-            sinks.append(CsvSink(args.csv, g.pair_labels))
-        if wants_rerun(args):
+            sinks.append(CsvSink(out.csv, g.pair_labels))
+        if out.to_rerun:
+            from sslviz.sinks.rerun_session import open_session
+
             name = self.wav_path.stem if self.wav_path else f"live-{self.started:%Y%m%d-%H%M%S}"
-            self.rec, self.rerun_sink = open_rerun(
-                args,
+            self.rec, self.rerun_sink = open_session(
+                out.rerun,
                 g,
                 self.setup.config,
                 recording_name=name,
@@ -358,9 +267,9 @@ class LiveSession:
                 live_heatmap_every=LIVE_HEATMAP_EVERY,
                 live=True,
             )
-            sinks.append(_RerunWriter(self.rerun_sink))
-            if getattr(args, "serve", False):
-                print(_serve_hint(bool(getattr(args, "headless", False))), file=sys.stderr)
+            sinks.append(self.rerun_sink)
+            if out.rerun.serve:
+                print(_serve_hint(out.rerun.headless), file=sys.stderr)
         return sinks
 
     def _open_recorder(self) -> None:
@@ -393,10 +302,10 @@ class LiveSession:
             file=sys.stderr,
         )
         try:
-            if not self.args.no_record:
+            if self.request.record_dir is not None:
                 from sslviz.sources.recorder import session_path
 
-                self.wav_path = session_path(Path(self.args.record_dir), self.started)
+                self.wav_path = session_path(Path(self.request.record_dir), self.started)
             sinks = self._open_sinks()  # first: a Rerun error must not leave an empty WAV
             self._open_recorder()
             self.pipeline = Pipeline(g, self.setup.config, self.rate, sinks)
@@ -436,7 +345,7 @@ class LiveSession:
                 cap.release(block)
             self._tick()
             if done:
-                self.end_reason = f"--duration {self.args.duration:g} s reached"
+                self.end_reason = f"--duration {self.request.duration_s:g} s reached"
                 return
 
     def _device_lost(self) -> str | None:
@@ -586,8 +495,8 @@ class LiveSession:
         lat = self.latency_ms[-1] if self.latency_ms else None
         return Status(
             elapsed_s=self.samples_in / self.rate,
-            azimuth_deg=self.tracker.azimuth_deg,
-            confidence=self.tracker.confidence,
+            azimuth_deg=self.summary.azimuth_deg,
+            confidence=self.summary.confidence,
             level_dbfs=self.level_dbfs,
             mic_channels=tuple(self.setup.geometry.channels),
             overflows=cap.overflows if cap is not None else 0,
@@ -634,7 +543,10 @@ class LiveSession:
                 )
             short = 0 < self.samples_in <= MAX_AUDIO_ASSET_S * self.rate
             if self.rerun_sink is not None and self.wav_path is not None and short:
-                self.rerun_sink.log_audio(self.wav_path, channel=self.setup.geometry.channels[0])
+                from sslviz.sources.wav import open_wav, read_int16
+
+                mic0 = read_int16(open_wav(self.wav_path), self.setup.geometry.channels[0])
+                self.rerun_sink.log_audio(mic0, self.rate)
             if self.rec is not None:
                 try:
                     self.rec.flush(timeout_sec=10.0)
@@ -651,7 +563,7 @@ class LiveSession:
             f"live: {self.end_reason or 'stopped'}",
             f"duration: {audio_s:.2f} s of audio in {wall_s:.2f} s from {c.device.describe()} "
             f"at {self.rate} Hz",
-            f"frames: {self.tracker.frames}",
+            f"frames: {self.summary.n_frames}",
             f"overflows: {cap.overflows if cap else 0} input overflow(s), "
             f"{cap.dropped_blocks if cap else 0} dropped block(s) "
             f"({self.gap_samples} samples zero-filled)",
@@ -668,10 +580,10 @@ class LiveSession:
         if self.wav_path is not None:
             lines.append(f"wav: {self.wav_path}")
             lines.append(f"sidecar: {self.wav_path.with_suffix('.toml')}")
-        if self.args.csv:
-            lines.append(f"csv: {self.args.csv}")
-        if getattr(self.args, "save", None):
-            lines.append(f"rrd: {self.args.save}")
+        if self.outputs.csv:
+            lines.append(f"csv: {self.outputs.csv}")
+        if self.outputs.rerun.save:
+            lines.append(f"rrd: {self.outputs.rerun.save}")
         print("\n".join(lines), flush=True)
 
 
@@ -688,12 +600,11 @@ def _serve_hint(headless: bool) -> str:
     return hint
 
 
-def run_live(args: argparse.Namespace) -> int:
+def run_live(request: LiveRequest) -> int:
     """``sslviz live``: see the module docstring. Returns 0, or 1 when the device was lost."""
     stop = _Stop()
     stop.install()
     try:
-        setup = _choose(args)
-        return LiveSession(args, setup, stop).run()
+        return LiveSession(resolve_live(request), stop).run()
     finally:
         stop.restore()

@@ -9,6 +9,26 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+
+@dataclass(frozen=True)
+class RerunOptions:
+    """Rerun's flags as values: where the recording goes (none given: a viewer is spawned)."""
+
+    save: Path | None = None
+    connect: bool = False
+    url: str | None = None
+    serve: bool = False
+    headless: bool = False
+    stdout: bool = False
+
+    @property
+    def any_flag(self) -> bool:
+        return bool(
+            self.save or self.connect or self.url or self.serve or self.headless or self.stdout
+        )
 
 
 def add_rerun_args(parser: argparse.ArgumentParser | argparse._ArgumentGroup) -> None:

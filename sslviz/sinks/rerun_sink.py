@@ -601,6 +601,14 @@ class RerunSink:
         if self._pending_frames >= self.buffer_frames:
             self.flush()
 
+    def write(self, batch: FrameBatch) -> None:
+        """The pipeline's Sink protocol: :meth:`log_batch`."""
+        self.log_batch(batch)
+
+    def close(self) -> None:
+        """The pipeline's Sink protocol: :meth:`finish`."""
+        self.finish()
+
     def flush(self) -> None:
         """Send the batches ``buffer_frames`` held back."""
         if self._pending:

@@ -253,6 +253,33 @@ def default_device(devices: list[InputDevice]) -> InputDevice:
     return next((d for d in devices if d.is_default), devices[0])
 
 
+@dataclass(frozen=True)
+class DevicePick:
+    """The device to open; ``preset``: the array its name suggests, when that decides the array;
+    ``auto``: picked by that name without ``--device``."""
+
+    device: InputDevice
+    preset: str | None
+    auto: bool = False
+
+
+def pick_device(
+    devices: list[InputDevice], spec: str | None, array_name: str | None, need_channels: int | None
+) -> DevicePick:
+    """The device ``spec`` names, else one whose name matches a preset, else the default.
+
+    ``array_name``/``need_channels``: the array given with --array (None: the device's preset,
+    if any, decides the array).
+    """
+    if spec is not None:
+        device = find_device(spec, devices, need_channels)
+        return DevicePick(device, device.preset if array_name is None else None)
+    found = auto_device(devices, array_name)
+    if found is not None:
+        return DevicePick(found, found.preset if array_name is None else None, auto=True)
+    return DevicePick(default_device(devices), None)
+
+
 def check_channels(device: InputDevice, need: int, array: str, devices: list[InputDevice]) -> None:
     """One-line error when ``device`` has fewer than ``need`` input channels."""
     if device.max_channels >= need:

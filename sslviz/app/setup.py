@@ -1,0 +1,92 @@
+"""Typed records of a run, built once at the edge from the command line.
+
+A *request* says what the user asked for (flags, as values); the app resolves it into a
+*setup* (the array, the engine config, the truth, the opened source) before anything runs.
+Nothing below the app layer sees an ``argparse.Namespace``.
+"""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from sslviz.engine.config import EngineConfig
+from sslviz.engine.geometry import ArrayGeometry
+from sslviz.errors import SslvizError
+from sslviz.files.arrayfile import DEFAULT_PRESET, RecordingMeta, load_array, read_toml
+from sslviz.sinks.rerun_args import RerunOptions
+
+
+@dataclass(frozen=True)
+class EngineRequest:
+    """``--array --mode --stages --config``: ``array`` is a file path or a preset name."""
+
+    array: str | None = None
+    mode: str = "best"
+    stages: str | None = None
+    config_path: Path | None = None
+
+
+@dataclass(frozen=True)
+class Outputs:
+    """Where frame results go: a CSV file and/or Rerun (``rerun``: its flags)."""
+
+    csv: Path | None = None
+    rerun: RerunOptions = field(default_factory=RerunOptions)
+
+    @property
+    def to_rerun(self) -> bool:
+        """Rerun flags log to Rerun; ``--csv`` alone is the scripting path; no flag spawns a
+        viewer."""
+        return self.rerun.any_flag or self.csv is None
+
+
+@dataclass(frozen=True)
+class ReplayRequest:
+    """``sslviz replay``."""
+
+    recording: Path
+    engine: EngineRequest = field(default_factory=EngineRequest)
+    outputs: Outputs = field(default_factory=Outputs)
+    compare_stages: bool = False
+    quiet: bool = False
+
+
+@dataclass(frozen=True)
+class LiveRequest:
+    """``sslviz live``: ``device`` is an index or part of a name (None: pick one)."""
+
+    device: str | None = None
+    engine: EngineRequest = field(default_factory=EngineRequest)
+    outputs: Outputs = field(default_factory=Outputs)
+    rate_hz: int | None = None
+    duration_s: float | None = None
+    record_dir: Path | None = Path("recordings")  # None: do not record the session
+    block_samples: int = 256
+    latency: str = "high"
+
+
+def resolve_array(request: EngineRequest, meta: RecordingMeta | None) -> ArrayGeometry:
+    """``--array``, else the sidecar's ``[array]``, else the default preset (said on stderr)."""
+    if request.array:
+        return load_array(request.array)
+    if meta is not None and meta.array is not None:
+        return meta.array
+    print(f"sslviz: no --array and no sidecar: using preset {DEFAULT_PRESET}", file=sys.stderr)
+    return load_array(DEFAULT_PRESET)
+
+
+def resolve_config(request: EngineRequest, meta: RecordingMeta | None) -> EngineConfig:
+    """Config layers, last wins: the mode, the sidecar's [engine], --config's [engine], --stages."""
+    config = EngineConfig.for_mode(request.mode)
+    if meta is not None and meta.engine:
+        config = meta.engine_config(config)
+    if request.config_path:
+        config_meta = read_toml(request.config_path)
+        if not config_meta.engine:
+            raise SslvizError(f"{request.config_path}: no [engine] table")
+        config = config_meta.engine_config(config)
+    if request.stages:
+        config = config.with_stages(request.stages)
+    return config
