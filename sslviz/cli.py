@@ -87,7 +87,7 @@ def _add_rerun_args(parser: argparse.ArgumentParser) -> None:
     from sslviz.sinks.rerun_args import add_rerun_args
 
     group = parser.add_argument_group("Rerun (as Rerun's own tools)")
-    add_rerun_args(group)  # type: ignore[arg-type]
+    add_rerun_args(group)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -534,7 +534,7 @@ class LiveSession:
             self.status.end()
             if self.pipeline is not None:
                 self.pipeline.close()  # CSV closed, Rerun heatmap logged
-            if self.recorder is not None:
+            if self.recorder is not None and self.wav_path is not None:
                 self.recorder.close()
                 write_sidecar(
                     self.wav_path.with_suffix(".toml"),
