@@ -41,7 +41,7 @@ from virtual_mic import (  # noqa: E402
     unavailable_reason,
 )
 
-from sslviz.files.arrayfile import load_array  # noqa: E402
+from sslviz.files.presets import load_array  # noqa: E402
 
 BATCH_MS = 128.0
 TARGET_CPU_PCT = 25.0

@@ -30,7 +30,7 @@ from pathlib import Path  # noqa: E402
 import numpy as np  # noqa: E402
 import soundfile as sf  # noqa: E402
 
-from sslviz.files.arrayfile import load_array  # noqa: E402
+from sslviz.files.presets import load_array  # noqa: E402
 from sslviz.cli import REPLAY_BLOCK_S  # noqa: E402
 from sslviz.engine.config import EngineConfig  # noqa: E402
 from sslviz.engine.engine import Engine  # noqa: E402

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from sslviz.files.arrayfile import load_array
+from sslviz.files.presets import load_array
 from sslviz.engine.geometry import ArrayGeometry
 
 FS = 16000

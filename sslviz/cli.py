@@ -13,14 +13,8 @@ from pathlib import Path
 import numpy as np
 
 from sslviz import __version__
-from sslviz.files.arrayfile import (
-    DEFAULT_PRESET,
-    RecordingMeta,
-    list_presets,
-    load_array,
-    load_sidecar,
-    read_toml,
-)
+from sslviz.files.presets import DEFAULT_PRESET, list_presets, load_array
+from sslviz.files.sidecar import RecordingMeta, load_sidecar, read_toml
 from sslviz.engine.config import MODES, STAGES, EngineConfig
 from sslviz.errors import SslvizError
 from sslviz.analysis.evaluation import score

@@ -38,7 +38,7 @@ from virtual_mic import (
     unavailable_reason,
 )
 
-from sslviz.files.arrayfile import load_array
+from sslviz.files.presets import load_array
 from sslviz.cli import main
 from sslviz.errors import SslvizError
 from sslviz.sources.wav import open_wav

@@ -17,6 +17,7 @@ from rerun.chunk import RrdReader
 
 from sslviz.engine import result as res
 from sslviz.engine.config import EngineConfig
+from sslviz.files.engine_table import engine_toml
 from sslviz.errors import SslvizError
 from sslviz.engine.geometry import ArrayGeometry
 from sslviz.engine.result import FrameBatch
@@ -294,7 +295,7 @@ def test_static_info_audio_and_blueprint(three_mic_rrd) -> None:
     path, geometry, config, _, _ = three_mic_rrd
     store = read_rrd(path)
     text = static_value(store, "/info/config", "TextDocument:text")[0]
-    assert config.to_toml() in text
+    assert engine_toml(config) in text
     info = static_value(store, "/info/recording", "TextDocument:text")[0]
     assert "synthetic.wav" in info and "0-1" in info
     labels = static_value(store, "/polar/top/mics", "Points2D:labels")
@@ -468,7 +469,7 @@ def test_stage_variants_side_by_side(tmp_path: Path) -> None:
         assert f"/stages/{name}/azimuth/estimate" in store
         assert f"/stages/{name}/pairs/0-2/curves/posterior" in store
         text = static_value(store, f"/stages/{name}/info/config", "TextDocument:text")[0]
-        assert base.with_stages(name).to_toml() in text
+        assert engine_toml(base.with_stages(name)) in text
     names = static_value(store, "/stages/bayes/azimuth/estimate", "SeriesPoints:names")
     assert names == ["estimate [stages/bayes]"]
     assert "/pairs/0-1/curves/posterior" in store and "/azimuth/estimate" in store

@@ -43,7 +43,8 @@ from typing import Any, TextIO
 
 import numpy as np
 
-from sslviz.files.arrayfile import DEFAULT_PRESET, RecordingMeta, load_array, write_sidecar
+from sslviz.files.presets import DEFAULT_PRESET, load_array
+from sslviz.files.sidecar import RecordingMeta, write_sidecar
 from sslviz.engine.config import EngineConfig
 from sslviz.errors import SslvizError
 from sslviz.engine.geometry import ArrayGeometry

@@ -198,22 +198,6 @@ class EngineConfig:
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
 
-    def to_toml(self) -> str:
-        """The config as an ``[engine]`` TOML table (what was used, for the record)."""
-        lines = ["[engine]"]
-        for key, value in self.to_dict().items():
-            if value is None:
-                lines.append(f"# {key} = (none)")
-            elif isinstance(value, bool):
-                lines.append(f"{key} = {str(value).lower()}")
-            elif isinstance(value, str):
-                lines.append(f'{key} = "{value}"')
-            elif isinstance(value, tuple):
-                lines.append(f"{key} = [{', '.join(repr(float(v)) for v in value)}]")
-            else:
-                lines.append(f"{key} = {value!r}")
-        return "\n".join(lines) + "\n"
-
     @classmethod
     def from_dict(cls, table: dict[str, Any], base: EngineConfig | None = None) -> EngineConfig:
         """Overlay ``table`` (an ``[engine]`` TOML table) on ``base``; unknown keys are errors."""

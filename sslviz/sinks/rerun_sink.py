@@ -53,6 +53,7 @@ import rerun.blueprint as rrb
 from sslviz.engine import result as res
 from sslviz.engine.config import EngineConfig
 from sslviz.errors import SslvizError
+from sslviz.files.engine_table import engine_toml
 from sslviz.engine.geometry import ArrayGeometry
 from sslviz.engine.localization import angular_error_deg, wrap_deg
 from sslviz.engine.result import FrameBatch
@@ -425,7 +426,8 @@ class RerunSink:
         rec.log(
             paths.config,
             rr.TextDocument(
-                f"# Engine config ({self.config.stages})\n\n```toml\n{self.config.to_toml()}```\n",
+                f"# Engine config ({self.config.stages})\n\n"
+                f"```toml\n{engine_toml(self.config)}```\n",
                 media_type="text/markdown",
             ),
             static=True,

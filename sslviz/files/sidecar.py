@@ -1,0 +1,144 @@
+"""Recording sidecars and array files: what they say, read and written.
+
+A recording is ``NAME.wav`` plus an optional sidecar ``NAME.toml``; an array file is the same
+TOML without the recording-specific tables. The accepted form (more keys are fine)::
+
+    [array]
+    name = "triangle-20cm"
+    # one row per microphone, metres; x forward, y left, z up; azimuth 0 deg = +x, CCW positive
+    mics = [[0.11547, 0.0, 0.0], [-0.05774, 0.1, 0.0], [-0.05774, -0.1, 0.0]]
+    channels = [0, 1, 2]   # optional: the WAV/device channel of each mic, default 0..N-1
+    n_channels = 3         # optional: channels the device/file delivers, default max(channels)+1
+    description = "..."    # optional
+
+    [truth]                # optional ground truth: a static source ...
+    azimuth_deg = 30.0
+    # ... or a moving one: (time_s, azimuth_deg) points, linear in between
+    # track = [[0.0, -70.0], [6.5, 60.0]]
+
+    [engine]               # optional: overrides for EngineConfig.from_dict(table, base)
+    [recording]            # optional free-form metadata (device, sample rate, ...) kept as a dict
+
+Every malformed or inconsistent file raises :class:`SslvizError` with a one-line message that
+starts with the file's path and names the problem.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from sslviz.engine.config import EngineConfig
+from sslviz.engine.geometry import ArrayGeometry
+from sslviz.errors import SslvizError
+from sslviz.files.array import NOTES as ARRAY_NOTES
+from sslviz.files.array import array_table, parse_array
+from sslviz.files.engine_table import engine_from_table, engine_toml
+from sslviz.files.toml import fail, read_file, table_text, write_file
+from sslviz.files.truth import KEY_NOTES as TRUTH_NOTES
+from sslviz.files.truth import Truth
+
+_KNOWN_TABLES = ("array", "truth", "engine", "recording")
+_HEADER = (
+    "# sslviz recording sidecar: the array, and optionally the ground truth, of the WAV file\n"
+    "# of the same name.\n"
+)
+
+
+@dataclass(frozen=True)
+class RecordingMeta:
+    """What a sidecar or array file says.
+
+    ``array``: the geometry from ``[array]`` (None when the file has no such table);
+    ``truth``: ground truth from ``[truth]`` or None; ``engine``: the raw ``[engine]`` table
+    (already checked against :class:`EngineConfig`) or None; ``recording``: the free-form
+    ``[recording]`` table ({} when absent); ``path``: the file read, or None.
+    """
+
+    array: ArrayGeometry | None = None
+    truth: Truth | None = None
+    engine: dict[str, Any] | None = None
+    recording: dict[str, Any] = field(default_factory=dict)
+    path: Path | None = None
+
+    def engine_config(self, base: EngineConfig | None = None) -> EngineConfig:
+        """``base`` (default ``EngineConfig.best()``) overlaid with this file's ``[engine]``."""
+        if self.engine is None:
+            return base or EngineConfig.best()
+        return engine_from_table(self.engine, base, self.path)
+
+
+def read_toml(path: str | Path) -> RecordingMeta:
+    """Read an array file or recording sidecar. Missing tables are None (``recording``: {}).
+
+    Raises SslvizError, prefixed with the path, for unreadable or malformed files, and for a
+    file with none of the tables [array], [truth], [engine], [recording].
+    """
+    path = Path(path)
+    data = read_file(path)
+    if not any(key in data for key in _KNOWN_TABLES):
+        raise fail(path, "missing [array] table (and no [truth], [engine] or [recording] either)")
+
+    array = parse_array(data["array"], path) if "array" in data else None
+
+    truth = None
+    if "truth" in data:
+        try:
+            truth = Truth.from_table(data["truth"])
+        except SslvizError as exc:
+            raise fail(path, str(exc)) from None
+
+    engine = None
+    if "engine" in data:
+        engine = data["engine"]
+        if not isinstance(engine, dict):
+            raise fail(path, f"[engine] must be a table, got {type(engine).__name__}")
+        engine_from_table(engine, None, path)  # check it now, so errors name this file
+
+    recording = data.get("recording", {})
+    if not isinstance(recording, dict):
+        raise fail(path, f"[recording] must be a table, got {type(recording).__name__}")
+
+    return RecordingMeta(array=array, truth=truth, engine=engine, recording=recording, path=path)
+
+
+def sidecar_path(wav_path: str | Path) -> Path:
+    """``NAME.toml`` next to ``NAME.wav``."""
+    return Path(wav_path).with_suffix(".toml")
+
+
+def load_sidecar(wav_path: str | Path) -> RecordingMeta | None:
+    """The sidecar ``NAME.toml`` next to ``NAME.wav``, or None if there is none."""
+    toml_path = sidecar_path(wav_path)
+    if not toml_path.exists():
+        return None
+    return read_toml(toml_path)
+
+
+def write_sidecar(
+    toml_path: Path,
+    geometry: ArrayGeometry,
+    truth: Truth | None = None,
+    recording: dict[str, Any] | None = None,
+    engine: EngineConfig | None = None,
+) -> None:
+    """Write ``[array]`` (+ ``[truth]``, ``[engine]``, ``[recording]``) to ``toml_path``.
+
+    The file reads back through :func:`load_sidecar` / :func:`read_toml` to equal positions,
+    channels, channel count, truth and recording (``None`` values in ``recording`` are left out,
+    as TOML has no null); ``engine`` reads back equal over a base with the same None fields,
+    e.g. ``EngineConfig.for_mode(engine.mode)``.
+    """
+    toml_path = Path(toml_path)
+    where = str(toml_path)
+    parts = [_HEADER, table_text("array", array_table(geometry), where, ARRAY_NOTES)]
+    if truth is not None:
+        table = truth.to_table()
+        notes = [TRUTH_NOTES[key] for key in table if key in TRUTH_NOTES]
+        parts.append(table_text("truth", table, where, notes))
+    if engine is not None:
+        parts.append(engine_toml(engine))
+    if recording:
+        parts.append(table_text("recording", recording, where))
+    write_file(toml_path, "\n".join(parts))

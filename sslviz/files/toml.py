@@ -1,0 +1,92 @@
+"""TOML in and out for sslviz's files: reading a file, writing tables by tomli-w, and the
+one-line ``PATH: problem`` errors both raise."""
+
+from __future__ import annotations
+
+import datetime as dt
+import tomllib
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import tomli_w
+
+from sslviz.errors import SslvizError
+
+
+def fail(path: Path | str, message: str) -> SslvizError:
+    """``SslvizError("PATH: message")``, the message folded onto one line."""
+    one_line = " ".join(str(message).split())
+    return SslvizError(f"{path}: {one_line}")
+
+
+def is_number(value: Any) -> bool:
+    """True for a TOML integer or float (booleans are not numbers)."""
+    return isinstance(value, int | float) and not isinstance(value, bool)
+
+
+def read_file(path: Path) -> dict[str, Any]:
+    """The TOML document in ``path``; unreadable or malformed files raise ``PATH: problem``."""
+    try:
+        return tomllib.loads(path.read_bytes().decode("utf-8"))
+    except FileNotFoundError:
+        raise fail(path, "no such file") from None
+    except IsADirectoryError:
+        raise fail(path, "is a directory, not a TOML file") from None
+    except OSError as exc:
+        raise fail(path, f"cannot read: {exc.strerror or exc}") from None
+    except UnicodeDecodeError as exc:
+        raise fail(path, f"not UTF-8 text: {exc.reason} at byte {exc.start}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise fail(path, f"TOML syntax error: {exc}") from None
+
+
+def write_file(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` as UTF-8; failures raise ``PATH: cannot write: ...``."""
+    try:
+        path.write_text(text, encoding="utf-8")
+    except OSError as exc:
+        raise fail(path, f"cannot write: {exc.strerror or exc}") from None
+
+
+def _plain(value: Any, where: str) -> Any:
+    """``value`` in the types tomli-w writes: numpy values, tuples and paths converted; None
+    (which TOML cannot hold) dropped from tables and an error elsewhere."""
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, np.ndarray):
+        value = value.tolist()
+    if isinstance(value, bool | int | float | str | dt.date | dt.time):
+        return value
+    if isinstance(value, Path):
+        return str(value)
+    if isinstance(value, list | tuple):
+        return [_plain(v, where) for v in value]
+    if isinstance(value, Mapping):
+        return {str(k): _plain(v, where) for k, v in value.items() if v is not None}
+    raise SslvizError(f"{where}: cannot write a value of type {type(value).__name__} to TOML")
+
+
+def table_text(
+    name: str, table: Mapping[str, Any], where: str, comments: Iterable[str] = ()
+) -> str:
+    """The table ``[name]`` as TOML text, written by tomli-w after ``# comment`` lines.
+
+    A key whose value is None is written as the comment ``# key = (none)``, since TOML has no
+    null: it reads back absent. ``where`` starts the message of a value that cannot be written.
+    """
+    lines = [f"# {comment}" for comment in comments]
+    body: dict[str, Any] = {}
+    for key, value in table.items():
+        if not isinstance(key, str):
+            raise SslvizError(f"{where}: [{name}] keys must be strings, got {key!r}")
+        if value is None:
+            lines.append(f"# {key} = (none)")
+        else:
+            body[key] = _plain(value, f"{where}: [{name}] {key}")
+    try:
+        text = tomli_w.dumps({name: body})
+    except (TypeError, ValueError) as exc:
+        raise SslvizError(f"{where}: [{name}]: {exc}") from None
+    return "".join(f"{line}\n" for line in lines) + text

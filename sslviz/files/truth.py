@@ -1,0 +1,176 @@
+"""Ground truth: the source's direction, static or moving, and when it speaks (``[truth]``)."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any, cast
+
+import numpy as np
+
+from sslviz.engine.localization import wrap_deg
+from sslviz.errors import SslvizError
+from sslviz.files.toml import is_number
+
+# What the keys of a written [truth] table mean, as comments above it.
+KEY_NOTES = {
+    "track": "track: (time_s, azimuth_deg) points, linear in between",
+    "speech_s": "speech_s: (start_s, end_s) spans of speech, for scoring",
+}
+
+
+@dataclass(frozen=True)
+class Truth:
+    """Ground-truth source direction: either a static azimuth or a track.
+
+    ``azimuth_deg`` is the static azimuth in degrees (any finite value; reported wrapped).
+    ``track`` is a tuple of ``(time_s, azimuth_deg)`` points with strictly increasing times;
+    between points the azimuth moves linearly along the shortest angular path, and it is held
+    constant before the first and after the last point. Exactly one of the two is set.
+    """
+
+    azimuth_deg: float | None = None
+    track: tuple[tuple[float, float], ...] | None = None
+    # Optional (start_s, end_s) spans where the source speaks; accuracy is scored on them.
+    speech_s: tuple[tuple[float, float], ...] | None = None
+
+    def __post_init__(self) -> None:
+        if self.speech_s is not None:
+            spans = []
+            for k, span in enumerate(self.speech_s):
+                if (
+                    isinstance(span, str | bytes)
+                    or not isinstance(span, Sequence)
+                    or len(span) != 2
+                    or not all(is_number(v) for v in span)
+                    or not float(span[0]) < float(span[1])
+                ):
+                    raise SslvizError(
+                        f"[truth] speech_s span {k} must be [start_s, end_s] with start < end, "
+                        f"got {span!r}"
+                    )
+                spans.append((float(span[0]), float(span[1])))
+            object.__setattr__(self, "speech_s", tuple(spans))
+        if (self.azimuth_deg is None) == (self.track is None):
+            raise SslvizError("[truth] needs exactly one of azimuth_deg (static) or track (moving)")
+        if self.azimuth_deg is not None:
+            if not is_number(self.azimuth_deg) or not math.isfinite(self.azimuth_deg):
+                raise SslvizError(
+                    f"[truth] azimuth_deg must be a finite number, got {self.azimuth_deg!r}"
+                )
+            object.__setattr__(self, "azimuth_deg", float(self.azimuth_deg))
+            return
+        points = self.track
+        if isinstance(points, str | bytes) or not isinstance(points, Sequence) or not points:
+            raise SslvizError(
+                "[truth] track must be a non-empty list of [time_s, azimuth_deg] pairs, "
+                f"got {points!r}"
+            )
+        clean: list[tuple[float, float]] = []
+        for k, point in enumerate(points):
+            if (
+                isinstance(point, str | bytes)
+                or not isinstance(point, Sequence)
+                or len(point) != 2
+                or not all(is_number(v) for v in point)
+            ):
+                raise SslvizError(
+                    f"[truth] track point {k} must be a [time_s, azimuth_deg] pair of numbers, "
+                    f"got {point!r}"
+                )
+            t, az = float(point[0]), float(point[1])
+            if not (math.isfinite(t) and math.isfinite(az)):
+                raise SslvizError(f"[truth] track point {k} must be finite, got {list(point)!r}")
+            if clean and t <= clean[-1][0]:
+                raise SslvizError(
+                    f"[truth] track times must be strictly increasing: point {k} at {t:g} s "
+                    f"follows {clean[-1][0]:g} s"
+                )
+            clean.append((t, az))
+        object.__setattr__(self, "track", tuple(clean))
+
+    @classmethod
+    def static(cls, azimuth_deg: float) -> Truth:
+        """A source that stays at ``azimuth_deg`` degrees."""
+        return cls(azimuth_deg=azimuth_deg)
+
+    @classmethod
+    def moving(cls, points: Sequence[Sequence[float]]) -> Truth:
+        """A source following ``points``, each ``(time_s, azimuth_deg)``."""
+        # Pairs are checked in __post_init__, with a message naming the bad point.
+        track = cast(tuple[tuple[float, float], ...], tuple(tuple(p) for p in points))
+        return cls(track=track)
+
+    @classmethod
+    def from_table(cls, table: Any) -> Truth:
+        """Build from a ``[truth]`` TOML table; raises SslvizError (without a file prefix)."""
+        if not isinstance(table, dict):
+            raise SslvizError(f"[truth] must be a table, got {type(table).__name__}")
+        has_az, has_track = "azimuth_deg" in table, "track" in table
+        if has_az and has_track:
+            raise SslvizError("[truth] has both azimuth_deg and track; give only one")
+        if not (has_az or has_track):
+            raise SslvizError("[truth] needs azimuth_deg (static) or track (moving)")
+        speech = table.get("speech_s")
+        if speech is not None and not isinstance(speech, list):
+            raise SslvizError(
+                f"[truth] speech_s must be a list of [start_s, end_s], got {speech!r}"
+            )
+        speech = tuple(speech) if speech is not None else None
+        if has_az:
+            return cls(azimuth_deg=table["azimuth_deg"], speech_s=speech)
+        track = table["track"]
+        if not isinstance(track, list):
+            raise SslvizError(
+                f"[truth] track must be a list of [time_s, azimuth_deg] pairs, got {track!r}"
+            )
+        return cls(track=tuple(track), speech_s=speech)
+
+    def speech_at(self, time_s: np.ndarray) -> np.ndarray | None:
+        """Bool array: ``time_s`` falls in a speech span; None when the spans are not known."""
+        if self.speech_s is None:
+            return None
+        t = np.asarray(time_s, dtype=np.float64)
+        inside = np.zeros(t.shape, dtype=bool)
+        for start, end in self.speech_s:
+            inside |= (t >= start) & (t <= end)
+        return inside
+
+    @property
+    def is_static(self) -> bool:
+        return self.track is None
+
+    def azimuth_at(self, time_s: np.ndarray | float) -> np.ndarray:
+        """True azimuth in degrees, wrapped to (-180, 180], at ``time_s`` (any shape, seconds)."""
+        t = np.asarray(time_s, dtype=np.float64)
+        if self.track is None:
+            return wrap_deg(np.full(t.shape, self.azimuth_deg, dtype=np.float64))
+        times = np.array([p[0] for p in self.track])
+        az = np.array([p[1] for p in self.track])
+        # Unwrap: each step takes the shortest way round (a step of exactly 180 goes CCW).
+        steps = wrap_deg(np.diff(az))
+        unwrapped = np.concatenate([az[:1], az[0] + np.cumsum(steps)])
+        return wrap_deg(np.interp(t, times, unwrapped))
+
+    def describe(self) -> str:
+        """One line, e.g. ``static at 30.0 deg`` or ``track of 2 points: -70.0 deg at 0 s ...``."""
+        if self.azimuth_deg is not None:
+            return f"static at {float(wrap_deg(self.azimuth_deg)):.1f} deg"
+        assert self.track is not None
+        (t0, a0), (t1, a1) = self.track[0], self.track[-1]
+        n = len(self.track)
+        start = f"{float(wrap_deg(a0)):.1f} deg at {t0:g} s"
+        end = f"{float(wrap_deg(a1)):.1f} deg at {t1:g} s"
+        return f"track of {n} point{'s' if n != 1 else ''}: {start} -> {end}"
+
+    def to_table(self) -> dict[str, Any]:
+        """The ``[truth]`` table as TOML-ready values (reads back to an equal Truth)."""
+        table: dict[str, Any] = {}
+        if self.track is None:
+            table["azimuth_deg"] = self.azimuth_deg
+        else:
+            table["track"] = [list(point) for point in self.track]
+        if self.speech_s is not None:
+            table["speech_s"] = [list(span) for span in self.speech_s]
+        return table
