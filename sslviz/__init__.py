@@ -27,7 +27,7 @@ if TYPE_CHECKING:
     from sslviz.engine.geometry import ArrayGeometry
     from sslviz.engine.result import FrameBatch, FrameResult
     from sslviz.errors import SslvizError
-    from sslviz.files.arrayfile import load_array
+    from sslviz.files.presets import load_array
 
 _PUBLIC = {
     "localize": "sslviz.api",
@@ -38,7 +38,7 @@ _PUBLIC = {
     "FrameBatch": "sslviz.engine.result",
     "FrameResult": "sslviz.engine.result",
     "SslvizError": "sslviz.errors",
-    "load_array": "sslviz.files.arrayfile",
+    "load_array": "sslviz.files.presets",
 }
 __all__ = [
     "ArrayGeometry",

@@ -19,7 +19,8 @@ from sslviz.engine.config import MODES, EngineConfig
 from sslviz.engine.geometry import ArrayGeometry
 from sslviz.engine.result import FrameBatch
 from sslviz.errors import SslvizError
-from sslviz.files.arrayfile import RecordingMeta, load_array, load_sidecar
+from sslviz.files.presets import load_array
+from sslviz.files.sidecar import RecordingMeta, load_sidecar
 from sslviz.pipeline import Pipeline
 
 BLOCK_S = 2.0  # replay's block length; results do not depend on it

@@ -14,7 +14,7 @@ from sslviz import __version__
 from sslviz.app.setup import EngineRequest, LiveRequest, Outputs, ReplayRequest
 from sslviz.engine.config import MODES, STAGES
 from sslviz.errors import SslvizError
-from sslviz.files.arrayfile import DEFAULT_PRESET
+from sslviz.files.presets import DEFAULT_PRESET
 from sslviz.sinks.rerun_args import RerunOptions
 
 

@@ -77,12 +77,14 @@ def test_replay_needs_neither_portaudio_nor_rerun_for_csv(tmp_path: Path) -> Non
 
 
 # The layers, lowest first: a module may import its own layer's package and the layers below.
-# files, sources and sinks are one layer of independent edges: none imports another.
+# files (the TOML formats) sit under the edges, which write them too; sources and sinks are
+# independent edges: neither imports the other.
 LAYERS: list[tuple[str, ...]] = [
     ("engine",),
     ("analysis",),
     ("pipeline",),
-    ("files", "sources", "sinks"),
+    ("files",),
+    ("sources", "sinks"),
     ("app", "api"),
     ("cli",),
     ("__main__",),

@@ -47,7 +47,8 @@ from sslviz.engine.config import EngineConfig
 from sslviz.engine.geometry import ArrayGeometry
 from sslviz.engine.result import FrameBatch
 from sslviz.errors import SslvizError
-from sslviz.files.arrayfile import DEFAULT_PRESET, load_array, write_sidecar
+from sslviz.files.presets import DEFAULT_PRESET, load_array
+from sslviz.files.sidecar import write_sidecar
 from sslviz.pipeline import Pipeline, Sink
 from sslviz.sinks.summary import SummarySink
 

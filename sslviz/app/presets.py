@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from sslviz.files.arrayfile import list_presets, load_array
+from sslviz.files.presets import list_presets, load_array
 
 
 def print_presets() -> int:

@@ -15,7 +15,8 @@ from sslviz.app.setup import Outputs, ReplayRequest, resolve_array, resolve_conf
 from sslviz.engine.config import EngineConfig
 from sslviz.engine.geometry import ArrayGeometry
 from sslviz.errors import SslvizError
-from sslviz.files.arrayfile import Truth, load_sidecar
+from sslviz.files.sidecar import load_sidecar
+from sslviz.files.truth import Truth
 from sslviz.pipeline import Pipeline, Sink
 from sslviz.sinks.summary import SummarySink
 from sslviz.sources.wav import WavInfo, check_content, open_wav, read_blocks, read_int16

@@ -14,7 +14,8 @@ from pathlib import Path
 from sslviz.engine.config import EngineConfig
 from sslviz.engine.geometry import ArrayGeometry
 from sslviz.errors import SslvizError
-from sslviz.files.arrayfile import DEFAULT_PRESET, RecordingMeta, load_array, read_toml
+from sslviz.files.presets import DEFAULT_PRESET, load_array
+from sslviz.files.sidecar import RecordingMeta, read_toml
 from sslviz.sinks.rerun_args import RerunOptions
 
 
