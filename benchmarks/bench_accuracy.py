@@ -5,17 +5,19 @@ The full run (144 rooms, 12 min of audio) took 10.5 min the first time on 2 core
 pyroomacoustics' DOA, which runs frame by frame) and about a minute once the rooms and the DOA
 estimates are cached; ``--quick`` (52 rooms) takes about 4 min, then about 20 s.
 
-Rooms (:mod:`scenarios`, all with espeak-ng speech, 14 dB SNR, RT60 0.3 and 0.6 s): the 20 cm
-triangle at 1, 2 and 3 m over the full circle (every 30 deg); the triangle at 2 m in diffuse
-noise from 4 point sources (2 babble, 2 pink) plus sensor noise; the square-4mic-10cm and the
-respeaker-usb-v2 presets at 2 m; the triangle at 2 m with a source moving at 25..50 deg/s.
+Rooms (listed in :mod:`scenarios`, simulated by :mod:`sslviz.simulate.scenarios`; all with
+espeak-ng speech, 14 dB SNR, RT60 0.3 and 0.6 s): the 20 cm triangle at 1, 2 and 3 m over the
+full circle (every 30 deg); the triangle at 2 m in diffuse noise from 4 point sources (2 babble,
+2 pink) plus sensor noise; the square-4mic-10cm and the respeaker-usb-v2 presets at 2 m; the
+triangle at 2 m with a source moving at 25..50 deg/s.
 Rooms and estimates are cached on disk (``~/.cache/sslviz-bench`` or ``--cache``), keyed by
 every parameter and a hash of the simulator, so re-runs for tuning only run the engine.
 ``--seed-offset N`` gives a held-out set (other speech, rooms and noise).
 
-Score: the share of speech frames (clean-source activity, not the engine's gate) whose estimate
-lies within +-15 deg of the truth; a frame with no estimate is a miss. For the moving source the
-lag is the time shift of the truth track that best fits the estimates (positive: estimate late).
+Score (:mod:`sslviz.analysis.evaluation`): the share of speech frames (clean-source activity,
+not the engine's gate) whose estimate lies within +-15 deg of the truth; a frame with no
+estimate is a miss. For the moving source the lag is the time shift of the truth track that
+best fits the estimates (positive: estimate late).
 pyroomacoustics' SRP-PHAT and NormMUSIC get one 2048-sample (128 ms) Hann-windowed snapshot
 centred on each sslviz frame centre (300..3500 Hz, 1 deg grid); to keep the first run short they
 are evaluated on every ``--pra-stride``-th frame (2 by default).
@@ -31,7 +33,7 @@ import multiprocessing
 import sys
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -42,18 +44,18 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from scenarios import DEFAULT_CACHE, Room, Scenario, cache_key, frame_truth, load, scenarios
+from scenarios import DEFAULT_CACHE, scenarios
 
+from sslviz.analysis.evaluation import TOLERANCE_DEG, GroupScore
 from sslviz.engine.config import EngineConfig
 from sslviz.engine.engine import Engine
-from sslviz.engine.localization import angular_error_deg, wrap_deg
+from sslviz.engine.localization import wrap_deg
+from sslviz.simulate.scenarios import Room, Scenario, cache_key, load
 
-TOLERANCE_DEG = 15.0
 GROUPS = ("1m", "2m", "3m", "diffuse", "4mic", "respeaker", "moving")
 PRA_NFFT = 2048
 PRA_BAND_HZ = (300.0, 3500.0)
 PRA_METHODS = ("SRP", "NormMUSIC")
-LAG_SEARCH_S = np.arange(-0.2, 0.5001, 0.002)
 
 # Cumulative ablation: each row adds one step to the one above, from the paper to best().
 # (label, overrides relative to EngineConfig.paper()).
@@ -194,49 +196,6 @@ def run_pra(method: str, room: Room, stride: int, cache_dir: Path | None) -> Est
     return Estimates(centers, out, seconds)
 
 
-@dataclass
-class GroupScore:
-    """Pooled errors of one method over one group of rooms (+ what the lag estimate needs)."""
-
-    errors: list[np.ndarray] = field(default_factory=list)
-    # For the moving group: (estimate, centre sample, per-sample truth, speech) per room.
-    tracks: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = field(
-        default_factory=list
-    )
-    seconds: float = 0.0
-    audio_s: float = 0.0
-
-    def all_errors(self) -> np.ndarray:
-        return np.concatenate(self.errors) if self.errors else np.zeros(0)
-
-    @property
-    def accuracy(self) -> float:
-        e = self.all_errors()
-        return float(np.mean(e <= TOLERANCE_DEG)) if e.size else float("nan")
-
-    def lag_ms(self) -> float:
-        """Shift of the truth track minimizing the squared error (clipped at 15 deg), ms."""
-        if not self.tracks:
-            return float("nan")
-        cost = np.zeros(LAG_SEARCH_S.size)
-        for est, center, truth, speech in self.tracks:
-            unwrapped = np.rad2deg(np.unwrap(np.deg2rad(truth)))
-            n = np.arange(unwrapped.size)
-            for s, shift in enumerate(LAG_SEARCH_S):
-                shifted = np.interp(center[speech] - shift * 16000, n, unwrapped)
-                err = angular_error_deg(est[speech], shifted)
-                err = np.minimum(np.nan_to_num(err, nan=180.0), TOLERANCE_DEG)
-                cost[s] += np.sum(err * err)
-        return float(1000 * LAG_SEARCH_S[np.argmin(cost)])
-
-
-def score_room(est: Estimates, room: Room) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(errors on speech frames (NaN estimate = 180 deg), truth, speech mask) for one room."""
-    truth, speech = frame_truth(room, est.center_sample)
-    err = np.nan_to_num(angular_error_deg(est.azimuth_deg, truth), nan=180.0)
-    return err[speech], truth, speech
-
-
 _ROOMS: dict[str, Room] = {}
 
 
@@ -284,12 +243,9 @@ def evaluate(
             g = scores[m].setdefault(scenario.group, GroupScore())
             if room is None:
                 room = load(scenario, cache_dir)
-            err, _, speech = score_room(est, room)
-            g.errors.append(err)
+            g.add(est.center_sample, est.azimuth_deg, room.truth_deg, room.speech, scenario.moving)
             g.seconds += est.seconds
             g.audio_s += room.audio.shape[0] / 16000
-            if scenario.moving:
-                g.tracks.append((est.azimuth_deg, est.center_sample, room.truth_deg, speech))
     return scores
 
 

@@ -1,8 +1,9 @@
 """The engine in simulated rooms (pyroomacoustics + espeak-ng speech), with stated tolerances.
 
-The rooms come from ``benchmarks/scenarios.py`` (the accuracy benchmark's definitions) but with
-seeds of their own, so these are not the rooms the defaults were tuned on. Scored frames are the
-speech frames of the clean source; a frame without an estimate is a miss.
+The rooms are :mod:`sslviz.simulate.scenarios` rooms, as the accuracy benchmark's, but with seeds
+of their own, so these are not the rooms the defaults were tuned on. Scoring is
+:mod:`sslviz.analysis.evaluation`'s: the speech frames of the clean source; a frame without an
+estimate is a miss.
 
 Tolerances (best mode unless said): 2 m, RT60 0.3 s, 14 dB SNR, 4 azimuths: >= 95 % within 15 deg
 and median error <= 3 deg; paper mode >= 75 % and median <= 5 deg; the raw cross-correlation
@@ -14,8 +15,6 @@ RT60 0.6 s: >= 90 %. Diffuse noise: >= 90 %. A 4-mic square: >= 95 %. A source m
 from __future__ import annotations
 
 import shutil
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -24,12 +23,12 @@ pytest.importorskip("pyroomacoustics")
 if shutil.which("espeak-ng") is None:  # pragma: no cover - depends on the environment
     pytest.skip("needs espeak-ng", allow_module_level=True)
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
-
-from bench_accuracy import GroupScore, run_engine, score_room  # noqa: E402
-from scenarios import Room, Scenario, load  # noqa: E402
-
+from sslviz.analysis.evaluation import GroupScore  # noqa: E402
 from sslviz.engine.config import EngineConfig  # noqa: E402
+from sslviz.engine.engine import Engine  # noqa: E402
+from sslviz.simulate.scenarios import Room, Scenario, load  # noqa: E402
+
+pytestmark = pytest.mark.slow
 
 SEED = 90_000  # not a benchmark seed
 AZIMUTHS = (-135.0, -30.0, 60.0, 150.0)
@@ -55,11 +54,8 @@ def scored(config: EngineConfig, scenarios: list[Scenario]) -> GroupScore:
     g = GroupScore()
     for s in scenarios:
         r = room(s)
-        est = run_engine(config, r)
-        err, _, speech = score_room(est, r)
-        g.errors.append(err)
-        if s.moving:
-            g.tracks.append((est.azimuth_deg, est.center_sample, r.truth_deg, speech))
+        batch = Engine(r.geometry, config).process(r.audio)
+        g.add(batch.center_sample, batch.azimuth_deg, r.truth_deg, r.speech, s.moving)
     return g
 
 
