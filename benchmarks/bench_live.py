@@ -1,9 +1,9 @@
 """Benchmark the whole live path in real time: virtual device FIFO -> sslviz live -> .rrd file.
 
 A feeder writes speech-like audio (espeak-ng phrases arriving from 40 deg, or noise bursts
-without espeak-ng) into the virtual ALSA device of tests/virtual_mic.py at the real-time rate,
-in 256-frame blocks. ``sslviz live --save`` captures it through PortAudio, runs the engine and
-logs every stage to Rerun (a file sink), exactly as on a robot.
+without espeak-ng) into the virtual ALSA device of :mod:`sslviz.testing.virtual_mic` at the
+real-time rate, in 256-frame blocks. ``sslviz live --save`` captures it through PortAudio, runs
+the engine and logs every stage to Rerun (a file sink), exactly as on a robot.
 
 Prints, for the ``sslviz live`` process:
 
@@ -30,9 +30,10 @@ import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO / "tests"))
+sys.path.insert(0, str(REPO))  # this tree's sslviz, not whichever checkout is installed
 
-from virtual_mic import (  # noqa: E402
+from sslviz.files.arrayfile import load_array  # noqa: E402
+from sslviz.testing.virtual_mic import (  # noqa: E402
     DEVICE,
     FifoFeeder,
     VirtualMic,
@@ -40,8 +41,6 @@ from virtual_mic import (  # noqa: E402
     speech_array,
     unavailable_reason,
 )
-
-from sslviz.files.arrayfile import load_array  # noqa: E402
 
 BATCH_MS = 128.0
 TARGET_CPU_PCT = 25.0

@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import soundfile as sf
-from virtual_mic import (
+from sslviz.testing.virtual_mic import (
     DEVICE,
     NARROW_DEVICE,
     RESPEAKER_DEVICE,
