@@ -73,3 +73,75 @@ def test_replay_needs_neither_portaudio_nor_rerun_for_csv(tmp_path: Path) -> Non
     )
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert result.returncode == 0, result.stderr
+
+
+# ------------------------------------------------------------ tests, benchmarks and scripts
+
+REPO = PACKAGE.parent
+# Path strings naming another tree count as an import of it (sys.path hacks, importlib by path).
+_DIR_PATTERN = r"(^|[/\\]){}([/\\]|$)"
+# Tests that still reach into another tree, and where their import should go. Each entry must
+# still be true (the test below fails on a stale one), so the list only shrinks.
+PENDING = {
+    ("tests", "test_viewer.py", "scripts"): "scripts/screenshot.py's viewer helpers, by path",
+}
+
+
+def _docstrings(tree: ast.AST) -> set[int]:
+    ids = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Module | ast.ClassDef | ast.FunctionDef | ast.AsyncFunctionDef):
+            body = node.body
+            if body and isinstance(body[0], ast.Expr) and isinstance(body[0].value, ast.Constant):
+                ids.add(id(body[0].value))
+    return ids
+
+
+def reaches_into(path: Path, tree_dir: str) -> list[str]:
+    """How ``path`` imports from the top-level folder ``tree_dir``: module names its files
+    define (``import bench_accuracy``, ``from virtual_mic import ...``), or path strings that
+    name the folder (``sys.path.insert(0, ".../benchmarks")``, ``ROOT / "scripts/x.py"``)."""
+    import re
+
+    modules = {p.stem for p in (REPO / tree_dir).glob("*.py")} | {tree_dir}
+    tree = ast.parse(path.read_text())
+    docstrings = _docstrings(tree)
+    found = []
+    for node in ast.walk(tree):
+        names: list[str] = []
+        if isinstance(node, ast.Import):
+            names = [alias.name for alias in node.names]
+        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            names = [node.module]
+        found += [f"imports {n}" for n in names if n.split(".")[0] in modules]
+        if (
+            isinstance(node, ast.Constant)
+            and isinstance(node.value, str)
+            and id(node) not in docstrings
+            and re.search(_DIR_PATTERN.format(re.escape(tree_dir)), node.value)
+        ):
+            found.append(f"names the path {node.value!r}")
+    return found
+
+
+def _crossings() -> dict[tuple[str, str, str], list[str]]:
+    out = {}
+    this = Path(__file__).resolve()
+    for source, targets in (("tests", ("benchmarks", "scripts")), ("benchmarks", ("tests",))):
+        for path in sorted((REPO / source).rglob("*.py")):
+            if path.resolve() == this:  # this file names the folders to look for them
+                continue
+            for target in targets:
+                if found := reaches_into(path, target):
+                    out[(source, path.relative_to(REPO / source).as_posix(), target)] = found
+    return out
+
+
+def test_tests_and_benchmarks_do_not_import_each_other_or_scripts() -> None:
+    # Shared helpers live in the package (sslviz.simulate.scenarios, sslviz.analysis.evaluation,
+    # sslviz.testing): tests must run without benchmarks/ and scripts/, benchmarks without tests/.
+    crossings = _crossings()
+    new = {k: v for k, v in crossings.items() if k not in PENDING}
+    assert not new, new
+    stale = set(PENDING) - set(crossings)
+    assert not stale, f"fixed, remove from PENDING: {stale}"
