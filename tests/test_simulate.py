@@ -11,8 +11,8 @@ from scipy.signal import correlate, correlation_lags
 
 pytest.importorskip("pyroomacoustics")
 
-from sslviz.errors import SslvizError  # noqa: E402
 from sslviz.engine.geometry import ArrayGeometry  # noqa: E402
+from sslviz.errors import SslvizError  # noqa: E402
 from sslviz.simulate import activity_mask, simulate, speech, speech_phrases  # noqa: E402
 
 FS = 16000
@@ -211,11 +211,12 @@ def test_diffuse_noise_placement_and_kinds() -> None:
 
 
 @pytest.mark.slow
-def test_ten_seconds_is_fast() -> None:
-    import time
-
+def test_ten_seconds_in_diffuse_noise_static_and_moving() -> None:
+    # How long this takes is a figure of benchmarks/bench_simulate.py, not a test.
     src = white_source(10 * FS)
     for azimuth in (30.0, [(0.0, -70.0), (10.0, 60.0)]):
-        t0 = time.perf_counter()
-        simulate(TRIANGLE, src, FS, azimuth, 2.0, 0.6, 15.0, noise="diffuse", seed=1)
-        assert time.perf_counter() - t0 < 10.0
+        res = simulate(TRIANGLE, src, FS, azimuth, 2.0, 0.6, 15.0, noise="diffuse", seed=1)
+        assert res.audio.shape == (10 * FS, 3)
+        assert np.all(np.isfinite(res.audio))
+        assert res.metadata["n_noise_sources"] == 4
+        assert res.metadata["moving"] == (not isinstance(azimuth, float))
