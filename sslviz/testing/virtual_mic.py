@@ -35,6 +35,9 @@ from pathlib import Path
 
 import numpy as np
 
+from sslviz.errors import SslvizError
+from sslviz.sources.device import import_sounddevice
+
 SYSTEM_ALSA_CONF = Path("/usr/share/alsa/alsa.conf")
 DEVICE = "sslvizfeed"  # any channel count (up to 128), any rate: the feed's layout decides
 NARROW_DEVICE = "sslviz2ch"  # exactly 2 channels (a multi plugin over the same feed)
@@ -121,9 +124,9 @@ def unavailable_reason() -> str | None:
     if not SYSTEM_ALSA_CONF.exists():
         return f"alsa-lib config {SYSTEM_ALSA_CONF} not found (apt-get install libasound2)"
     try:
-        import sounddevice  # noqa: F401
-    except (ImportError, OSError) as exc:
-        return f"sounddevice cannot load PortAudio: {exc}"
+        import_sounddevice()
+    except SslvizError as exc:
+        return str(exc)
     return None
 
 
@@ -280,7 +283,7 @@ def speech_like(seconds: float, rate_hz: int, seed: int = 0) -> np.ndarray:
     n = int(round(seconds * rate_hz))
     rng = np.random.default_rng(seed)
     try:
-        from sslviz.simulate import PHRASES, speech
+        from sslviz.simulate.phrases import PHRASES, speech
 
         parts, total, k = [], 0, 0
         while total < n:
