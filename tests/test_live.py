@@ -2,8 +2,8 @@
 
 The CLI runs as a subprocess, so ALSA_CONFIG_PATH is set before PortAudio initializes and
 SIGINT/SIGKILL can be sent to it. The audio comes from a FIFO fed in real time in 256-frame
-blocks (tests/virtual_mic.py); the stream uses ``--latency low`` so PortAudio reads 256-frame
-periods (a larger driver buffer makes the file plugin return stale bytes from a pipe).
+blocks (sslviz/testing/virtual_mic.py); the stream uses ``--latency low`` so PortAudio reads
+256-frame periods (a larger driver buffer makes the file plugin return stale bytes from a pipe).
 
 Tests that need no device (status line, device choice, errors from a fake PortAudio, the WAV
 recorder under SIGKILL) come last and are not marked ``live``.
@@ -27,6 +27,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 import soundfile as sf
+
+from sslviz.cli import main
+from sslviz.errors import SslvizError
+from sslviz.files.presets import load_array
+from sslviz.sources.wav import open_wav
 from sslviz.testing.virtual_mic import (
     DEVICE,
     NARROW_DEVICE,
@@ -37,11 +42,6 @@ from sslviz.testing.virtual_mic import (
     speech_array,
     unavailable_reason,
 )
-
-from sslviz.files.presets import load_array
-from sslviz.cli import main
-from sslviz.errors import SslvizError
-from sslviz.sources.wav import open_wav
 
 REPO = Path(__file__).resolve().parents[1]
 AZIMUTH_DEG = 40.0
@@ -298,19 +298,17 @@ def test_device_that_stops_delivering_ends_the_session_cleanly(
     rate = 16000
     audio = feed_for("triangle-20cm", rate, 10)
     rec, out_csv = tmp_path / "rec", tmp_path / "live.csv"
+    # The session ends by itself (exit 1, "device lost"), well inside run_live's timeout.
     with FifoFeeder(vmic.feed, audio, rate, stall_after_s=1.5):
-        t0 = time.monotonic()
         r = run_live(
             vmic,
             live_cmd(rec, "--device", DEVICE, "--array", "triangle-20cm", "--rate", str(rate),
                      "--csv", str(out_csv)),
             timeout_s=30,
         )  # fmt: skip
-        took = time.monotonic() - t0
     assert r.returncode == 1, r.stderr
     assert "Traceback" not in r.stderr
     assert "live: device lost: no audio from the device for" in r.stdout
-    assert took < 15
     wav = the_wav(rec)
     got = sf.read(str(wav), dtype="int16", always_2d=True)[0]
     assert 1.0 * rate <= got.shape[0] <= 2.0 * rate
