@@ -2,10 +2,10 @@
 
 This stage is not in the paper. The paper filters each pair's delay on its own and then maps
 the delays to an azimuth; here the evidence of all pairs is first combined per frame into
-L(theta) (see :class:`sslviz.engine.localization.GridLocalizer`) and then filtered over time in azimuth,
-where the pairs' evidence is consistent by construction. The state is a joint distribution over
-azimuth (the localization grid) and angular speed (a few constant-speed hypotheses), so a moving
-source is followed without the lag a random-walk model has:
+L(theta) (see :class:`sslviz.engine.localization.GridLocalizer`) and then filtered over time in
+azimuth, where the pairs' evidence is consistent by construction. The state is a joint
+distribution over azimuth (the localization grid) and angular speed (a few constant-speed
+hypotheses), so a moving source is followed without the lag a random-walk model has:
 
 - prediction, every ``predict_every`` frames (the motion model's time step): each speed slice
   moves by ``speed * step`` and is blurred by a Gaussian of ``sigma_deg * sqrt(frames per
@@ -27,24 +27,30 @@ from __future__ import annotations
 import numpy as np
 import scipy.fft
 
+
+def public_r2c(
+    a: np.ndarray, axes: tuple[int], forward: bool, inorm: int, out: np.ndarray, nthreads: int
+) -> np.ndarray:
+    """``pypocketfft.r2c`` as the tracker calls it (forward, no scaling, into ``out``), public."""
+    out[...] = scipy.fft.rfft(a, axis=axes[0])
+    return out
+
+
+def public_c2r(
+    a: np.ndarray, axes: tuple[int], n: int, forward: bool, inorm: int, out: None, nthreads: int
+) -> np.ndarray:
+    """``pypocketfft.c2r`` as the tracker calls it (inverse, scaled by 1 / n), public."""
+    return scipy.fft.irfft(a, n=n, axis=axes[0])
+
+
+# Private: scipy.fft.rfft / irfft's own transforms (the same numbers) without their dispatch.
+# Measured cost of the public ones: +8 ms per 60 s of best mode, tracker +25 %, engine +3-5 %.
+# tests/test_tracker_fft.py fails if SciPy moves these or changes their positional arguments.
 try:
-    # The transforms behind scipy.fft.rfft / irfft (the same code, so the same numbers), called
-    # directly: on (V, A) arrays the public functions' argument checks and backend dispatch
-    # cost about as much as the transform itself.
     from scipy.fft._pocketfft.pypocketfft import c2r as _c2r
     from scipy.fft._pocketfft.pypocketfft import r2c as _r2c
 except ImportError:  # pragma: no cover - a SciPy without this private module
-
-    def _r2c(
-        a: np.ndarray, axes: tuple[int], forward: bool, inorm: int, out: np.ndarray, nthreads: int
-    ) -> np.ndarray:
-        out[...] = scipy.fft.rfft(a, axis=axes[0])
-        return out
-
-    def _c2r(
-        a: np.ndarray, axes: tuple[int], n: int, forward: bool, inorm: int, out: None, nthreads: int
-    ) -> np.ndarray:
-        return scipy.fft.irfft(a, n=n, axis=axes[0])
+    _r2c, _c2r = public_r2c, public_c2r
 
 
 class AzimuthTracker:
@@ -143,7 +149,7 @@ class AzimuthTracker:
         like = slots[offset:end]
         # Element-wise over frames, so the same whatever the block split. Weight 0 gives
         # exactly 1: a silent frame leaves the state as it is.
-        np.subtract(log_evidence, np.maximum.reduce(log_evidence, 1, None, None, True), out=like)
+        np.subtract(log_evidence, np.maximum.reduce(log_evidence, axis=1, keepdims=True), out=like)
         np.multiply(like, w[:, None], out=like)
         np.exp(like, out=like)
         if offset:
@@ -189,7 +195,7 @@ class AzimuthTracker:
         # Each frame: the marginal of its step's prediction times its running product,
         # normalized (into a new array: the scratch is reused by the next call).
         np.multiply(rows, marginals[:, None, :], out=rows)
-        posterior = np.divide(like, add_reduce(like, 1, None, None, True))
+        posterior = np.divide(like, add_reduce(like, axis=1, keepdims=True))
         self.has_evidence = bool(seen[-1])
         self.state = state
         self.next_frame = first + n_frames
