@@ -8,7 +8,6 @@ from typing import Any, Literal
 
 from sslviz.errors import SslvizError
 
-Stages = Literal["xcorr", "bayes", "full"]
 STAGES: tuple[str, ...] = ("xcorr", "bayes", "full")
 MODES: tuple[str, ...] = ("paper", "best")
 
@@ -88,8 +87,8 @@ class EngineConfig:
         ``benchmarks/bench_accuracy.py``: sub-window cross-spectra averaged (Welch), half-lag
         states, a 300-4000 Hz band, onset weighting (direct-path emphasis), a tempered per-pair
         likelihood, a sliding-minimum noise floor with a soft evidence weight, and the azimuth
-        tracker (:mod:`sslviz.engine.tracker`) on L(theta) read from each frame's correlations, which
-        gives the reported azimuth; frames whose raw correlation peaks fail the post-filter's
+        tracker (:mod:`sslviz.engine.tracker`) on L(theta) read from each frame's correlations,
+        which gives the reported azimuth; frames whose raw correlation peaks fail the post-filter's
         closure test count a fifth. No PHAT: with the tracker integrating over time, whitening
         cost accuracy at 3 m (see the variants in the benchmark).
         """
