@@ -6,3 +6,8 @@ class SslvizError(Exception):
 
     The message is one line that names the thing and the problem.
     """
+
+
+def one_line(exc: BaseException) -> str:
+    """``exc``'s message on one line (whitespace runs collapsed), or its type name if empty."""
+    return " ".join(str(exc).split()) or type(exc).__name__

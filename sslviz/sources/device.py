@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from sslviz.errors import SslvizError
+from sslviz.errors import SslvizError, one_line
 
 # Device-name fragments (lower case) -> the preset of that array. The first match wins, so
 # longer, more specific fragments come first.
@@ -81,9 +81,8 @@ def import_sounddevice() -> ModuleType:
         with _quiet_stderr():
             import sounddevice as sd
     except (OSError, ImportError) as exc:  # OSError: "PortAudio library not found"
-        reason = " ".join(str(exc).split()) or type(exc).__name__
         raise SslvizError(
-            f"live audio needs PortAudio, which is not available ({reason}); {INSTALL_HINT}"
+            f"live audio needs PortAudio, which is not available ({one_line(exc)}); {INSTALL_HINT}"
         ) from None
     return sd
 
@@ -126,7 +125,7 @@ def list_input_devices() -> list[InputDevice]:
             hostapis = sd.query_hostapis()
             default_in = sd.default.device[0]
     except sd.PortAudioError as exc:
-        raise SslvizError(f"cannot list audio devices: {_one_line(exc)}") from None
+        raise SslvizError(f"cannot list audio devices: {one_line(exc)}") from None
     if default_in is None or default_in < 0:
         default_in = next(
             (h["default_input_device"] for h in hostapis if h["default_input_device"] >= 0), -1
@@ -164,10 +163,6 @@ def print_devices() -> int:
         )
     print("* default input; [preset] the array sslviz live picks for it without --array")
     return 0
-
-
-def _one_line(exc: BaseException) -> str:
-    return " ".join(str(exc).split()) or type(exc).__name__
 
 
 # --------------------------------------------------------------------------------------------
@@ -272,7 +267,7 @@ def _settings_ok(sd: ModuleType, index: int, channels: int, dtype: str, rate: in
                 device=index, channels=channels, dtype=dtype, samplerate=float(rate)
             )
     except (sd.PortAudioError, ValueError) as exc:
-        return _one_line(exc)
+        return one_line(exc)
     return None
 
 
@@ -439,7 +434,7 @@ class DeviceCapture:
         except (sd.PortAudioError, ValueError) as exc:
             raise SslvizError(
                 f"cannot open device {c.device.describe()} with {c.channels} ch at "
-                f"{c.rate_hz} Hz: {_one_line(exc)}"
+                f"{c.rate_hz} Hz: {one_line(exc)}"
             ) from None
 
     @property

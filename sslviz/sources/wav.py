@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import soundfile as sf
 
-from sslviz.errors import SslvizError
+from sslviz.errors import SslvizError, one_line
 
 FLOAT_SUBTYPES = {"FLOAT", "DOUBLE"}
 # Streaming writers leave these in the data-chunk size until they finalize the header.
@@ -69,7 +69,7 @@ def open_wav(path: str | Path) -> WavInfo:
     try:
         info = sf.info(str(path))
     except (sf.LibsndfileError, RuntimeError) as exc:
-        raise SslvizError(f"{path}: not a readable audio file ({_one_line(exc)})") from None
+        raise SslvizError(f"{path}: not a readable audio file ({one_line(exc)})") from None
     if info.frames <= 0 or info.samplerate <= 0:
         raise SslvizError(f"{path}: holds no audio samples")
     if info.format == "WAV":
@@ -88,10 +88,6 @@ def open_wav(path: str | Path) -> WavInfo:
 def _bytes_per_sample(subtype: str) -> int:
     return {"PCM_U8": 1, "PCM_S8": 1, "PCM_16": 2, "PCM_24": 3, "PCM_32": 4, "FLOAT": 4,
             "DOUBLE": 8}.get(subtype, 0)  # fmt: skip
-
-
-def _one_line(exc: BaseException) -> str:
-    return " ".join(str(exc).split()) or type(exc).__name__
 
 
 # Integer subtypes read as integers and scaled here: the same float64 values libsndfile gives
