@@ -41,7 +41,7 @@ def synthetic_batch(
     prior /= prior.sum(axis=2, keepdims=True)
     xcorr = np.clip(np.exp(-0.5 * (d / 3.0) ** 2) + 0.05 * rng.standard_normal(d.shape), -1, 1)
     bad = frames % 50 == 49
-    reason = np.where(bad, res.REJECT_CLOSURE, res.ACCEPTED)
+    reason = np.where(bad, res.PostFilterReason.REJECT_CLOSURE, res.PostFilterReason.ACCEPTED)
     pair_rejected = np.zeros((n_frames, geometry.n_pairs), dtype=bool)
     pair_rejected[bad, 0] = True
     grid = np.arange(-180.0, 180.0, 360.0 / 360)

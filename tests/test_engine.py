@@ -9,12 +9,14 @@ import numpy as np
 import pytest
 from conftest import delayed_noise, far_field_arrivals
 
+from sslviz.analysis.evaluation import TOLERANCE_DEG
 from sslviz.engine.config import EngineConfig
-from sslviz.engine.engine import CollinearArrayWarning, Engine
-from sslviz.errors import SslvizError
+from sslviz.engine.engine import CollinearArrayWarning, Engine, hold_last_accepted
 from sslviz.engine.geometry import ArrayGeometry
 from sslviz.engine.localization import angular_error_deg
-from sslviz.engine.result import FrameBatch, FrameResult
+from sslviz.engine.result import FrameBatch, FrameResult, reason_labels
+from sslviz.engine.result import PostFilterReason as R
+from sslviz.errors import SslvizError
 
 
 def bursts(x: np.ndarray, fs: int = 16000) -> np.ndarray:
@@ -44,7 +46,7 @@ def test_plane_wave_in_noise_is_localized(triangle, mode: str, azimuth: float) -
     # Paper mode works on whole lags with a 1 m grid: a few degrees; best mode: about 1 degree.
     tolerance = 6.0 if mode == "paper" else 2.0
     assert np.median(err) < tolerance
-    assert np.mean(err < 15.0) > 0.95
+    assert np.mean(err < TOLERANCE_DEG) > 0.95
 
 
 def test_result_record_shapes(triangle) -> None:
@@ -65,6 +67,7 @@ def test_result_record_shapes(triangle) -> None:
     np.testing.assert_allclose(frame.prior.sum(axis=1), 1.0)
     assert -180.0 < frame.azimuth_deg <= 180.0
     assert 0.0 <= frame.confidence <= 1.0
+    assert type(frame.reason) is R
     assert [f.frame_index for f in batch] == list(range(n_frames))
 
 
@@ -108,12 +111,12 @@ def test_stage_switches(triangle) -> None:
     flat = engine.valid / engine.valid.sum(axis=1, keepdims=True)
     np.testing.assert_array_equal(raw.prior, np.broadcast_to(flat, raw.prior.shape))
     np.testing.assert_array_equal(raw.posterior, raw.likelihood)
-    assert set(raw.reason) == {"off"}
+    assert set(reason_labels(raw.reason)) == {"off"}
     bayes = Engine(triangle, base.with_stages("bayes")).process(x)
     assert not np.array_equal(bayes.posterior, bayes.likelihood)
-    assert set(bayes.reason) == {"off"}
+    assert set(reason_labels(bayes.reason)) == {"off"}
     full = Engine(triangle, base.with_stages("full")).process(x)
-    assert set(full.reason) <= {"accepted", "closure", "grid"}
+    assert set(reason_labels(full.reason)) <= {"accepted", "closure", "grid"}
     np.testing.assert_array_equal(full.posterior, bayes.posterior)
 
 
@@ -132,7 +135,7 @@ def test_rejected_set_holds_the_last_accepted(triangle) -> None:
         np.testing.assert_array_equal(
             batch.selected_delay_samples[k], batch.posterior_argmax_samples[previous]
         )
-        assert batch.reason[k] in ("closure", "grid")
+        assert batch[k].reason in (R.REJECT_CLOSURE, R.REJECT_GRID)
         assert batch.pair_rejected[k].any()
 
 
@@ -179,3 +182,57 @@ def test_silence_gives_no_estimate(triangle) -> None:
     assert np.all(np.isnan(batch.azimuth_deg))
     assert np.all(batch.confidence == 0)
     assert not batch.active.any()
+
+
+def test_post_filter_reasons_keep_their_labels() -> None:
+    # The CSV writes these labels; they must not change.
+    labels = {r: r.label for r in R}
+    assert labels == {
+        R.ACCEPTED: "accepted",
+        R.REJECT_CLOSURE: "closure",
+        R.REJECT_GRID: "grid",
+        R.HELD_INACTIVE: "inactive",
+        R.NOT_CHECKED: "off",
+    }
+    codes = np.array([R.NOT_CHECKED, R.ACCEPTED, R.REJECT_GRID], dtype=np.uint8)
+    assert reason_labels(codes).tolist() == ["off", "accepted", "grid"]
+
+
+def test_batches_carry_reasons_as_small_ints(triangle) -> None:
+    x = delayed_noise(far_field_arrivals(triangle, 30.0) + 30, 8000, seed=18)
+    batch = Engine(triangle, EngineConfig.paper()).process(x)
+    assert batch.reason.dtype == np.uint8
+    assert set(batch.reason.tolist()) <= {int(r) for r in R}
+
+
+def test_hold_last_accepted_carries_the_held_set_across_calls() -> None:
+    delays = np.array([[1.0, 2.0], [3.0, 4.0], [5.0, 6.0], [7.0, 8.0]])
+    posterior = delays[:, :, None] * np.array([1.0, 10.0])  # (F, P, D) = (4, 2, 2)
+    held_delays, held_post = np.array([-1.0, -2.0]), np.full((2, 2), -3.0)
+    accepted = np.array([False, True, False, False])
+    selected, post = hold_last_accepted(accepted, delays, posterior, held_delays, held_post)
+    # Frame 0 keeps what an earlier call held; frames 2 and 3 hold frame 1's set.
+    np.testing.assert_array_equal(selected, [[-1.0, -2.0], [3.0, 4.0], [3.0, 4.0], [3.0, 4.0]])
+    np.testing.assert_array_equal(post, [held_post, posterior[1], posterior[1], posterior[1]])
+    # All accepted: this call's own sets, unchanged.
+    same, same_post = hold_last_accepted(
+        np.ones(4, dtype=bool), delays, posterior, held_delays, held_post
+    )
+    assert same is delays and same_post is posterior
+
+
+def test_engine_holds_the_last_accepted_set_from_an_earlier_call(triangle) -> None:
+    x = delayed_noise(far_field_arrivals(triangle, 30.0) + 30, 16000, seed=15)
+    x = x.copy()
+    x[5000:8000, 2] = np.random.default_rng(16).standard_normal(3000) * 0.1
+    config = EngineConfig.paper(motion_sigma_samples=8.0)
+    whole = Engine(triangle, config).process(x)
+    first_rejected = int(np.flatnonzero(~whole.accepted)[0])
+    # Split the stream just before the first rejected frame: the next call must hold the set
+    # the previous call accepted last.
+    engine = Engine(triangle, config)
+    split = (first_rejected - 1) * 256 + 512
+    head = engine.process(x[:split])
+    tail = engine.process(x[split:])
+    assert tail.frame_index[0] == first_rejected and not tail.accepted[0]
+    np.testing.assert_array_equal(tail.selected_delay_samples[0], head.posterior_argmax_samples[-1])

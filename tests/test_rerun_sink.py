@@ -95,15 +95,15 @@ def make_batch(
     xc_arg = lags[xcorr.argmax(axis=2)]
     sel = post_arg.copy()
     sel[bad] = np.roll(post_arg, 1, axis=0)[bad]  # held previous set
-    reason = np.full(n_frames, res.ACCEPTED, dtype=object)
-    reason[bad] = res.REJECT_CLOSURE
+    reason = np.full(n_frames, res.PostFilterReason.ACCEPTED, dtype=np.uint8)
+    reason[bad] = res.PostFilterReason.REJECT_CLOSURE
     pair_rejected = np.zeros((n_frames, geometry.n_pairs), dtype=bool)
     pair_rejected[bad, 0] = True
     az_grid = np.arange(-180.0, 180.0, config.azimuth_step_deg)
     az_est = (az_true + rng.normal(0, 2.0, n_frames) + 180.0) % 360.0 - 180.0
     az_est[bad] = (az_est[bad] + 40.0 + 180.0) % 360.0 - 180.0
     inactive = (frame_index % 97) == 0
-    reason[inactive] = res.HELD_INACTIVE
+    reason[inactive] = res.PostFilterReason.HELD_INACTIVE
     az_est[inactive] = np.nan
     dd = np.deg2rad(az_grid[None, :] - np.nan_to_num(az_est)[:, None])
     loc = np.exp(4.0 * (np.cos(dd) - 1.0))
@@ -122,8 +122,8 @@ def make_batch(
         posterior_argmax_samples=post_arg,
         posterior_std_samples=np.full((n_frames, geometry.n_pairs), 0.8),
         selected_delay_samples=sel,
-        accepted=reason == res.ACCEPTED,
-        reason=reason.astype(str),
+        accepted=reason == res.PostFilterReason.ACCEPTED,
+        reason=reason,
         pair_rejected=pair_rejected,
         closure_residual_samples=np.where(bad, 3.0, 0.2),
         grid_residual_samples=np.full(n_frames, 0.3),

@@ -13,7 +13,7 @@ from sslviz.engine.correlation import SubwindowCorrelator, lag_states, likelihoo
 from sslviz.engine.framing import Framer
 from sslviz.engine.geometry import ArrayGeometry
 from sslviz.engine.localization import GridLocalizer, angular_error_deg, wrap_deg
-from sslviz.engine.result import ACCEPTED, REJECT_CLOSURE, REJECT_GRID
+from sslviz.engine.result import PostFilterReason
 
 FS = 16000
 
@@ -161,7 +161,7 @@ def test_post_filter_accepts_every_grid_direction(triangle: ArrayGeometry) -> No
     delays = triangle.delay_grid_samples(az, FS, 343.0)
     check = _consistency(triangle).check(np.round(delays))
     assert np.all(check.accepted)
-    assert set(check.reason) == {ACCEPTED}
+    assert set(check.reason) == {PostFilterReason.ACCEPTED}
 
 
 def test_post_filter_rejects_broken_closure_and_blames_its_pairs(triangle) -> None:
@@ -170,7 +170,7 @@ def test_post_filter_rejects_broken_closure_and_blames_its_pairs(triangle) -> No
     bad[1] += 6.0  # pair (0, 2)
     check = _consistency(triangle).check(np.stack([good, bad]))
     assert check.accepted.tolist() == [True, False]
-    assert check.reason[1] == REJECT_CLOSURE
+    assert check.reason[1] == PostFilterReason.REJECT_CLOSURE
     np.testing.assert_allclose(check.closure_residual_samples[1], 6.0, atol=1e-9)
     assert check.pair_rejected[1].all()  # the triangle's three pairs
 
@@ -180,7 +180,7 @@ def test_post_filter_rejects_delays_no_direction_produces(square: ArrayGeometry)
     delays = square.delay_grid_samples(np.array([10.0]), FS, 343.0) * 2.0
     check = _consistency(square).check(delays)
     assert not check.accepted[0]
-    assert check.reason[0] == REJECT_GRID
+    assert check.reason[0] == PostFilterReason.REJECT_GRID
     assert check.pair_rejected[0].any()
     assert check.grid_residual_samples[0] > 1.5
 

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from sslviz.engine.geometry import ArrayGeometry
-from sslviz.engine.result import ACCEPTED, REJECT_CLOSURE, REJECT_GRID
+from sslviz.engine.result import PostFilterReason
 
 # Newton steps for the distance to the producible set: a relative step below NEWTON_RTOL is
 # converged: 6 steps for a triangle, 11 for one 0.3 mm off a line (the cap is far above).
@@ -30,7 +30,7 @@ class ConsistencyCheck:
     """Per-frame outcome of :meth:`ConsistencyFilter.check`, each array with F rows."""
 
     accepted: np.ndarray  # (F,) bool
-    reason: np.ndarray  # (F,) str
+    reason: np.ndarray  # (F,) uint8 PostFilterReason codes
     pair_rejected: np.ndarray  # (F, P) bool
     closure_residual_samples: np.ndarray  # (F,)
     grid_residual_samples: np.ndarray  # (F,)
@@ -126,9 +126,9 @@ class ConsistencyFilter:
         # Blame at least the worst pair when the RMS fails but no single pair exceeds it.
         worst = np.argmax(np.abs(misfit), axis=1)
         pair_rejected[np.arange(n_frames), worst] |= grid_bad
-        reason = np.full(n_frames, ACCEPTED, dtype=object)
-        reason[closure_bad] = REJECT_CLOSURE
-        reason[grid_bad] = REJECT_GRID
+        reason = np.full(n_frames, PostFilterReason.ACCEPTED, dtype=np.uint8)
+        reason[closure_bad] = PostFilterReason.REJECT_CLOSURE
+        reason[grid_bad] = PostFilterReason.REJECT_GRID
         return ConsistencyCheck(
             accepted=~(closure_bad | grid_bad),
             reason=reason,

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import warnings
+from typing import NamedTuple
 
 import numpy as np
 
@@ -14,7 +15,7 @@ from sslviz.engine.correlation import SubwindowCorrelator, lag_states, likelihoo
 from sslviz.engine.framing import Framer
 from sslviz.engine.geometry import ArrayGeometry
 from sslviz.engine.localization import GridLocalizer
-from sslviz.engine.result import ACCEPTED, HELD_INACTIVE, NOT_CHECKED, FrameBatch
+from sslviz.engine.result import FrameBatch, PostFilterReason
 from sslviz.engine.tracker import AzimuthTracker
 
 # Frames per chunk: enough of them that numpy's per-call overhead is spread thin, few enough
@@ -27,6 +28,74 @@ MIN_CHUNK_FRAMES, MAX_CHUNK_FRAMES = 32, 256
 
 class CollinearArrayWarning(UserWarning):
     """All mics on one line: a source and its mirror image give the same delays."""
+
+
+# The steps' results for a chunk of F frames (P pairs, D delay states, A azimuths).
+
+
+class _Frames(NamedTuple):
+    """Framing and the activity gate."""
+
+    frame_index: np.ndarray  # (F,) int64
+    center_sample: np.ndarray  # (F,) int64
+    level_db: np.ndarray  # (F,) dBFS
+    active: np.ndarray  # (F,) bool
+    weight: np.ndarray  # (F,) in [0, 1], how much the frame's evidence counts
+
+
+class _Delays(NamedTuple):
+    """Correlation, likelihood and the Bayes filter, per pair."""
+
+    xcorr: np.ndarray  # (F, P, D), mean over sub-windows
+    xcorr_argmax: np.ndarray  # (F, P) samples, over the valid states
+    likelihood: np.ndarray  # (F, P, D)
+    prior: np.ndarray  # (F, P, D)
+    posterior: np.ndarray  # (F, P, D)
+    posterior_argmax: np.ndarray  # (F, P) samples
+    posterior_std: np.ndarray  # (F, P) samples
+
+
+class _Decision(NamedTuple):
+    """The post-filter's verdict, with the activity gate applied."""
+
+    accepted: np.ndarray  # (F,) bool
+    reason: np.ndarray  # (F,) uint8 PostFilterReason codes
+    pair_rejected: np.ndarray  # (F, P) bool
+    closure_residual: np.ndarray  # (F,) samples
+    grid_residual: np.ndarray  # (F,) samples
+
+
+class _Azimuth(NamedTuple):
+    """L(theta), the tracker and the estimate."""
+
+    likelihood: np.ndarray  # (F, A) L(theta), scaled to max 1
+    tracker_posterior: np.ndarray  # (F, A); zeros when the tracker is off
+    tracker_weight: np.ndarray  # (F,); zeros when the tracker is off
+    azimuth_deg: np.ndarray  # (F,) in (-180, 180]; NaN where there is no estimate
+    confidence: np.ndarray  # (F,) in [0, 1]
+
+
+def hold_last_accepted(
+    accepted: np.ndarray,
+    delays: np.ndarray,
+    posterior: np.ndarray,
+    held_delays: np.ndarray,
+    held_posterior: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The paper's rule: each frame uses the last accepted set, this frame's if accepted.
+
+    ``accepted`` ``(F,)``, ``delays`` ``(F, P)`` samples and ``posterior`` ``(F, P, D)`` of this
+    call; ``held_delays`` ``(P,)`` and ``held_posterior`` ``(P, D)`` were held before it (NaN and
+    0 before any set was accepted). Returns ``(F, P)`` delays and ``(F, P, D)`` posteriors.
+    """
+    if accepted.all():  # the common case: nothing to hold
+        return delays, posterior
+    last = np.maximum.accumulate(np.where(accepted, np.arange(accepted.shape[0]), -1))
+    has_own = last >= 0
+    src = np.maximum(last, 0)
+    selected = np.where(has_own[:, None], delays[src], held_delays[None, :])
+    held_post = np.where(has_own[:, None, None], posterior[src], held_posterior[None])
+    return selected, held_post
 
 
 class Engine:
@@ -110,17 +179,29 @@ class Engine:
         return FrameBatch.concatenate(batches)
 
     def _process_chunk(self, block: np.ndarray) -> FrameBatch:
+        """The frames ``(n, M)`` audio completes, through every step in order."""
+        frames, fr = self._frame_and_gate(block)
+        delays = self._delays(frames, fr.active)
+        decision = self._post_filter(delays.posterior_argmax, fr.active)
+        selected, held_post = self._hold(decision.accepted, delays)
+        loc, has_set = self._localize(delays.xcorr, held_post, selected, fr.active)
+        az = self._estimate(loc, has_set, fr, delays.xcorr_argmax)
+        return self._batch(fr, delays, decision, selected, az)
+
+    def _frame_and_gate(self, block: np.ndarray) -> tuple[np.ndarray, _Frames]:
+        """``(n, M)`` block -> its completed ``(F, M, frame_samples)`` frames, levels and gate."""
         frames, first = self.framer.push(block)
-        n_frames = frames.shape[0]
-        cfg = self.config
-        frame_index = np.arange(first, first + n_frames, dtype=np.int64)
+        frame_index = np.arange(first, first + frames.shape[0], dtype=np.int64)
         center = self.framer.center_sample(frame_index)
         level_db = frame_level_db(frames)
         active, weight, _ = self.gate.process(level_db)
+        return frames, _Frames(frame_index, center, level_db, active, weight)
 
+    def _delays(self, frames: np.ndarray, active: np.ndarray) -> _Delays:
+        """``(F, M, n)`` frames -> correlations, likelihoods and the Bayes filter's output."""
+        cfg, lags = self.config, self.lags_samples
         corr = self.correlator.correlate(frames)  # (F, P, K, D)
         xcorr = corr[:, :, 0] if corr.shape[2] == 1 else corr.mean(axis=2)
-        lags = self.lags_samples
         scored = xcorr if self._all_valid else np.where(self.valid[None], xcorr, -np.inf)
         xcorr_argmax = lags[np.argmax(scored, axis=2)]
         likelihood = likelihood_from_correlation(corr, self.valid, cfg)
@@ -132,95 +213,145 @@ class Engine:
         post_argmax = lags[np.argmax(posterior, axis=2)]
         mean = np.sum(posterior * lags, axis=2, keepdims=True)
         post_std = np.sqrt(np.sum(posterior * (lags - mean) ** 2, axis=2))
+        return _Delays(xcorr, xcorr_argmax, likelihood, prior, posterior, post_argmax, post_std)
 
-        check = self.post_filter.check(post_argmax)
-        if cfg.use_post_filter:
+    def _post_filter(self, delays: np.ndarray, active: np.ndarray) -> _Decision:
+        """``(F, P)`` posterior argmax delays -> the post-filter's verdict (or "off")."""
+        # Checked even when the filter is off: the residuals are diagnostics.
+        check = self.post_filter.check(delays)
+        if self.config.use_post_filter:
             accepted, reason = check.accepted & active, check.reason.copy()
             pair_rejected = check.pair_rejected & active[:, None]
         else:
-            accepted, reason = active.copy(), np.full(n_frames, NOT_CHECKED, dtype=object)
+            accepted = active.copy()
+            reason = np.full(active.shape[0], PostFilterReason.NOT_CHECKED, dtype=np.uint8)
             pair_rejected = np.zeros_like(check.pair_rejected)
-        reason[~active] = HELD_INACTIVE
+        reason[~active] = PostFilterReason.HELD_INACTIVE
+        return _Decision(
+            accepted,
+            reason,
+            pair_rejected,
+            check.closure_residual_samples,
+            check.grid_residual_samples,
+        )
 
-        # Hold the last accepted set (the paper's rule), carried across calls.
-        last = np.maximum.accumulate(np.where(accepted, np.arange(n_frames), -1))
-        has_own = last >= 0
-        src = np.maximum(last, 0)
-        if accepted.all():  # the common case: nothing to hold
-            selected, held_post = post_argmax, posterior
-        else:
-            selected = np.where(has_own[:, None], post_argmax[src], self._held_delays[None, :])
-            held_post = np.where(has_own[:, None, None], posterior[src], self._held_posterior[None])
-        if n_frames:
+    def _hold(self, accepted: np.ndarray, delays: _Delays) -> tuple[np.ndarray, np.ndarray]:
+        """:func:`hold_last_accepted` carried across calls: ``(F, P)`` and ``(F, P, D)``."""
+        selected, held_post = hold_last_accepted(
+            accepted,
+            delays.posterior_argmax,
+            delays.posterior,
+            self._held_delays,
+            self._held_posterior,
+        )
+        if accepted.shape[0]:
             self._held_delays = selected[-1].copy()
             self._held_posterior = held_post[-1].copy()
+        return selected, held_post
 
+    def _localize(
+        self, xcorr: np.ndarray, held_post: np.ndarray, selected: np.ndarray, active: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """L(theta) ``(F, A)`` (unscaled; 0 where there is no set) and ``(F,)`` has-a-set.
+
+        From ``config.localize_from``: the held ``(F, P)`` delays (eq. 7), the held
+        ``(F, P, D)`` posteriors, or this frame's ``(F, P, D)`` correlations.
+        """
         has_set = ~np.isnan(selected[:, 0])
-        if cfg.localize_from == "xcorr":
+        if self.config.localize_from == "xcorr":
             # This frame's correlations, whatever the post-filter said: the tracker weighs them.
             loc = self.localizer.from_posteriors(xcorr)
-            has_set = np.ones(n_frames, dtype=bool) if cfg.tracker else active
-        elif cfg.localize_from == "posterior":
+            has_set = np.ones(selected.shape[0], dtype=bool) if self.config.tracker else active
+        elif self.config.localize_from == "posterior":
             loc = self.localizer.from_posteriors(held_post)
         else:
             loc = self.localizer.from_delays(np.nan_to_num(selected))
         if not has_set.all():
             loc[~has_set] = 0.0
+        return loc, has_set
+
+    def _estimate(
+        self, loc: np.ndarray, has_set: np.ndarray, fr: _Frames, xcorr_argmax: np.ndarray
+    ) -> _Azimuth:
+        """``(F, A)`` L(theta) -> azimuth and confidence: its peak, or the tracker's."""
         peak = loc.max(axis=1, keepdims=True)
-        if cfg.tracker:
-            if cfg.localize_from == "xcorr":
-                # Sum over pairs of the correlation at t_p(theta), tempered: log of a product
-                # of per-pair likelihoods exp(rho_p / T).
-                log_evidence = loc * (self.geometry.n_pairs / cfg.tracker_temperature)
-            else:
-                ratio = loc / np.where(peak > 0, peak, 1.0)
-                log_evidence = np.log(np.maximum(ratio, 1e-6)) / cfg.tracker_temperature
-            track_weight = np.where(has_set & active, weight, 0.0)
-            if cfg.tracker_reject_weight < 1.0 and self.post_filter.triangles.size:
-                # The post-filter's closure test as a reliability test of this frame's raw
-                # correlation peaks: when they do not close on a mic triangle, reflections
-                # dominate the frame. (The full check with the grid test measured the same and
-                # costs ten times more.)
-                closure = self.post_filter.closure_residuals(xcorr_argmax).max(axis=1)
-                raw_ok = closure <= cfg.closure_tolerance_samples
-                track_weight *= np.where(raw_ok, 1.0, cfg.tracker_reject_weight)
-            track_post, has_set = self.tracker.run(log_evidence, track_weight)
+        scaled = loc / np.where(peak > 0, peak, 1.0)
+        if self.config.tracker:
+            track_post, track_weight, has_set = self._track(loc, scaled, has_set, fr, xcorr_argmax)
             azimuth, confidence = self.localizer.peak(track_post)
         else:
             track_post = np.zeros_like(loc)
-            track_weight = np.zeros(n_frames)
+            track_weight = np.zeros(loc.shape[0])
             azimuth, confidence = self.localizer.peak(loc)
         azimuth = np.where(has_set, azimuth, np.nan)
-        confidence = np.where(has_set & active, confidence, 0.0)
-        loc = loc / np.where(peak > 0, peak, 1.0)
-        if not cfg.use_post_filter:
-            reason[active] = NOT_CHECKED
-        reason[accepted & (reason == ACCEPTED)] = ACCEPTED
+        confidence = np.where(has_set & fr.active, confidence, 0.0)
+        return _Azimuth(scaled, track_post, track_weight, azimuth, confidence)
 
+    def _track(
+        self,
+        loc: np.ndarray,
+        scaled: np.ndarray,
+        has_set: np.ndarray,
+        fr: _Frames,
+        xcorr_argmax: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The azimuth tracker over ``(F, A)`` L(theta), unscaled and scaled to max 1.
+
+        Returns its ``(F, A)`` posterior, the ``(F,)`` weight it gave each frame and ``(F,)``
+        whether it has seen evidence yet.
+        """
+        cfg = self.config
+        if cfg.localize_from == "xcorr":
+            # Sum over pairs of the correlation at t_p(theta), tempered: log of a product
+            # of per-pair likelihoods exp(rho_p / T).
+            log_evidence = loc * (self.geometry.n_pairs / cfg.tracker_temperature)
+        else:
+            log_evidence = np.log(np.maximum(scaled, 1e-6)) / cfg.tracker_temperature
+        track_weight = np.where(has_set & fr.active, fr.weight, 0.0)
+        if cfg.tracker_reject_weight < 1.0 and self.post_filter.triangles.size:
+            # The post-filter's closure test as a reliability test of this frame's raw
+            # correlation peaks: when they do not close on a mic triangle, reflections
+            # dominate the frame. (The full check with the grid test measured the same and
+            # costs ten times more.)
+            closure = self.post_filter.closure_residuals(xcorr_argmax).max(axis=1)
+            raw_ok = closure <= cfg.closure_tolerance_samples
+            track_weight *= np.where(raw_ok, 1.0, cfg.tracker_reject_weight)
+        track_post, seen = self.tracker.run(log_evidence, track_weight)
+        return track_post, track_weight, seen
+
+    def _batch(
+        self,
+        fr: _Frames,
+        delays: _Delays,
+        decision: _Decision,
+        selected: np.ndarray,
+        az: _Azimuth,
+    ) -> FrameBatch:
+        """The steps' results as one :class:`FrameBatch` of F frames."""
         return FrameBatch(
-            frame_index=frame_index,
-            center_sample=center,
-            center_time_s=center / cfg.sample_rate_hz,
-            lags_samples=lags,
-            xcorr=xcorr,
-            likelihood=likelihood,
-            prior=prior,
-            posterior=posterior,
-            xcorr_argmax_samples=xcorr_argmax,
-            posterior_argmax_samples=post_argmax,
-            posterior_std_samples=post_std,
+            frame_index=fr.frame_index,
+            center_sample=fr.center_sample,
+            center_time_s=fr.center_sample / self.config.sample_rate_hz,
+            lags_samples=self.lags_samples,
+            xcorr=delays.xcorr,
+            likelihood=delays.likelihood,
+            prior=delays.prior,
+            posterior=delays.posterior,
+            xcorr_argmax_samples=delays.xcorr_argmax,
+            posterior_argmax_samples=delays.posterior_argmax,
+            posterior_std_samples=delays.posterior_std,
             selected_delay_samples=selected,
-            accepted=accepted,
-            reason=reason.astype(str),
-            pair_rejected=pair_rejected,
-            closure_residual_samples=check.closure_residual_samples,
-            grid_residual_samples=check.grid_residual_samples,
-            active=active,
-            level_db=level_db,
+            accepted=decision.accepted,
+            reason=decision.reason,
+            pair_rejected=decision.pair_rejected,
+            closure_residual_samples=decision.closure_residual,
+            grid_residual_samples=decision.grid_residual,
+            active=fr.active,
+            level_db=fr.level_db,
             azimuth_grid_deg=self.localizer.azimuth_grid_deg,
-            localization_likelihood=loc,
-            tracker_posterior=track_post,
-            tracker_weight=track_weight,
-            azimuth_deg=azimuth,
-            confidence=confidence,
+            localization_likelihood=az.likelihood,
+            tracker_posterior=az.tracker_posterior,
+            tracker_weight=az.tracker_weight,
+            azimuth_deg=az.azimuth_deg,
+            confidence=az.confidence,
         )

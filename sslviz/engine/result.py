@@ -12,15 +12,41 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 from dataclasses import dataclass, fields
+from enum import IntEnum
 
 import numpy as np
 
-# Post-filter reasons, one per frame.
-ACCEPTED = "accepted"
-REJECT_CLOSURE = "closure"  # t_ij + t_jk - t_ik too far from 0 on some mic triangle
-REJECT_GRID = "grid"  # no direction on the delay grid produces the set
-HELD_INACTIVE = "inactive"  # activity gate: no evidence this frame, previous set held
-NOT_CHECKED = "off"  # post-filter switched off
+
+class PostFilterReason(IntEnum):
+    """The post-filter's decision on one frame; a batch holds them as ``uint8`` codes."""
+
+    ACCEPTED = 0
+    REJECT_CLOSURE = 1  # t_ij + t_jk - t_ik too far from 0 on some mic triangle
+    REJECT_GRID = 2  # no direction on the delay grid produces the set
+    HELD_INACTIVE = 3  # activity gate: no evidence this frame, previous set held
+    NOT_CHECKED = 4  # post-filter switched off
+
+    @property
+    def label(self) -> str:
+        """The decision as the CSV spells it (``accepted``, ``closure``, ...)."""
+        return str(REASON_LABELS[self])
+
+
+# Labels by code: indexing it with a batch's codes spells them all at once.
+REASON_LABELS = np.array(["accepted", "closure", "grid", "inactive", "off"])
+
+
+def reason_labels(reason: np.ndarray) -> np.ndarray:
+    """``(F,)`` str labels of ``(F,)`` :class:`PostFilterReason` codes."""
+    return REASON_LABELS[np.asarray(reason, dtype=np.intp)]
+
+
+# The labels under the old constant names, for the Rerun sink, which compares labels.
+ACCEPTED = PostFilterReason.ACCEPTED.label
+REJECT_CLOSURE = PostFilterReason.REJECT_CLOSURE.label
+REJECT_GRID = PostFilterReason.REJECT_GRID.label
+HELD_INACTIVE = PostFilterReason.HELD_INACTIVE.label
+NOT_CHECKED = PostFilterReason.NOT_CHECKED.label
 
 
 @dataclass(frozen=True)
@@ -40,7 +66,7 @@ class FrameResult:
     posterior_std_samples: np.ndarray  # (P,) spread of the posterior
     selected_delay_samples: np.ndarray  # (P,) delays used for localization (held on reject)
     accepted: bool  # the post-filter accepted this frame's set
-    reason: str  # ACCEPTED, REJECT_CLOSURE, REJECT_GRID, HELD_INACTIVE or NOT_CHECKED
+    reason: PostFilterReason
     pair_rejected: np.ndarray  # (P,) bool: pairs the failing check blames
     closure_residual_samples: float  # worst |t_ij + t_jk - t_ik| over mic triangles (0 if none)
     grid_residual_samples: float  # RMS distance of the set to the nearest grid direction
@@ -83,7 +109,7 @@ class FrameBatch:
     posterior_std_samples: np.ndarray  # (F, P)
     selected_delay_samples: np.ndarray  # (F, P)
     accepted: np.ndarray  # (F,) bool
-    reason: np.ndarray  # (F,) str
+    reason: np.ndarray  # (F,) uint8 PostFilterReason codes
     pair_rejected: np.ndarray  # (F, P) bool
     closure_residual_samples: np.ndarray  # (F,)
     grid_residual_samples: np.ndarray  # (F,)
@@ -116,6 +142,7 @@ class FrameBatch:
             else:
                 item = column[k]
                 values[f.name] = item.item() if np.ndim(item) == 0 else item
+        values["reason"] = PostFilterReason(values["reason"])
         return FrameResult(**values)
 
     def __iter__(self) -> Iterator[FrameResult]:

@@ -8,9 +8,9 @@ from pathlib import Path
 
 import numpy as np
 
-from sslviz.errors import SslvizError
 from sslviz.engine.localization import angular_error_deg
-from sslviz.engine.result import FrameBatch
+from sslviz.engine.result import FrameBatch, reason_labels
+from sslviz.errors import SslvizError
 
 
 class CsvSink:
@@ -47,6 +47,7 @@ class CsvSink:
         if self._truth is not None:
             truth = self._truth(batch.center_time_s)
             error = angular_error_deg(batch.azimuth_deg, truth)
+        reason = reason_labels(batch.reason)
         for k in range(len(batch)):
             az = batch.azimuth_deg[k]
             row = [
@@ -55,13 +56,13 @@ class CsvSink:
                 "" if np.isnan(az) else f"{az:.2f}",
                 f"{batch.confidence[k]:.4f}",
                 int(batch.accepted[k]),
-                batch.reason[k],
+                reason[k],
                 int(batch.active[k]),
                 f"{batch.level_db[k]:.1f}",
             ]
             row += [_num(v) for v in batch.selected_delay_samples[k]]
             row += [_num(v) for v in batch.xcorr_argmax_samples[k]]
-            if truth is not None:
+            if truth is not None and error is not None:
                 row += [f"{truth[k]:.2f}", "" if np.isnan(error[k]) else f"{error[k]:.2f}"]
             self._writer.writerow(row)
 

@@ -699,7 +699,7 @@ class RerunSink:
 
     def _log_decisions(self, batch: FrameBatch, times: list[rr.TimeColumn], ns: np.ndarray) -> None:
         """Post-filter decision per frame as StateChange, only where the state changes."""
-        reason = np.asarray(batch.reason).astype(str)
+        reason = res.reason_labels(batch.reason)
         n_pairs = batch.pair_rejected.shape[1]
         rec = self.rec
         # Global decision.
@@ -998,7 +998,7 @@ class RerunSink:
         sel_rows = np.asarray(batch.selected_delay_samples, dtype=np.float64)[frames].tolist()
         exp_rows = expected[frames].tolist()
         blamed_rows = np.asarray(batch.pair_rejected, dtype=bool)[frames].tolist()
-        reasons = np.asarray(batch.reason).astype(str)[frames].tolist()
+        reasons = res.reason_labels(batch.reason)[frames].tolist()
         az_list = np.asarray(batch.azimuth_deg, dtype=np.float64)[frames].tolist()
         truth_list = truth_az[frames].tolist()
         t_list = np.asarray(batch.center_time_s, dtype=np.float64)[frames].tolist()
