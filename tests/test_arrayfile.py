@@ -10,6 +10,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from sslviz.engine.config import EngineConfig
+from sslviz.engine.geometry import ArrayGeometry
+from sslviz.engine.localization import angular_error_deg
+from sslviz.errors import SslvizError
 from sslviz.files.arrayfile import (
     DEFAULT_PRESET,
     PRESETS_DIR,
@@ -21,9 +25,6 @@ from sslviz.files.arrayfile import (
     read_toml,
     write_sidecar,
 )
-from sslviz.engine.config import EngineConfig
-from sslviz.errors import SslvizError
-from sslviz.engine.geometry import ArrayGeometry
 
 CONVENTION = (
     "# one row per microphone, metres; x forward, y left, z up; "
@@ -66,8 +67,7 @@ def _azimuth_deg(xy: np.ndarray) -> float:
 
 
 def _assert_same_direction(actual_deg: float, expected_deg: float, tol: float = 1e-3) -> None:
-    difference = (actual_deg - expected_deg + 180.0) % 360.0 - 180.0
-    assert abs(difference) < tol, (actual_deg, expected_deg)
+    assert angular_error_deg(actual_deg, expected_deg) < tol, (actual_deg, expected_deg)
 
 
 # ------------------------------------------------------------------------------------------

@@ -38,9 +38,10 @@ from virtual_mic import (
     unavailable_reason,
 )
 
-from sslviz.files.arrayfile import load_array
 from sslviz.cli import main
+from sslviz.engine.localization import angular_error_deg
 from sslviz.errors import SslvizError
+from sslviz.files.arrayfile import load_array
 from sslviz.sources.wav import open_wav
 
 REPO = Path(__file__).resolve().parents[1]
@@ -210,7 +211,7 @@ def test_live_estimates_match_replay_of_the_recording(vmic: VirtualMic, tmp_path
     assert len(live_rows) > 100
     assert live_rows == replay_rows  # every column of every frame, as text
     az = np.array([float(row[2]) for row in live_rows[1:] if row[2]])
-    assert np.median(np.abs((az - AZIMUTH_DEG + 180) % 360 - 180)) < 10
+    assert np.median(angular_error_deg(az, AZIMUTH_DEG)) < 10
 
 
 @pytest.mark.live
@@ -628,8 +629,8 @@ def test_dropped_blocks_are_zero_filled_in_wav_and_engine_alike(tmp_path: Path) 
     """Blocks the ring dropped become zeros in the WAV and the pipeline: replay still agrees."""
     import argparse
 
-    from sslviz.engine.config import EngineConfig
     from sslviz.app.live import LiveSession, _Setup, _Stop
+    from sslviz.engine.config import EngineConfig
     from sslviz.pipeline import Pipeline
     from sslviz.sources.device import DeviceChoice, InputDevice
 

@@ -27,7 +27,10 @@ class Score:
 
 
 def score(
-    azimuth_deg: np.ndarray, truth_deg: np.ndarray, scored: np.ndarray, tolerance_deg: float = 15.0
+    azimuth_deg: np.ndarray,
+    truth_deg: np.ndarray,
+    scored: np.ndarray,
+    tolerance_deg: float = TOLERANCE_DEG,
 ) -> Score:
     """Score ``(F,)`` estimates (NaN = none) against ``(F,)`` truth on the ``scored`` frames."""
     scored = np.asarray(scored, dtype=bool) & ~np.isnan(truth_deg)
