@@ -29,6 +29,7 @@ import pytest
 import soundfile as sf
 
 from sslviz.cli import main
+from sslviz.engine.localization import angular_error_deg
 from sslviz.errors import SslvizError
 from sslviz.files.presets import load_array
 from sslviz.sources.wav import open_wav
@@ -210,7 +211,7 @@ def test_live_estimates_match_replay_of_the_recording(vmic: VirtualMic, tmp_path
     assert len(live_rows) > 100
     assert live_rows == replay_rows  # every column of every frame, as text
     az = np.array([float(row[2]) for row in live_rows[1:] if row[2]])
-    assert np.median(np.abs((az - AZIMUTH_DEG + 180) % 360 - 180)) < 10
+    assert np.median(angular_error_deg(az, AZIMUTH_DEG)) < 10
 
 
 @pytest.mark.live

@@ -10,6 +10,7 @@ import pytest
 from sidecar_files import SPEC_EXAMPLE, expect_error, write_toml
 
 from sslviz.engine.geometry import ArrayGeometry
+from sslviz.engine.localization import angular_error_deg
 from sslviz.errors import SslvizError
 from sslviz.files.presets import DEFAULT_PRESET, PRESETS_DIR, list_presets, load_array
 
@@ -27,8 +28,7 @@ def _azimuth_deg(xy: np.ndarray) -> float:
 
 
 def _assert_same_direction(actual_deg: float, expected_deg: float, tol: float = 1e-3) -> None:
-    difference = (actual_deg - expected_deg + 180.0) % 360.0 - 180.0
-    assert abs(difference) < tol, (actual_deg, expected_deg)
+    assert angular_error_deg(actual_deg, expected_deg) < tol, (actual_deg, expected_deg)
 
 
 def test_presets_are_listed_and_default_is_one_of_them():
