@@ -17,7 +17,9 @@ from sslviz.engine import result as res
 from sslviz.engine.config import EngineConfig
 from sslviz.engine.geometry import ArrayGeometry
 from sslviz.engine.result import FrameBatch
-from sslviz.sinks.rerun_sink import RerunSink, default_blueprint, make_recording
+from sslviz.sinks.rerun.blueprint import default_blueprint
+from sslviz.sinks.rerun.session import make_recording
+from sslviz.sinks.rerun.sink import RerunSink
 
 
 def synthetic_batch(

@@ -105,7 +105,7 @@ def srp_batched(positions_m: np.ndarray, audio: np.ndarray) -> None:
 # scipy) are not; they are the same for any length of recording.
 _REPLAY_SNIPPET = """
 import sys, time
-import sslviz.sinks.rerun_sink, sslviz.sources.wav
+import sslviz.sinks.rerun.session, sslviz.sources.wav
 from sslviz.cli import main
 c0, w0 = time.process_time(), time.perf_counter()
 code = main(["replay", sys.argv[1], "--save", sys.argv[2], "--quiet"])

@@ -9,6 +9,7 @@ import time
 import warnings
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -28,6 +29,9 @@ from sslviz.engine.geometry import ArrayGeometry
 from sslviz.pipeline import Pipeline, Sink
 from sslviz.app.progress import Progress
 from sslviz.engine.result import FrameBatch
+
+if TYPE_CHECKING:
+    from sslviz.sinks.rerun.options import RerunOptions
 
 RERUN_FLAGS = ("save", "connect", "url", "serve", "headless", "stdout")
 REPLAY_BLOCK_S = 2.0
@@ -100,7 +104,7 @@ def _add_engine_args(parser: argparse.ArgumentParser) -> None:
 
 
 def _add_rerun_args(parser: argparse.ArgumentParser) -> None:
-    from sslviz.sinks.rerun_args import add_rerun_args
+    from sslviz.sinks.rerun.options import add_rerun_args
 
     group = parser.add_argument_group("Rerun (as Rerun's own tools)")
     add_rerun_args(group)  # type: ignore[arg-type]
@@ -153,7 +157,7 @@ def view(rrd: Path) -> int:
     """Open ``rrd`` in the native viewer that ships with rerun-sdk (as ``rerun out.rrd`` does)."""
     import subprocess
 
-    from sslviz.sinks.rerun_args import has_display
+    from sslviz.sinks.rerun.options import has_display
 
     if not rrd.is_file():
         raise SslvizError(f"{rrd}: no such file")
@@ -196,17 +200,19 @@ def wants_rerun(args: argparse.Namespace) -> bool:
     return not getattr(args, "csv", None)
 
 
-class _RerunWriter:
-    """Adapts a RerunSink to the pipeline's Sink protocol."""
+def rerun_options(args: argparse.Namespace) -> RerunOptions:
+    """The Rerun flags of ``args`` (stopgap until the app layer builds its setup record)."""
+    from sslviz.sinks.rerun.options import RerunOptions
 
-    def __init__(self, sink) -> None:  # noqa: ANN001
-        self.sink = sink
-
-    def write(self, batch: FrameBatch) -> None:
-        self.sink.log_batch(batch)
-
-    def close(self) -> None:
-        self.sink.finish()
+    save = getattr(args, "save", None)
+    return RerunOptions(
+        save=Path(save) if save else None,
+        connect=bool(getattr(args, "connect", False)),
+        url=getattr(args, "url", None),
+        serve=bool(getattr(args, "serve", False)),
+        headless=bool(getattr(args, "headless", False)),
+        stdout=bool(getattr(args, "stdout", False)),
+    )
 
 
 class _Collector:
@@ -331,52 +337,6 @@ def replay(args: argparse.Namespace) -> int:
     return 0
 
 
-def open_rerun(
-    args: argparse.Namespace,
-    geometry: ArrayGeometry,
-    config: EngineConfig,
-    *,
-    recording_name: str,
-    source_path: str | None = None,
-    truth_fn=None,  # noqa: ANN001
-    stage_variants: Sequence[str] = (),
-    live_heatmap_every: int | None = None,
-    buffer_frames: int = 0,
-    live: bool = False,
-):  # noqa: ANN201 - (rr.RecordingStream, RerunSink); rerun is imported lazily
-    """The recording the Rerun flags ask for (default blueprint) and its main sink, statics logged.
-
-    Shared by replay and live so both honour ``--save --connect --url --serve --headless
-    --stdout`` the same way. ``live``: the blueprint gets the Live tab and ``--save`` writes
-    no RRD footer (its per-chunk metadata would grow in memory for the whole session).
-    """
-    from sslviz.sinks.blueprint import default_blueprint
-    from sslviz.sinks.rerun_sink import RerunSink, recording_from_args
-
-    # The live-only keywords are passed only for live, so replay does not depend on them.
-    live_kw: dict = {"live": True} if live else {}
-    blueprint = default_blueprint(
-        geometry,
-        with_truth=truth_fn is not None,
-        stage_variants=list(stage_variants),
-        with_tracker=config.tracker,
-        **live_kw,
-    )
-    footer_kw: dict = {"write_footer": False} if live else {}
-    rec = recording_from_args(args, blueprint, recording_name=recording_name, **footer_kw)
-    sink = RerunSink(
-        rec,
-        geometry,
-        config,
-        truth=truth_fn,
-        source_path=source_path,
-        live_heatmap_every=live_heatmap_every,
-        buffer_frames=buffer_frames,
-    )
-    sink.log_static()
-    return rec, sink
-
-
 def _rerun_pipelines(
     args: argparse.Namespace,
     info,  # noqa: ANN001
@@ -385,24 +345,26 @@ def _rerun_pipelines(
     truth_fn,  # noqa: ANN001
     sinks: list[Sink],
 ) -> list[Pipeline]:
-    from sslviz.sinks.rerun_sink import RerunSink
+    from sslviz.sinks.rerun.session import open_session
+    from sslviz.sinks.rerun.sink import RerunSink
+    from sslviz.sources.wav import read_int16
 
     variants = ["stages/xcorr", "stages/bayes", "stages/full"] if args.compare_stages else []
-    rec, main_sink = open_rerun(
-        args,
+    rec, main_sink = open_session(
+        rerun_options(args),
         geometry,
         config,
         recording_name=info.path.stem,
         source_path=str(info.path),
-        truth_fn=truth_fn,
+        truth=truth_fn,
         stage_variants=variants,
         # Replay sends ~48 s of frames per call: each send_columns costs ~0.1 ms whatever its
         # length, ~6 ms a flush (1000 -> 3000 frames: 10 min replayed 266x -> 297x). The
         # pending curves, float32, take ~10 MB.
         buffer_frames=REPLAY_BUFFER_FRAMES,
     )
-    main_sink.log_audio(info.path, channel=geometry.channels[0])
-    pipelines = [Pipeline(geometry, config, info.sample_rate_hz, [*sinks, _RerunWriter(main_sink)])]
+    main_sink.log_audio(read_int16(info, geometry.channels[0]), info.sample_rate_hz)
+    pipelines = [Pipeline(geometry, config, info.sample_rate_hz, [*sinks, main_sink])]
     for prefix in variants:
         variant = config.with_stages(prefix.split("/")[-1])
         sink = RerunSink(
@@ -414,7 +376,7 @@ def _rerun_pipelines(
             buffer_frames=REPLAY_BUFFER_FRAMES,
         )
         sink.log_static()
-        pipelines.append(Pipeline(geometry, variant, info.sample_rate_hz, [_RerunWriter(sink)]))
+        pipelines.append(Pipeline(geometry, variant, info.sample_rate_hz, [sink]))
     return pipelines
 
 

@@ -33,7 +33,11 @@ def modules_importing(top: str) -> set[str]:
 
 
 def test_only_the_rerun_sink_imports_rerun() -> None:
-    assert modules_importing("rerun") <= {"sinks/rerun_sink.py", "sinks/blueprint.py"}
+    outside = {m for m in modules_importing("rerun") if not m.startswith("sinks/rerun/")}
+    assert not outside, f"only sslviz/sinks/rerun/* may import rerun: {sorted(outside)}"
+    # Its options (the command-line flags) are parsed without loading rerun.
+    assert "sinks/rerun/options.py" not in modules_importing("rerun")
+    assert "sinks/rerun/__init__.py" not in modules_importing("rerun")
 
 
 def test_only_the_device_source_imports_sounddevice() -> None:

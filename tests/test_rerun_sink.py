@@ -17,20 +17,16 @@ from rerun.chunk import RrdReader
 
 from sslviz.engine import result as res
 from sslviz.engine.config import EngineConfig
-from sslviz.errors import SslvizError
 from sslviz.engine.geometry import ArrayGeometry
+from sslviz.engine.localization import wrap_deg
 from sslviz.engine.result import FrameBatch
-from sslviz.sinks.rerun_sink import (
-    RerunSink,
-    add_rerun_args,
-    default_blueprint,
-    has_display,
-    make_recording,
-    recording_from_args,
-    sample_to_ns,
-    tensor_data_array,
-    wrap_deg,
-)
+from sslviz.errors import SslvizError
+from sslviz.sinks.rerun.arrow import sample_to_ns
+from sslviz.sinks.rerun.blueprint import default_blueprint
+from sslviz.sinks.rerun.options import RerunOptions, add_rerun_args, has_display
+from sslviz.sinks.rerun.paths import Paths
+from sslviz.sinks.rerun.session import make_recording, open_recording, open_session
+from sslviz.sinks.rerun.sink import RerunSink
 
 
 def triangle_geometry(side_m: float = 0.2) -> ArrayGeometry:
@@ -212,8 +208,8 @@ def write_rrd(
         n = int(batches[-1].center_sample[-1]) + config.frame_samples
         sink.log_audio(0.1 * np.sin(np.arange(n) * 0.05), config.sample_rate_hz)
     for b in batches:
-        sink.log_batch(b)
-    sink.finish()
+        sink.write(b)  # the pipeline's Sink protocol
+    sink.close()
     rec.flush()
     rec.disconnect()
     return sink
@@ -221,16 +217,6 @@ def write_rrd(
 
 # ----------------------------------------------------------------------------------------------
 # Tests
-
-
-def test_tensor_column_matches_per_row_encoding() -> None:
-    values = np.random.default_rng(1).random((7, 13)).astype(np.float32)
-    column = tensor_data_array(values)
-    rows = pa.concat_arrays(
-        [rr.BarChart(values[k]).values.as_arrow_array() for k in range(len(values))]
-    )
-    assert column.type == rows.type
-    assert column.to_pylist() == rows.to_pylist()
 
 
 def test_sample_to_ns_is_exact() -> None:
@@ -479,8 +465,10 @@ def test_stage_variants_side_by_side(tmp_path: Path) -> None:
     assert "0-1: delay (samples)" in view_names
 
 
-def test_log_audio_from_file_picks_a_channel(tmp_path: Path) -> None:
+def test_log_audio_of_one_channel(tmp_path: Path) -> None:
     import soundfile as sf
+
+    from sslviz.sources.wav import open_wav, read_int16
 
     wav = tmp_path / "three.wav"
     x = np.zeros((4800, 3))
@@ -490,14 +478,54 @@ def test_log_audio_from_file_picks_a_channel(tmp_path: Path) -> None:
     path = tmp_path / "audio.rrd"
     rec = make_recording()
     rec.save(path)
-    RerunSink(rec, geometry, config).log_audio(wav, channel=1)
+    info = open_wav(wav)
+    sink = RerunSink(rec, geometry, config)
+    with pytest.raises(SslvizError, match="one channel"):
+        sink.log_audio(read_int16(info), info.sample_rate_hz)
+    sink.log_audio(read_int16(info, 1), info.sample_rate_hz)
     rec.flush()
     rec.disconnect()
     rb = [r for r in read_rrd(path)["/audio"] if "AssetAudio:blob" in r.schema.names][0]
     blob = bytes(rb.column("AssetAudio:blob").to_pylist()[0][0])
-    data, rate = sf.read(io.BytesIO(blob), always_2d=True)
+    data, rate = sf.read(io.BytesIO(blob), always_2d=True, dtype="int16")
     assert rate == 48_000 and data.shape == (4800, 1)
-    assert np.allclose(data[:, 0], x[:, 1], atol=1e-4)
+    assert np.array_equal(data, read_int16(info, 1))  # the file's samples, bit for bit
+
+
+def test_live_series_at_the_paths_paths_names(tmp_path: Path) -> None:
+    geometry, config = triangle_geometry(), EngineConfig.best()
+    path = tmp_path / "live_series.rrd"
+    rec = make_recording()
+    rec.save(path)
+    sink = RerunSink(rec, geometry, config, prefix="x")
+    frames = np.array([10, 11, 12])
+    centers = frames * config.hop_samples + config.frame_samples // 2
+    sink.log_live(
+        frames,
+        centers,
+        np.array([5.0, 6.0, 7.5]),
+        overflows=2,
+        dropped_blocks=1,
+        level_dbfs=np.array([-20.0, -120.0]),
+    )
+    sink.log_event(12, int(centers[-1]), "t≈0.2s: 1 input overflow(s)", level="WARN")
+    rec.flush()
+    rec.disconnect()
+    store = read_rrd(path)
+    paths = Paths("x")
+    f, ns, lat = temporal_rows(store, paths.live_latency_ms, "Scalars:scalars")
+    assert list(f) == [10, 11, 12] and lat == [[5.0], [6.0], [7.5]]
+    assert np.array_equal(ns, centers * 62_500)
+    for name, value in ((paths.live_overflows, 2.0), (paths.live_dropped_blocks, 1.0)):
+        f, _, v = temporal_rows(store, name, "Scalars:scalars")
+        assert list(f) == [12] and v == [[value]]
+    for ch, value in enumerate([-20.0, -120.0]):
+        f, _, v = temporal_rows(store, paths.live_level_dbfs_channel(ch), "Scalars:scalars")
+        assert list(f) == [12] and v == [[value]]
+    assert paths.live_level_dbfs_channel(1) == "/x/live/level_dbfs/ch1"
+    f, _, text = temporal_rows(store, paths.events, "TextLog:text")
+    assert list(f) == [12] and text == [["t≈0.2s: 1 input overflow(s)"]]
+    assert temporal_rows(store, "/x/events", "TextLog:level")[2] == [["WARN"]]
 
 
 def test_live_heatmap_tiles(tmp_path: Path) -> None:
@@ -549,19 +577,17 @@ def test_no_truth(tmp_path: Path) -> None:
     assert "/azimuth/truth" not in store and "/events" not in store
 
 
-def test_recording_from_args(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    parser = argparse.ArgumentParser()
-    add_rerun_args(parser)
+def test_open_recording(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     assert not has_display()
     with pytest.raises(SslvizError, match="no display; use --save"):
-        recording_from_args(parser.parse_args([]))
-    rec = recording_from_args(parser.parse_args(["--headless"]))
+        open_recording(RerunOptions())
+    rec = open_recording(RerunOptions(headless=True))
     assert not rec.is_enabled()
     out = tmp_path / "cli.rrd"
     geometry = triangle_geometry()
-    rec = recording_from_args(parser.parse_args(["--save", str(out)]), default_blueprint(geometry))
+    rec = open_recording(RerunOptions(save=out), default_blueprint(geometry))
     sink = RerunSink(rec, geometry, EngineConfig.best())
     sink.log_batch(make_batch(geometry, EngineConfig.best(), 10))
     sink.finish()
@@ -571,6 +597,58 @@ def test_recording_from_args(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) ->
     assert len(RrdReader(out).blueprints()) == 1
     monkeypatch.setenv("DISPLAY", ":99")
     assert has_display()
+
+
+def test_open_session_logs_statics_and_the_live_tab(tmp_path: Path) -> None:
+    geometry, config = triangle_geometry(), EngineConfig.best()
+    out = tmp_path / "session.rrd"
+    rec, sink = open_session(
+        RerunOptions(save=out),
+        geometry,
+        config,
+        recording_name="session",
+        source_path="in.wav",
+        truth=default_truth,
+        live=True,
+        live_heatmap_every=16,
+    )
+    sink.write(make_batch(geometry, config, 40))
+    sink.close()
+    rec.flush()
+    rec.disconnect()
+    with pytest.warns(Warning, match="no footer"):  # live: no RRD footer kept in memory
+        store = read_rrd(out)
+        names = blueprint_view_names(out)
+    assert "in.wav" in static_value(store, "/info/recording", "TextDocument:text")[0]
+    assert "/pairs/0-1/heatmap/plot/image/live/pixels" in store
+    assert "latency (ms): block arrival -> sinks, per frame" in names
+    assert "tracker posterior over time" in " ".join(names)
+
+
+def test_rerun_options() -> None:
+    assert not RerunOptions().any_flag
+    for kw in ({"save": Path("a.rrd")}, {"connect": True}, {"url": "rerun+http://x"},
+               {"serve": True}, {"headless": True}, {"stdout": True}):  # fmt: skip
+        assert RerunOptions(**kw).any_flag, kw  # type: ignore[arg-type]
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        RerunOptions().save = Path("b.rrd")  # type: ignore[misc]
+
+
+def test_options_module_does_not_load_rerun() -> None:
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, argparse\n"
+        "from sslviz.sinks.rerun.options import RerunOptions, add_rerun_args\n"
+        "import sslviz.sinks.rerun\n"
+        "add_rerun_args(argparse.ArgumentParser())\n"
+        "assert 'rerun' not in sys.modules, 'the options module imported rerun'\n"
+        "from sslviz.sinks.rerun import RerunSink\n"  # the lazy re-export
+        "assert 'rerun' in sys.modules\n"
+    )
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
 
 
 def _slice(batch: FrameBatch, a: int, b: int) -> FrameBatch:
@@ -586,7 +664,6 @@ def _slice(batch: FrameBatch, a: int, b: int) -> FrameBatch:
 def test_rerun_flags_are_rerun_s_own() -> None:
     """sslviz declares Rerun's flags itself (no rerun import to parse a command line): the
     same options, destinations, defaults, types and help as ``rr.script_add_args``."""
-    from sslviz.sinks.rerun_args import add_rerun_args as declared_here
 
     def flags(add: Callable[[argparse.ArgumentParser], None]) -> list[tuple]:
         parser = argparse.ArgumentParser(add_help=False)
@@ -596,4 +673,4 @@ def test_rerun_flags_are_rerun_s_own() -> None:
             for a in parser._actions
         ]
 
-    assert flags(declared_here) == flags(rr.script_add_args)
+    assert flags(add_rerun_args) == flags(rr.script_add_args)

@@ -21,7 +21,9 @@ from test_rerun_sink import (
 )
 
 from sslviz.engine.config import EngineConfig
-from sslviz.sinks.rerun_sink import RerunSink, default_blueprint, make_recording
+from sslviz.sinks.rerun.blueprint import default_blueprint
+from sslviz.sinks.rerun.session import make_recording
+from sslviz.sinks.rerun.sink import RerunSink
 
 pytestmark = pytest.mark.viewer
 

@@ -339,7 +339,7 @@ class LiveSession:
         return info
 
     def _open_sinks(self) -> list[Sink]:
-        from sslviz.cli import _RerunWriter, open_rerun, wants_rerun
+        from sslviz.cli import rerun_options, wants_rerun
 
         args, g = self.args, self.setup.geometry
         sinks: list[Sink] = [self.tracker]
@@ -349,8 +349,10 @@ class LiveSession:
             sinks.append(CsvSink(args.csv, g.pair_labels))
         if wants_rerun(args):
             name = self.wav_path.stem if self.wav_path else f"live-{self.started:%Y%m%d-%H%M%S}"
-            self.rec, self.rerun_sink = open_rerun(
-                args,
+            from sslviz.sinks.rerun.session import open_session
+
+            self.rec, self.rerun_sink = open_session(
+                rerun_options(args),
                 g,
                 self.setup.config,
                 recording_name=name,
@@ -358,7 +360,7 @@ class LiveSession:
                 live_heatmap_every=LIVE_HEATMAP_EVERY,
                 live=True,
             )
-            sinks.append(_RerunWriter(self.rerun_sink))
+            sinks.append(self.rerun_sink)
             if getattr(args, "serve", False):
                 print(_serve_hint(bool(getattr(args, "headless", False))), file=sys.stderr)
         return sinks
@@ -543,14 +545,14 @@ class LiveSession:
                 )
         if sink is None:
             return
-        sink.log_scalars("live/latency_ms", frames, centers, latency_ms)
-        sink.log_scalars("live/overflows", last_f, last_c, np.array([cap.overflows], float))
-        sink.log_scalars(
-            "live/dropped_blocks", last_f, last_c, np.array([cap.dropped_blocks], float)
+        sink.log_live(
+            frames,
+            centers,
+            latency_ms,
+            overflows=cap.overflows,
+            dropped_blocks=cap.dropped_blocks,
+            level_dbfs=np.maximum(self.level_dbfs, -120.0),
         )
-        levels = np.maximum(self.level_dbfs, -120.0)
-        for ch, value in enumerate(levels):
-            sink.log_scalars(f"live/level_dbfs/ch{ch}", last_f, last_c, np.array([value]))
         if new_ovf or new_drop:
             t = self.samples_in / self.rate
             what = []
@@ -558,8 +560,7 @@ class LiveSession:
                 what.append(f"{new_ovf} input overflow(s) (PortAudio lost input)")
             if new_drop:
                 what.append(f"{new_drop} block(s) dropped (processing fell behind; zero-filled)")
-            sink.log_text(
-                "events",
+            sink.log_event(
                 int(last_f[0]),
                 int(last_c[0]),
                 f"t≈{t:.2f}s: " + ", ".join(what) + f"; totals: {cap.overflows} overflow(s), "
@@ -634,7 +635,11 @@ class LiveSession:
                 )
             short = 0 < self.samples_in <= MAX_AUDIO_ASSET_S * self.rate
             if self.rerun_sink is not None and self.wav_path is not None and short:
-                self.rerun_sink.log_audio(self.wav_path, channel=self.setup.geometry.channels[0])
+                from sslviz.sources.wav import open_wav, read_int16
+
+                info = open_wav(self.wav_path)
+                channel = read_int16(info, self.setup.geometry.channels[0])
+                self.rerun_sink.log_audio(channel, info.sample_rate_hz)
             if self.rec is not None:
                 try:
                     self.rec.flush(timeout_sec=10.0)

@@ -1,7 +1,7 @@
-"""Rerun's standard command-line flags, declared without importing rerun.
+"""Rerun's standard command-line flags and the options they give, without importing rerun.
 
 Importing rerun takes ~0.4 s; ``sslviz replay --csv``, ``presets`` and ``devices`` never log to
-Rerun, so parsing their command line must not pay for it.
+Rerun, so parsing their command line must not pay for it (a test checks rerun stays unloaded).
 """
 
 from __future__ import annotations
@@ -9,6 +9,32 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+
+@dataclass(frozen=True)
+class RerunOptions:
+    """Where a recording goes: the values of Rerun's own flags (see :func:`add_rerun_args`).
+
+    ``save``: .rrd file; ``connect``/``url``: stream to a viewer (``url`` implies connect);
+    ``serve``: host a gRPC server and web viewer; ``headless``: no GUI; ``stdout``: pipe the
+    stream to a viewer.
+    """
+
+    save: Path | None = None
+    connect: bool = False
+    url: str | None = None
+    serve: bool = False
+    headless: bool = False
+    stdout: bool = False
+
+    @property
+    def any_flag(self) -> bool:
+        """Some Rerun sink flag was given (else replay with --csv alone logs nothing to Rerun)."""
+        return bool(
+            self.save or self.connect or self.url or self.serve or self.headless or self.stdout
+        )
 
 
 def add_rerun_args(parser: argparse.ArgumentParser | argparse._ArgumentGroup) -> None:

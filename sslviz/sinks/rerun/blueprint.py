@@ -1,115 +1,17 @@
-"""Entity paths of the Rerun sink, and the default viewer layout (blueprint) sent with a recording.
+"""The default viewer layout (blueprint) sent with a recording.
 
-Every entity of one sink lives under its ``prefix`` (``""`` for the root, or e.g.
-``"stages/xcorr"`` when several engine variants are logged side by side). :class:`Paths` is the
-single source of entity names, shared by :mod:`sslviz.sinks.rerun_sink` and
-:func:`default_blueprint`.
+Entity names come from :class:`sslviz.sinks.rerun.paths.Paths`, as the sink logs them.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
 
 import numpy as np
 import rerun.blueprint as rrb
 
 from sslviz.engine.geometry import ArrayGeometry
-
-AUDIO_TIMELINE = "audio_time"  # duration timeline driven by the sample clock
-FRAME_TIMELINE = "frame"  # sequence timeline: engine frame index
-
-
-# Colors of the stage variants (error series in the comparison tab), RGBA.
-VARIANT_COLORS: dict[str, tuple[int, int, int, int]] = {
-    "xcorr": (200, 200, 200, 255),
-    "bayes": (255, 160, 40, 255),
-    "full": (70, 150, 255, 255),
-}
-_PALETTE = [(230, 90, 200, 255), (90, 220, 200, 255), (240, 220, 90, 255), (160, 120, 255, 255)]
-
-
-def variant_color(prefix: str) -> tuple[int, int, int, int] | None:
-    """Color of the sink with ``prefix`` in comparisons (None for the unprefixed main sink)."""
-    name = prefix.strip("/").split("/")[-1]
-    if not name:
-        return None
-    return VARIANT_COLORS.get(name, _PALETTE[sum(name.encode()) % len(_PALETTE)])
-
-
-@dataclass(frozen=True)
-class Paths:
-    """Entity paths of one sink, all below ``prefix``."""
-
-    prefix: str = ""
-
-    def _p(self, rel: str) -> str:
-        base = self.prefix.strip("/")
-        return f"/{base}/{rel}" if base else f"/{rel}"
-
-    @property
-    def root(self) -> str:
-        return "/" + self.prefix.strip("/")
-
-    # Static information.
-    @property
-    def config(self) -> str:
-        return self._p("info/config")
-
-    @property
-    def info(self) -> str:
-        return self._p("info/recording")
-
-    @property
-    def info_root(self) -> str:
-        return self._p("info")
-
-    @property
-    def array3d(self) -> str:
-        return self._p("array3d")
-
-    # Top view: polar L(theta) around the array (y-up child of the view origin).
-    @property
-    def polar(self) -> str:
-        return self._p("polar")
-
-    @property
-    def polar_top(self) -> str:
-        return self._p("polar/top")
-
-    # Time series.
-    @property
-    def azimuth(self) -> str:
-        return self._p("azimuth")
-
-    @property
-    def confidence(self) -> str:
-        return self._p("confidence")
-
-    @property
-    def postfilter(self) -> str:
-        return self._p("postfilter")
-
-    @property
-    def events(self) -> str:
-        return self._p("events")
-
-    @property
-    def audio(self) -> str:
-        return self._p("audio")
-
-    @property
-    def tracker(self) -> str:
-        return self._p("tracker")
-
-    # Per pair.
-    def pair(self, label: str) -> str:
-        return self._p(f"pairs/{label}")
-
-
-def heatmap_aspect(n_pairs: int) -> float:
-    """Width/height of the drawn posterior heatmap, matched to its panel in the default layout."""
-    return 3.0 if n_pairs <= 3 else 4.5
+from sslviz.sinks.rerun.paths import AUDIO_TIMELINE, Paths
 
 
 def _azimuth_view(paths: Paths, with_truth: bool) -> rrb.TimeSeriesView:
@@ -285,17 +187,17 @@ def default_blueprint(
         tabs.append(
             rrb.Vertical(
                 rrb.TimeSeriesView(
-                    origin=main._p("live/latency_ms"),
+                    origin=main.live_latency_ms,
                     name="latency (ms): block arrival -> sinks, per frame",
                     plot_legend=rrb.PlotLegend(visible=False),
                 ),
                 rrb.TimeSeriesView(
-                    origin=main._p("live"),
-                    contents=[main._p("live/overflows"), main._p("live/dropped_blocks")],
+                    origin=main.live,
+                    contents=[main.live_overflows, main.live_dropped_blocks],
                     name="input overflows and dropped blocks (totals)",
                 ),
                 rrb.TimeSeriesView(
-                    origin=main._p("live/level_dbfs"), name="input level per channel (dBFS)"
+                    origin=main.live_level_dbfs, name="input level per channel (dBFS)"
                 ),
                 rrb.TextLogView(origin=main.events, name="events"),
                 row_shares=[2.0, 1.5, 2.0, 1.0],

@@ -1,0 +1,154 @@
+"""Arrow columns built directly for rerun-sdk 0.41, and the sample-clock time columns.
+
+The stock converters encode one row at a time in Python (~870 us per ``BarChart``); these
+build a whole column in a few numpy calls. They depend on 0.41's layout of ``TensorData``
+(a struct of shape, names and a dense union of typed buffers) and of ``LineStrips2D:strips``,
+read from Rerun's own encoders at import: ``tests/test_rerun_arrow.py`` pins the version and
+checks every array here against Rerun's encoding of the same data.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import pyarrow as pa
+import rerun as rr
+
+from sslviz.sinks.rerun.paths import AUDIO_TIMELINE, FRAME_TIMELINE
+
+RERUN_VERSION = "0.41.0"  # the layout below was checked against this release
+
+
+class _Raw:
+    """A ready Arrow array, in the shape ``rr.ComponentColumn`` expects of a component batch."""
+
+    def __init__(self, array: pa.Array) -> None:
+        self._array = array
+
+    def as_arrow_array(self) -> pa.Array:
+        return self._array
+
+
+def _encoded_type(batch: rr.ComponentBatchLike | None) -> pa.DataType:
+    """The Arrow type Rerun's own encoder gave ``batch``."""
+    assert batch is not None
+    return batch.as_arrow_array().type
+
+
+_TENSOR_TYPE: pa.StructType = _encoded_type(rr.BarChart(np.zeros(1, np.float32)).values)
+_STRIP2D_TYPE: pa.DataType = _encoded_type(
+    rr.LineStrips2D(strips=[[[0.0, 0.0], [1.0, 1.0]]]).strips
+)
+_UNION_T: pa.DenseUnionType = _TENSOR_TYPE.field("buffer").type
+_F32_INDEX = [f.name for f in _UNION_T].index("F32")
+_F32_CODE = _UNION_T.type_codes[_F32_INDEX]
+_EMPTY_CHILDREN = [pa.array([], type=f.type) for f in _UNION_T]  # reused for every column
+
+
+# --------------------------------------------------------------------------------------------
+# Timelines
+
+
+def sample_to_ns(samples: np.ndarray | int, sample_rate_hz: float) -> np.ndarray:
+    """``(F,)`` int64 nanoseconds of sample counts at ``sample_rate_hz``.
+
+    Integer arithmetic: exact when ``1e9 / rate`` is whole (62 500 ns per sample at 16 kHz),
+    else rounded to the nearest ns (no float drift).
+    """
+    s = np.asarray(samples, dtype=np.int64)
+    rate = float(sample_rate_hz)
+    if rate.is_integer():
+        r = int(rate)
+        if 1_000_000_000 % r == 0:
+            return s * (1_000_000_000 // r)
+        return (s * 1_000_000_000 + r // 2) // r
+    return np.round(s.astype(np.float64) * (1e9 / rate)).astype(np.int64)
+
+
+def time_columns(frame_index: np.ndarray, ns: np.ndarray) -> list[rr.TimeColumn]:
+    """``audio_time`` (duration, ns) and ``frame`` (sequence) columns of ``(F,)`` rows."""
+    return [
+        rr.TimeColumn(AUDIO_TIMELINE, duration=np.asarray(ns, dtype=np.int64).astype("m8[ns]")),
+        rr.TimeColumn(FRAME_TIMELINE, sequence=np.asarray(frame_index, dtype=np.int64)),
+    ]
+
+
+def audio_start_columns() -> list[rr.TimeColumn]:
+    """One row at ``audio_time`` 0 (the first input sample), no frame."""
+    return [rr.TimeColumn(AUDIO_TIMELINE, duration=np.array([0], dtype="m8[ns]"))]
+
+
+# --------------------------------------------------------------------------------------------
+# Component columns
+
+
+def tensor_data_array(values: np.ndarray) -> pa.StructArray:
+    """``(F, D)`` float32 -> F rows of 1-D ``TensorData`` (the ``BarChart:values`` datatype).
+
+    Equal to concatenating ``rr.BarChart(values[k]).values.as_arrow_array()`` over k.
+    """
+    v = np.ascontiguousarray(values, dtype=np.float32)
+    n_rows, n = v.shape
+    shape = pa.ListArray.from_arrays(
+        pa.array(np.arange(n_rows + 1, dtype=np.int32)),
+        pa.array(np.full(n_rows, n, dtype=np.uint64)),
+        type=_TENSOR_TYPE.field("shape").type,
+    )
+    names = pa.nulls(n_rows, type=_TENSOR_TYPE.field("names").type)
+    children = list(_EMPTY_CHILDREN)
+    children[_F32_INDEX] = pa.ListArray.from_arrays(
+        pa.array(np.arange(0, n_rows * n + 1, n, dtype=np.int32)),
+        pa.array(v.ravel()),
+        type=_UNION_T[_F32_INDEX].type,
+    )
+    type_ids = pa.py_buffer(np.full(n_rows, _F32_CODE, dtype=np.int8))
+    offsets = pa.py_buffer(np.arange(n_rows, dtype=np.int32))
+    buffer = pa.Array.from_buffers(_UNION_T, n_rows, [None, type_ids, offsets], children=children)
+    return pa.StructArray.from_arrays([shape, names, buffer], fields=list(_TENSOR_TYPE))
+
+
+def strips_array(points: np.ndarray) -> pa.ListArray:
+    """``(F, N, 2)`` -> F rows of ``LineStrips2D:strips``, each a single N-point strip.
+
+    Equal to concatenating ``rr.LineStrips2D([points[k]]).strips.as_arrow_array()`` over k.
+    """
+    pts = np.ascontiguousarray(points, dtype=np.float32)
+    n_rows, n, _ = pts.shape
+    flat = pa.FixedSizeListArray.from_arrays(pa.array(pts.ravel()), 2)
+    return pa.ListArray.from_arrays(
+        pa.array(np.arange(0, n_rows * n + 1, n, dtype=np.int32)), flat
+    ).cast(_STRIP2D_TYPE)
+
+
+def bar_values_column(values: np.ndarray) -> rr.ComponentColumn:
+    """``(F, D)`` -> the ``BarChart:values`` column, one bar chart per row."""
+    return rr.ComponentColumn(rr.BarChart.descriptor_values(), _Raw(tensor_data_array(values)))
+
+
+def strips_column(points: np.ndarray) -> rr.ComponentColumn:
+    """``(F, N, 2)`` -> the ``LineStrips2D:strips`` column, one N-point strip per row."""
+    return rr.ComponentColumn(rr.LineStrips2D.descriptor_strips(), _Raw(strips_array(points)))
+
+
+def bar_static(
+    color: Sequence[int], abscissa: np.ndarray, widths: np.ndarray
+) -> list[rr.DescribedComponentBatch]:
+    """The static parts of a BarChart (color, abscissa, widths), without values."""
+    chart = rr.BarChart(
+        np.zeros(len(abscissa), np.float32),
+        color=list(color),
+        abscissa=np.asarray(abscissa, np.float32),
+        widths=np.asarray(widths, np.float32),
+    )
+    values = rr.BarChart.descriptor_values()
+    return [b for b in chart.as_component_batches() if b.component_descriptor() != values]
+
+
+def row_columns(archetype: rr.AsComponents) -> list[rr.ComponentColumn]:
+    """``archetype`` as the columns of a single row (for ``send_columns`` at one time)."""
+    cols = []
+    for b in archetype.as_component_batches():
+        n = len(b.as_arrow_array())
+        cols.append(rr.ComponentColumn(b.component_descriptor(), b, lengths=[n]))
+    return cols

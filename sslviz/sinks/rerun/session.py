@@ -1,0 +1,129 @@
+"""Opening a Rerun session: the recording stream the options ask for, and its main sink."""
+
+from __future__ import annotations
+
+import uuid
+from collections.abc import Sequence
+
+import rerun as rr
+import rerun.blueprint as rrb
+
+from sslviz.engine.config import EngineConfig
+from sslviz.engine.geometry import ArrayGeometry
+from sslviz.errors import SslvizError
+from sslviz.sinks.rerun.blueprint import default_blueprint
+from sslviz.sinks.rerun.options import RerunOptions, has_display
+from sslviz.sinks.rerun.sink import RerunSink, TruthFn
+
+
+def make_recording(
+    application_id: str = "sslviz",
+    *,
+    recording_id: str | None = None,
+    recording_name: str | None = None,
+    enabled: bool = True,
+) -> rr.RecordingStream:
+    """A fresh recording stream (not global) with only the sample-clock timelines.
+
+    Attach sinks with ``rec.save(path, default_blueprint=...)``, ``rec.set_sinks(...)``,
+    ``rec.spawn(...)`` or :func:`open_recording`.
+    """
+    rec = rr.RecordingStream(
+        application_id,
+        recording_id=recording_id or str(uuid.uuid4()),
+        default_enabled=enabled,
+    )
+    rec.set_log_time_enabled(False)
+    rec.set_log_tick_enabled(False)
+    if recording_name and enabled:
+        rec.send_recording_name(recording_name)
+    return rec
+
+
+def open_recording(
+    options: RerunOptions,
+    blueprint: rrb.BlueprintLike | None = None,
+    *,
+    recording_name: str | None = None,
+    application_id: str = "sslviz",
+    write_footer: bool = True,
+) -> rr.RecordingStream:
+    """A recording with the sinks ``options`` ask for (the flags of ``add_rerun_args``).
+
+    ``write_footer=False`` saves ``save`` files without the RRD footer (manifest): the file
+    sink otherwise keeps per-chunk metadata in memory until the end, which grows without
+    bound in a live session (measured ~1-2 MB per second of audio with 6 pairs). Such a file
+    still loads; ``rerun rrd optimize`` rewrites it with a footer.
+
+    ``save`` / ``connect`` / ``url`` / ``serve`` may be combined; ``stdout`` pipes the
+    stream to a viewer (alone). ``headless`` without any other sink logs nothing. With no
+    flag a native viewer is spawned, or, without a display, :class:`SslvizError` says to use
+    ``--save`` (the CLI turns it into exit status 2) instead of hanging.
+    """
+    if options.stdout:
+        rec = make_recording(application_id, recording_name=recording_name)
+        rec.stdout(default_blueprint=blueprint)
+        return rec
+    sinks: list[rr.FileSink | rr.GrpcSink | rr.GrpcServerSink] = []
+    if options.save:
+        sinks.append(rr.FileSink(str(options.save), write_footer=write_footer))
+    if options.connect or options.url is not None:
+        sinks.append(rr.GrpcSink(options.url))
+    server = None
+    if options.serve:
+        server = rr.GrpcServerSink()
+        sinks.append(server)
+    if sinks:
+        rec = make_recording(application_id, recording_name=recording_name)
+        rec.set_sinks(*sinks, default_blueprint=blueprint)
+        if server is not None and not options.headless:
+            rr.serve_web_viewer(open_browser=True, connect_to=server.uri)
+        return rec
+    if options.headless:
+        return make_recording(application_id, enabled=False)
+    if not has_display():
+        raise SslvizError("no display; use --save out.rrd (or --connect, --serve)")
+    rec = make_recording(application_id, recording_name=recording_name)
+    rec.spawn(default_blueprint=blueprint)
+    return rec
+
+
+def open_session(
+    options: RerunOptions,
+    geometry: ArrayGeometry,
+    config: EngineConfig,
+    *,
+    recording_name: str,
+    source_path: str | None = None,
+    truth: TruthFn | None = None,
+    stage_variants: Sequence[str] = (),
+    live: bool = False,
+    live_heatmap_every: int | None = None,
+    buffer_frames: int = 0,
+) -> tuple[rr.RecordingStream, RerunSink]:
+    """The recording ``options`` ask for (default blueprint) and its main sink, statics logged.
+
+    Shared by replay and live so both honour ``--save --connect --url --serve --headless
+    --stdout`` the same way. ``live``: the blueprint gets the Live tab and ``save`` writes
+    no RRD footer (its per-chunk metadata would grow in memory for the whole session).
+    ``stage_variants``: prefixes of the variant sinks the caller adds (the comparison tab).
+    """
+    blueprint = default_blueprint(
+        geometry,
+        with_truth=truth is not None,
+        stage_variants=list(stage_variants),
+        with_tracker=config.tracker,
+        live=live,
+    )
+    rec = open_recording(options, blueprint, recording_name=recording_name, write_footer=not live)
+    sink = RerunSink(
+        rec,
+        geometry,
+        config,
+        truth=truth,
+        source_path=source_path,
+        live_heatmap_every=live_heatmap_every,
+        buffer_frames=buffer_frames,
+    )
+    sink.log_static()
+    return rec, sink

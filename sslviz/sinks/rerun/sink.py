@@ -1,0 +1,552 @@
+"""Rerun sink: every stage of the engine on exact sample-clock timelines (rerun-sdk 0.41).
+
+Usage::
+
+    rec = make_recording()                       # log_time disabled, exact timelines only
+    rec.save("out.rrd", default_blueprint=default_blueprint(geometry))
+    sink = RerunSink(rec, geometry, config, truth=truth_fn, source_path="in.wav")
+    sink.log_static()
+    sink.log_audio(samples, sample_rate_hz)      # one mic channel, int16
+    for batch in engine_batches:                 # one batch for replay, many for live
+        sink.write(batch)                        # columnar: one send_columns per entity
+    sink.close()                                 # static heatmap images of the whole session
+
+The sink is a pipeline :class:`~sslviz.pipeline.Sink` (``write``/``close``).
+Timelines: ``audio_time`` (duration, ns from the first input sample, exact whenever
+``1e9 / sample_rate_hz`` is a whole number, e.g. 62 500 ns at 16 kHz; otherwise rounded to the
+nearest ns) and ``frame`` (sequence, the engine frame index). ``log_time``/``log_tick`` are off.
+
+Entity layout (below ``prefix``, see :class:`sslviz.sinks.rerun.paths.Paths`)::
+
+    info/config, info/recording       TextDocument (static)
+    array3d/mics, array3d/forward     Points3D / Arrows3D (static)
+    polar/top/...                     top view: mics, +x arrow, L(theta), estimate/truth arrows
+    azimuth/{estimate,truth,error,mislocalized}, confidence     time series (deg, [0, 1])
+    pairs/<i-j>/curves/{xcorr,prior,posterior}                 BarChart over lags (samples)
+    pairs/<i-j>/heatmap/plot/{image/*,cursor,truth}            posterior over time
+    tracker/heatmap/plot/{image/*,cursor,truth}     azimuth tracker's posterior over time
+    pairs/<i-j>/delay/{selected,xcorr_argmax,posterior_argmax,truth}   samples
+    pairs/<i-j>/decision, postfilter/decision                  StateChange
+    postfilter/{closure_residual,grid_residual}                 samples
+    events                            TextLog: WARN per mislocalized frame, naming the stage
+    audio                             AssetAudio at audio_time 0
+    live/{latency_ms,overflows,dropped_blocks,level_dbfs/chN}   sslviz live only
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import io
+import wave
+from collections.abc import Callable
+
+import numpy as np
+import rerun as rr
+
+from sslviz.analysis.evaluation import TOLERANCE_DEG
+from sslviz.analysis.explain import (
+    PreviousFrame,
+    explain_frames,
+    last_frame,
+    mislocalized,
+    pair_state,
+)
+from sslviz.engine import result as res
+from sslviz.engine.config import EngineConfig
+from sslviz.engine.geometry import ArrayGeometry
+from sslviz.engine.localization import wrap_deg
+from sslviz.engine.result import FrameBatch
+from sslviz.errors import SslvizError
+from sslviz.sinks.rerun.arrow import (
+    audio_start_columns,
+    bar_values_column,
+    row_columns,
+    sample_to_ns,
+    strips_column,
+    time_columns,
+)
+from sslviz.sinks.rerun.heatmap import Heatmaps
+from sslviz.sinks.rerun.paths import Paths
+from sslviz.sinks.rerun.static import log_lag_statics, log_static, polar_radii
+
+TruthFn = Callable[[np.ndarray], np.ndarray]  # time_s (F,) -> azimuth deg (F,), NaN = unknown
+
+
+def _as_logged(batch: FrameBatch) -> FrameBatch:
+    """``batch`` as the sink keeps it while buffering: the curves it logs already float32 (as
+    they are logged), the likelihood (never logged) and the tracker posterior (kept as its
+    heatmap on arrival) emptied, so holding and joining ~48 s of frames copies a third of the
+    bytes."""
+    n = len(batch)
+    return dataclasses.replace(
+        batch,
+        xcorr=batch.xcorr.astype(np.float32),
+        prior=batch.prior.astype(np.float32),
+        posterior=batch.posterior.astype(np.float32),
+        localization_likelihood=batch.localization_likelihood.astype(np.float32),
+        likelihood=np.zeros((n, 0), dtype=np.float32),
+        tracker_posterior=np.zeros((n, 0), dtype=np.float32),
+    )
+
+
+def _sub_times(batch: FrameBatch, ns: np.ndarray, mask: np.ndarray) -> list[rr.TimeColumn]:
+    return time_columns(batch.frame_index[mask], ns[mask])
+
+
+def wav_bytes(samples: np.ndarray, sample_rate_hz: int) -> bytes:
+    """``(N,)``/``(N, C)`` int16 (or float in [-1, 1]) samples as a 16-bit PCM WAV in memory."""
+    data = np.asarray(samples)
+    if data.ndim == 1:
+        data = data[:, None]
+    if data.dtype != np.int16:
+        data = np.clip(np.rint(np.asarray(data, np.float64) * 32767.0), -32768, 32767).astype(
+            np.int16
+        )
+    buf = io.BytesIO()
+    with wave.open(buf, "wb") as w:
+        w.setnchannels(data.shape[1])
+        w.setsampwidth(2)
+        w.setframerate(int(sample_rate_hz))
+        w.writeframes(np.ascontiguousarray(data).astype("<i2").tobytes())
+    return buf.getvalue()
+
+
+@dataclasses.dataclass
+class _Previous:
+    """What the sink remembers of the last frame it logged (for change detection over batches)."""
+
+    frame: PreviousFrame | None = None  # its xcorr and posterior argmax
+    pair_state: list[str] | None = None
+    global_state: str | None = None
+
+
+class RerunSink:
+    """Logs :class:`FrameBatch` es of one engine run to a Rerun recording, below ``prefix``.
+
+    ``truth(time_s) -> azimuth_deg`` (NaN where unknown) enables truth arrows/series, the azimuth
+    error and mislocalization markers (``|error| > mislocalized_deg``). ``live_heatmap_every``
+    (frames) also logs a rolling heatmap image of the last ``live_heatmap_window`` frames that
+    often, for live sessions; :meth:`close` always logs the whole posterior heatmap (static).
+    ``buffer_frames`` > 0 collects batches until that many frames before sending (fewer, larger
+    columns: faster and a smaller file; for replay, e.g. 1000). Leave 0 for live display.
+    """
+
+    def __init__(
+        self,
+        recording: rr.RecordingStream,
+        geometry: ArrayGeometry,
+        config: EngineConfig,
+        *,
+        prefix: str = "",
+        truth: TruthFn | None = None,
+        source_path: str | None = None,
+        mislocalized_deg: float = TOLERANCE_DEG,
+        delay_tolerance_samples: float = 1.0,
+        live_heatmap_every: int | None = None,
+        live_heatmap_window: int = 500,
+        buffer_frames: int = 0,
+    ) -> None:
+        self.rec = recording
+        self.geometry = geometry
+        self.config = config
+        self.prefix = prefix.strip("/")
+        self.paths = Paths(self.prefix)
+        self.truth = truth
+        self.source_path = source_path
+        self.mislocalized_deg = float(mislocalized_deg)
+        self.delay_tolerance = float(delay_tolerance_samples)
+        self.labels = geometry.pair_labels
+        self.buffer_frames = int(buffer_frames)
+        self._pending: list[FrameBatch] = []
+        self._pending_frames = 0
+        self._prev = _Previous()
+        self._lags: np.ndarray | None = None
+        self._heatmaps = Heatmaps(
+            recording,
+            self.paths,
+            list(self.labels),
+            tracker=config.tracker,
+            live_every=live_heatmap_every,
+            live_window=live_heatmap_window,
+        )
+        self._static_done = False
+        self._n_mislocalized = 0
+        self._n_frames = 0
+        recording.set_log_time_enabled(False)
+        recording.set_log_tick_enabled(False)
+
+    # ---------------------------------------------------------------- pipeline Sink
+
+    def write(self, batch: FrameBatch) -> None:
+        """The pipeline's Sink protocol: :meth:`log_batch`."""
+        self.log_batch(batch)
+
+    def close(self) -> None:
+        """The pipeline's Sink protocol: :meth:`finish`."""
+        self.finish()
+
+    # ---------------------------------------------------------------- static
+
+    def _pair_path(self, p: int) -> str:
+        return self.paths.pair(self.labels[p])
+
+    def log_static(self) -> None:
+        """Geometry, pair list, engine config, source path and truth flag, once (static)."""
+        log_static(
+            self.rec,
+            self.paths,
+            self.geometry,
+            self.config,
+            prefix=self.prefix,
+            source_path=self.source_path,
+            with_truth=self.truth is not None,
+            mislocalized_deg=self.mislocalized_deg,
+        )
+        self._heatmaps.log_cursor_styles()
+        self._static_done = True
+
+    # ---------------------------------------------------------------- per batch
+
+    def log_batch(self, batch: FrameBatch) -> None:
+        """Log all frames of ``batch``: one ``send_columns`` per entity (never per-frame logs).
+
+        With ``buffer_frames`` the batch may wait for more; :meth:`flush`/:meth:`finish` send it.
+        """
+        if len(batch) == 0:
+            return
+        self._heatmaps.keep_tracker(batch)
+        if self.buffer_frames <= 0:
+            self._log_now(batch)
+            return
+        self._pending.append(_as_logged(batch))
+        self._pending_frames += len(batch)
+        if self._pending_frames >= self.buffer_frames:
+            self.flush()
+
+    def flush(self) -> None:
+        """Send the batches ``buffer_frames`` held back."""
+        if self._pending:
+            pending, self._pending, self._pending_frames = self._pending, [], 0
+            self._log_now(FrameBatch.concatenate(pending))
+
+    def finish(self) -> None:
+        """Flush, then log the whole heatmaps (static image tiles) with their truth overlays."""
+        self.flush()
+        self._heatmaps.finish()
+
+    def _log_now(self, batch: FrameBatch) -> None:
+        n = len(batch)
+        if not self._static_done:
+            self.log_static()
+        lags = np.asarray(batch.lags_samples, dtype=np.float64)
+        if self._lags is None:
+            self._lags = lags
+            log_lag_statics(self.rec, self.paths, list(self.labels), lags)
+        rec = self.rec
+        fs = self.config.sample_rate_hz
+        ns = sample_to_ns(batch.center_sample, fs)
+        times = time_columns(batch.frame_index, ns)
+        n_pairs = batch.selected_delay_samples.shape[1]
+
+        truth_az = self._truth_at(batch)
+        expected = (
+            self.geometry.delay_grid_samples(
+                truth_az,
+                fs,
+                self.config.speed_of_sound_m_s,
+                self.config.source_distance_m,
+            )
+            if truth_az is not None
+            else None
+        )  # (F, P) or None
+
+        # Per pair: curves, delays, decisions.
+        post = np.asarray(batch.posterior, dtype=np.float32)
+        prior = np.asarray(batch.prior, dtype=np.float32)
+        xcorr = np.asarray(batch.xcorr, dtype=np.float32)
+        peak = post.max(axis=2, keepdims=True)
+        xabs = np.abs(xcorr).max(axis=2, keepdims=True)
+        xscaled = xcorr * np.where(xabs > 0, peak / np.where(xabs > 0, xabs, 1.0), 0.0)
+        std = np.asarray(batch.posterior_std_samples, dtype=np.float64)
+        for p in range(n_pairs):
+            base = self._pair_path(p)
+            rec.send_columns(f"{base}/curves/xcorr", times, [bar_values_column(xscaled[:, p])])
+            rec.send_columns(f"{base}/curves/prior", times, [bar_values_column(prior[:, p])])
+            rec.send_columns(f"{base}/curves/posterior", times, [bar_values_column(post[:, p])])
+            d = f"{base}/delay"
+            rec.send_columns(
+                f"{d}/selected",
+                times,
+                rr.Measurements.columns(
+                    values=batch.selected_delay_samples[:, p], variances=std[:, p] ** 2
+                ),
+            )
+            rec.send_columns(
+                f"{d}/posterior_argmax",
+                times,
+                rr.Scalars.columns(scalars=batch.posterior_argmax_samples[:, p]),
+            )
+            rec.send_columns(
+                f"{d}/xcorr_argmax",
+                times,
+                rr.Scalars.columns(scalars=batch.xcorr_argmax_samples[:, p]),
+            )
+            if expected is not None:
+                ok = np.isfinite(expected[:, p])
+                if ok.any():
+                    rec.send_columns(
+                        f"{d}/truth",
+                        _sub_times(batch, ns, ok),
+                        rr.Scalars.columns(scalars=expected[ok, p]),
+                    )
+        self._log_decisions(batch, times, ns)
+        self._heatmaps.log_batch(batch, post, times, int(ns[-1]), expected, truth_az)
+        self._log_localization(batch, times, ns, truth_az)
+        self._log_events(batch, ns, truth_az, expected)
+
+        self._prev.frame = last_frame(batch)
+        self._n_frames += n
+
+    def _truth_at(self, batch: FrameBatch) -> np.ndarray | None:
+        if self.truth is None:
+            return None
+        t = np.asarray(batch.center_time_s, dtype=np.float64)
+        az = np.asarray(self.truth(t), dtype=np.float64).reshape(-1)
+        if az.shape != t.shape:
+            raise SslvizError(f"truth: expected {t.shape[0]} azimuths, got {az.shape[0]}")
+        return az
+
+    def _log_decisions(self, batch: FrameBatch, times: list[rr.TimeColumn], ns: np.ndarray) -> None:
+        """Post-filter decision per frame as StateChange, only where the state changes."""
+        reason = np.asarray(batch.reason).astype(str)
+        n_pairs = batch.pair_rejected.shape[1]
+        rec = self.rec
+        # Global decision.
+        changed = np.ones(len(reason), dtype=bool)
+        changed[1:] = reason[1:] != reason[:-1]
+        if self._prev.global_state is not None:
+            changed[0] = reason[0] != self._prev.global_state
+        if changed.any():
+            rec.send_columns(
+                f"{self.paths.postfilter}/decision",
+                _sub_times(batch, ns, changed),
+                rr.StateChange.columns(state=list(reason[changed])),
+            )
+        self._prev.global_state = str(reason[-1])
+        # Per pair. The states are compared as integer keys (reason, blamed) and spelled out
+        # only where they change: string arrays cost several us a frame.
+        names, inverse = np.unique(reason, return_inverse=True)
+        is_reject = np.isin(names, (res.REJECT_CLOSURE, res.REJECT_GRID))[inverse]
+        # Every (reason, blamed) key spelled out once: key = 2 * reason index + blamed.
+        spelled = np.array(
+            [pair_state(str(name), blamed) for name in names for blamed in (False, True)],
+            dtype=object,
+        )
+        prev_states: list[str | None] = [None] * n_pairs
+        if self._prev.pair_state:
+            prev_states = list(self._prev.pair_state)
+        new_prev = []
+        for p in range(n_pairs):
+            blamed = batch.pair_rejected[:, p] & is_reject
+            key = 2 * inverse + blamed
+            ch = np.ones(len(key), dtype=bool)
+            ch[1:] = key[1:] != key[:-1]
+            at = np.flatnonzero(ch)
+            states = spelled[key[at]].tolist()
+            if prev_states[p] is not None and states[0] == prev_states[p]:
+                at, states = at[1:], states[1:]
+            if at.size:
+                ch = np.zeros(len(key), dtype=bool)
+                ch[at] = True
+                rec.send_columns(
+                    f"{self._pair_path(p)}/decision",
+                    _sub_times(batch, ns, ch),
+                    rr.StateChange.columns(state=states),
+                )
+            new_prev.append(spelled[key[-1]])
+        self._prev.pair_state = new_prev
+        pf = self.paths.postfilter
+        rec.send_columns(
+            f"{pf}/closure_residual",
+            times,
+            rr.Scalars.columns(scalars=batch.closure_residual_samples),
+        )
+        rec.send_columns(
+            f"{pf}/grid_residual", times, rr.Scalars.columns(scalars=batch.grid_residual_samples)
+        )
+
+    # ---------------------------------------------------------------- localization
+
+    def _log_direction(
+        self,
+        batch: FrameBatch,
+        times: list[rr.TimeColumn],
+        ns: np.ndarray,
+        name: str,
+        azimuth_deg: np.ndarray,
+        length: float,
+    ) -> np.ndarray:
+        """Arrow in the polar view and azimuth series ``name``; returns where it is defined."""
+        defined = np.isfinite(azimuth_deg)
+        rad = np.deg2rad(np.where(defined, azimuth_deg, 0.0))
+        vec = np.stack([np.cos(rad), np.sin(rad)], axis=1)[defined] * length
+        self.rec.send_columns(
+            f"{self.paths.polar_top}/{name}",
+            times,
+            rr.Arrows2D.columns(vectors=vec.astype(np.float32)).partition(defined.astype(np.int32)),
+        )
+        if defined.any():
+            self.rec.send_columns(
+                f"{self.paths.azimuth}/{name}",
+                _sub_times(batch, ns, defined),
+                rr.Scalars.columns(scalars=azimuth_deg[defined]),
+            )
+        return defined
+
+    def _log_localization(
+        self,
+        batch: FrameBatch,
+        times: list[rr.TimeColumn],
+        ns: np.ndarray,
+        truth_az: np.ndarray | None,
+    ) -> None:
+        rec, paths = self.rec, self.paths
+        r0, r1 = polar_radii(self.geometry)
+        grid = np.deg2rad(np.asarray(batch.azimuth_grid_deg, dtype=np.float64))
+        unit = (np.cos(grid) + 1j * np.sin(grid)).astype(np.complex64)  # (A,) x + iy
+        like = np.asarray(batch.localization_likelihood, dtype=np.float32)
+        # fmax/fmin map NaN to the bound: NaN -> 0. In place: fresh temporaries page-fault.
+        radius = np.fmax(like, 0.0)
+        np.fmin(radius, 1.0, out=radius)
+        radius *= np.float32(r1 - r0)
+        radius += np.float32(r0)
+        n, a = radius.shape
+        pts = np.empty((n, a + 1, 2), dtype=np.float32)  # closed curve: first point repeated
+        # (x, y) pairs written as complex64 in one pass: a broadcast over a trailing axis of 2
+        # runs numpy's slowest inner loop, and x and y apart are two strided passes.
+        xy = pts.view(np.complex64)[:, :, 0]
+        np.multiply(radius, unit, out=xy[:, :a])
+        xy[:, a] = xy[:, 0]
+        top = paths.polar_top
+        rec.send_columns(f"{top}/likelihood", times, [strips_column(pts)])
+
+        az = np.asarray(batch.azimuth_deg, dtype=np.float64)
+        has = self._log_direction(batch, times, ns, "estimate", az, r1 * 1.05)
+        rec.send_columns(paths.confidence, times, rr.Scalars.columns(scalars=batch.confidence))
+        if truth_az is None:
+            return
+        known = self._log_direction(batch, times, ns, "truth", truth_az, r1 * 0.95)
+        both = known & has
+        if both.any():
+            err = wrap_deg(az[both] - truth_az[both])
+            rec.send_columns(
+                f"{paths.azimuth}/error",
+                _sub_times(batch, ns, both),
+                rr.Scalars.columns(scalars=err),
+            )
+
+    # ---------------------------------------------------------------- mislocalizations
+
+    def _log_events(
+        self,
+        batch: FrameBatch,
+        ns: np.ndarray,
+        truth_az: np.ndarray | None,
+        expected: np.ndarray | None,
+    ) -> None:
+        """A WARN line (sslviz.analysis.explain) and a mark per mislocalized frame."""
+        if truth_az is None or expected is None:
+            return
+        err, bad = mislocalized(batch.azimuth_deg, truth_az, self.mislocalized_deg)
+        if not bad.any():
+            return
+        idx = np.flatnonzero(bad)
+        texts = explain_frames(
+            batch,
+            idx,
+            truth_az,
+            expected,
+            pair_labels=self.labels,
+            tracker=self.config.tracker,
+            previous=self._prev.frame,
+            delay_tolerance_samples=self.delay_tolerance,
+            tolerance_deg=self.mislocalized_deg,
+        )
+        self._n_mislocalized += idx.size
+        self.rec.send_columns(
+            self.paths.events,
+            _sub_times(batch, ns, bad),
+            rr.TextLog.columns(text=texts, level=["WARN"] * idx.size),
+        )
+        self.rec.send_columns(
+            f"{self.paths.azimuth}/mislocalized",
+            _sub_times(batch, ns, bad),
+            rr.Scalars.columns(scalars=err[bad]),
+        )
+
+    # ---------------------------------------------------------------- audio
+
+    def log_audio(self, samples: np.ndarray, sample_rate_hz: int) -> None:
+        """One mic channel as an ``AssetAudio`` (16-bit WAV) at ``audio_time`` 0.
+
+        ``samples``: ``(N,)`` or ``(N, 1)`` int16 (as ``sslviz.sources.wav.read_int16`` gives
+        for one channel), or float in [-1, 1], converted to int16; ``sample_rate_hz`` of them.
+        """
+        data = np.asarray(samples)
+        if data.ndim == 1:
+            data = data[:, None]
+        if data.ndim != 2 or data.shape[1] != 1:
+            raise SslvizError(f"log_audio: expected one channel, got shape {data.shape}")
+        asset = rr.AssetAudio(
+            contents=wav_bytes(data, int(round(float(sample_rate_hz)))), media_type="audio/wav"
+        )
+        self.rec.send_columns(self.paths.audio, audio_start_columns(), row_columns(asset))
+
+    # ---------------------------------------------------------------- live series
+
+    def log_live(
+        self,
+        frame_index: np.ndarray,
+        center_sample: np.ndarray,
+        latency_ms: np.ndarray,
+        *,
+        overflows: int,
+        dropped_blocks: int,
+        level_dbfs: np.ndarray,
+    ) -> None:
+        """``sslviz live``'s own series: ``latency_ms`` (F,) per frame (``frame_index`` and
+        ``center_sample`` (F,) at the engine rate, as in a FrameBatch); the input overflow and
+        dropped-block totals and ``level_dbfs`` (C,) per input channel at the last frame."""
+        paths = self.paths
+        ns = sample_to_ns(np.asarray(center_sample), self.config.sample_rate_hz)
+        frames = np.asarray(frame_index)
+        self.rec.send_columns(
+            paths.live_latency_ms,
+            time_columns(frames, ns),
+            rr.Scalars.columns(scalars=np.asarray(latency_ms, dtype=np.float64)),
+        )
+        last = time_columns(frames[-1:], ns[-1:])
+        for path, value in (
+            (paths.live_overflows, overflows),
+            (paths.live_dropped_blocks, dropped_blocks),
+        ):
+            self.rec.send_columns(
+                path, last, rr.Scalars.columns(scalars=np.array([value], dtype=np.float64))
+            )
+        for ch, level in enumerate(np.asarray(level_dbfs, dtype=np.float64)):
+            self.rec.send_columns(
+                paths.live_level_dbfs_channel(ch),
+                last,
+                rr.Scalars.columns(scalars=np.array([level])),
+            )
+
+    def log_event(
+        self, frame_index: int, center_sample: int, text: str, level: str = "INFO"
+    ) -> None:
+        """One ``TextLog`` line in the events view at that frame."""
+        ns = sample_to_ns(np.array([center_sample]), self.config.sample_rate_hz)
+        self.rec.send_columns(
+            self.paths.events,
+            time_columns(np.array([frame_index]), ns),
+            rr.TextLog.columns(text=[text], level=[level]),
+        )
