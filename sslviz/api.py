@@ -90,8 +90,8 @@ def log_to_rerun(
     ``truth_deg``: a static azimuth, or ``f(time_s) -> azimuth_deg``, for error and markers.
     ``config`` must be the one that computed ``frames`` (default: best mode).
     """
-    from sslviz.sinks.rerun_args import RerunOptions
-    from sslviz.sinks.rerun_session import open_session
+    from sslviz.sinks.rerun.options import RerunOptions
+    from sslviz.sinks.rerun.session import open_session
 
     geometry = _geometry(array)
     cfg = _config(config, None)

@@ -33,8 +33,11 @@ def modules_importing(top: str) -> set[str]:
 
 
 def test_only_the_rerun_sink_imports_rerun() -> None:
-    allowed = {"sinks/rerun_sink.py", "sinks/blueprint.py", "sinks/rerun_session.py"}
-    assert modules_importing("rerun") <= allowed
+    outside = {m for m in modules_importing("rerun") if not m.startswith("sinks/rerun/")}
+    assert not outside, f"only sslviz/sinks/rerun/* may import rerun: {sorted(outside)}"
+    # Its options (the command-line flags) are parsed without loading rerun.
+    assert "sinks/rerun/options.py" not in modules_importing("rerun")
+    assert "sinks/rerun/__init__.py" not in modules_importing("rerun")
 
 
 def test_only_the_device_source_imports_sounddevice() -> None:
@@ -172,6 +175,8 @@ def test_pipeline_is_pure() -> None:
         if m not in allowed and not m.startswith("sslviz.engine")
     }
     assert not bad, f"pipeline.py imports {bad}"
+
+
 # ------------------------------------------------------------ tests, benchmarks and scripts
 
 REPO = PACKAGE.parent

@@ -53,7 +53,7 @@ from sslviz.pipeline import Pipeline, Sink
 from sslviz.sinks.summary import SummarySink
 
 if TYPE_CHECKING:
-    from sslviz.sinks.rerun_sink import RerunSink
+    from sslviz.sinks.rerun.sink import RerunSink
     from sslviz.sources.device import DeviceCapture, DeviceChoice
     from sslviz.sources.recorder import WavRecorder
 
@@ -256,7 +256,7 @@ class LiveSession:
 
             sinks.append(CsvSink(out.csv, g.pair_labels))
         if out.to_rerun:
-            from sslviz.sinks.rerun_session import open_session
+            from sslviz.sinks.rerun.session import open_session
 
             name = self.wav_path.stem if self.wav_path else f"live-{self.started:%Y%m%d-%H%M%S}"
             self.rec, self.rerun_sink = open_session(
@@ -453,14 +453,14 @@ class LiveSession:
                 )
         if sink is None:
             return
-        sink.log_scalars("live/latency_ms", frames, centers, latency_ms)
-        sink.log_scalars("live/overflows", last_f, last_c, np.array([cap.overflows], float))
-        sink.log_scalars(
-            "live/dropped_blocks", last_f, last_c, np.array([cap.dropped_blocks], float)
+        sink.log_live(
+            frames,
+            centers,
+            latency_ms,
+            overflows=cap.overflows,
+            dropped_blocks=cap.dropped_blocks,
+            level_dbfs=np.maximum(self.level_dbfs, -120.0),
         )
-        levels = np.maximum(self.level_dbfs, -120.0)
-        for ch, value in enumerate(levels):
-            sink.log_scalars(f"live/level_dbfs/ch{ch}", last_f, last_c, np.array([value]))
         if new_ovf or new_drop:
             t = self.samples_in / self.rate
             what = []
@@ -468,8 +468,7 @@ class LiveSession:
                 what.append(f"{new_ovf} input overflow(s) (PortAudio lost input)")
             if new_drop:
                 what.append(f"{new_drop} block(s) dropped (processing fell behind; zero-filled)")
-            sink.log_text(
-                "events",
+            sink.log_event(
                 int(last_f[0]),
                 int(last_c[0]),
                 f"t≈{t:.2f}s: " + ", ".join(what) + f"; totals: {cap.overflows} overflow(s), "

@@ -145,8 +145,8 @@ def _rerun_pipelines(
     setup: ReplaySetup, truth_fn: TruthFn | None, sinks: list[Sink]
 ) -> list[Pipeline]:
     """The main pipeline logging to Rerun (and ``sinks``), plus one per stage variant."""
-    from sslviz.sinks.rerun_session import open_session
-    from sslviz.sinks.rerun_sink import RerunSink
+    from sslviz.sinks.rerun.session import open_session
+    from sslviz.sinks.rerun.sink import RerunSink
 
     info, geometry, config = setup.source, setup.geometry, setup.config
     variants = list(STAGE_VARIANTS) if setup.compare_stages else []

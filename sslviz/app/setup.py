@@ -16,7 +16,7 @@ from sslviz.engine.geometry import ArrayGeometry
 from sslviz.errors import SslvizError
 from sslviz.files.presets import DEFAULT_PRESET, load_array
 from sslviz.files.sidecar import RecordingMeta, read_toml
-from sslviz.sinks.rerun_args import RerunOptions
+from sslviz.sinks.rerun.options import RerunOptions
 
 
 @dataclass(frozen=True)

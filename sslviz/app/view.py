@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 from sslviz.errors import SslvizError
-from sslviz.sinks.rerun_args import has_display
+from sslviz.sinks.rerun.options import has_display
 
 
 def view(rrd: Path) -> int:

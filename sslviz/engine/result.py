@@ -41,14 +41,6 @@ def reason_labels(reason: np.ndarray) -> np.ndarray:
     return REASON_LABELS[np.asarray(reason, dtype=np.intp)]
 
 
-# The labels under the old constant names, for the Rerun sink, which compares labels.
-ACCEPTED = PostFilterReason.ACCEPTED.label
-REJECT_CLOSURE = PostFilterReason.REJECT_CLOSURE.label
-REJECT_GRID = PostFilterReason.REJECT_GRID.label
-HELD_INACTIVE = PostFilterReason.HELD_INACTIVE.label
-NOT_CHECKED = PostFilterReason.NOT_CHECKED.label
-
-
 @dataclass(frozen=True)
 class FrameResult:
     """Everything the engine computed for one frame."""
