@@ -184,9 +184,7 @@ REPO = PACKAGE.parent
 _DIR_PATTERN = r"(^|[/\\]){}([/\\]|$)"
 # Tests that still reach into another tree, and where their import should go. Each entry must
 # still be true (the test below fails on a stale one), so the list only shrinks.
-PENDING = {
-    ("tests", "test_viewer.py", "scripts"): "scripts/screenshot.py's viewer helpers, by path",
-}
+PENDING: dict[tuple[str, str, str], str] = {}
 
 
 def _docstrings(tree: ast.AST) -> set[int]:

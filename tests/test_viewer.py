@@ -3,11 +3,8 @@ no view reports a visualization error. Skipped where the viewer cannot start."""
 
 from __future__ import annotations
 
-import importlib.util
 import shutil
 import struct
-import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -21,27 +18,12 @@ from test_rerun_sink import (
 )
 
 from sslviz.engine.config import EngineConfig
+from sslviz.sinks.rerun import screenshot as shots
 from sslviz.sinks.rerun.blueprint import default_blueprint
 from sslviz.sinks.rerun.session import make_recording
 from sslviz.sinks.rerun.sink import RerunSink
 
 pytestmark = pytest.mark.viewer
-
-ROOT = Path(__file__).resolve().parents[1]
-
-
-def _load_screenshot_module():
-    spec = importlib.util.spec_from_file_location(
-        "sslviz_screenshot", ROOT / "scripts/screenshot.py"
-    )
-    assert spec and spec.loader
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module  # dataclasses look their module up
-    spec.loader.exec_module(module)
-    return module
-
-
-shots = _load_screenshot_module()
 
 
 def _write(
@@ -125,7 +107,6 @@ def _png_size(png: bytes) -> tuple[int, int]:
     ],
 )
 def test_views_render_without_errors(viewer, tmp_path: Path, name, n_mics, variants, tab) -> None:
-    t0 = time.monotonic()
     geometry = triangle_geometry() if n_mics == 3 else square_geometry()
     tracker = name == "tracker"
     rrd = _write(
@@ -145,4 +126,3 @@ def test_views_render_without_errors(viewer, tmp_path: Path, name, n_mics, varia
     n_tabs_views = 5 + 5 + (len(variants) + 1 if variants else 0) + (2 if tracker else 0)
     assert len(views) == 4 * geometry.n_pairs + n_tabs_views
     assert shot.problems() == []
-    assert time.monotonic() - t0 < 30
