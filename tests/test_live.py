@@ -625,8 +625,10 @@ def test_recorder_wav_survives_sigkill(tmp_path: Path, dtype: str) -> None:
 
 def test_dropped_blocks_are_zero_filled_in_wav_and_engine_alike(tmp_path: Path) -> None:
     """Blocks the ring dropped become zeros in the WAV and the pipeline: replay still agrees."""
-    from sslviz.app.live import LiveSession, LiveSetup, _Stop
+    from sslviz.app.live import LiveSession
+    from sslviz.app.live_setup import LiveSetup
     from sslviz.app.setup import LiveRequest, Outputs
+    from sslviz.app.stop import StopSignal
     from sslviz.engine.config import EngineConfig
     from sslviz.pipeline import Pipeline
     from sslviz.sources.device import DeviceChoice, InputDevice
@@ -639,7 +641,7 @@ def test_dropped_blocks_are_zero_filled_in_wav_and_engine_alike(tmp_path: Path) 
     )
     choice = DeviceChoice(InputDevice(0, "fake", "ALSA", 3, rate), None, rate, 3, "int16")
     setup = LiveSetup(choice, g, EngineConfig.for_mode("best"), request)
-    session = LiveSession(setup, _Stop())
+    session = LiveSession(setup, StopSignal())
     session.wav_path = tmp_path / "s.wav"
     session.pipeline = Pipeline(g, session.setup.config, rate, session._open_sinks())
     session._open_recorder()

@@ -28,33 +28,28 @@ by zeros in both, so time stays aligned with the device clock.
 
 from __future__ import annotations
 
-import collections
-import contextlib
 import datetime as dt
 import math
-import signal
 import sys
 import time
-from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from sslviz.app.latency import ArrivalLog
+from sslviz.app.live_setup import LiveSetup, resolve_live
 from sslviz.app.progress import Status, StatusLine
-from sslviz.app.setup import LiveRequest, resolve_config
-from sslviz.engine.config import EngineConfig
-from sslviz.engine.geometry import ArrayGeometry
+from sslviz.app.setup import LiveRequest
+from sslviz.app.stop import StopSignal
 from sslviz.engine.result import FrameBatch
-from sslviz.errors import SslvizError
-from sslviz.files.presets import DEFAULT_PRESET, load_array
 from sslviz.files.sidecar import write_sidecar
 from sslviz.pipeline import Pipeline, Sink
 from sslviz.sinks.summary import SummarySink
 
 if TYPE_CHECKING:
     from sslviz.sinks.rerun.sink import RerunSink
-    from sslviz.sources.device import DeviceCapture, DeviceChoice
+    from sslviz.sources.device import DeviceCapture
     from sslviz.sources.recorder import WavRecorder
 
 BATCH_FRAMES = 8  # hops of audio per engine call / Rerun batch: 8 x 16 ms = 128 ms
@@ -74,102 +69,10 @@ EXIT_DEVICE_LOST = 1
 # The session
 
 
-@dataclass(frozen=True)
-class LiveSetup:
-    """Everything decided before capture starts."""
-
-    choice: DeviceChoice
-    geometry: ArrayGeometry
-    config: EngineConfig
-    request: LiveRequest
-
-
-def resolve_live(request: LiveRequest) -> LiveSetup:
-    """Device, array, rate and format (see the module docs of :mod:`sslviz.sources.device`)."""
-    from sslviz.sources import device as dev
-
-    if request.rate_hz is not None and request.rate_hz <= 0:
-        raise SslvizError(f"--rate must be a positive number of Hz, got {request.rate_hz}")
-    if request.block_samples <= 0:
-        raise SslvizError(
-            f"--block must be a positive number of samples, got {request.block_samples}"
-        )
-    if request.duration_s is not None and not request.duration_s > 0:
-        raise SslvizError(
-            f"--duration must be a positive number of seconds, got {request.duration_s}"
-        )
-    latency = dev.parse_latency(request.latency)
-    devices = dev.list_input_devices()
-    if not devices:
-        raise SslvizError("no audio input device found (is the array plugged in?)")
-    flagged = load_array(request.engine.array) if request.engine.array else None
-    pick = dev.pick_device(
-        devices,
-        request.device,
-        flagged.name if flagged is not None else None,
-        flagged.n_input_channels if flagged is not None else None,
-    )
-    device = pick.device
-    if pick.auto:
-        print(
-            f"sslviz: no --device: picked {device.describe()}, whose name matches preset "
-            f"{device.preset}",
-            file=sys.stderr,
-        )
-    if flagged is not None:
-        geometry = flagged
-    elif pick.preset is not None:
-        geometry = load_array(pick.preset)
-    else:
-        geometry = load_array(DEFAULT_PRESET)
-        print(
-            f"sslviz: no --array and {device.name!r} matches no preset: using {DEFAULT_PRESET} "
-            f"(choose with --array; see sslviz presets)",
-            file=sys.stderr,
-        )
-    config = resolve_config(request.engine, None)
-    channels = geometry.n_input_channels
-    dev.check_channels(device, channels, geometry.name, devices)
-    rate = request.rate_hz if request.rate_hz is not None else device.default_rate_hz
-    choice = dev.DeviceChoice(
-        device=device,
-        preset=pick.preset,
-        rate_hz=rate,
-        channels=channels,
-        dtype=dev.choose_format(device, channels, rate, devices),
-        latency=latency,
-    )
-    return LiveSetup(choice=choice, geometry=geometry, config=config, request=request)
-
-
-class _Stop:
-    """SIGINT/SIGTERM ask for a clean stop; a second SIGINT interrupts at once."""
-
-    def __init__(self) -> None:
-        self.reason: str | None = None
-        self._saved: dict[int, Any] = {}
-
-    def install(self) -> None:
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            # Not the main thread (ValueError): rely on --duration / KeyboardInterrupt.
-            with contextlib.suppress(ValueError):
-                self._saved[sig] = signal.signal(sig, self._handle)
-
-    def restore(self) -> None:
-        for sig, handler in self._saved.items():
-            signal.signal(sig, handler)
-        self._saved.clear()
-
-    def _handle(self, signum: int, frame: Any) -> None:
-        if self.reason is not None and signum == signal.SIGINT:
-            raise KeyboardInterrupt
-        self.reason = "interrupted (Ctrl+C)" if signum == signal.SIGINT else "terminated (SIGTERM)"
-
-
 class LiveSession:
     """One ``sslviz live`` run; :meth:`run` returns the exit status."""
 
-    def __init__(self, setup: LiveSetup, stop: _Stop) -> None:
+    def __init__(self, setup: LiveSetup, stop: StopSignal) -> None:
         self.request = request = setup.request
         self.outputs = request.outputs
         self.setup = setup
@@ -178,7 +81,6 @@ class LiveSession:
         self.rate = int(c.rate_hz)
         self.fs = int(setup.config.sample_rate_hz)
         self.hop = int(setup.config.hop_samples)
-        self.frame_samples = int(setup.config.frame_samples)
         self.started = dt.datetime.now()
         # Exact integer->float conversion; libsndfile reads PCM_16 back as x * (1 / 0x8000).
         self.scale = 1.0 / 32768.0 if c.dtype == "int16" else None
@@ -195,7 +97,7 @@ class LiveSession:
             round(request.duration_s * self.rate) if request.duration_s is not None else None
         )
         # (end sample, arrival) of recent blocks, to date frames (latency).
-        self._blocks: collections.deque[tuple[int, float]] = collections.deque(maxlen=512)
+        self.arrivals = ArrivalLog(self.rate, self.fs, setup.config.frame_samples)
         self.latency_ms: list[np.ndarray] = []
         self.level_dbfs = np.full(c.channels, -np.inf)
         self.recorder: WavRecorder | None = None
@@ -256,7 +158,7 @@ class LiveSession:
 
             sinks.append(CsvSink(out.csv, g.pair_labels))
         if out.to_rerun:
-            from sslviz.sinks.rerun.session import open_session
+            from sslviz.sinks.rerun.session import open_session, serve_hint
 
             name = self.wav_path.stem if self.wav_path else f"live-{self.started:%Y%m%d-%H%M%S}"
             self.rec, self.rerun_sink = open_session(
@@ -270,7 +172,7 @@ class LiveSession:
             )
             sinks.append(self.rerun_sink)
             if out.rerun.serve:
-                print(_serve_hint(out.rerun.headless), file=sys.stderr)
+                print(serve_hint(out.rerun.headless), file=sys.stderr)
         return sinks
 
     def _open_recorder(self) -> None:
@@ -386,7 +288,7 @@ class LiveSession:
         if self.recorder is not None:
             self.recorder.write(data)
         self.samples_in += data.shape[0]
-        self._blocks.append((self.samples_in, arrival))
+        self.arrivals.add(self.samples_in, arrival)
         pos, n = 0, data.shape[0]
         if self._fill == 0:
             self._stage_since = arrival
@@ -414,22 +316,9 @@ class LiveSession:
         sunk = time.monotonic()
         self._fill = 0
         if len(batch):
-            latency = self._latency_ms(batch, sunk)
+            latency = self.arrivals.latency_ms(batch.center_sample, sunk)
             self.latency_ms.append(latency)
             self._log_live(batch, latency)
-
-    def _latency_ms(self, batch: FrameBatch, sunk: float) -> np.ndarray:
-        """(F,) ms from the arrival of the block holding each frame's last sample to ``sunk``."""
-        ends = np.fromiter((b[0] for b in self._blocks), dtype=np.int64, count=len(self._blocks))
-        arrivals = np.fromiter(
-            (b[1] for b in self._blocks), dtype=np.float64, count=len(self._blocks)
-        )
-        last_engine = np.asarray(batch.center_sample, dtype=np.int64) + self.frame_samples // 2
-        # Input samples needed: ceil(last_engine * rate / fs) (the resampler's sub-millisecond
-        # look-ahead is left out; it can only make a frame wait for the next block).
-        need = -((-last_engine * self.rate) // self.fs)
-        k = np.clip(np.searchsorted(ends, need, side="left"), 0, len(ends) - 1)
-        return (sunk - arrivals[k]) * 1000.0
 
     def _log_live(self, batch: FrameBatch, latency_ms: np.ndarray) -> None:
         """Latency, overflows, drops and levels on the Rerun timeline (if Rerun is on)."""
@@ -587,22 +476,9 @@ class LiveSession:
         print("\n".join(lines), flush=True)
 
 
-def _serve_hint(headless: bool) -> str:
-    """How a viewer on another machine reaches ``--serve`` (Rerun's default ports)."""
-    import socket
-    from urllib.parse import quote
-
-    host = socket.gethostname() or "THIS-HOST"
-    grpc = f"rerun+http://{host}:9876/proxy"
-    hint = f"sslviz: serving Rerun on all interfaces; viewer: rerun --connect {grpc}"
-    if not headless:
-        hint += f" ; browser: http://{host}:9090/?url={quote(grpc, safe='')}"
-    return hint
-
-
 def run_live(request: LiveRequest) -> int:
     """``sslviz live``: see the module docstring. Returns 0, or 1 when the device was lost."""
-    stop = _Stop()
+    stop = StopSignal()
     stop.install()
     try:
         return LiveSession(resolve_live(request), stop).run()

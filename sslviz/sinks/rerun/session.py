@@ -127,3 +127,16 @@ def open_session(
     )
     sink.log_static()
     return rec, sink
+
+
+def serve_hint(headless: bool) -> str:
+    """How a viewer on another machine reaches ``--serve`` (Rerun's default ports)."""
+    import socket
+    from urllib.parse import quote
+
+    host = socket.gethostname() or "THIS-HOST"
+    grpc = f"rerun+http://{host}:9876/proxy"
+    hint = f"sslviz: serving Rerun on all interfaces; viewer: rerun --connect {grpc}"
+    if not headless:
+        hint += f" ; browser: http://{host}:9090/?url={quote(grpc, safe='')}"
+    return hint
