@@ -558,7 +558,8 @@ def test_replay_never_imports_sounddevice(tmp_path: Path) -> None:
 
 
 def test_capture_callback_copies_counts_and_drops_without_blocking() -> None:
-    from sslviz.sources.device import DeviceCapture, DeviceChoice, InputDevice
+    from sslviz.sources.capture import DeviceCapture
+    from sslviz.sources.device import DeviceChoice, InputDevice
 
     choice = DeviceChoice(InputDevice(0, "x", "ALSA", 2, 16000), None, 16000, 2, "int16")
     cap = DeviceCapture(choice, block=4, queue_s=0.0)  # the minimum: 8 slots
@@ -578,7 +579,8 @@ def test_capture_callback_copies_counts_and_drops_without_blocking() -> None:
 
 
 def test_capture_callback_error_aborts_the_stream_and_is_reported() -> None:
-    from sslviz.sources.device import DeviceCapture, DeviceChoice, InputDevice
+    from sslviz.sources.capture import DeviceCapture
+    from sslviz.sources.device import DeviceChoice, InputDevice
 
     choice = DeviceChoice(InputDevice(0, "x", "ALSA", 2, 16000), None, 16000, 2, "int16")
     cap = DeviceCapture(choice, block=4, queue_s=0.0)

@@ -49,7 +49,7 @@ from sslviz.sinks.summary import SummarySink
 
 if TYPE_CHECKING:
     from sslviz.sinks.rerun.sink import RerunSink
-    from sslviz.sources.device import DeviceCapture
+    from sslviz.sources.capture import DeviceCapture
     from sslviz.sources.recorder import WavRecorder
 
 BATCH_FRAMES = 8  # hops of audio per engine call / Rerun batch: 8 x 16 ms = 128 ms
@@ -194,7 +194,7 @@ class LiveSession:
     # ---------------------------------------------------------------- run
 
     def run(self) -> int:
-        from sslviz.sources.device import DeviceCapture
+        from sslviz.sources.capture import DeviceCapture
 
         c, g = self.setup.choice, self.setup.geometry
         print(
