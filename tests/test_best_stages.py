@@ -134,17 +134,18 @@ def test_onset_weights_keep_onsets_and_drop_decaying_tails() -> None:
     x = (rng.standard_normal(n) * env + 1e-4 * rng.standard_normal(n))[:, None].repeat(2, axis=1)
     config = EngineConfig(weighting="phat", subwindow_combine="average", onset_alpha=1.0)
     correlator = SubwindowCorrelator(config, ((0, 1),), lag_states(5, 1.0))
+    assert correlator.onset is not None
     frames, _ = Framer(512, 256, 2).push(x)
     spectra = np.fft.rfft(frames[:, :, None, :256], n=correlator.nfft, axis=-1)
     # Mean power over mics and sub-windows (no band: every bin counts), as the correlator feeds it.
     power = (np.abs(spectra.astype(np.complex64)) ** 2).mean(axis=(1, 2), dtype=np.float64)
-    weight = correlator._onset_in_band(power)
+    weight = correlator.onset(power)
     onset = 4000 // 256  # first frame whose (first) sub-window reaches into the burst
     assert weight[onset : onset + 2].mean() > 0.8
     assert weight[onset + 8 :].mean() < 0.1  # the tail: its power is all old
     # Split invariance: the recent power is carried across calls.
     correlator.reset()
-    parts = [correlator._onset_in_band(power[a:b]) for a, b in ((0, 7), (7, 30), (30, None))]
+    parts = [correlator.onset(power[a:b]) for a, b in ((0, 7), (7, 30), (30, None))]
     np.testing.assert_array_equal(np.concatenate(parts), weight)
 
 

@@ -1,0 +1,88 @@
+"""The sub-window correlator: spectra over a share plan, then one weighting, onset optional."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from sslviz.engine.config import EngineConfig
+from sslviz.engine.correlation.interpolation import INTERP_TAPS, LagReadout
+from sslviz.engine.correlation.onset import OnsetWeights, mean_power
+from sslviz.engine.correlation.phat import PhatCorrelation
+from sslviz.engine.correlation.plain import plain_average, plain_product
+from sslviz.engine.correlation.plan import LagGrid, PlanCache
+from sslviz.engine.correlation.spectra import PairProducts, SubwindowSpectra
+
+
+class SubwindowCorrelator:
+    """Normalized cross-correlation of every mic pair over K sub-windows of each frame.
+
+    Each channel's FFT is taken once per distinct sub-window and reused by all its pairs: with
+    hop 256 and offsets 0, 85, 171, 256, a frame's last sub-window is the next frame's first,
+    so a call of F frames takes 3F + 1 FFTs, not 4F (:mod:`.plan`). With
+    ``lag_step_samples = 1/R`` the correlation is interpolated onto a grid R times finer
+    (:mod:`.interpolation`).
+
+    Every shortcut here gives bit-identical results to the direct computation: the same
+    floating-point operations on the same values, only fewer of them (repeats and exact zeros
+    skipped). ``tests/reference_correlation.py`` is that direct computation.
+    """
+
+    def __init__(
+        self,
+        config: EngineConfig,
+        pairs: tuple[tuple[int, int], ...],
+        lags_samples: np.ndarray,
+    ) -> None:
+        self.upsample = int(round(1.0 / config.lag_step_samples))
+        grid = LagGrid.for_states(
+            lags_samples, config.subwindow_samples, self.upsample, INTERP_TAPS
+        )
+        self.nfft = grid.nfft
+        self.n_states = lags_samples.size
+        self.average = config.subwindow_combine == "average"
+        self.pairs = PairProducts(pairs)
+        self.spectra = SubwindowSpectra(config, grid.nfft, self.pairs.n_pairs)
+        self.readout = LagReadout(lags_samples, self.upsample, grid)
+        self.plans = PlanCache(self.spectra.offsets)
+        self.onset = (
+            OnsetWeights(config.onset_alpha, config.onset_decay) if config.onset_alpha else None
+        )
+        self.phat = (
+            PhatCorrelation(config.phat_beta, self.average, self.spectra, self.pairs, self.readout)
+            if config.weighting == "phat"
+            else None
+        )
+
+    def reset(self) -> None:
+        """Forget the recent power (the onset weighting's only state)."""
+        if self.onset is not None:
+            self.onset.reset()
+
+    def correlate(self, frames: np.ndarray) -> np.ndarray:
+        """``(F, mics, frame)`` frames -> ``(F, P, K, D)`` normalized correlation in [-1, 1].
+
+        With ``subwindow_combine = "average"`` the K axis has length 1: the sub-window
+        cross-spectra are averaged first (a Welch estimate), then whitened or normalized.
+
+        Plain mode is eq. 5: ``sum x_i(t) x_j(t - tau) / sqrt(sum x_i^2 sum x_j^2)``. PHAT mode
+        whitens the cross-spectrum first (GCC-PHAT, or partly with ``phat_beta < 1``); its peak
+        is then 1 for a pure delay. With ``onset_alpha > 0`` each bin is also weighted by its
+        onset weight (:mod:`.onset`): after whitening in PHAT mode (the peak stays 1), as is
+        in plain mode (frames of reverberant tail give less evidence).
+        """
+        n_frames, n_k = frames.shape[0], self.spectra.offsets.size
+        if n_frames == 0:
+            k_out = 1 if self.average else n_k
+            return np.zeros((0, self.pairs.n_pairs, k_out, self.n_states))
+        plan = self.plans(frames)
+        padded = self.spectra.load(frames, plan)  # (mics, U, nfft)
+        spectra = self.spectra.transform(padded)  # (mics, U, bins)
+        if self.phat is not None and self.onset is None:
+            return self.phat(spectra, plan, None)
+        band, conj = self.spectra.in_band(spectra)  # (mics, U, hi - lo)
+        onset = self.onset(mean_power(band, plan)) if self.onset is not None else None
+        if self.phat is not None:
+            return self.phat(spectra, plan, onset)
+        cross = self.pairs.cross(band, conj)  # (P, U, hi - lo)
+        combine = plain_average if self.average else plain_product
+        return combine(padded, cross, plan, onset, self.spectra, self.pairs, self.readout)

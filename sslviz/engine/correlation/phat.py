@@ -1,0 +1,83 @@
+"""PHAT weighting (GCC-PHAT): the cross-spectrum whitened, divided by ``|cross|^beta``.
+
+``beta < 1`` (PHAT-beta) whitens only partly, so strong bins (where the speech is) still count
+more than weak ones (where the noise is). The result is scaled so that a pure delay peaks at 1;
+onset weights apply after whitening (the peak stays 1).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.fft
+
+from sslviz.engine.correlation.interpolation import LagReadout
+from sslviz.engine.correlation.plan import SharePlan
+from sslviz.engine.correlation.spectra import PairProducts, SubwindowSpectra
+
+
+class PhatCorrelation:
+    """``(mics, U, bins)`` spectra -> ``(F, P, K, D)`` whitened correlation (K = 1 averaged)."""
+
+    def __init__(
+        self,
+        beta: float,
+        average: bool,
+        spectra: SubwindowSpectra,
+        pairs: PairProducts,
+        readout: LagReadout,
+    ) -> None:
+        self.beta = float(beta)
+        self.average = average
+        self.spectra = spectra
+        self.pairs = pairs
+        self.readout = readout
+        nfft, band = spectra.nfft, spectra.band64
+        # After whitening, a pure delay peaks at (full-spectrum bins in band) / nfft; scale it to 1.
+        in_band = 2.0 * band.sum() - band[0] - band[-1]
+        self._scale = nfft / max(in_band, 1.0)
+        # Each rfft bin stands for itself and its negative-frequency twin, except DC and Nyquist.
+        twin = np.full(spectra.n_bins, 2.0, dtype=np.float32)
+        twin[0] = 1.0
+        if nfft % 2 == 0:
+            twin[-1] = 1.0
+        self._twin_band = twin * spectra.band
+
+    def __call__(
+        self, spectra: np.ndarray, plan: SharePlan, onset_in_band: np.ndarray | None
+    ) -> np.ndarray:
+        """``spectra`` ``(mics, U, bins)``, ``onset_in_band`` ``(F, band bins)`` or None."""
+        n_frames, n_k = plan.rows.shape
+        shared = self.pairs.cross(spectra, None)  # (P, U, bins)
+        cross = np.stack(
+            [plan.take(shared, k, 1).transpose(1, 0, 2) for k in range(n_k)], axis=2
+        )  # (F, P, K, bins)
+        if self.average:
+            cross = cross.sum(axis=2, keepdims=True) / n_k
+        band = self.spectra.band
+        onset = None
+        if onset_in_band is not None:
+            onset = np.zeros((n_frames, spectra.shape[-1]), dtype=np.float32)
+            onset[:, self.spectra.lo : self.spectra.hi] = onset_in_band
+        scale: float | np.ndarray = self._scale
+        if self.beta == 1.0 and onset is None:
+            power = cross.real * cross.real + cross.imag * cross.imag
+            # Bins with no energy carry no phase information: weight them zero, not 1/eps.
+            cross *= np.where(power > 1e-30, 1.0 / np.sqrt(np.maximum(power, 1e-30)), 0.0)
+            cross *= band
+        else:
+            power = cross.real * cross.real + cross.imag * cross.imag
+            live = power > 1e-30
+            power = np.maximum(power, 1e-30)
+            # Whiten (wholly or partly), then weight the bins by band (and onset).
+            weight = band if onset is None else onset[:, None, None, :] * band
+            cross *= np.where(live, power ** (-0.5 * self.beta), 0.0) * weight
+            # What is left of each bin's magnitude, |cross|^(1 - beta), times its onset weight:
+            # their sum over the whole spectrum is the peak of a pure delay, so dividing by it
+            # scales that peak to 1.
+            left = np.where(live, power ** (0.5 - 0.5 * self.beta), 0.0)
+            if onset is not None:
+                left *= onset[:, None, None, :]
+            total = np.einsum("...b,b->...", left, self._twin_band)
+            scale = self.readout.nfft / np.maximum(total, 1e-30)[..., None].astype(np.float64)
+        inverse = scipy.fft.irfft(cross, axis=-1, n=self.readout.nfft)
+        return self.readout.finish(inverse.reshape(-1, self.readout.nfft), cross.shape[:3], scale)
