@@ -10,7 +10,13 @@ from pathlib import Path
 import pytest
 
 PACKAGE = Path(__file__).resolve().parents[1] / "sslviz"
-ENGINE = sorted(p.stem for p in (PACKAGE / "engine").glob("*.py") if p.stem != "__init__")
+# Engine modules by dotted name under sslviz.engine ("bayes", "correlation", "correlation.plan").
+ENGINE_FILES = {
+    ".".join(p.relative_to(PACKAGE / "engine").with_suffix("").parts).removesuffix(".__init__"): p
+    for p in (PACKAGE / "engine").rglob("*.py")
+    if p != PACKAGE / "engine" / "__init__.py"
+}
+ENGINE = sorted(ENGINE_FILES)
 
 
 def imported_modules(path: Path) -> set[str]:
@@ -42,7 +48,7 @@ def test_only_the_device_source_imports_sounddevice() -> None:
 
 @pytest.mark.parametrize("name", ENGINE)
 def test_engine_modules_do_no_io(name: str) -> None:
-    path = PACKAGE / "engine" / f"{name}.py"
+    path = ENGINE_FILES[name]
     if not path.exists():
         pytest.skip(f"{name}.py not in this tree")
     allowed = {"numpy", "scipy", "scipy.fft", "scipy.signal", "scipy.sparse", "__future__",
