@@ -131,6 +131,7 @@ CONFIGS = list(
 @example(REPEATED_OFFSETS_K8, 3, [1, 30], 20.0, True, (0.0, 5000.0), (0.5, 0.9), 0.7)
 @example(REGULAR_K16, 4, [13, 14, 100], 1e-3, False, (200.0, 300.0), (0.9, 0.0), 1.0)
 @example(SHARED_EVERY_HOP, 5, [40, 41], 0.3, True, (300.0, 4000.0), (0.7, 0.7), 0.5)
+@example((8, 2, 1, 1, 2, 2, 0), 0, [8], 1e-3, False, (0.0, 0.0), (1.0, 0.0), 1.0)  # 1 row/call
 def test_correlator_equals_the_reference_for_any_block_split(
     combine: str,
     weighting: str,
@@ -191,6 +192,21 @@ def test_correlator_equals_the_reference_on_other_lag_grids(
         whole, reference_correlation(x, config, pairs, lags), rtol=0, atol=ATOL
     )
     assert np.array_equal(correlate_blocks(correlator, x, [5, 60, 61], shape), whole)
+
+
+@pytest.mark.parametrize(("max_lag", "step"), [(0, 0.5), (1, 1 / 3), (2, 1 / 3), (3, 0.25)])
+def test_one_row_interpolates_as_in_a_larger_call(max_lag: int, step: float) -> None:
+    # One frame, one pair, one sub-window per call: einsum must not sum that row differently.
+    lags = lag_states(max_lag, step)
+    config = EngineConfig(lag_step_samples=step)
+    readout = SubwindowCorrelator(config, ((0, 1),), lags).readout
+    inverse = np.random.default_rng(max_lag).standard_normal((9, readout.nfft))
+    whole = readout.finish(inverse, (9,), 1.0)
+    rows = [readout.finish(inverse[r : r + 1], (1,), 1.0) for r in range(9)]
+    assert np.array_equal(np.concatenate(rows), whole)
+    coarse = readout.coarse(inverse)
+    parts = [readout.interpolate(coarse[r : r + 1]) for r in range(9)]
+    assert np.array_equal(np.concatenate(parts), readout.interpolate(coarse))
 
 
 def test_example_shapes_cover_every_plan() -> None:

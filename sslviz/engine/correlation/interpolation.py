@@ -152,6 +152,10 @@ class LagReadout:
         # matrix product would; the whole lags it skips have weight exactly 0 (adding 0
         # changes nothing). Rows innermost make the loops long.
         n_rows = coarse_t.shape[1]
+        if n_rows == 1:
+            # One row can leave einsum one output per state block, which it then sums as a dot
+            # product, in another order: compute it as one of two rows, as in any larger call.
+            return self._fine_phases(np.repeat(coarse_t, 2, axis=1))[..., :1]
         if self._polyphase is None:
             fine = np.empty((1, self.n_states, n_rows))
             for d0, d1, n0, n1, weights in self._blocks:
