@@ -41,7 +41,8 @@ def localize(
     overrides, as for replay), or float samples ``(n_samples, n_channels)`` at ``fs`` Hz
     (mic m on column ``array.channels[m]``; any rate, resampled to 16 kHz). ``array``: an
     :class:`ArrayGeometry`, an array file or a preset name (needed for samples). ``config``:
-    an :class:`EngineConfig`, or a mode name (``"best"``, the default, or ``"paper"``).
+    an :class:`EngineConfig` (used as given), or a mode name (``"best"``, the default, or
+    ``"paper"``) overlaid with the sidecar's ``[engine]`` table, as replay does.
     Raises :class:`SslvizError` for bad input.
     """
     if isinstance(source, np.ndarray):
