@@ -14,6 +14,7 @@ import soundfile as sf
 
 import sslviz
 from sslviz.cli import main
+from sslviz.engine.localization import angular_error_deg
 
 RECORDINGS = Path(__file__).resolve().parents[1] / "recordings"
 REC = RECORDINGS / "tirot-2m-az075.wav"
@@ -53,7 +54,7 @@ def test_localize_resamples_any_rate() -> None:
     # 48 kHz by repeating each sample: the estimate must still point at the source (75 deg).
     frames = sslviz.localize(np.repeat(data, 3, axis=0), array="triangle-20cm", fs=3 * fs)
     az = frames.azimuth_deg[frames.active]
-    assert np.median(np.abs(((az - 75.0) + 180.0) % 360.0 - 180.0)) < 5.0
+    assert np.median(angular_error_deg(az, 75.0)) < 5.0
 
 
 def test_engine_streams_blocks_as_localize() -> None:

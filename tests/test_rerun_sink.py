@@ -47,7 +47,7 @@ def square_geometry(side_m: float = 0.1) -> ArrayGeometry:
 
 def default_truth(t: np.ndarray) -> np.ndarray:
     """A source sweeping around the array, degrees."""
-    return (60.0 * t + 30.0 + 180.0) % 360.0 - 180.0
+    return wrap_deg(60.0 * t + 30.0)
 
 
 def make_batch(
@@ -97,8 +97,8 @@ def make_batch(
     pair_rejected = np.zeros((n_frames, geometry.n_pairs), dtype=bool)
     pair_rejected[bad, 0] = True
     az_grid = np.arange(-180.0, 180.0, config.azimuth_step_deg)
-    az_est = (az_true + rng.normal(0, 2.0, n_frames) + 180.0) % 360.0 - 180.0
-    az_est[bad] = (az_est[bad] + 40.0 + 180.0) % 360.0 - 180.0
+    az_est = wrap_deg(az_true + rng.normal(0, 2.0, n_frames))
+    az_est[bad] = wrap_deg(az_est[bad] + 40.0)
     inactive = (frame_index % 97) == 0
     reason[inactive] = res.PostFilterReason.HELD_INACTIVE
     az_est[inactive] = np.nan
