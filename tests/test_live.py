@@ -540,6 +540,26 @@ def test_device_errors_name_the_devices_that_would_work(fake_devices: types.Modu
     assert "\n" not in msg
 
 
+@pytest.mark.parametrize(
+    ("flags", "message"),
+    [
+        (["--array", "nope"], "unknown array preset 'nope'"),
+        (["--config", "missing.toml"], "missing.toml: no such file"),
+        (["--rate", "-5"], "--rate must be a positive number of Hz"),
+    ],
+)
+def test_live_checks_its_flags_before_searching_devices(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str], flags: list, message: str
+) -> None:
+    from sslviz.sources import device as dev
+
+    monkeypatch.setattr(dev, "import_sounddevice", lambda: _fake_sd([], {}))  # no device at all
+    assert main(["live", "--no-record", "--csv", "x.csv", *flags]) == 2
+    err = capsys.readouterr().err
+    assert message in err and "no audio input device" not in err
+    assert err.count("\n") == 1
+
+
 def test_missing_portaudio_is_a_one_line_error(monkeypatch: pytest.MonkeyPatch) -> None:
     from sslviz.sources import device as dev
 

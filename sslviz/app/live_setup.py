@@ -36,10 +36,12 @@ def resolve_live(request: LiveRequest) -> LiveSetup:
             f"--duration must be a positive number of seconds, got {request.duration_s}"
         )
     latency = dev.parse_latency(request.latency)
+    # The user's own flags and files first: a typo is reported before any device search.
+    flagged = load_array(request.engine.array) if request.engine.array else None
+    config = resolve_config(request.engine, None)
     devices = dev.list_input_devices()
     if not devices:
         raise SslvizError("no audio input device found (is the array plugged in?)")
-    flagged = load_array(request.engine.array) if request.engine.array else None
     pick = dev.pick_device(
         devices,
         request.device,
@@ -64,7 +66,6 @@ def resolve_live(request: LiveRequest) -> LiveSetup:
             f"(choose with --array; see sslviz presets)",
             file=sys.stderr,
         )
-    config = resolve_config(request.engine, None)
     channels = geometry.n_input_channels
     dev.check_channels(device, channels, geometry.name, devices)
     rate = request.rate_hz if request.rate_hz is not None else device.default_rate_hz
