@@ -20,6 +20,9 @@ import soundfile as sf
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from sslviz.analysis.evaluation import Score, score  # noqa: E402
+from sslviz.api import localize  # noqa: E402
+from sslviz.files.sidecar import load_sidecar  # noqa: E402
 from sslviz.simulate import phrase_schedule, simulate, speech_phrases  # noqa: E402
 
 FS = 16000
@@ -156,7 +159,18 @@ def make(spec: Spec, out: Path) -> dict[str, object]:
         "rt60_measured": measured,
         "size": wav.stat().st_size,
         "speech_frac": float(res.mask.mean()),
+        "score": best_mode_score(wav),
     }
+
+
+def best_mode_score(wav: Path) -> Score:
+    """What ``sslviz replay`` reports for the recording in best mode (sidecar speech spans)."""
+    frames = localize(wav)
+    meta = load_sidecar(wav)
+    assert meta is not None and meta.truth is not None
+    speech = meta.truth.speech_at(frames.center_time_s)
+    assert speech is not None
+    return score(frames.azimuth_deg, meta.truth.azimuth_at(frames.center_time_s), speech)
 
 
 def readme(rows: list[dict[str, object]]) -> str:
@@ -177,8 +191,8 @@ def readme(rows: list[dict[str, object]]) -> str:
         "```",
         "",
         "| file | duration | distance | azimuth (truth) | RT60 nominal / measured | SNR | noise | "
-        "size |",
-        "|---|---|---|---|---|---|---|---|",
+        "size | accuracy | median error |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     total = 0
     for row in rows:
@@ -186,14 +200,19 @@ def readme(rows: list[dict[str, object]]) -> str:
         assert isinstance(spec, Spec)
         size = int(row["size"])  # type: ignore[call-overload]
         total += size
+        result = row["score"]
+        assert isinstance(result, Score)
         lines.append(
             f"| `{spec.name}.wav` | {spec.duration_s:g} s | {spec.distance_m:g} m | "
             f"{azimuth_text(spec)} | {spec.rt60_s:.2f} s / {row['rt60_measured']:.2f} s | "
-            f"{spec.snr_db:g} dB | {spec.noise} | {size / 1e6:.2f} MB |"
+            f"{spec.snr_db:g} dB | {spec.noise} | {size / 1e6:.2f} MB | "
+            f"{100 * result.accuracy:.1f} % | {result.median_error_deg:.1f}° |"
         )
     lines += [
         "",
-        f"Total {total / 1e6:.2f} MB.",
+        f"Total {total / 1e6:.2f} MB. Accuracy and median error: `sslviz replay NAME.wav` in "
+        "best mode, on the sidecar's speech spans (`tests/test_recordings.py` checks each "
+        "figure).",
         "",
         "Notes:",
         "",

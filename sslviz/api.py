@@ -15,7 +15,10 @@ from pathlib import Path
 
 import numpy as np
 
+from sslviz.app.replay import REPLAY_BLOCK_S
+from sslviz.app.setup import check_recording
 from sslviz.engine.config import MODES, EngineConfig
+from sslviz.engine.correlation import lag_states
 from sslviz.engine.geometry import ArrayGeometry
 from sslviz.engine.result import FrameBatch
 from sslviz.errors import SslvizError
@@ -23,7 +26,6 @@ from sslviz.files.presets import load_array
 from sslviz.files.sidecar import RecordingMeta, load_sidecar
 from sslviz.pipeline import Pipeline
 
-BLOCK_S = 2.0  # replay's block length; results do not depend on it
 ArrayLike = ArrayGeometry | str | Path
 ConfigLike = EngineConfig | str
 
@@ -38,25 +40,27 @@ def localize(
     """Every frame of ``source``, as ``sslviz replay`` computes them.
 
     ``source``: a sound file (its sidecar ``NAME.toml`` gives the array and ``[engine]``
-    overrides, as for replay), or float samples ``(n_samples, n_channels)`` at ``fs`` Hz
-    (mic m on column ``array.channels[m]``; any rate, resampled to 16 kHz). ``array``: an
+    overrides, as for replay), or samples ``(n_samples, n_channels)`` at ``fs`` Hz (float in
+    [-1, 1], or signed integers scaled by their full scale as libsndfile reads them; mic m on
+    column ``array.channels[m]``; any rate, resampled to 16 kHz). ``array``: an
     :class:`ArrayGeometry`, an array file or a preset name (needed for samples). ``config``:
     an :class:`EngineConfig` (used as given), or a mode name (``"best"``, the default, or
     ``"paper"``) overlaid with the sidecar's ``[engine]`` table, as replay does.
     Raises :class:`SslvizError` for bad input.
     """
-    if isinstance(source, np.ndarray):
+    if not isinstance(source, str | Path):
         if fs is None or array is None:
             raise SslvizError("localize: samples need fs= (Hz) and array=")
         geometry = _geometry(array)
         cfg = _config(config, None)
-        samples = _checked_samples(source, geometry, cfg, int(fs))
-        return _run(geometry, cfg, int(fs), [samples])
+        rate = _rate(fs)
+        samples = _checked_samples(source, geometry, cfg, rate)
+        return _run(geometry, cfg, rate, [samples])
 
-    from sslviz.sources.wav import check_content, open_wav, read_blocks
+    from sslviz.sources.wav import open_wav, read_blocks
 
     info = open_wav(source)
-    if fs is not None and fs != info.sample_rate_hz:
+    if fs is not None and _rate(fs) != info.sample_rate_hz:
         raise SslvizError(f"{info.path}: is at {info.sample_rate_hz} Hz, not fs={fs}")
     meta = load_sidecar(info.path)
     if array is not None:
@@ -65,14 +69,9 @@ def localize(
         geometry = meta.array
     else:
         raise SslvizError(f"{info.path}: no sidecar with an [array]; give array=")
-    if info.n_channels < geometry.n_input_channels:
-        raise SslvizError(
-            f"{info.path}: has {info.n_channels} channel(s) but array {geometry.name!r} needs "
-            f"{geometry.n_input_channels}"
-        )
-    check_content(info, geometry.channels)
     cfg = _config(config, meta)
-    block = max(1, int(info.sample_rate_hz * BLOCK_S))
+    check_recording(info, geometry, cfg)
+    block = max(1, int(info.sample_rate_hz * REPLAY_BLOCK_S))
     return _run(geometry, cfg, info.sample_rate_hz, read_blocks(info, block))
 
 
@@ -96,6 +95,7 @@ def log_to_rerun(
 
     geometry = _geometry(array)
     cfg = _config(config, None)
+    _check_frames_fit(frames, geometry, cfg)
     truth: Callable[[np.ndarray], np.ndarray] | None
     if truth_deg is None or callable(truth_deg):
         truth = truth_deg
@@ -127,11 +127,23 @@ def _config(config: ConfigLike | None, meta: RecordingMeta | None) -> EngineConf
     return meta.engine_config(base) if meta is not None and meta.engine else base
 
 
+def _rate(fs: object) -> int:
+    try:
+        rate = float(fs)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        rate = float("nan")
+    if not (rate > 0 and rate == int(rate)):
+        raise SslvizError(f"localize: fs must be a positive whole number of Hz, got {fs!r}")
+    return int(rate)
+
+
 def _checked_samples(
-    samples: np.ndarray, geometry: ArrayGeometry, config: EngineConfig, fs: int
+    source: object, geometry: ArrayGeometry, config: EngineConfig, fs: int
 ) -> np.ndarray:
-    if fs <= 0:
-        raise SslvizError(f"localize: fs must be a positive number of Hz, got {fs}")
+    try:
+        samples = np.asarray(source)
+    except (TypeError, ValueError) as exc:
+        raise SslvizError(f"localize: samples must be an array of numbers ({exc})") from None
     if samples.ndim != 2:
         raise SslvizError(
             f"localize: samples must be (n_samples, n_channels), got shape {samples.shape}"
@@ -141,12 +153,40 @@ def _checked_samples(
             f"localize: {samples.shape[1]} channel(s) but array {geometry.name!r} needs "
             f"{geometry.n_input_channels}"
         )
-    data = np.asarray(samples, dtype=np.float64)
+    if np.issubdtype(samples.dtype, np.signedinteger):
+        # The full scale, as libsndfile reads integer PCM (int16: x / 32768).
+        data = samples * 2.0 ** -(8 * samples.dtype.itemsize - 1)
+    elif np.issubdtype(samples.dtype, np.floating):
+        data = np.asarray(samples, dtype=np.float64)
+    else:
+        raise SslvizError(
+            f"localize: samples must be float or signed integers, not {samples.dtype}"
+        )
     if not np.all(np.isfinite(data)):
         raise SslvizError("localize: samples hold NaN or inf")
     if data.shape[0] * config.sample_rate_hz / fs < config.frame_samples:
         raise SslvizError("localize: fewer samples than one frame")
     return data
+
+
+def _check_frames_fit(frames: FrameBatch, geometry: ArrayGeometry, config: EngineConfig) -> None:
+    """``frames`` have the pairs, delay states and azimuth grid this array and config give."""
+    fs, c = config.sample_rate_hz, config.speed_of_sound_m_s
+    lags = lag_states(geometry.max_lag_samples(fs, c, config.lag_margin_samples),
+                      config.lag_step_samples)  # fmt: skip
+    n_azimuths = round(360.0 / config.azimuth_step_deg)
+    fits = (
+        frames.xcorr.shape[1:] == (geometry.n_pairs, lags.size)
+        and np.array_equal(frames.lags_samples, lags)
+        and frames.azimuth_grid_deg.size == n_azimuths
+    )
+    if not fits:
+        raise SslvizError(
+            f"log_to_rerun: these frames were not computed with array {geometry.name!r} and "
+            f"this config ({frames.xcorr.shape[1]} pairs x {frames.lags_samples.size} delay "
+            f"states, {frames.azimuth_grid_deg.size} azimuths; expected {geometry.n_pairs} x "
+            f"{lags.size}, {n_azimuths})"
+        )
 
 
 def _run(

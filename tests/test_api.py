@@ -131,3 +131,47 @@ def test_import_sslviz_is_cheap() -> None:
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert out.returncode == 0, out.stderr
     assert "localize" in out.stdout and "log_to_rerun" in out.stdout
+
+
+def test_localize_scales_integer_samples_as_libsndfile_reads_them() -> None:
+    as_int, fs = sf.read(str(REC), dtype="int16", always_2d=True)
+    array = sslviz.load_array(RECORDINGS / "tirot-2m-az075.toml")
+    _assert_same_frames(sslviz.localize(as_int, array=array, fs=fs), sslviz.localize(REC))
+
+
+@pytest.mark.parametrize(
+    ("samples", "fs", "message"),
+    [
+        ([[0.0, 0.0, 0.0]] * 100, "x", "fs must be a positive whole number"),
+        (np.zeros((16000, 3)), 16000.5, "fs must be a positive whole number"),
+        (np.zeros((16000, 3), dtype=np.uint8), 16000, "float or signed integers, not uint8"),
+        ([["a", "b", "c"]] * 100, 16000, "float or signed integers"),
+    ],
+)
+def test_localize_rejects_bad_rates_and_sample_types(
+    samples: object, fs: object, message: str
+) -> None:
+    with pytest.raises(sslviz.SslvizError, match=message):
+        sslviz.localize(samples, array="triangle-20cm", fs=fs)  # type: ignore[arg-type]
+
+
+def test_localize_a_file_shorter_than_a_frame_is_an_error(tmp_path: Path) -> None:
+    wav = tmp_path / "short.wav"
+    sf.write(str(wav), np.random.default_rng(0).standard_normal((300, 3)) * 0.1, 16000)
+    with pytest.raises(sslviz.SslvizError, match="shorter than one frame"):
+        sslviz.localize(wav, array="triangle-20cm")
+
+
+def test_engine_rejects_blocks_of_input_channels() -> None:
+    engine = sslviz.Engine(sslviz.load_array("respeaker-usb-v2"))  # 4 mics on 6 channels
+    with pytest.raises(sslviz.SslvizError, match=r"\(n_samples, 4 mics\), got shape \(512, 6\)"):
+        engine.process(np.zeros((512, 6)))
+
+
+def test_log_to_rerun_refuses_frames_of_another_array(tmp_path: Path) -> None:
+    frames = sslviz.localize(REC)
+    with pytest.raises(sslviz.SslvizError, match="not computed with array 'square-4mic-10cm'"):
+        sslviz.log_to_rerun(frames, "square-4mic-10cm", save=tmp_path / "x.rrd")
+    with pytest.raises(sslviz.SslvizError, match="delay states"):
+        sslviz.log_to_rerun(frames, "triangle-20cm", "paper", save=tmp_path / "x.rrd")
+    assert not (tmp_path / "x.rrd").exists()

@@ -53,8 +53,6 @@ def test_only_the_device_source_imports_sounddevice() -> None:
 @pytest.mark.parametrize("name", ENGINE)
 def test_engine_modules_do_no_io(name: str) -> None:
     path = ENGINE_FILES[name]
-    if not path.exists():
-        pytest.skip(f"{name}.py not in this tree")
     allowed = {"numpy", "scipy", "scipy.fft", "scipy.signal", "scipy.sparse", "__future__",
                "dataclasses", "typing", "collections.abc", "itertools", "math", "warnings",
                "functools", "enum",
@@ -94,7 +92,8 @@ LAYERS: list[tuple[str, ...]] = [
     ("pipeline",),
     ("files",),
     ("sources", "sinks"),
-    ("app", "api"),
+    ("app",),
+    ("api",),
     ("cli",),
     ("__main__",),
 ]

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import csv
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -260,19 +262,29 @@ def test_presets_command_lists_every_preset(capsys) -> None:
 
 
 def test_keep_freed_memory_reuses_freed_arrays() -> None:
-    import resource
+    # In a fresh interpreter: the setting is process-wide, and the test suite must not run
+    # under replay's allocator policy.
+    code = """
+import resource, sys
+import numpy as np
+from sslviz.app.memory import keep_freed_memory
 
-    from sslviz.app.memory import keep_freed_memory
+if not keep_freed_memory():
+    print("no-mallopt")
+    sys.exit(0)
 
-    if not keep_freed_memory():
+def faults_for_a_fresh_array():
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+    a = np.ones(3 << 17)  # 3 MB: 768 pages if the kernel has to hand them out again
+    after = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+    del a
+    return after - before
+
+faults_for_a_fresh_array()  # the heap grows once
+print(faults_for_a_fresh_array())
+"""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    if out.stdout.strip() == "no-mallopt":
         pytest.skip("no glibc mallopt on this platform")
-
-    def faults_for_a_fresh_array() -> int:
-        before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
-        a = np.ones(3 << 17)  # 3 MB: 768 pages if the kernel has to hand them out again
-        after = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
-        del a
-        return after - before
-
-    faults_for_a_fresh_array()  # the heap grows once
-    assert faults_for_a_fresh_array() < 100
+    assert int(out.stdout) < 100

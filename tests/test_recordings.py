@@ -99,10 +99,9 @@ def test_recordings_readme_lists_every_recording_and_its_figures(tmp_path: Path)
     assert sorted(rows) == [wav.name for wav in RECORDINGS]
     # Per-recording scores, where the table prints them, must be exactly what replay scores.
     columns = {name: k for k, name in enumerate(header)}
+    assert "accuracy" in columns and "median error" in columns, header
     for wav in RECORDINGS:
         s = replay_score(wav, tmp_path)
         row = rows[wav.name]
-        if "accuracy" in columns:
-            assert row[columns["accuracy"]] == f"{100 * s.accuracy:.1f} %"
-        if "median error" in columns:
-            assert row[columns["median error"]] == f"{s.median_error_deg:.1f}°"
+        assert row[columns["accuracy"]] == f"{100 * s.accuracy:.1f} %", wav.name
+        assert row[columns["median error"]] == f"{s.median_error_deg:.1f}°", wav.name

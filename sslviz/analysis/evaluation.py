@@ -31,12 +31,13 @@ class Score:
     n_frames: int  # frames scored (speech frames)
     accuracy: float  # share of scored frames within the tolerance; a frame with no estimate misses
     median_error_deg: float
+    tolerance_deg: float = TOLERANCE_DEG  # the tolerance ``accuracy`` counts within
 
     def describe(self) -> str:
         if not self.n_frames:
             return "no speech frames to score"
         return (
-            f"accuracy {100 * self.accuracy:.1f} % within +-{TOLERANCE_DEG:g} deg over "
+            f"accuracy {100 * self.accuracy:.1f} % within +-{self.tolerance_deg:g} deg over "
             f"{self.n_frames} speech frames, median error {self.median_error_deg:.1f} deg"
         )
 
@@ -52,9 +53,10 @@ def score(
     err = angular_error_deg(azimuth_deg[scored], truth_deg[scored])
     n = int(scored.sum())
     if n == 0:
-        return Score(0, float("nan"), float("nan"))
-    hits = np.nan_to_num(err, nan=180.0) <= tolerance_deg
-    return Score(n, float(hits.mean()), float(np.median(np.nan_to_num(err, nan=180.0))))
+        return Score(0, float("nan"), float("nan"), tolerance_deg)
+    err = np.nan_to_num(err, nan=180.0)
+    hits = err <= tolerance_deg
+    return Score(n, float(hits.mean()), float(np.median(err)), tolerance_deg)
 
 
 def frame_truth(

@@ -3,7 +3,7 @@
 Threads and data flow::
 
     PortAudio thread   callback: copy the block into a free ring slot, queue the slot index
-                       (sslviz.sources.device.DeviceCapture; never allocates, logs or blocks)
+                       (sslviz.sources.capture.DeviceCapture; never allocates, logs or blocks)
     main thread        take blocks -> WAV recorder (every block, as captured)
                                    -> staging buffer -> every BATCH_FRAMES hops of audio:
                                       Pipeline.feed (mic channels, resample to 16 kHz, engine)

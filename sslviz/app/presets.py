@@ -6,6 +6,7 @@ from sslviz.files.presets import list_presets, load_array
 
 
 def print_presets() -> int:
+    """One line per preset: name, mics, channels, the first line of its description."""
     for name in list_presets():
         geometry = load_array(name)
         about = geometry.description.splitlines()[0] if geometry.description else ""

@@ -15,6 +15,9 @@ DEAD_DBFS = -80.0  # a channel below this level is shown as dead in the status l
 
 
 class Progress:
+    """``replay [#####     ] 42.0 %  eta 3 s`` on stderr, for ``total`` input samples; shown
+    only on a terminal, at most ten times a second."""
+
     def __init__(self, total: int, enabled: bool = True, label: str = "replay") -> None:
         self.total = max(total, 1)
         self.done = 0

@@ -11,15 +11,20 @@ import numpy as np
 
 from sslviz.analysis.evaluation import score
 from sslviz.app.progress import Progress
-from sslviz.app.setup import Outputs, ReplayRequest, resolve_array, resolve_config
+from sslviz.app.setup import (
+    Outputs,
+    ReplayRequest,
+    check_recording,
+    resolve_array,
+    resolve_config,
+)
 from sslviz.engine.config import EngineConfig
 from sslviz.engine.geometry import ArrayGeometry
-from sslviz.errors import SslvizError
 from sslviz.files.sidecar import load_sidecar
 from sslviz.files.truth import Truth
 from sslviz.pipeline import Pipeline, Sink
 from sslviz.sinks.summary import SummarySink
-from sslviz.sources.wav import WavInfo, check_content, open_wav, read_blocks, read_int16
+from sslviz.sources.wav import WavInfo, open_wav, read_blocks, read_int16
 
 REPLAY_BLOCK_S = 2.0
 # Replay sends ~48 s of frames per call: each send_columns costs ~0.1 ms whatever its length,
@@ -51,18 +56,7 @@ def resolve_replay(request: ReplayRequest) -> ReplaySetup:
     meta = load_sidecar(path)
     geometry = resolve_array(request.engine, meta)
     config = resolve_config(request.engine, meta)
-    if info.n_channels < geometry.n_input_channels:
-        raise SslvizError(
-            f"{path}: has {info.n_channels} channel(s) but array {geometry.name!r} needs "
-            f"{geometry.n_input_channels} (mic channels {list(geometry.channels)})"
-        )
-    engine_samples = info.n_samples * config.sample_rate_hz / info.sample_rate_hz
-    if engine_samples < config.frame_samples:
-        raise SslvizError(
-            f"{path}: {info.duration_s * 1000:.1f} ms of audio is shorter than one frame "
-            f"({config.frame_samples / config.sample_rate_hz * 1000:.0f} ms)"
-        )
-    check_content(info, geometry.channels)
+    check_recording(info, geometry, config)
     return ReplaySetup(
         source=info,
         geometry=geometry,

@@ -17,6 +17,7 @@ from sslviz.errors import SslvizError
 from sslviz.files.presets import DEFAULT_PRESET, load_array
 from sslviz.files.sidecar import RecordingMeta, read_toml
 from sslviz.sinks.rerun.options import RerunOptions
+from sslviz.sources.wav import WavInfo, check_content
 
 
 @dataclass(frozen=True)
@@ -66,6 +67,22 @@ class LiveRequest:
     record_dir: Path | None = Path("recordings")  # None: do not record the session
     block_samples: int = 256
     latency: str = "high"
+
+
+def check_recording(info: WavInfo, geometry: ArrayGeometry, config: EngineConfig) -> None:
+    """The recording has the array's channels, at least one frame, and sound on its mics."""
+    if info.n_channels < geometry.n_input_channels:
+        raise SslvizError(
+            f"{info.path}: has {info.n_channels} channel(s) but array {geometry.name!r} needs "
+            f"{geometry.n_input_channels} (mic channels {list(geometry.channels)})"
+        )
+    engine_samples = info.n_samples * config.sample_rate_hz / info.sample_rate_hz
+    if engine_samples < config.frame_samples:
+        raise SslvizError(
+            f"{info.path}: {info.duration_s * 1000:.1f} ms of audio is shorter than one frame "
+            f"({config.frame_samples / config.sample_rate_hz * 1000:.0f} ms)"
+        )
+    check_content(info, geometry.channels)
 
 
 def resolve_array(request: EngineRequest, meta: RecordingMeta | None) -> ArrayGeometry:

@@ -17,6 +17,7 @@ from sslviz.engine.geometry import ArrayGeometry
 from sslviz.engine.localization import GridLocalizer
 from sslviz.engine.result import FrameBatch, PostFilterReason
 from sslviz.engine.tracker import AzimuthTracker
+from sslviz.errors import SslvizError
 
 # Frames per chunk: enough of them that numpy's per-call overhead is spread thin, few enough
 # that a chunk's (frames, pairs, sub-windows, lags) arrays stay small (fresh large arrays cost
@@ -170,6 +171,16 @@ class Engine:
         return self.framer.samples_seen
 
     def process(self, block: np.ndarray) -> FrameBatch:
+        """The frames ``block`` completes: ``(n, n_mics)`` float samples at the engine rate.
+
+        Raises :class:`SslvizError` for a block of another shape (this is the public API's
+        streaming edge: a block of input channels, not mics, is an easy mistake).
+        """
+        if block.ndim != 2 or block.shape[1] != self.geometry.n_mics:
+            raise SslvizError(
+                f"Engine.process: blocks are (n_samples, {self.geometry.n_mics} mics), got shape "
+                f"{block.shape} (pick the mic channels with geometry.channels first)"
+            )
         # Work in chunks of a few dozen frames: the temporaries stay in cache, and large fresh
         # allocations (page faults) cost more than the arithmetic here.
         step = self.chunk_frames * self.config.hop_samples

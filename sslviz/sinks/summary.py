@@ -26,6 +26,8 @@ class SummarySink:
         self._active: list[np.ndarray] = []
 
     def write(self, batch: FrameBatch) -> None:
+        if not len(batch):
+            return
         self.n_frames += len(batch)
         self.azimuth_deg = float(batch.azimuth_deg[-1])
         self.confidence = float(batch.confidence[-1])

@@ -1,8 +1,9 @@
 """A virtual microphone array for live tests and benchmarks: no hardware needed.
 
 alsa-lib's ``file`` PCM plugin makes a real ALSA capture device whose samples come from a raw
-file or a named pipe (see /work/shared/virtual-mic.md). PortAudio lists and opens it like any
-microphone, so ``sslviz live`` runs its real capture path against it.
+file or a named pipe (alsa-lib's pcm_file plugin, ``type file`` with ``infile``). PortAudio
+lists and opens it like any microphone, so ``sslviz live`` runs its real capture path against
+it.
 
 - :class:`VirtualMic` writes the ALSA config and gives the environment (``ALSA_CONFIG_PATH``)
   a child process needs; it must be set before PortAudio initializes.
@@ -11,7 +12,7 @@ microphone, so ``sslviz live`` runs its real capture path against it.
   turn into a burst of backlog.
 - :func:`speech_array` makes speech-like test audio arriving at each mic from one direction.
 
-Pitfalls (from virtual-mic.md, and measured here): the plugin returns stale bytes whenever a
+Pitfalls (measured here): the plugin returns stale bytes whenever a
 pipe read finds less than it asked for, so the reader must take 256-frame pieces and the feeder
 must write whole 256-frame blocks. PortAudio reads 256-frame periods only while the driver
 buffer stays small: ``sslviz live --latency low`` (measured: bit-exact with a buffer of up to
