@@ -16,6 +16,7 @@ import numpy as np
 from sslviz.engine import result as res
 from sslviz.engine.config import EngineConfig
 from sslviz.engine.geometry import ArrayGeometry
+from sslviz.engine.localization import wrap_deg
 from sslviz.engine.result import FrameBatch
 from sslviz.sinks.rerun.blueprint import default_blueprint
 from sslviz.sinks.rerun.session import make_recording
@@ -34,7 +35,7 @@ def synthetic_batch(
     frames = np.arange(n_frames, dtype=np.int64)
     center = frames * config.hop_samples + config.frame_samples // 2
     t = center / fs
-    az = (30.0 * t + 180.0) % 360.0 - 180.0
+    az = wrap_deg(30.0 * t)
     exp = geometry.delay_grid_samples(az, fs, c, config.source_distance_m)
     d = lags[None, None, :] - exp[:, :, None]
     post = np.exp(-0.5 * (d / 0.8) ** 2) + 1e-4
@@ -48,7 +49,7 @@ def synthetic_batch(
     pair_rejected[bad, 0] = True
     grid = np.arange(-180.0, 180.0, 360.0 / 360)
     est = az + rng.normal(0, 2, n_frames) + np.where(bad, 40.0, 0.0)
-    est = (est + 180.0) % 360.0 - 180.0
+    est = wrap_deg(est)
     loc = np.exp(4.0 * (np.cos(np.deg2rad(grid[None, :] - est[:, None])) - 1.0))
     return FrameBatch(
         frame_index=frames,
@@ -80,7 +81,7 @@ def synthetic_batch(
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=60.0)
-    parser.add_argument("--batch", type=int, default=0, help="frames per log_batch (0: all)")
+    parser.add_argument("--batch", type=int, default=0, help="frames per write (0: all)")
     parser.add_argument("--out", default=None, help=".rrd path (default: a temporary file)")
     parser.add_argument("--repeat", type=int, default=3, help="runs (the machine may be busy)")
     parser.add_argument(
@@ -98,7 +99,7 @@ def main() -> None:
     n = int(round(args.seconds * fps))
     batch = synthetic_batch(geometry, config, n)
     d, a = batch.lags_samples.size, batch.azimuth_grid_deg.size
-    truth = lambda t: (30.0 * np.asarray(t) + 180.0) % 360.0 - 180.0  # noqa: E731
+    truth = lambda t: wrap_deg(30.0 * np.asarray(t))  # noqa: E731
     audio = (0.1 * np.sin(np.arange(int(args.seconds * config.sample_rate_hz)) * 0.05)).astype(
         np.float32
     )
@@ -125,8 +126,8 @@ def main() -> None:
         sink.log_static()
         sink.log_audio(audio, config.sample_rate_hz)
         for k in range(0, n, step):
-            sink.log_batch(_slice(batch, k, k + step))
-        sink.finish()
+            sink.write(_slice(batch, k, k + step))
+        sink.close()
         rec.flush()
         rec.disconnect()
         elapsed = time.perf_counter() - t0

@@ -4,8 +4,12 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import inspect
 import io
-from collections.abc import Callable
+import itertools
+import re
+import typing
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -25,7 +29,7 @@ from sslviz.files.engine_table import engine_toml
 from sslviz.sinks.rerun.arrow import sample_to_ns
 from sslviz.sinks.rerun.blueprint import default_blueprint
 from sslviz.sinks.rerun.options import RerunOptions, add_rerun_args, has_display
-from sslviz.sinks.rerun.paths import Paths
+from sslviz.sinks.rerun.paths import HeatmapPaths, Paths
 from sslviz.sinks.rerun.session import make_recording, open_recording, open_session
 from sslviz.sinks.rerun.sink import RerunSink
 
@@ -446,8 +450,8 @@ def test_stage_variants_side_by_side(tmp_path: Path) -> None:
         config = base.with_stages(prefix.split("/")[-1]) if prefix else base
         sink = RerunSink(rec, geometry, config, prefix=prefix, truth=default_truth)
         sink.log_static()
-        sink.log_batch(make_batch(geometry, config, 60, seed=i))
-        sink.finish()
+        sink.write(make_batch(geometry, config, 60, seed=i))
+        sink.close()
     rec.flush()
     rec.disconnect()
     store = read_rrd(path)
@@ -563,7 +567,7 @@ def test_buffered_batches_equal_unbuffered(tmp_path: Path) -> None:
     assert np.array_equal(frames, full.frame_index)
     assert [s[0] for s in sel] == list(full.selected_delay_samples[:, 1])
     chunks = [rb for rb in store["/pairs/0-2/curves/posterior"] if "frame" in rb.schema.names]
-    assert len(chunks) <= 3  # 50 + 50 + the rest at finish()
+    assert len(chunks) <= 3  # 50 + 50 + the rest at close()
     frames, _, _ = temporal_rows(store, "/events", "TextLog:text")
     err = wrap_deg(full.azimuth_deg - default_truth(full.center_time_s))
     assert len(frames) == int(np.sum(np.abs(err) > 15.0))
@@ -590,8 +594,8 @@ def test_open_recording(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None
     geometry = triangle_geometry()
     rec = open_recording(RerunOptions(save=out), default_blueprint(geometry))
     sink = RerunSink(rec, geometry, EngineConfig.best())
-    sink.log_batch(make_batch(geometry, EngineConfig.best(), 10))
-    sink.finish()
+    sink.write(make_batch(geometry, EngineConfig.best(), 10))
+    sink.close()
     rec.flush()
     rec.disconnect()
     assert "/pairs/0-1/curves/posterior" in read_rrd(out)
@@ -644,8 +648,9 @@ def test_options_module_does_not_load_rerun() -> None:
         "from sslviz.sinks.rerun.options import RerunOptions, add_rerun_args\n"
         "import sslviz.sinks.rerun\n"
         "add_rerun_args(argparse.ArgumentParser())\n"
+        "add_rerun_args(argparse.ArgumentParser().add_argument_group('g'))\n"
         "assert 'rerun' not in sys.modules, 'the options module imported rerun'\n"
-        "from sslviz.sinks.rerun import RerunSink\n"  # the lazy re-export
+        "from sslviz.sinks.rerun.sink import RerunSink\n"
         "assert 'rerun' in sys.modules\n"
     )
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
@@ -675,3 +680,118 @@ def test_rerun_flags_are_rerun_s_own() -> None:
         ]
 
     assert flags(add_rerun_args) == flags(rr.script_add_args)
+
+
+# ----------------------------------------------------------------------------------------------
+# Every entity path comes from Paths
+
+
+def paths_vocabulary(paths: Paths | HeatmapPaths, labels: Sequence[str]) -> set[str]:
+    """Every value of every public member of ``paths``, recursively (a heatmap's members too):
+    ``str`` arguments take each pair label, ``Literal`` ones each of their values, ``int`` ones
+    0 and 1."""
+
+    def choices(hint: object) -> Sequence[object]:
+        if typing.get_origin(hint) is typing.Literal:
+            return typing.get_args(hint)
+        if hint is str:
+            return labels
+        if hint is int:
+            return (0, 1)
+        raise AssertionError(f"no test values for a {hint} argument")
+
+    cls = type(paths)
+    values: list[object] = [getattr(paths, f.name) for f in dataclasses.fields(cls)]
+    for name, member in vars(cls).items():
+        if name.startswith("_"):
+            continue
+        if isinstance(member, property):
+            values.append(getattr(paths, name))
+        elif inspect.isfunction(member):
+            hints = typing.get_type_hints(member)
+            hints.pop("return", None)
+            for args in itertools.product(*(choices(h) for h in hints.values())):
+                values.append(member(paths, *args))
+    out: set[str] = set()
+    for v in values:
+        if isinstance(v, HeatmapPaths):
+            out |= paths_vocabulary(v, labels)
+        elif isinstance(v, str) and v.startswith("/"):  # not the prefix itself
+            out.add(v)
+    return out
+
+
+def tile_zero(path: str) -> str:
+    """``path`` with any static image tile index as tile 0."""
+    return re.sub(r"/image/\d+(?=/|$)", "/image/0", path)
+
+
+def not_from_paths(found: set[str], vocabulary: set[str]) -> set[str]:
+    """The entity paths of ``found`` (Rerun's own ``/__*`` aside) no Paths member gives."""
+    return {p for p in found if not p.startswith("/__") and tile_zero(p) not in vocabulary}
+
+
+def blueprint_paths(path: Path) -> set[str]:
+    """The view origins and the entity paths of the view contents of ``path``'s blueprint."""
+    reader = RrdReader(path)
+    out: set[str] = set()
+    for chunk in reader.stream(store=reader.blueprints()[0]).to_chunks():
+        rb = chunk.to_record_batch()
+        for column in ("ViewBlueprint:space_origin", "ViewContents:query"):
+            if column in rb.schema.names:
+                for row in rb.column(column).to_pylist():
+                    out |= {q.removesuffix("/**") for q in row or [] if q != "$origin/**"}
+    return out
+
+
+def test_every_entity_path_is_a_paths_member(tmp_path: Path) -> None:
+    """The data (sink), the styles (static) and the views (blueprint) take every entity path
+    from Paths; and every Paths member is logged or shown."""
+    geometry, config = triangle_geometry(), EngineConfig.best()
+    labels = geometry.pair_labels
+    variant = "stages/xcorr"
+    path = tmp_path / "all.rrd"
+    rec = make_recording()
+    blueprint = default_blueprint(
+        geometry, True, [variant], with_tracker=True, live=True, active_tab=1
+    )
+    rec.save(path, default_blueprint=blueprint)
+    sink = RerunSink(
+        rec, geometry, config, truth=default_truth, live_heatmap_every=32, buffer_frames=0
+    )
+    sink.log_static()
+    full = make_batch(geometry, config, 120)
+    sink.log_audio(0.1 * np.sin(np.arange(int(full.center_sample[-1])) * 0.05), 16_000)
+    for k in range(0, 120, 8):
+        sink.write(_slice(full, k, k + 8))
+    sink.close()
+    centers = full.center_sample[-3:]
+    sink.log_live(
+        full.frame_index[-3:],
+        centers,
+        np.ones(3),
+        overflows=1,
+        dropped_blocks=0,
+        level_dbfs=np.array([-20.0, -30.0]),
+    )
+    sink.log_event(int(full.frame_index[-1]), int(centers[-1]), "event")
+    paper = EngineConfig.paper().with_stages("xcorr")
+    other = RerunSink(rec, geometry, paper, prefix=variant, truth=default_truth)
+    other.write(make_batch(geometry, paper, 60))
+    other.close()
+    rec.flush()
+    rec.disconnect()
+
+    main = paths_vocabulary(Paths(), labels)
+    vocabulary = main | paths_vocabulary(Paths(variant), labels)
+    found = set(read_rrd(path))
+    shown = blueprint_paths(path)
+    assert len(found) > 80 and len(shown) > 20  # the whole layout was logged and viewed
+    assert not_from_paths(found, vocabulary) == set()
+    assert not_from_paths(shown, vocabulary) == set()
+    # No member is dead: each one of the main sink's is logged or is a view's origin/contents.
+    assert {tile_zero(p) for p in main} - {tile_zero(p) for p in found} - shown == set()
+    # The check can fail: a path spelled elsewhere, or a typo in a name.
+    strays = {"/pairs/0-1/curves/likelihood", "/azimuth/estimates", "/pairs/9-9/decision"}
+    assert not_from_paths(found | strays, vocabulary) == strays
+    assert not_from_paths({"/pairs/0-1/heatmap/plot/image/3/pixels"}, vocabulary) == set()

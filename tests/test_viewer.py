@@ -62,12 +62,12 @@ def _write(
         if i == 0:
             n = int(batch.center_sample[-1]) + config.frame_samples
             sink.log_audio(0.1 * np.sin(np.arange(n) * 0.05), config.sample_rate_hz)
-        if live:  # live-style: small batches, rolling heatmap tiles, no finish()
+        if live:  # live-style: small batches, rolling heatmap tiles, no close()
             for k in range(0, len(batch), 8):
-                sink.log_batch(_slice(batch, k, k + 8))
+                sink.write(_slice(batch, k, k + 8))
         else:
-            sink.log_batch(batch)
-            sink.finish()
+            sink.write(batch)
+            sink.close()
     rec.flush()
     rec.disconnect()
     return path

@@ -11,14 +11,14 @@ import numpy as np
 import rerun.blueprint as rrb
 
 from sslviz.engine.geometry import ArrayGeometry
-from sslviz.sinks.rerun.paths import AUDIO_TIMELINE, Paths
+from sslviz.sinks.rerun.paths import AUDIO_TIMELINE, Paths, subtree
 
 
 def _azimuth_view(paths: Paths, with_truth: bool) -> rrb.TimeSeriesView:
     """Azimuth estimate (and truth, error, mislocalization marks) over time, degrees."""
     return rrb.TimeSeriesView(
         origin=paths.azimuth,
-        contents=[f"{paths.azimuth}/**"],
+        contents=[subtree(paths.azimuth)],
         name="azimuth (deg): estimate" + (", truth, error" if with_truth else ""),
         axis_y=rrb.ScalarAxis(range=(-180.0, 180.0)),
         plot_legend=rrb.PlotLegend(corner="LeftTop"),
@@ -27,23 +27,22 @@ def _azimuth_view(paths: Paths, with_truth: bool) -> rrb.TimeSeriesView:
 
 def _pair_column(paths: Paths, label: str, legend: bool, compact: bool) -> rrb.Vertical:
     """Curves, heatmap, delays and decision of one pair; ``legend`` shows the plot legends."""
-    base = paths.pair(label)
     return rrb.Vertical(
         rrb.BarChartView(
-            origin=f"{base}/curves",
+            origin=paths.pair_curves(label),
             name=f"{label}: posterior (blue), prior (orange), xcorr scaled (gray)",
             plot_legend=rrb.PlotLegend(visible=False),
         ),
         rrb.Spatial2DView(
-            origin=f"{base}/heatmap",
+            origin=paths.pair_heatmap(label).root,
             name=f"{label}: posterior over time (lag ↑, frame →)",
         ),
         rrb.TimeSeriesView(
-            origin=f"{base}/delay",
+            origin=paths.pair_delays(label),
             name=f"{label}: delay (samples)",
             plot_legend=rrb.PlotLegend(corner="LeftTop", visible=legend),
         ),
-        rrb.StateTimelineView(origin=f"{base}/decision", name=f"{label}: post-filter"),
+        rrb.StateTimelineView(origin=paths.pair_decision(label), name=f"{label}: post-filter"),
         row_shares=[2.2, 2.0, 2.2, 1.7] if compact else [3.0, 2.0, 3.0, 1.2],
         name=f"pair {label}",
     )
@@ -123,7 +122,7 @@ def default_blueprint(
         tabs.append(
             rrb.Vertical(
                 rrb.Spatial2DView(
-                    origin=f"{main.tracker}/heatmap",
+                    origin=main.tracker_heatmap.root,
                     name="tracker posterior over time (azimuth ↑ from −180° to +180°, frame →)"
                     + ("; truth green" if with_truth else ""),
                 ),
@@ -147,8 +146,8 @@ def default_blueprint(
         if with_truth:
             views.append(
                 rrb.TimeSeriesView(
-                    origin="/",
-                    contents=[f"{Paths(v).azimuth}/error" for v in variants],
+                    origin=Paths().root,
+                    contents=[Paths(v).azimuth_error for v in variants],
                     name="azimuth error (deg), all variants",
                     axis_y=rrb.ScalarAxis(range=(-180.0, 180.0)),
                     plot_legend=rrb.PlotLegend(corner="LeftTop"),
@@ -175,8 +174,8 @@ def default_blueprint(
                 rrb.TimeSeriesView(origin=main.postfilter, name="post-filter residuals (samples)"),
                 rrb.StateTimelineView(
                     origin=main.root,
-                    contents=[f"{main.postfilter}/decision"]
-                    + [f"{main.pair(label)}/decision" for label in geometry.pair_labels],
+                    contents=[main.postfilter_decision]
+                    + [main.pair_decision(label) for label in geometry.pair_labels],
                     name="post-filter decisions",
                 ),
             ),

@@ -13,7 +13,7 @@ import rerun as rr
 from sslviz.engine.localization import wrap_deg
 from sslviz.engine.result import FrameBatch
 from sslviz.sinks.rerun.arrow import row_columns, strips_column, time_columns
-from sslviz.sinks.rerun.paths import Paths
+from sslviz.sinks.rerun.paths import HeatmapPaths, Paths
 from sslviz.sinks.rerun.style import C_CURSOR, C_HEAT_TRUTH
 
 HEATMAP_TILE_FRAMES = 4096  # image width limit per tile (GPU texture limits)
@@ -123,8 +123,8 @@ class Heatmaps:
         live_window: int = 500,
     ) -> None:
         self.rec = recording
-        self.plots = [paths.pair_plot(label) for label in pair_labels]
-        self.tracker_plot = paths.tracker_plot
+        self.pair_maps = [paths.pair_heatmap(label) for label in pair_labels]
+        self.tracker_map = paths.tracker_heatmap
         self.live_every = live_every
         self.live_window = int(live_window)
         self.aspect = heatmap_aspect(len(pair_labels))
@@ -143,10 +143,10 @@ class Heatmaps:
 
     def log_cursor_styles(self) -> None:
         """The cursor's line style (static), on every plot."""
-        for plot in self.plots:
-            self.rec.log(f"{plot}/cursor", cursor_style(), static=True)
+        for hm in self.pair_maps:
+            self.rec.log(hm.cursor, cursor_style(), static=True)
         if self._track_heat is not None:
-            self.rec.log(f"{self.tracker_plot}/cursor", cursor_style(), static=True)
+            self.rec.log(self.tracker_map.cursor, cursor_style(), static=True)
 
     def keep_tracker(self, batch: FrameBatch) -> None:
         """Keep the batch's tracker posterior as uint8 at once (before any buffering): the
@@ -175,20 +175,20 @@ class Heatmaps:
         self._truth_delay.append(
             expected if expected is not None else np.full((n, n_pairs), np.nan)
         )
-        plots = self.plots[:n_pairs]
-        self._log_cursor(batch, times, plots, d)
+        maps = self.pair_maps[:n_pairs]
+        self._log_cursor(batch, times, maps, d)
         if self._track_heat is not None:
             self._truth_azimuth.append(truth_az if truth_az is not None else np.full(n, np.nan))
             n_az = batch.azimuth_grid_deg.size
-            self._log_cursor(batch, times, [self.tracker_plot], n_az)
+            self._log_cursor(batch, times, [self.tracker_map], n_az)
         every = self.live_every
         if every and self._heat.frames - self._last_live_tile >= every:
             self._last_live_tile = self._heat.frames
             times = time_columns(np.array([batch.frame_index[-1]]), np.array([ns_last]))
-            self._log_live_tiles(self._heat, plots, self.aspect, times)
+            self._log_live_tiles(self._heat, maps, self.aspect, times)
             if self._track_heat is not None:
                 self._log_live_tiles(
-                    self._track_heat, [self.tracker_plot], TRACKER_HEATMAP_ASPECT, times
+                    self._track_heat, [self.tracker_map], TRACKER_HEATMAP_ASPECT, times
                 )
 
     def finish(self) -> None:
@@ -199,12 +199,12 @@ class Heatmaps:
         truth = np.concatenate(self._truth_delay, axis=0) if self._truth_delay else None
         for p in range(heat.shape[0]):
             rows = self._lag_to_row(truth[:, p]) if truth is not None else None
-            self._log_static_tiles(self.plots[p], heat[p], self.aspect, rows)
+            self._log_static_tiles(self.pair_maps[p], heat[p], self.aspect, rows)
         if self._track_heat is not None and self._track_heat.frames:
             track = self._track_heat.whole()[0]
             truth_az = np.concatenate(self._truth_azimuth)
             rows = azimuth_to_row(truth_az, track.shape[0])
-            self._log_static_tiles(self.tracker_plot, track, TRACKER_HEATMAP_ASPECT, rows)
+            self._log_static_tiles(self.tracker_map, track, TRACKER_HEATMAP_ASPECT, rows)
 
     def _lag_to_row(self, lag: np.ndarray) -> np.ndarray:
         """Heatmap y coordinate (row units, 0 = top = largest lag) of delays in samples."""
@@ -214,57 +214,64 @@ class Heatmaps:
         return (lags[-1] - lag) / step + 0.5
 
     def _log_cursor(
-        self, batch: FrameBatch, times: list[rr.TimeColumn], plots: list[str], n_rows: int
+        self,
+        batch: FrameBatch,
+        times: list[rr.TimeColumn],
+        maps: list[HeatmapPaths],
+        n_rows: int,
     ) -> None:
-        """A vertical line at each frame's column of the heatmaps at ``plots``."""
+        """A vertical line at each frame's column of the heatmaps ``maps``."""
         assert self._first_frame is not None
         x = (np.asarray(batch.frame_index, dtype=np.float64) - self._first_frame) + 0.5
         cursor = np.zeros((x.size, 2, 2), dtype=np.float32)
         cursor[:, :, 0] = x[:, None]
         cursor[:, 1, 1] = n_rows
         col = strips_column(cursor)
-        for plot in plots:
-            self.rec.send_columns(f"{plot}/cursor", times, [col])
+        for hm in maps:
+            self.rec.send_columns(hm.cursor, times, [col])
 
     def _log_live_tiles(
-        self, store: HeatStore, plots: list[str], aspect: float, times: list[rr.TimeColumn]
+        self,
+        store: HeatStore,
+        maps: list[HeatmapPaths],
+        aspect: float,
+        times: list[rr.TimeColumn],
     ) -> None:
-        """Rolling image of the last ``live_window`` frames of ``store``, one per plot."""
+        """Rolling image of the last ``live_window`` frames of ``store``, one per heatmap."""
         heat = store.recent(self.live_window)
         w = heat.shape[2]
         x0 = store.frames - w
         ky = max(self.live_window, 1) / (aspect * heat.shape[1])
-        for plot, image in zip(plots, heat, strict=True):
-            self.rec.log(plot, rr.Transform3D(scale=[1.0, ky, 1.0]), static=True)
+        for hm, image in zip(maps, heat, strict=True):
+            self.rec.log(hm.plot, rr.Transform3D(scale=[1.0, ky, 1.0]), static=True)
             self.rec.send_columns(
-                f"{plot}/image/live",
+                hm.live_image,
                 times,
                 row_columns(rr.Transform3D(translation=[float(x0), 0.0, 0.0])),
             )
-            self.rec.send_columns(
-                f"{plot}/image/live/pixels", times, row_columns(heat_pixels(image))
-            )
+            self.rec.send_columns(hm.live_pixels, times, row_columns(heat_pixels(image)))
 
     def _log_static_tiles(
-        self, plot: str, image: np.ndarray, aspect: float, truth_rows: np.ndarray | None
+        self, hm: HeatmapPaths, image: np.ndarray, aspect: float, truth_rows: np.ndarray | None
     ) -> None:
-        """``(rows, frames)`` uint8 as static image tiles at ``plot``, with the truth line."""
+        """``(rows, frames)`` uint8 as static image tiles of ``hm``, with the truth line."""
         d, n = image.shape
-        self.rec.log(plot, rr.Transform3D(scale=[1.0, max(n, 1) / (aspect * d), 1.0]), static=True)
+        scale = rr.Transform3D(scale=[1.0, max(n, 1) / (aspect * d), 1.0])
+        self.rec.log(hm.plot, scale, static=True)
         if self.live_every:
-            self.rec.log(f"{plot}/image/live", rr.Clear(recursive=True), static=True)
+            self.rec.log(hm.live_image, rr.Clear(recursive=True), static=True)
         for i, x0 in enumerate(range(0, n, HEATMAP_TILE_FRAMES)):
             tile = image[:, x0 : x0 + HEATMAP_TILE_FRAMES]
             self.rec.log(
-                f"{plot}/image/{i}", rr.Transform3D(translation=[float(x0), 0.0, 0.0]), static=True
+                hm.image(i), rr.Transform3D(translation=[float(x0), 0.0, 0.0]), static=True
             )
-            self.rec.log(f"{plot}/image/{i}/pixels", heat_pixels(tile), static=True)
+            self.rec.log(hm.pixels(i), heat_pixels(tile), static=True)
         if truth_rows is None or not np.isfinite(truth_rows).any():
             return
         strips = finite_runs(np.stack([np.arange(n) + 0.5, truth_rows], axis=1))
         if strips:
             self.rec.log(
-                f"{plot}/truth",
+                hm.truth,
                 rr.LineStrips2D(
                     strips,
                     colors=[C_HEAT_TRUTH],

@@ -6,11 +6,11 @@ Rerun, so parsing their command line must not pay for it (a test checks rerun st
 
 from __future__ import annotations
 
-import argparse
 import os
 import sys
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any, Protocol
 
 
 @dataclass(frozen=True)
@@ -37,7 +37,13 @@ class RerunOptions:
         )
 
 
-def add_rerun_args(parser: argparse.ArgumentParser | argparse._ArgumentGroup) -> None:
+class ArgumentAdder(Protocol):
+    """What :func:`add_rerun_args` needs: an ``argparse`` parser or argument group."""
+
+    def add_argument(self, *args: Any, **kwargs: Any) -> Any: ...
+
+
+def add_rerun_args(parser: ArgumentAdder) -> None:
     """``--headless --connect --serve --url --save --stdout``, exactly as Rerun's own
     ``rr.script_add_args`` declares them (a test compares the two)."""
     parser.add_argument("--headless", action="store_true", help="Don't show GUI")

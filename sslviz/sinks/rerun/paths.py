@@ -1,16 +1,63 @@
 """Entity paths and timeline names of the Rerun recording: the single source of both.
 
 Every entity of one sink lives under its ``prefix`` (``""`` for the root, or e.g.
-``"stages/xcorr"`` when several engine variants are logged side by side). The sink, the
-blueprint and ``sslviz live`` (its ``live/*`` series) all take their names from :class:`Paths`.
+``"stages/xcorr"`` when several engine variants are logged side by side). The sink (its data),
+:mod:`.static` (its styles), :mod:`.heatmap`, :mod:`.blueprint` (its views) and ``sslviz live``
+(its ``live/*`` series) all take their names from :class:`Paths`; no entity path is spelled
+anywhere else (a test checks every entity of a written recording against these members).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal
 
 AUDIO_TIMELINE = "audio_time"  # duration timeline driven by the sample clock
 FRAME_TIMELINE = "frame"  # sequence timeline: engine frame index
+
+Curve = Literal["xcorr", "prior", "posterior"]  # a pair's bar charts over lags
+Delay = Literal["selected", "xcorr_argmax", "posterior_argmax", "truth"]  # its delays, samples
+
+
+def subtree(path: str) -> str:
+    """The blueprint query of ``path`` and every entity below it."""
+    return f"{path}/**"
+
+
+@dataclass(frozen=True)
+class HeatmapPaths:
+    """One posterior-over-time heatmap: ``root`` (its view's origin) and ``plot`` (the scaled
+    image space) with the image tiles, the frame cursor and the truth line below it."""
+
+    root: str
+
+    @property
+    def plot(self) -> str:
+        return f"{self.root}/plot"
+
+    @property
+    def cursor(self) -> str:
+        return f"{self.plot}/cursor"
+
+    @property
+    def truth(self) -> str:
+        return f"{self.plot}/truth"
+
+    def image(self, tile: int) -> str:
+        """Static image tile ``tile`` (its translation; the pixels below it)."""
+        return f"{self.plot}/image/{tile}"
+
+    def pixels(self, tile: int) -> str:
+        return f"{self.plot}/image/{tile}/pixels"
+
+    @property
+    def live_image(self) -> str:
+        """The rolling image of live sessions (its translation; the pixels below it)."""
+        return f"{self.plot}/image/live"
+
+    @property
+    def live_pixels(self) -> str:
+        return f"{self.plot}/image/live/pixels"
 
 
 @dataclass(frozen=True)
@@ -37,12 +84,16 @@ class Paths:
         return self._p("info/recording")
 
     @property
-    def info_root(self) -> str:
-        return self._p("info")
-
-    @property
     def array3d(self) -> str:
         return self._p("array3d")
+
+    @property
+    def array3d_mics(self) -> str:
+        return self._p("array3d/mics")
+
+    @property
+    def array3d_forward(self) -> str:
+        return self._p("array3d/forward")
 
     # Top view: polar L(theta) around the array (y-up child of the view origin).
     @property
@@ -53,10 +104,54 @@ class Paths:
     def polar_top(self) -> str:
         return self._p("polar/top")
 
+    @property
+    def polar_mics(self) -> str:
+        return self._p("polar/top/mics")
+
+    @property
+    def polar_forward(self) -> str:
+        return self._p("polar/top/forward")
+
+    @property
+    def polar_rings(self) -> str:
+        return self._p("polar/top/rings")
+
+    @property
+    def polar_compass(self) -> str:
+        return self._p("polar/top/compass")
+
+    @property
+    def polar_likelihood(self) -> str:
+        return self._p("polar/top/likelihood")
+
+    @property
+    def polar_estimate(self) -> str:
+        return self._p("polar/top/estimate")
+
+    @property
+    def polar_truth(self) -> str:
+        return self._p("polar/top/truth")
+
     # Time series.
     @property
     def azimuth(self) -> str:
         return self._p("azimuth")
+
+    @property
+    def azimuth_estimate(self) -> str:
+        return self._p("azimuth/estimate")
+
+    @property
+    def azimuth_truth(self) -> str:
+        return self._p("azimuth/truth")
+
+    @property
+    def azimuth_error(self) -> str:
+        return self._p("azimuth/error")
+
+    @property
+    def azimuth_mislocalized(self) -> str:
+        return self._p("azimuth/mislocalized")
 
     @property
     def confidence(self) -> str:
@@ -67,6 +162,18 @@ class Paths:
         return self._p("postfilter")
 
     @property
+    def postfilter_decision(self) -> str:
+        return self._p("postfilter/decision")
+
+    @property
+    def closure_residual(self) -> str:
+        return self._p("postfilter/closure_residual")
+
+    @property
+    def grid_residual(self) -> str:
+        return self._p("postfilter/grid_residual")
+
+    @property
     def events(self) -> str:
         return self._p("events")
 
@@ -75,21 +182,29 @@ class Paths:
         return self._p("audio")
 
     @property
-    def tracker(self) -> str:
-        return self._p("tracker")
+    def tracker_heatmap(self) -> HeatmapPaths:
+        """The azimuth tracker's posterior over time."""
+        return HeatmapPaths(self._p("tracker/heatmap"))
 
-    @property
-    def tracker_plot(self) -> str:
-        """The tracker heatmap's plot (image tiles, cursor and truth below it)."""
-        return self._p("tracker/heatmap/plot")
+    # Per pair (``label`` as ArrayGeometry.pair_labels, e.g. "0-1").
+    def pair_curves(self, label: str) -> str:
+        return self._p(f"pairs/{label}/curves")
 
-    # Per pair.
-    def pair(self, label: str) -> str:
-        return self._p(f"pairs/{label}")
+    def pair_curve(self, label: str, curve: Curve) -> str:
+        return self._p(f"pairs/{label}/curves/{curve}")
 
-    def pair_plot(self, label: str) -> str:
-        """The pair's posterior heatmap plot (image tiles, cursor and truth below it)."""
-        return self._p(f"pairs/{label}/heatmap/plot")
+    def pair_delays(self, label: str) -> str:
+        return self._p(f"pairs/{label}/delay")
+
+    def pair_delay(self, label: str, delay: Delay) -> str:
+        return self._p(f"pairs/{label}/delay/{delay}")
+
+    def pair_decision(self, label: str) -> str:
+        return self._p(f"pairs/{label}/decision")
+
+    def pair_heatmap(self, label: str) -> HeatmapPaths:
+        """The pair's posterior over time."""
+        return HeatmapPaths(self._p(f"pairs/{label}/heatmap"))
 
     # Live session series (``sslviz live``).
     @property

@@ -36,8 +36,6 @@ Entity layout (below ``prefix``, see :class:`sslviz.sinks.rerun.paths.Paths`)::
 from __future__ import annotations
 
 import dataclasses
-import io
-import wave
 from collections.abc import Callable
 
 import numpy as np
@@ -58,14 +56,8 @@ from sslviz.engine.geometry import ArrayGeometry
 from sslviz.engine.localization import wrap_deg
 from sslviz.engine.result import FrameBatch
 from sslviz.errors import SslvizError
-from sslviz.sinks.rerun.arrow import (
-    audio_start_columns,
-    bar_values_column,
-    row_columns,
-    sample_to_ns,
-    strips_column,
-    time_columns,
-)
+from sslviz.sinks.rerun import audio, live
+from sslviz.sinks.rerun.arrow import bar_values_column, sample_to_ns, strips_column, time_columns
 from sslviz.sinks.rerun.heatmap import Heatmaps
 from sslviz.sinks.rerun.paths import Paths
 from sslviz.sinks.rerun.static import log_lag_statics, log_static, polar_radii
@@ -92,24 +84,6 @@ def _as_logged(batch: FrameBatch) -> FrameBatch:
 
 def _sub_times(batch: FrameBatch, ns: np.ndarray, mask: np.ndarray) -> list[rr.TimeColumn]:
     return time_columns(batch.frame_index[mask], ns[mask])
-
-
-def wav_bytes(samples: np.ndarray, sample_rate_hz: int) -> bytes:
-    """``(N,)``/``(N, C)`` int16 (or float in [-1, 1]) samples as a 16-bit PCM WAV in memory."""
-    data = np.asarray(samples)
-    if data.ndim == 1:
-        data = data[:, None]
-    if data.dtype != np.int16:
-        data = np.clip(np.rint(np.asarray(data, np.float64) * 32767.0), -32768, 32767).astype(
-            np.int16
-        )
-    buf = io.BytesIO()
-    with wave.open(buf, "wb") as w:
-        w.setnchannels(data.shape[1])
-        w.setsampwidth(2)
-        w.setframerate(int(sample_rate_hz))
-        w.writeframes(np.ascontiguousarray(data).astype("<i2").tobytes())
-    return buf.getvalue()
 
 
 @dataclasses.dataclass
@@ -176,20 +150,7 @@ class RerunSink:
         recording.set_log_time_enabled(False)
         recording.set_log_tick_enabled(False)
 
-    # ---------------------------------------------------------------- pipeline Sink
-
-    def write(self, batch: FrameBatch) -> None:
-        """The pipeline's Sink protocol: :meth:`log_batch`."""
-        self.log_batch(batch)
-
-    def close(self) -> None:
-        """The pipeline's Sink protocol: :meth:`finish`."""
-        self.finish()
-
     # ---------------------------------------------------------------- static
-
-    def _pair_path(self, p: int) -> str:
-        return self.paths.pair(self.labels[p])
 
     def log_static(self) -> None:
         """Geometry, pair list, engine config, source path and truth flag, once (static)."""
@@ -206,12 +167,12 @@ class RerunSink:
         self._heatmaps.log_cursor_styles()
         self._static_done = True
 
-    # ---------------------------------------------------------------- per batch
+    # ---------------------------------------------------------------- per batch (pipeline Sink)
 
-    def log_batch(self, batch: FrameBatch) -> None:
+    def write(self, batch: FrameBatch) -> None:
         """Log all frames of ``batch``: one ``send_columns`` per entity (never per-frame logs).
 
-        With ``buffer_frames`` the batch may wait for more; :meth:`flush`/:meth:`finish` send it.
+        With ``buffer_frames`` the batch may wait for more; :meth:`flush`/:meth:`close` send it.
         """
         if len(batch) == 0:
             return
@@ -230,7 +191,7 @@ class RerunSink:
             pending, self._pending, self._pending_frames = self._pending, [], 0
             self._log_now(FrameBatch.concatenate(pending))
 
-    def finish(self) -> None:
+    def close(self) -> None:
         """Flush, then log the whole heatmaps (static image tiles) with their truth overlays."""
         self.flush()
         self._heatmaps.finish()
@@ -243,7 +204,7 @@ class RerunSink:
         if self._lags is None:
             self._lags = lags
             log_lag_statics(self.rec, self.paths, list(self.labels), lags)
-        rec = self.rec
+        rec, paths = self.rec, self.paths
         fs = self.config.sample_rate_hz
         ns = sample_to_ns(batch.center_sample, fs)
         times = time_columns(batch.frame_index, ns)
@@ -270,25 +231,25 @@ class RerunSink:
         xscaled = xcorr * np.where(xabs > 0, peak / np.where(xabs > 0, xabs, 1.0), 0.0)
         std = np.asarray(batch.posterior_std_samples, dtype=np.float64)
         for p in range(n_pairs):
-            base = self._pair_path(p)
-            rec.send_columns(f"{base}/curves/xcorr", times, [bar_values_column(xscaled[:, p])])
-            rec.send_columns(f"{base}/curves/prior", times, [bar_values_column(prior[:, p])])
-            rec.send_columns(f"{base}/curves/posterior", times, [bar_values_column(post[:, p])])
-            d = f"{base}/delay"
+            label = self.labels[p]
+            curve = paths.pair_curve
+            rec.send_columns(curve(label, "xcorr"), times, [bar_values_column(xscaled[:, p])])
+            rec.send_columns(curve(label, "prior"), times, [bar_values_column(prior[:, p])])
+            rec.send_columns(curve(label, "posterior"), times, [bar_values_column(post[:, p])])
             rec.send_columns(
-                f"{d}/selected",
+                paths.pair_delay(label, "selected"),
                 times,
                 rr.Measurements.columns(
                     values=batch.selected_delay_samples[:, p], variances=std[:, p] ** 2
                 ),
             )
             rec.send_columns(
-                f"{d}/posterior_argmax",
+                paths.pair_delay(label, "posterior_argmax"),
                 times,
                 rr.Scalars.columns(scalars=batch.posterior_argmax_samples[:, p]),
             )
             rec.send_columns(
-                f"{d}/xcorr_argmax",
+                paths.pair_delay(label, "xcorr_argmax"),
                 times,
                 rr.Scalars.columns(scalars=batch.xcorr_argmax_samples[:, p]),
             )
@@ -296,7 +257,7 @@ class RerunSink:
                 ok = np.isfinite(expected[:, p])
                 if ok.any():
                     rec.send_columns(
-                        f"{d}/truth",
+                        paths.pair_delay(label, "truth"),
                         _sub_times(batch, ns, ok),
                         rr.Scalars.columns(scalars=expected[ok, p]),
                     )
@@ -329,7 +290,7 @@ class RerunSink:
             changed[0] = reason[0] != self._prev.global_state
         if changed.any():
             rec.send_columns(
-                f"{self.paths.postfilter}/decision",
+                self.paths.postfilter_decision,
                 _sub_times(batch, ns, changed),
                 rr.StateChange.columns(state=list(reason[changed])),
             )
@@ -364,20 +325,19 @@ class RerunSink:
                 ch = np.zeros(len(key), dtype=bool)
                 ch[at] = True
                 rec.send_columns(
-                    f"{self._pair_path(p)}/decision",
+                    self.paths.pair_decision(self.labels[p]),
                     _sub_times(batch, ns, ch),
                     rr.StateChange.columns(state=states),
                 )
             new_prev.append(spelled[key[-1]])
         self._prev.pair_state = new_prev
-        pf = self.paths.postfilter
         rec.send_columns(
-            f"{pf}/closure_residual",
+            self.paths.closure_residual,
             times,
             rr.Scalars.columns(scalars=batch.closure_residual_samples),
         )
         rec.send_columns(
-            f"{pf}/grid_residual", times, rr.Scalars.columns(scalars=batch.grid_residual_samples)
+            self.paths.grid_residual, times, rr.Scalars.columns(scalars=batch.grid_residual_samples)
         )
 
     # ---------------------------------------------------------------- localization
@@ -387,22 +347,24 @@ class RerunSink:
         batch: FrameBatch,
         times: list[rr.TimeColumn],
         ns: np.ndarray,
-        name: str,
+        arrow_path: str,
+        series_path: str,
         azimuth_deg: np.ndarray,
         length: float,
     ) -> np.ndarray:
-        """Arrow in the polar view and azimuth series ``name``; returns where it is defined."""
+        """Arrow at ``arrow_path`` (polar view), series at ``series_path``, deg; returns where
+        ``azimuth_deg`` is defined."""
         defined = np.isfinite(azimuth_deg)
         rad = np.deg2rad(np.where(defined, azimuth_deg, 0.0))
         vec = np.stack([np.cos(rad), np.sin(rad)], axis=1)[defined] * length
         self.rec.send_columns(
-            f"{self.paths.polar_top}/{name}",
+            arrow_path,
             times,
             rr.Arrows2D.columns(vectors=vec.astype(np.float32)).partition(defined.astype(np.int32)),
         )
         if defined.any():
             self.rec.send_columns(
-                f"{self.paths.azimuth}/{name}",
+                series_path,
                 _sub_times(batch, ns, defined),
                 rr.Scalars.columns(scalars=azimuth_deg[defined]),
             )
@@ -432,20 +394,23 @@ class RerunSink:
         xy = pts.view(np.complex64)[:, :, 0]
         np.multiply(radius, unit, out=xy[:, :a])
         xy[:, a] = xy[:, 0]
-        top = paths.polar_top
-        rec.send_columns(f"{top}/likelihood", times, [strips_column(pts)])
+        rec.send_columns(paths.polar_likelihood, times, [strips_column(pts)])
 
         az = np.asarray(batch.azimuth_deg, dtype=np.float64)
-        has = self._log_direction(batch, times, ns, "estimate", az, r1 * 1.05)
+        has = self._log_direction(
+            batch, times, ns, paths.polar_estimate, paths.azimuth_estimate, az, r1 * 1.05
+        )
         rec.send_columns(paths.confidence, times, rr.Scalars.columns(scalars=batch.confidence))
         if truth_az is None:
             return
-        known = self._log_direction(batch, times, ns, "truth", truth_az, r1 * 0.95)
+        known = self._log_direction(
+            batch, times, ns, paths.polar_truth, paths.azimuth_truth, truth_az, r1 * 0.95
+        )
         both = known & has
         if both.any():
             err = wrap_deg(az[both] - truth_az[both])
             rec.send_columns(
-                f"{paths.azimuth}/error",
+                paths.azimuth_error,
                 _sub_times(batch, ns, both),
                 rr.Scalars.columns(scalars=err),
             )
@@ -484,30 +449,16 @@ class RerunSink:
             rr.TextLog.columns(text=texts, level=["WARN"] * idx.size),
         )
         self.rec.send_columns(
-            f"{self.paths.azimuth}/mislocalized",
+            self.paths.azimuth_mislocalized,
             _sub_times(batch, ns, bad),
             rr.Scalars.columns(scalars=err[bad]),
         )
 
-    # ---------------------------------------------------------------- audio
+    # ---------------------------------------------------------------- audio, live series
 
     def log_audio(self, samples: np.ndarray, sample_rate_hz: int) -> None:
-        """One mic channel as an ``AssetAudio`` (16-bit WAV) at ``audio_time`` 0.
-
-        ``samples``: ``(N,)`` or ``(N, 1)`` int16 (as ``sslviz.sources.wav.read_int16`` gives
-        for one channel), or float in [-1, 1], converted to int16; ``sample_rate_hz`` of them.
-        """
-        data = np.asarray(samples)
-        if data.ndim == 1:
-            data = data[:, None]
-        if data.ndim != 2 or data.shape[1] != 1:
-            raise SslvizError(f"log_audio: expected one channel, got shape {data.shape}")
-        asset = rr.AssetAudio(
-            contents=wav_bytes(data, int(round(float(sample_rate_hz)))), media_type="audio/wav"
-        )
-        self.rec.send_columns(self.paths.audio, audio_start_columns(), row_columns(asset))
-
-    # ---------------------------------------------------------------- live series
+        """One mic channel as an ``AssetAudio`` at ``audio_time`` 0 (:func:`.audio.log_audio`)."""
+        audio.log_audio(self.rec, self.paths, samples, sample_rate_hz)
 
     def log_live(
         self,
@@ -519,39 +470,29 @@ class RerunSink:
         dropped_blocks: int,
         level_dbfs: np.ndarray,
     ) -> None:
-        """``sslviz live``'s own series: ``latency_ms`` (F,) per frame (``frame_index`` and
-        ``center_sample`` (F,) at the engine rate, as in a FrameBatch); the input overflow and
-        dropped-block totals and ``level_dbfs`` (C,) per input channel at the last frame."""
-        paths = self.paths
-        ns = sample_to_ns(np.asarray(center_sample), self.config.sample_rate_hz)
-        frames = np.asarray(frame_index)
-        self.rec.send_columns(
-            paths.live_latency_ms,
-            time_columns(frames, ns),
-            rr.Scalars.columns(scalars=np.asarray(latency_ms, dtype=np.float64)),
+        """``sslviz live``'s own series (see :func:`.live.log_live`)."""
+        live.log_live(
+            self.rec,
+            self.paths,
+            self.config.sample_rate_hz,
+            frame_index,
+            center_sample,
+            latency_ms,
+            overflows=overflows,
+            dropped_blocks=dropped_blocks,
+            level_dbfs=level_dbfs,
         )
-        last = time_columns(frames[-1:], ns[-1:])
-        for path, value in (
-            (paths.live_overflows, overflows),
-            (paths.live_dropped_blocks, dropped_blocks),
-        ):
-            self.rec.send_columns(
-                path, last, rr.Scalars.columns(scalars=np.array([value], dtype=np.float64))
-            )
-        for ch, level in enumerate(np.asarray(level_dbfs, dtype=np.float64)):
-            self.rec.send_columns(
-                paths.live_level_dbfs_channel(ch),
-                last,
-                rr.Scalars.columns(scalars=np.array([level])),
-            )
 
     def log_event(
         self, frame_index: int, center_sample: int, text: str, level: str = "INFO"
     ) -> None:
-        """One ``TextLog`` line in the events view at that frame."""
-        ns = sample_to_ns(np.array([center_sample]), self.config.sample_rate_hz)
-        self.rec.send_columns(
-            self.paths.events,
-            time_columns(np.array([frame_index]), ns),
-            rr.TextLog.columns(text=[text], level=[level]),
+        """One ``TextLog`` line in the events view at that frame (see :func:`.live.log_event`)."""
+        live.log_event(
+            self.rec,
+            self.paths,
+            self.config.sample_rate_hz,
+            frame_index,
+            center_sample,
+            text,
+            level,
         )

@@ -13,7 +13,7 @@ from sslviz.engine.config import EngineConfig
 from sslviz.engine.geometry import ArrayGeometry
 from sslviz.files.engine_table import engine_toml
 from sslviz.sinks.rerun.arrow import bar_static
-from sslviz.sinks.rerun.paths import Paths
+from sslviz.sinks.rerun.paths import Delay, Paths
 from sslviz.sinks.rerun.style import (
     BAR_WIDTHS,
     C_CLOSURE,
@@ -32,6 +32,7 @@ from sslviz.sinks.rerun.style import (
     C_XCORR,
     GLOBAL_STATES,
     PAIR_STATES,
+    RGBA,
     variant_color,
 )
 
@@ -67,24 +68,23 @@ def log_static(
     r0, r1 = polar_radii(g)
 
     # Top view (y-up child of the view origin).
-    top = paths.polar_top
-    rec.log(top, rr.Transform3D(scale=[1.0, -1.0, 1.0]), static=True)
+    rec.log(paths.polar_top, rr.Transform3D(scale=[1.0, -1.0, 1.0]), static=True)
     rec.log(
-        f"{top}/mics",
+        paths.polar_mics,
         rr.Points2D(
             pos[:, :2], labels=mic_labels, radii=0.12 * r, colors=[C_MIC], show_labels=True
         ),
         static=True,
     )
     rec.log(
-        f"{top}/forward",
+        paths.polar_forward,
         rr.Arrows2D(vectors=[[r0 * 0.9, 0.0]], colors=[C_FORWARD], radii=0.03 * r),
         static=True,
     )
     theta = np.deg2rad(np.arange(0, 361, 2.0))
     ring = np.stack([np.cos(theta), np.sin(theta)], axis=1)
     rec.log(
-        f"{top}/rings",
+        paths.polar_rings,
         rr.LineStrips2D(
             [ring * r0, ring * (0.5 * (r0 + r1)), ring * r1],
             colors=[C_GRID],
@@ -94,7 +94,7 @@ def log_static(
     )
     compass = np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0], [0.0, -1.0]]) * (r1 * 1.12)
     rec.log(
-        f"{top}/compass",
+        paths.polar_compass,
         rr.Points2D(
             compass,
             labels=["0°", "90°", "180°", "-90°"],
@@ -105,30 +105,30 @@ def log_static(
         static=True,
     )
     rec.log(
-        f"{top}/likelihood",
+        paths.polar_likelihood,
         rr.LineStrips2D.from_fields(colors=[C_CURVE], radii=rr.Radius.ui_points(1.5)),
         static=True,
     )
     rec.log(
-        f"{top}/estimate",
+        paths.polar_estimate,
         rr.Arrows2D.from_fields(colors=[C_ESTIMATE], radii=0.05 * r),
         static=True,
     )
     if with_truth:
         rec.log(
-            f"{top}/truth",
+            paths.polar_truth,
             rr.Arrows2D.from_fields(colors=[C_TRUTH], radii=0.035 * r),
             static=True,
         )
 
     # 3D.
     rec.log(
-        f"{paths.array3d}/mics",
+        paths.array3d_mics,
         rr.Points3D(pos, labels=mic_labels, radii=0.04 * r, colors=[C_MIC]),
         static=True,
     )
     rec.log(
-        f"{paths.array3d}/forward",
+        paths.array3d_forward,
         rr.Arrows3D(
             vectors=[[1.5 * r, 0.0, 0.0]],
             labels=["+x forward"],
@@ -178,20 +178,19 @@ def log_static(
 
     # Series styles.
     tag = f" [{prefix}]" if prefix else ""
-    az = paths.azimuth
     rec.log(
-        f"{az}/estimate",
+        paths.azimuth_estimate,
         rr.SeriesPoints(colors=[C_ESTIMATE], names=[f"estimate{tag}"], marker_sizes=[1.5]),
         static=True,
     )
     if with_truth:
         rec.log(
-            f"{az}/truth",
+            paths.azimuth_truth,
             rr.SeriesLines(colors=[C_TRUTH], names=["truth"], widths=[2.0]),
             static=True,
         )
         rec.log(
-            f"{az}/error",
+            paths.azimuth_error,
             rr.SeriesLines(
                 colors=[variant_color(prefix) or C_ERROR],
                 names=[f"error{tag}"],
@@ -200,7 +199,7 @@ def log_static(
             static=True,
         )
         rec.log(
-            f"{az}/mislocalized",
+            paths.azimuth_mislocalized,
             rr.SeriesPoints(
                 colors=[C_MARK],
                 names=[f"|error| > {mislocalized_deg:g}°"],
@@ -214,19 +213,18 @@ def log_static(
         rr.SeriesLines(colors=[C_CONFIDENCE], names=["confidence"]),
         static=True,
     )
-    pf = paths.postfilter
     rec.log(
-        f"{pf}/closure_residual",
+        paths.closure_residual,
         rr.SeriesLines(colors=[C_CLOSURE], names=["closure residual"]),
         static=True,
     )
     rec.log(
-        f"{pf}/grid_residual",
+        paths.grid_residual,
         rr.SeriesLines(colors=[C_GRID_RESIDUAL], names=["grid residual"]),
         static=True,
     )
     rec.log(
-        f"{pf}/decision",
+        paths.postfilter_decision,
         rr.StateConfiguration(
             values=[s[0] for s in GLOBAL_STATES],
             labels=[s[1] for s in GLOBAL_STATES],
@@ -234,10 +232,13 @@ def log_static(
         ),
         static=True,
     )
-    for p in range(g.n_pairs):
-        base = paths.pair(g.pair_labels[p])
+    argmax_series: tuple[tuple[Delay, RGBA, str], ...] = (
+        ("posterior_argmax", C_POST_PEAK, "posterior peak"),
+        ("xcorr_argmax", C_XCORR, "xcorr argmax"),
+    )
+    for label in g.pair_labels:
         rec.log(
-            f"{base}/decision",
+            paths.pair_decision(label),
             rr.StateConfiguration(
                 values=[s[0] for s in PAIR_STATES],
                 labels=[s[1] for s in PAIR_STATES],
@@ -245,9 +246,8 @@ def log_static(
             ),
             static=True,
         )
-        d = f"{base}/delay"
         rec.log(
-            f"{d}/selected",
+            paths.pair_delay(label, "selected"),
             rr.Measurements.from_fields(
                 names=["selected ± σ posterior"],
                 colors=[C_SELECTED],
@@ -257,20 +257,17 @@ def log_static(
             ),
             static=True,
         )
-        for name, color, label in (
-            ("posterior_argmax", C_POST_PEAK, "posterior peak"),
-            ("xcorr_argmax", C_XCORR, "xcorr argmax"),
-        ):
+        for delay, color, name in argmax_series:
             rec.log(
-                f"{d}/{name}",
+                paths.pair_delay(label, delay),
                 rr.SeriesLines(
-                    colors=[color], names=[label], widths=[1.0], interpolation_mode="StepAfter"
+                    colors=[color], names=[name], widths=[1.0], interpolation_mode="StepAfter"
                 ),
                 static=True,
             )
         if with_truth:
             rec.log(
-                f"{d}/truth",
+                paths.pair_delay(label, "truth"),
                 rr.SeriesLines(colors=[C_TRUTH], names=["truth"], widths=[1.5]),
                 static=True,
             )
@@ -283,10 +280,9 @@ def log_lag_statics(
     step = float(np.median(np.diff(lags))) if lags.size > 1 else 1.0
     # The same three for every pair: built once (an archetype costs about a millisecond).
     statics = {
-        name: bar_static(color, lags, np.full(lags.size, width * step))
-        for name, color, width in BAR_WIDTHS
+        curve: bar_static(color, lags, np.full(lags.size, width * step))
+        for curve, color, width in BAR_WIDTHS
     }
     for label in pair_labels:
-        curves = f"{paths.pair(label)}/curves"
-        for name, batches in statics.items():
-            rec.log(f"{curves}/{name}", batches, static=True)
+        for curve, batches in statics.items():
+            rec.log(paths.pair_curve(label, curve), batches, static=True)

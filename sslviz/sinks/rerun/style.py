@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from sslviz.engine.result import PostFilterReason
+from sslviz.sinks.rerun.paths import Curve
 
 RGBA = tuple[int, int, int, int]
 
@@ -26,7 +27,7 @@ C_CURSOR: RGBA = (255, 255, 255, 255)  # the heatmaps' frame cursor
 C_HEAT_TRUTH: RGBA = (80, 220, 120, 160)  # truth line over a heatmap
 
 # Bar widths of the curves, as a share of the lag step: nested, so overlaid series stay readable.
-BAR_WIDTHS: tuple[tuple[str, RGBA, float], ...] = (
+BAR_WIDTHS: tuple[tuple[Curve, RGBA, float], ...] = (
     ("xcorr", C_XCORR, 0.95),
     ("posterior", C_POSTERIOR, 0.65),
     ("prior", C_PRIOR, 0.3),
