@@ -11,7 +11,8 @@ Usage::
         sink.write(batch)                        # columnar: one send_columns per entity
     sink.close()                                 # static heatmap images of the whole session
 
-The sink is a pipeline :class:`~sslviz.pipeline.Sink` (``write``/``close``).
+The sink is a pipeline :class:`~sslviz.pipeline.Sink` (``write``/``close``); the audio asset
+and ``sslviz live``'s series are logged by :mod:`.audio` and :mod:`.live` for it.
 Timelines: ``audio_time`` (duration, ns from the first input sample, exact whenever
 ``1e9 / sample_rate_hz`` is a whole number, e.g. 62 500 ns at 16 kHz; otherwise rounded to the
 nearest ns) and ``frame`` (sequence, the engine frame index). ``log_time``/``log_tick`` are off.
