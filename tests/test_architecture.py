@@ -57,7 +57,7 @@ def test_engine_modules_do_no_io(name: str) -> None:
         pytest.skip(f"{name}.py not in this tree")
     allowed = {"numpy", "scipy", "scipy.fft", "scipy.signal", "scipy.sparse", "__future__",
                "dataclasses", "typing", "collections.abc", "itertools", "math", "warnings",
-               "functools", "enum",
+               "functools", "enum", "difflib",
                # scipy.fft's own transforms, called without its dispatch layer (tracker.py)
                "scipy.fft._pocketfft.pypocketfft"}  # fmt: skip
     engine_imports = {f"sslviz.engine.{m}" for m in ENGINE} | {"sslviz.engine", "sslviz.errors"}

@@ -122,7 +122,8 @@ CONFIGS = list(
     cuts=st.lists(st.integers(0, 400), max_size=5),
     amplitude=st.sampled_from([1e-3, 0.3, 20.0]),
     silence=st.booleans(),
-    band_edges=st.tuples(st.floats(0.0, 8000.0), st.floats(0.0, 8000.0)),
+    # high + 1 stays at or below Nyquist (8000 Hz); validate() refuses a band above it.
+    band_edges=st.tuples(st.floats(0.0, 7999.0), st.floats(0.0, 7999.0)),
     onset=st.tuples(st.floats(0.05, 1.0), st.floats(0.0, 0.95)),
     beta=st.sampled_from([1.0, 0.5]) | st.floats(0.1, 1.0),
 )

@@ -6,10 +6,62 @@ import dataclasses
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
+from sslviz.engine.rules import Rule, check_field, did_you_mean, is_finite, is_int, is_whole, show
 from sslviz.errors import SslvizError
 
 STAGES: tuple[str, ...] = ("xcorr", "bayes", "full")
 MODES: tuple[str, ...] = ("paper", "best")
+
+_P = Rule("float", low=0.0, high=1.0)  # a probability or weight in [0, 1]
+
+
+def _positive(unit: str = "", none: str = "") -> Rule:
+    return Rule("float", unit, 0.0, open_low=True, none=none)
+
+
+# Every field's type, range and unit, in field order (EngineConfig.validate reads them).
+RULES: dict[str, Rule] = {
+    "sample_rate_hz": Rule("int", "Hz", 8000, 384000),
+    "frame_samples": Rule("int", "samples", 1),
+    "hop_samples": Rule("int", "samples", 1, "frame_samples"),
+    "subwindow_samples": Rule("int", "samples", 1, "frame_samples"),
+    "n_subwindows": Rule("int", "", 1, 16),
+    "speed_of_sound_m_s": _positive("m/s"),
+    "lag_margin_samples": Rule("int", "samples", 0),
+    "lag_step_samples": Rule("float", "samples", 0.0, 1.0, open_low=True),
+    "weighting": Rule("choice", choices=("none", "phat")),
+    "phat_beta": Rule("float", "", 0.0, 1.0, open_low=True),
+    "band_hz": Rule("band", "Hz", high="sample_rate_hz", none="no band limit"),
+    "subwindow_combine": Rule("choice", choices=("product", "average")),
+    "onset_alpha": _P,
+    "onset_decay": Rule("float", "", 0.0, 1.0, open_high=True),
+    "likelihood": Rule("choice", choices=("clip", "exp")),
+    "likelihood_temperature": _positive(""),
+    "likelihood_floor": Rule("float", "", 0.0, 1.0, open_low=True),
+    "use_bayes": Rule("bool"),
+    "motion_sigma_samples": _positive("samples"),
+    "use_post_filter": Rule("bool"),
+    "closure_tolerance_samples": Rule("float", "samples", 0.0),
+    "grid_tolerance_samples": Rule("float", "samples", 0.0),
+    "azimuth_step_deg": Rule("float", "deg", 0.0, 360.0, open_low=True),
+    "source_distance_m": _positive("m", none="far field"),
+    "localize_from": Rule("choice", choices=("argmax", "posterior", "xcorr")),
+    "tracker": Rule("bool"),
+    "tracker_temperature": _positive(""),
+    "tracker_sigma_deg": _positive("deg"),
+    "tracker_max_speed_dps": Rule("float", "deg/s", 0.0),
+    "tracker_speed_step_dps": Rule("float", "deg/s", 0.0),
+    "tracker_switch_prob": Rule("float", "", 0.0, 0.5, open_high=True),
+    "tracker_drift_prob": Rule("float", "", 0.0, 0.5),
+    "tracker_drift_away": _P,
+    "tracker_floor": Rule("float", "", 0.0, 1.0, open_high=True),
+    "tracker_reject_weight": _P,
+    "tracker_predict_every": Rule("int", "frames", 1, 16),
+    "activity_gate_db": Rule("float", "dB", none="no gate"),
+    "noise_window_s": _positive("s"),
+    "activity_ramp_db": Rule("float", "dB", 0.0),
+    "mode": Rule("choice", choices=MODES),
+}
 
 
 @dataclass(frozen=True)
@@ -147,49 +199,31 @@ class EngineConfig:
         return tuple(round(i * span / (k - 1)) for i in range(k))
 
     def validate(self) -> EngineConfig:
-        problems = []
-        if self.sample_rate_hz <= 0:
-            problems.append("sample_rate_hz must be positive")
-        if not 0 < self.hop_samples <= self.frame_samples:
-            problems.append("hop_samples must be in 1..frame_samples")
-        if not 0 < self.subwindow_samples <= self.frame_samples:
-            problems.append("subwindow_samples must be in 1..frame_samples")
-        if not 1 <= self.n_subwindows <= 16:
-            problems.append("n_subwindows must be in 1..16")
-        if self.speed_of_sound_m_s <= 0:
-            problems.append("speed_of_sound_m_s must be positive")
-        if not 0 < self.lag_step_samples <= 1 or (1 / self.lag_step_samples) % 1:
-            problems.append("lag_step_samples must be 1/n for a whole n")
-        if self.motion_sigma_samples <= 0:
-            problems.append("motion_sigma_samples must be positive")
-        if self.likelihood_temperature <= 0:
-            problems.append("likelihood_temperature must be positive")
-        if not 0 < self.phat_beta <= 1:
-            problems.append("phat_beta must be in (0, 1]")
-        if self.tracker_temperature <= 0 or self.tracker_sigma_deg <= 0:
-            problems.append("tracker_temperature and tracker_sigma_deg must be positive")
-        if self.tracker_max_speed_dps < 0 or self.tracker_speed_step_dps < 0:
-            problems.append("tracker speeds must be >= 0")
-        if not 0 <= self.tracker_switch_prob < 0.5 or not 0 <= self.tracker_floor < 1:
-            problems.append("tracker_switch_prob must be in [0, 0.5), tracker_floor in [0, 1)")
-        if not 0 <= self.onset_alpha <= 1 or not 0 <= self.onset_decay < 1:
-            problems.append("onset_alpha must be in [0, 1], onset_decay in [0, 1)")
-        if not 0 <= self.tracker_drift_prob <= 0.5 or not 0 <= self.tracker_drift_away <= 1:
-            problems.append("tracker_drift_prob must be in [0, 0.5], tracker_drift_away in [0, 1]")
-        if not 0 <= self.tracker_reject_weight <= 1:
-            problems.append("tracker_reject_weight must be in [0, 1]")
-        if not 1 <= self.tracker_predict_every <= 16:
-            problems.append("tracker_predict_every must be in 1..16")
-        if self.noise_window_s <= 0:
-            problems.append("noise_window_s must be positive")
-        if self.activity_ramp_db < 0:
-            problems.append("activity_ramp_db must be >= 0")
-        if self.azimuth_step_deg <= 0 or 360 % self.azimuth_step_deg:
-            problems.append("azimuth_step_deg must divide 360")
-        if self.source_distance_m is not None and self.source_distance_m <= 0:
-            problems.append("source_distance_m must be positive (or absent for far field)")
-        if self.band_hz is not None and not 0 <= self.band_hz[0] < self.band_hz[1]:
-            problems.append("band_hz must be [low, high] with low < high")
+        """``self`` if every field holds a value of its type in its range (:data:`RULES`);
+        else SslvizError ``engine config: NAME = VALUE must be ...`` (all problems, one line).
+
+        Whole-number fields refuse floats, even ``256.0``: TOML tells ``256`` from ``256.0``,
+        and a float there is a sign of a mistaken field more often than of a whole value.
+        """
+        values = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        problems = [
+            problem
+            for name, rule in RULES.items()
+            if (problem := check_field(name, values[name], rule, values)) is not None
+        ]
+        bad = {p.split(" ", 1)[0] for p in problems}
+        step = self.azimuth_step_deg
+        if "azimuth_step_deg" not in bad and not is_whole(360.0 / step):
+            problems.append(
+                f"azimuth_step_deg = {show(step)} must divide 360 deg into whole steps "
+                "(e.g. 0.1, 0.5, 1, 2, 5)"
+            )
+        lag_step = self.lag_step_samples
+        if "lag_step_samples" not in bad and not is_whole(1.0 / lag_step):
+            problems.append(
+                f"lag_step_samples = {show(lag_step)} must be 1/n samples for a whole n "
+                "(1, 0.5, 0.25, ...)"
+            )
         if problems:
             raise SslvizError("engine config: " + "; ".join(problems))
         return self
@@ -199,43 +233,34 @@ class EngineConfig:
 
     @classmethod
     def from_dict(cls, table: dict[str, Any], base: EngineConfig | None = None) -> EngineConfig:
-        """Overlay ``table`` (an ``[engine]`` TOML table) on ``base``; unknown keys are errors."""
-        base = base or cls.best()
-        names = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(table) - names)
+        """Overlay ``table`` (an ``[engine]`` TOML table) on ``base`` (default ``best()``).
+
+        A ``mode`` key starts over from that mode's config (``base`` is set aside), and the
+        table's other keys overlay it. Unknown keys are errors (with a "did you mean");
+        values are checked by :meth:`validate`. None values keep the base's.
+        """
+        names = [f.name for f in dataclasses.fields(cls)]
+        unknown = sorted(set(table) - set(names))
         if unknown:
-            raise SslvizError(f"engine config: unknown key(s) {', '.join(unknown)}")
-        values = dict(table)
-        if "band_hz" in values and values["band_hz"] is not None:
-            band = values["band_hz"]
-            if (
-                not isinstance(band, list | tuple)
-                or len(band) != 2
-                or not all(isinstance(v, int | float) and not isinstance(v, bool) for v in band)
-            ):
-                raise SslvizError("engine config: band_hz must be [low, high] in Hz")
-            values["band_hz"] = (float(band[0]), float(band[1]))
-        for f in dataclasses.fields(cls):
-            if f.name not in values or values[f.name] is None:
+            hints = ", ".join(f"{key}{did_you_mean(key, names)}" for key in unknown)
+            raise SslvizError(f"engine config: unknown key(s) {hints}")
+        mode = table.get("mode")
+        if mode is not None:
+            problem = check_field("mode", mode, RULES["mode"], {})
+            if problem:
+                raise SslvizError(f"engine config: {problem}")
+            base = cls.for_mode(mode)
+        base = base or cls.best()
+        values: dict[str, Any] = {}
+        for name in names:
+            value = table.get(name)
+            if value is None:
                 continue
-            default = getattr(base, f.name)
-            value = values[f.name]
-            if isinstance(default, bool) and not isinstance(value, bool):
-                raise SslvizError(f"engine config: {f.name} must be true or false")
-            if isinstance(default, int | float) and not isinstance(default, bool):
-                if isinstance(value, bool) or not isinstance(value, int | float):
-                    raise SslvizError(f"engine config: {f.name} must be a number")
-                values[f.name] = type(default)(value) if isinstance(default, float) else value
-            if isinstance(default, str) and not isinstance(value, str):
-                raise SslvizError(f"engine config: {f.name} must be a string")
-        config = dataclasses.replace(base, **values).validate()
-        choices = {
-            "weighting": ("none", "phat"),
-            "subwindow_combine": ("product", "average"),
-            "likelihood": ("clip", "exp"),
-            "localize_from": ("argmax", "posterior", "xcorr"),
-        }
-        for name, allowed in choices.items():
-            if getattr(config, name) not in allowed:
-                raise SslvizError(f"engine config: {name} must be one of {', '.join(allowed)}")
-        return config
+            kind = RULES[name].kind
+            # TOML's 1 in a float field is 1.0; a list band is a tuple, as the defaults hold it.
+            if kind == "float" and is_int(value):
+                value = float(value)
+            elif kind == "band" and isinstance(value, list) and all(is_finite(v) for v in value):
+                value = tuple(float(v) for v in value)
+            values[name] = value
+        return dataclasses.replace(base, **values).validate()

@@ -9,6 +9,7 @@ import numpy as np
 
 from sslviz.engine.activity import ActivityGate, frame_level_db
 from sslviz.engine.bayes import DelayBayesFilter
+from sslviz.engine.budget import check_budget, chunk_frames, noise_window_frames
 from sslviz.engine.config import EngineConfig
 from sslviz.engine.consistency import ConsistencyFilter
 from sslviz.engine.correlation import SubwindowCorrelator, lag_states, likelihood_from_correlation
@@ -17,13 +18,6 @@ from sslviz.engine.geometry import ArrayGeometry
 from sslviz.engine.localization import GridLocalizer
 from sslviz.engine.result import FrameBatch, PostFilterReason
 from sslviz.engine.tracker import AzimuthTracker
-
-# Frames per chunk: enough of them that numpy's per-call overhead is spread thin, few enough
-# that a chunk's (frames, pairs, sub-windows, lags) arrays stay small (fresh large arrays cost
-# page faults). Measured best near 128 frames for best mode's 3 x 49 states and 64 for paper
-# mode's 3 x 4 x 25; this budget gives 136 and 66.
-CHUNK_STATES = 20000
-MIN_CHUNK_FRAMES, MAX_CHUNK_FRAMES = 32, 256
 
 
 class CollinearArrayWarning(UserWarning):
@@ -109,6 +103,7 @@ class Engine:
     def __init__(self, geometry: ArrayGeometry, config: EngineConfig | None = None) -> None:
         self.geometry = geometry
         self.config = config = (config or EngineConfig.best()).validate()
+        check_budget(geometry, config)  # before any of the arrays it counts is made
         if geometry.is_collinear():
             warnings.warn(
                 f"array {geometry.name!r}: all mics are collinear, so front and back cannot be "
@@ -124,7 +119,7 @@ class Engine:
         self.framer = Framer(config.frame_samples, config.hop_samples, geometry.n_mics)
         self.gate = ActivityGate(
             config.activity_gate_db,
-            window_frames=round(config.noise_window_s * fs / config.hop_samples),
+            window_frames=noise_window_frames(config),
             ramp_db=config.activity_ramp_db,
         )
         self.correlator = SubwindowCorrelator(config, geometry.pairs, self.lags_samples)
@@ -150,7 +145,7 @@ class Engine:
         )
         n_k = 1 if config.subwindow_combine == "average" else config.n_subwindows
         states = geometry.n_pairs * n_k * self.lags_samples.size
-        self.chunk_frames = int(np.clip(CHUNK_STATES // states, MIN_CHUNK_FRAMES, MAX_CHUNK_FRAMES))
+        self.chunk_frames = chunk_frames(states)
         self._all_valid = bool(self.valid.all())
         self._uniform = self.valid / self.valid.sum(axis=1, keepdims=True)
         self.reset()

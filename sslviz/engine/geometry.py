@@ -21,6 +21,8 @@ import numpy as np
 from sslviz.errors import SslvizError
 
 COINCIDENT_TOLERANCE_M = 1e-3
+# Mic coordinates beyond this are a mistake, not an array (and their distances overflow).
+MAX_COORDINATE_M = 1000.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -50,6 +52,12 @@ class ArrayGeometry:
             raise SslvizError(f"array {self.name!r}: needs at least 2 mics, got {n_mics}")
         if not np.all(np.isfinite(pos)):
             raise SslvizError(f"array {self.name!r}: mic positions must be finite numbers")
+        if np.abs(pos).max() > MAX_COORDINATE_M:
+            m, axis = np.unravel_index(int(np.argmax(np.abs(pos))), pos.shape)
+            raise SslvizError(
+                f"array {self.name!r}: mic {m} {'xyz'[axis]} = {pos[m, axis]:g} m is outside "
+                f"the allowed range [-{MAX_COORDINATE_M:g}, {MAX_COORDINATE_M:g}] m"
+            )
         for i, j in itertools.combinations(range(n_mics), 2):
             if np.linalg.norm(pos[i] - pos[j]) < COINCIDENT_TOLERANCE_M:
                 raise SslvizError(

@@ -51,8 +51,13 @@ class GridLocalizer:
         # One contiguous (A,) row per pair, for eq. 7's sum over pairs.
         self._grid_by_pair = np.ascontiguousarray(self.grid_delays_samples.T)  # (P, A)
         exclusion = int(round(CONFIDENCE_EXCLUSION_DEG / azimuth_step_deg))
-        dist = np.abs(np.arange(n_az)[:, None] - np.arange(n_az)[None, :])
-        self._near = np.minimum(dist, n_az - dist) <= exclusion  # (A, A)
+        # (A, A) circulant: near[i, j] = row[(j - i) % A], row k within the exclusion of bin 0.
+        # Built from windows of a doubled row: A * A bytes, not three (A, A) int64 temporaries
+        # (a 0.1 deg grid would need 300 MB).
+        k = np.arange(n_az)
+        row = np.minimum(k, n_az - k) <= exclusion
+        windows = np.lib.stride_tricks.sliding_window_view(np.concatenate([row, row]), n_az)
+        self._near = np.ascontiguousarray(windows[n_az:0:-1])  # (A, A)
         # Squared-error floor of eq. 7: a set that matches the grid exactly gives a finite peak.
         self.epsilon = max(step, 0.25) ** 2
 
