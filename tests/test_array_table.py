@@ -16,7 +16,7 @@ def test_defaults_name_channels_and_channel_count(tmp_path):
     assert meta.truth is None
 
 
-def test_channels_and_n_channels_and_extra_keys(tmp_path):
+def test_channels_and_n_channels(tmp_path):
     text = """\
 [array]
 name = "odd"
@@ -24,10 +24,6 @@ description = "two mics on channels 3 and 1 of 6"
 mics = [[0, 0, 0], [0.1, 0, 0]]
 channels = [3, 1]
 n_channels = 6
-colour = "blue"
-
-[extra]
-anything = 1
 """
     g = read_toml(write_toml(tmp_path, "odd.toml", text)).array
     assert g.channels == (3, 1)

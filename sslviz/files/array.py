@@ -13,7 +13,10 @@ import numpy as np
 
 from sslviz.engine.geometry import ArrayGeometry
 from sslviz.errors import SslvizError
-from sslviz.files.toml import fail, is_number
+from sslviz.files.toml import fail, is_number, unknown_keys
+
+# Every key an [array] table may have (presets and sidecars use all of them).
+KEYS = ("name", "description", "mics", "channels", "n_channels")
 
 # What the keys of a written [array] table mean, as comments above it.
 NOTES = (
@@ -30,6 +33,9 @@ def parse_array(table: Any, path: Path) -> ArrayGeometry:
     """
     if not isinstance(table, dict):
         raise fail(path, f"[array] must be a table, got {type(table).__name__}")
+    problem = unknown_keys(table, KEYS, "[array] ")
+    if problem:
+        raise fail(path, problem)
     name = table.get("name", path.stem)
     if not isinstance(name, str) or not name:
         raise fail(path, f"[array] name must be a non-empty string, got {name!r}")

@@ -1,7 +1,8 @@
 """Recording sidecars and array files: what they say, read and written.
 
 A recording is ``NAME.wav`` plus an optional sidecar ``NAME.toml``; an array file is the same
-TOML without the recording-specific tables. The accepted form (more keys are fine)::
+TOML without the recording-specific tables. The accepted form (any other table, or another
+key in ``[array]``, ``[truth]`` or ``[engine]``, is an error naming the closest known one)::
 
     [array]
     name = "triangle-20cm"
@@ -16,8 +17,10 @@ TOML without the recording-specific tables. The accepted form (more keys are fin
     # ... or a moving one: (time_s, azimuth_deg) points, linear in between
     # track = [[0.0, -70.0], [6.5, 60.0]]
 
-    [engine]               # optional: overrides for EngineConfig.from_dict(table, base)
-    [recording]            # optional free-form metadata (device, sample rate, ...) kept as a dict
+    [engine]               # optional: overrides for EngineConfig.from_dict(table, base);
+    # mode = "paper"       # ... a mode key starts from that mode's config, then the others
+    [recording]            # optional free-form metadata (device, sample rate, ...) kept as a dict;
+                           # sslviz never reads it, so its keys are not checked
 
 Every malformed or inconsistent file raises :class:`SslvizError` with a one-line message that
 starts with the file's path and names the problem.
@@ -35,7 +38,7 @@ from sslviz.errors import SslvizError
 from sslviz.files.array import NOTES as ARRAY_NOTES
 from sslviz.files.array import array_table, parse_array
 from sslviz.files.engine_table import engine_from_table, engine_toml
-from sslviz.files.toml import fail, read_file, table_text, write_file
+from sslviz.files.toml import fail, read_file, table_text, unknown_keys, write_file
 from sslviz.files.truth import KEY_NOTES as TRUTH_NOTES
 from sslviz.files.truth import Truth
 
@@ -77,6 +80,9 @@ def read_toml(path: str | Path) -> RecordingMeta:
     """
     path = Path(path)
     data = read_file(path)
+    problem = unknown_keys(data, _KNOWN_TABLES, "", template="[{}]")
+    if problem:
+        raise fail(path, problem)
     if not any(key in data for key in _KNOWN_TABLES):
         raise fail(path, "missing [array] table (and no [truth], [engine] or [recording] either)")
 

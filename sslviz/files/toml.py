@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 import tomli_w
 
+from sslviz.engine.rules import did_you_mean
 from sslviz.errors import SslvizError
 
 
@@ -24,6 +25,24 @@ def fail(path: Path | str, message: str) -> SslvizError:
 def is_number(value: Any) -> bool:
     """True for a TOML integer or float (booleans are not numbers)."""
     return isinstance(value, int | float) and not isinstance(value, bool)
+
+
+def unknown_keys(
+    table: Mapping[str, Any], known: Iterable[str], where: str, template: str = "{}"
+) -> str | None:
+    """``"WHERE: unknown key(s) k (did you mean x?); known: ..."`` for the keys of ``table``
+    that are not in ``known`` (``template`` writes a key), or None when there are none."""
+    known = list(known)
+    unknown = [key for key in table if key not in known]
+    if not unknown:
+        return None
+    listed = ", ".join(
+        f"{template.format(key)}{did_you_mean(key, known, template)}" for key in unknown
+    )
+    allowed = ", ".join(template.format(key) for key in known)
+    noun = "key" if template == "{}" else "table"
+    plural = "s" if len(unknown) > 1 else ""
+    return f"{where}unknown {noun}{plural} {listed}; known: {allowed}"
 
 
 def read_file(path: Path) -> dict[str, Any]:

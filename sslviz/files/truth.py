@@ -11,7 +11,9 @@ import numpy as np
 
 from sslviz.engine.localization import wrap_deg
 from sslviz.errors import SslvizError
-from sslviz.files.toml import is_number
+from sslviz.files.toml import is_number, unknown_keys
+
+KEYS = ("azimuth_deg", "track", "speech_s")
 
 # What the keys of a written [truth] table mean, as comments above it.
 KEY_NOTES = {
@@ -43,12 +45,12 @@ class Truth:
                     isinstance(span, str | bytes)
                     or not isinstance(span, Sequence)
                     or len(span) != 2
-                    or not all(is_number(v) for v in span)
+                    or not all(is_number(v) and math.isfinite(v) for v in span)
                     or not float(span[0]) < float(span[1])
                 ):
                     raise SslvizError(
-                        f"[truth] speech_s span {k} must be [start_s, end_s] with start < end, "
-                        f"got {span!r}"
+                        f"[truth] speech_s span {k} must be finite [start_s, end_s] with "
+                        f"start < end, got {span!r}"
                     )
                 spans.append((float(span[0]), float(span[1])))
             object.__setattr__(self, "speech_s", tuple(spans))
@@ -107,6 +109,9 @@ class Truth:
         """Build from a ``[truth]`` TOML table; raises SslvizError (without a file prefix)."""
         if not isinstance(table, dict):
             raise SslvizError(f"[truth] must be a table, got {type(table).__name__}")
+        problem = unknown_keys(table, KEYS, "[truth] ")
+        if problem:
+            raise SslvizError(problem)
         has_az, has_track = "azimuth_deg" in table, "track" in table
         if has_az and has_track:
             raise SslvizError("[truth] has both azimuth_deg and track; give only one")
