@@ -201,9 +201,17 @@ def test_budget_refuses_mics_100_m_apart() -> None:
     one_line_error(lambda: Engine(far, EngineConfig.best()), "mic spacing", "256 MB")
 
 
-def test_mic_coordinates_have_a_range() -> None:
-    positions = np.array([[0.0, 0.0, 0.0], [1e300, 0.0, 0.0], [0.0, 0.1, 0.0]])
-    one_line_error(lambda: ArrayGeometry(positions), "mic 1 x = 1e+300 m", "[-1000, 1000] m")
+@pytest.mark.parametrize(("value", "shown"), [(1e300, "1e+300"), (-1001.0, "-1001"), (NAN, "nan")])
+def test_mic_coordinates_have_a_range(value: float, shown: str) -> None:
+    positions = np.array([[0.0, 0.0, 0.0], [0.1, 0.0, 0.0], [0.0, 0.1, 0.0]])
+    positions[2, 1] = value
+    one_line_error(lambda: ArrayGeometry(positions), f"mic 2 y = {shown} m", "[-1000, 1000] m")
+
+
+def test_a_mic_at_1e300_in_a_sidecar_is_one_line(tmp_path: Path) -> None:
+    path = tmp_path / "far.toml"
+    path.write_text("[array]\nmics = [[0, 0, 0], [1e300, 0, 0], [0, 0.1, 0]]\n")
+    one_line_error(lambda: read_toml(path), str(path), "mic 1 x = 1e+300 m")
 
 
 @pytest.mark.parametrize("preset", list_presets())

@@ -50,13 +50,12 @@ class ArrayGeometry:
         n_mics = pos.shape[0]
         if n_mics < 2:
             raise SslvizError(f"array {self.name!r}: needs at least 2 mics, got {n_mics}")
-        if not np.all(np.isfinite(pos)):
-            raise SslvizError(f"array {self.name!r}: mic positions must be finite numbers")
-        if np.abs(pos).max() > MAX_COORDINATE_M:
-            m, axis = np.unravel_index(int(np.argmax(np.abs(pos))), pos.shape)
+        outside = ~(np.abs(pos) <= MAX_COORDINATE_M)  # nan and inf included
+        if outside.any():
+            m, axis = np.argwhere(outside)[0]
             raise SslvizError(
-                f"array {self.name!r}: mic {m} {'xyz'[axis]} = {pos[m, axis]:g} m is outside "
-                f"the allowed range [-{MAX_COORDINATE_M:g}, {MAX_COORDINATE_M:g}] m"
+                f"array {self.name!r}: mic {m} {'xyz'[axis]} = {pos[m, axis]:g} m must be a "
+                f"finite number in [-{MAX_COORDINATE_M:g}, {MAX_COORDINATE_M:g}] m"
             )
         for i, j in itertools.combinations(range(n_mics), 2):
             if np.linalg.norm(pos[i] - pos[j]) < COINCIDENT_TOLERANCE_M:
