@@ -51,6 +51,7 @@ BAD_VALUES: list[tuple[str, Any, tuple[str, ...]]] = [
     ("n_subwindows", 2.5, ("2.5", "whole number", "1..16")),
     ("tracker_predict_every", 2.0, ("2.0", "whole number", "frames")),
     ("hop_samples", True, ("true", "whole number")),
+    ("n_subwindows", 10**400, ("whole number", "1..16")),
     ("hop_samples", 600, ("600", "1..512", "frame_samples = 512")),
     ("sample_rate_hz", 1000, ("1000", "8000..384000 Hz")),
     ("speed_of_sound_m_s", NAN, ("nan", "finite", "> 0 m/s")),

@@ -127,7 +127,7 @@ def check_field(name: str, value: Any, rule: Rule, values: Mapping[str, Any]) ->
     if rule.kind == "band":
         return _check_band(head, value, rule, values, or_none)
     if rule.kind == "int":
-        ok = is_int(value) and _in_range(float(value), rule, values)
+        ok = is_int(value) and _in_range(int(value), rule, values)  # exact, however large
         what = "a whole number"
     else:
         ok = is_finite(value) and _in_range(float(value), rule, values)
