@@ -39,6 +39,7 @@ import numpy as np
 
 from sslviz.app.latency import ArrivalLog
 from sslviz.app.live_setup import LiveSetup, resolve_live
+from sslviz.app.outputs import quiet_on_closed_pipe
 from sslviz.app.progress import Status, StatusLine
 from sslviz.app.setup import LiveRequest
 from sslviz.app.stop import StopSignal
@@ -161,6 +162,9 @@ class LiveSession:
             from sslviz.sinks.rerun.session import open_session, serve_hint
 
             name = self.wav_path.stem if self.wav_path else f"live-{self.started:%Y%m%d-%H%M%S}"
+            # --save is written in place, readable while the session runs (a viewer may follow
+            # it); replay writes a temporary file and renames it (SavedRrd). The CSV is renamed
+            # onto its path when the pipeline closes, whatever ended the session.
             self.rec, self.rerun_sink = open_session(
                 out.rerun,
                 g,
@@ -481,6 +485,6 @@ def run_live(request: LiveRequest) -> int:
     stop = StopSignal()
     stop.install()
     try:
-        return LiveSession(resolve_live(request), stop).run()
+        return quiet_on_closed_pipe(lambda: LiveSession(resolve_live(request), stop).run())
     finally:
         stop.restore()

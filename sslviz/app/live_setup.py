@@ -5,6 +5,7 @@ from __future__ import annotations
 import sys
 from dataclasses import dataclass
 
+from sslviz.app.outputs import check_live_outputs
 from sslviz.app.setup import LiveRequest, resolve_config
 from sslviz.engine.config import EngineConfig
 from sslviz.engine.geometry import ArrayGeometry
@@ -39,6 +40,7 @@ def resolve_live(request: LiveRequest) -> LiveSetup:
     # The user's own flags and files first: a typo is reported before any device search.
     flagged = load_array(request.engine.array) if request.engine.array else None
     config = resolve_config(request.engine, None)
+    check_live_outputs(request)  # before any device is searched or file opened
     devices = dev.list_input_devices()
     if not devices:
         raise SslvizError("no audio input device found (is the array plugged in?)")

@@ -6,10 +6,12 @@ import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from sslviz.analysis.evaluation import score
+from sslviz.app.outputs import check_replay_outputs, quiet_on_closed_pipe
 from sslviz.app.progress import Progress
 from sslviz.app.setup import Outputs, ReplayRequest, resolve_array, resolve_config
 from sslviz.engine.config import EngineConfig
@@ -18,6 +20,7 @@ from sslviz.errors import SslvizError
 from sslviz.files.sidecar import load_sidecar
 from sslviz.files.truth import Truth
 from sslviz.pipeline import Pipeline, Sink
+from sslviz.sinks.rerun.options import RerunOptions
 from sslviz.sinks.summary import SummarySink
 from sslviz.sources.wav import WavInfo, check_content, open_wav, read_blocks, read_int16
 
@@ -76,45 +79,74 @@ def resolve_replay(request: ReplayRequest) -> ReplaySetup:
 
 def run_replay(request: ReplayRequest) -> int:
     """``sslviz replay``: returns the exit status (errors raise :class:`SslvizError`)."""
+    return quiet_on_closed_pipe(lambda: _replay(request))
+
+
+def _replay(request: ReplayRequest) -> int:
+    check_replay_outputs(request)  # before anything is opened for writing
     setup = resolve_replay(request)
     info, geometry, config = setup.source, setup.geometry, setup.config
     truth_fn = setup.truth.azimuth_at if setup.truth is not None else None
 
     summary = SummarySink()
     sinks: list[Sink] = [summary]
-    if setup.outputs.csv:
-        from sslviz.sinks.csv import CsvSink
-
-        sinks.append(CsvSink(setup.outputs.csv, geometry.pair_labels, truth_fn))
-    if setup.outputs.to_rerun:
-        pipelines = _rerun_pipelines(setup, truth_fn, sinks)
-    else:
-        pipelines = [Pipeline(geometry, config, info.sample_rate_hz, sinks)]
-
-    if not setup.quiet:
-        print(
-            f"sslviz: {info.path.name}: {info.duration_s:.1f} s, {info.n_channels} ch at "
-            f"{info.sample_rate_hz} Hz; array {geometry.describe()}; mode {config.mode}, "
-            f"stages {config.stages}",
-            file=sys.stderr,
-        )
-    progress = Progress(info.n_samples, enabled=not setup.quiet and info.duration_s > 20)
-    block = max(1, int(info.sample_rate_hz * REPLAY_BLOCK_S))
-    t0 = time.perf_counter()
+    # The CSV and the .rrd are temporary files until the end: discarded on any failure.
+    discard: list[Callable[[], None]] = []
+    saved = rec = None
+    pipelines: list[Pipeline] = []
     try:
-        for raw in read_blocks(info, block):
+        if setup.outputs.csv:
+            from sslviz.sinks.csv import CsvSink
+
+            csv_sink = CsvSink(setup.outputs.csv, geometry.pair_labels, truth_fn)
+            discard.append(csv_sink.abort)
+            sinks.append(csv_sink)
+        if setup.outputs.to_rerun:
+            from sslviz.sinks.rerun.session import SavedRrd
+
+            saved = SavedRrd(setup.outputs.rerun)
+            discard.append(saved.discard)
+            rec, pipelines = _rerun_pipelines(setup, truth_fn, sinks, saved.options)
+        else:
+            pipelines = [Pipeline(geometry, config, info.sample_rate_hz, sinks)]
+
+        if not setup.quiet:
+            print(
+                f"sslviz: {info.path.name}: {info.duration_s:.1f} s, {info.n_channels} ch at "
+                f"{info.sample_rate_hz} Hz; array {geometry.describe()}; mode {config.mode}, "
+                f"stages {config.stages}",
+                file=sys.stderr,
+            )
+        progress = Progress(info.n_samples, enabled=not setup.quiet and info.duration_s > 20)
+        block = max(1, int(info.sample_rate_hz * REPLAY_BLOCK_S))
+        t0 = time.perf_counter()
+        try:
+            for raw in read_blocks(info, block):
+                for pipeline in pipelines:
+                    pipeline.feed(raw)
+                progress.update(raw.shape[0])
             for pipeline in pipelines:
-                pipeline.feed(raw)
-            progress.update(raw.shape[0])
-        for pipeline in pipelines:
-            pipeline.finish()
-    finally:
-        progress.close()
-        for pipeline in pipelines:
-            pipeline.close()
-    elapsed = time.perf_counter() - t0
+                pipeline.finish()
+        except BaseException:
+            _discard(discard)  # before the sinks close: closing would rename the CSV
+            raise
+        finally:
+            progress.close()
+            for pipeline in pipelines:
+                pipeline.close()  # the CSV renamed onto its path
+        elapsed = time.perf_counter() - t0
+        if saved is not None and rec is not None:
+            saved.commit(rec)
+    except BaseException:
+        _discard(discard)
+        raise
     print("\n".join(_summary_lines(setup, summary, elapsed)))
     return 0
+
+
+def _discard(discard: list[Callable[[], None]]) -> None:
+    for fn in discard:
+        fn()
 
 
 def _summary_lines(setup: ReplaySetup, summary: SummarySink, elapsed_s: float) -> list[str]:
@@ -142,16 +174,17 @@ def _summary_lines(setup: ReplaySetup, summary: SummarySink, elapsed_s: float) -
 
 
 def _rerun_pipelines(
-    setup: ReplaySetup, truth_fn: TruthFn | None, sinks: list[Sink]
-) -> list[Pipeline]:
-    """The main pipeline logging to Rerun (and ``sinks``), plus one per stage variant."""
+    setup: ReplaySetup, truth_fn: TruthFn | None, sinks: list[Sink], options: RerunOptions
+) -> tuple[Any, list[Pipeline]]:
+    """The recording stream, the main pipeline logging to it (and to ``sinks``), plus one per
+    stage variant. ``options``: Rerun's flags (``save`` a temporary file)."""
     from sslviz.sinks.rerun.session import open_session
     from sslviz.sinks.rerun.sink import RerunSink
 
     info, geometry, config = setup.source, setup.geometry, setup.config
     variants = list(STAGE_VARIANTS) if setup.compare_stages else []
     rec, main_sink = open_session(
-        setup.outputs.rerun,
+        options,
         geometry,
         config,
         recording_name=info.path.stem,
@@ -174,4 +207,4 @@ def _rerun_pipelines(
         )
         sink.log_static()
         pipelines.append(Pipeline(geometry, variant, info.sample_rate_hz, [sink]))
-    return pipelines
+    return rec, pipelines

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import uuid
 from collections.abc import Sequence
 
@@ -10,7 +11,8 @@ import rerun.blueprint as rrb
 
 from sslviz.engine.config import EngineConfig
 from sslviz.engine.geometry import ArrayGeometry
-from sslviz.errors import SslvizError
+from sslviz.errors import SslvizError, one_line
+from sslviz.sinks.atomic import ReplacedFile
 from sslviz.sinks.rerun.blueprint import default_blueprint
 from sslviz.sinks.rerun.options import RerunOptions, has_display
 from sslviz.sinks.rerun.sink import RerunSink, TruthFn
@@ -75,7 +77,11 @@ def open_recording(
         sinks.append(server)
     if sinks:
         rec = make_recording(application_id, recording_name=recording_name)
-        rec.set_sinks(*sinks, default_blueprint=blueprint)
+        try:
+            rec.set_sinks(*sinks, default_blueprint=blueprint)
+        except RuntimeError as exc:  # the file cannot be created or written, a bad --url
+            where = f" (--save {options.save})" if options.save else ""
+            raise SslvizError(f"Rerun could not start{where}: {one_line(exc)}") from None
         if server is not None and not options.headless:
             rr.serve_web_viewer(open_browser=True, connect_to=server.uri)
         return rec
@@ -86,6 +92,42 @@ def open_recording(
     rec = make_recording(application_id, recording_name=recording_name)
     rec.spawn(default_blueprint=blueprint)
     return rec
+
+
+class SavedRrd:
+    """A replay's ``--save``: Rerun's FileSink writes a temporary file beside the target, and
+    :meth:`commit` renames it onto the target once the recording is flushed and closed, so a
+    failed or interrupted replay never leaves half a file where an old one stood.
+
+    Live sessions do not use it: their .rrd must be readable while the session runs (a viewer
+    follows it), so live writes the target in place (see :func:`open_session`).
+    ``options``: the options to open the session with (``save`` is the temporary file).
+    """
+
+    def __init__(self, options: RerunOptions) -> None:
+        self.options = options
+        self._file: ReplacedFile | None = None
+        if options.save is not None:
+            self._file = ReplacedFile(options.save)
+            self._file.release()  # Rerun opens it by name
+            self.options = dataclasses.replace(options, save=self._file.write_path)
+
+    def commit(self, rec: rr.RecordingStream) -> None:
+        """Flush and close every sink of ``rec`` (its RRD footer written), then rename."""
+        if self._file is None:
+            return
+        try:
+            rec.flush()
+            rec.disconnect()  # also ends --serve/--connect streams; replay exits next anyway
+        except RuntimeError as exc:
+            self._file.discard()
+            raise SslvizError(f"{self._file.path}: cannot write ({one_line(exc)})") from None
+        self._file.commit()
+
+    def discard(self) -> None:
+        """Remove the temporary file (Rerun may still hold it open: the rest goes nowhere)."""
+        if self._file is not None:
+            self._file.discard()
 
 
 def open_session(
@@ -106,6 +148,9 @@ def open_session(
     Shared by replay and live so both honour ``--save --connect --url --serve --headless
     --stdout`` the same way. ``live``: the blueprint gets the Live tab and ``save`` writes
     no RRD footer (its per-chunk metadata would grow in memory for the whole session).
+    ``save`` is written where it says: replay passes the options of a :class:`SavedRrd`
+    (a temporary file, renamed at the end); live writes the target in place, readable while
+    the session runs.
     ``stage_variants``: prefixes of the variant sinks the caller adds (the comparison tab).
     """
     blueprint = default_blueprint(

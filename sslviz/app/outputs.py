@@ -1,0 +1,180 @@
+"""Output paths (``--csv``, ``--save``), checked before anything is opened for writing.
+
+An output must not be an input (the recording, its sidecar, ``--config``, ``--array``) nor
+the other output; paths are compared with :func:`os.path.samefile` when both exist (through
+symlinks, symlinked folders and hard links), else by resolved path. It must not be a folder,
+and its folder must exist and take new files: the sinks write a temporary file there and
+rename it onto the target (:mod:`sslviz.sinks.atomic`). Each problem is one
+:class:`SslvizError` line naming the flag.
+
+A reader that closes the pipe (``--csv /dev/stdout | head -1``) ends the command quietly:
+:func:`quiet_on_closed_pipe`.
+"""
+
+from __future__ import annotations
+
+import os
+import secrets
+import signal
+import stat
+import sys
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+from sslviz.app.setup import EngineRequest, LiveRequest, Outputs, ReplayRequest
+from sslviz.errors import SslvizError
+from sslviz.files.presets import PRESETS_DIR
+from sslviz.files.sidecar import sidecar_path
+
+# As a Unix tool killed by SIGPIPE reports in a shell (128 + 13), but after cleaning up.
+NULL = Path(os.devnull)
+EXIT_CLOSED_PIPE = 128 + int(signal.SIGPIPE) if hasattr(signal, "SIGPIPE") else 141
+
+
+@dataclass(frozen=True)
+class Named:
+    """A file path and what it is: ``the input recording``, or an output's flag ``--csv``."""
+
+    path: Path
+    what: str
+
+
+def output_paths(outputs: Outputs) -> list[Named]:
+    """The files ``--csv`` and ``--save`` ask for."""
+    named = []
+    if outputs.csv is not None:
+        named.append(Named(Path(outputs.csv), "--csv"))
+    if outputs.rerun.save is not None:
+        named.append(Named(Path(outputs.rerun.save), "--save"))
+    return named
+
+
+def engine_inputs(engine: EngineRequest) -> list[Named]:
+    """``--config`` and the ``--array`` file (a path, or the preset file it names)."""
+    named = []
+    if engine.config_path is not None:
+        named.append(Named(Path(engine.config_path), "the --config file"))
+    if engine.array:
+        for path in (Path(engine.array), PRESETS_DIR / f"{engine.array}.toml"):
+            if path.exists():
+                named.append(Named(path, "the --array file"))
+    return named
+
+
+def check_replay_outputs(request: ReplayRequest) -> None:
+    """``sslviz replay``'s outputs against the recording, its sidecar and the engine files."""
+    inputs = [
+        Named(Path(request.recording), "the input recording"),
+        Named(sidecar_path(request.recording), "the recording's sidecar"),
+        *engine_inputs(request.engine),
+    ]
+    check_outputs(output_paths(request.outputs), inputs)
+
+
+def check_live_outputs(request: LiveRequest) -> None:
+    """``sslviz live``'s outputs against the engine files."""
+    check_outputs(output_paths(request.outputs), engine_inputs(request.engine))
+
+
+def check_outputs(outputs: Sequence[Named], inputs: Sequence[Named]) -> None:
+    """Raise :class:`SslvizError` unless each output can be written without touching an input,
+    another output, or anything but the file it names."""
+    for k, out in enumerate(outputs):
+        for other in inputs:
+            if same_file(out.path, other.path):
+                raise SslvizError(f"{out.what} {out.path} is {other.what}; choose another path")
+        for other in outputs[:k]:
+            if same_file(out.path, other.path) and not _is_char_device(out.path):
+                raise SslvizError(
+                    f"{out.what} {out.path} is also the {other.what} output; choose another path"
+                )
+        check_writable(out)
+
+
+def same_file(a: Path, b: Path) -> bool:
+    """The same file: :func:`os.path.samefile` when both exist, else the same resolved path."""
+    try:
+        return os.path.samefile(a, b)
+    except (OSError, ValueError):
+        return os.path.realpath(a) == os.path.realpath(b)
+
+
+def check_writable(out: Named) -> None:
+    """``out.path`` is a file (or a device, a FIFO) this process can write, or create."""
+    where = f"{out.what} {out.path}"
+    try:
+        st = os.stat(out.path)
+    except FileNotFoundError:
+        st = None
+    except NotADirectoryError:
+        raise SslvizError(f"{where}: {_not_a_folder(out.path)} is not a folder") from None
+    except (OSError, ValueError) as exc:
+        raise SslvizError(f"{where}: {getattr(exc, 'strerror', None) or exc}") from None
+    if st is not None and stat.S_ISDIR(st.st_mode):
+        example = out.path / ("out.rrd" if out.what == "--save" else "out.csv")
+        raise SslvizError(f"{where} is a folder; give a file path (e.g. {example})")
+    if st is not None and not os.access(out.path, os.W_OK):
+        raise SslvizError(f"{where}: the file is not writable")
+    if st is not None and not stat.S_ISREG(st.st_mode):
+        if out.what == "--save" and stat.S_ISCHR(st.st_mode) and not same_file(out.path, NULL):
+            # A terminal, /dev/full: Rerun fails late and noisily; --stdout is the stream flag.
+            raise SslvizError(f"{where} is a device; give a file path (or --stdout for a pipe)")
+        return  # /dev/null, a FIFO, a pipe; or for --csv a terminal: written in place
+    # Where the file will be: beside the target of a symlink, as the sinks write it.
+    real = Path(os.path.realpath(out.path))
+    folder = real.parent
+    shown = out.path.parent if real == Path(os.path.abspath(out.path)) else folder
+    if not folder.exists():
+        raise SslvizError(f"{where}: folder {shown} does not exist")
+    if not folder.is_dir():
+        raise SslvizError(f"{where}: {shown} is not a folder")
+    # The one sure test of "can create files here" (read-only mounts, /proc, permissions).
+    probe = folder / f".{real.name}.{secrets.token_hex(4)}.tmp"
+    try:
+        fd = os.open(probe, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+    except PermissionError as exc:
+        if st is not None:
+            return  # a writable file there: written in place (sslviz.sinks.atomic)
+        raise SslvizError(f"{where}: cannot create files in {shown} ({exc.strerror})") from None
+    except OSError as exc:
+        raise SslvizError(f"{where}: cannot create files in {shown} ({exc.strerror})") from None
+    os.close(fd)
+    os.unlink(probe)
+
+
+def _not_a_folder(path: Path) -> Path:
+    """The nearest ancestor of ``path`` that exists but is not a folder."""
+    for parent in path.parents:
+        if parent.exists() and not parent.is_dir():
+            return parent
+    return path.parent
+
+
+def _is_char_device(path: Path) -> bool:
+    try:
+        return stat.S_ISCHR(os.stat(path).st_mode)
+    except OSError:
+        return False
+
+
+def quiet_on_closed_pipe(run: Callable[[], int]) -> int:
+    """``run()``, or :data:`EXIT_CLOSED_PIPE` without a word when a reader closed our pipe.
+
+    The sinks have cleaned up by then (a temporary file removed). stdout is pointed at
+    /dev/null so the interpreter's final flush of what is still buffered does not fail again,
+    as the Python docs advise (signal module, "Note on SIGPIPE").
+    """
+    try:
+        code = run()
+        sys.stdout.flush()  # here, where a closed pipe is caught, not at the interpreter's exit
+        return code
+    except BrokenPipeError:
+        try:
+            fd = sys.stdout.fileno()
+        except (AttributeError, OSError, ValueError):
+            return EXIT_CLOSED_PIPE  # not a real descriptor (tests capture it): nothing to do
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, fd)
+        os.close(devnull)
+        return EXIT_CLOSED_PIPE
