@@ -433,3 +433,44 @@ def test_a_closed_stdout_after_the_csv_is_written_ends_quietly(rec: Path) -> Non
     assert err == ""
     assert (folder / "o.csv").read_text().count("\n") == 375  # the CSV is whole
     assert temp_files(folder) == []
+
+
+@pytest.mark.live
+def test_live_csv_to_a_closed_pipe_ends_quietly_and_keeps_the_recording(tmp_path: Path) -> None:
+    from test_live import (  # the virtual ALSA device and its helpers
+        DEVICE,
+        FifoFeeder,
+        VirtualMic,
+        child_env,
+        feed_for,
+        live_cmd,
+        the_wav,
+        unavailable_reason,
+        wait_for_audio,
+    )
+
+    if (reason := unavailable_reason()) is not None:
+        pytest.skip(f"live tests need PortAudio and ALSA's file plugin: {reason}")
+    mic = VirtualMic(tmp_path / "vmic")
+    rec_dir = tmp_path / "rec"
+    cmd = live_cmd(rec_dir, "--device", DEVICE, "--array", "triangle-20cm", "--rate", "16000",
+                   "--csv", "/dev/stdout")  # fmt: skip
+    try:
+        with FifoFeeder(mic.feed, feed_for("triangle-20cm", 16000, 30), 16000) as feeder:
+            proc = subprocess.Popen(
+                cmd, env=child_env(mic), stdout=subprocess.PIPE, stderr=subprocess.PIPE
+            )
+            assert proc.stdout is not None and proc.stderr is not None
+            first = proc.stdout.readline()
+            wait_for_audio(feeder, 1.0)
+            proc.stdout.close()  # as `| head -1` does
+            err = proc.stderr.read().decode()
+            status = proc.wait(timeout=60)
+    finally:
+        mic.cleanup()
+    assert first.startswith(b"time_s,frame,azimuth_deg")
+    assert status == 141, err
+    assert "Traceback" not in err and "error" not in err.lower()
+    wav = the_wav(rec_dir)
+    assert sf.info(str(wav)).frames >= 16000  # the session's recording is kept, and readable
+    assert wav.with_suffix(".toml").exists()
