@@ -414,3 +414,16 @@ def test_absurd_configs_fail_fast_under_a_memory_cap(tmp_path: Path) -> None:
     assert len(lines) == len(CAPPED), result.stderr
     assert all(line.startswith("sslviz: error: ") and "256 MB" in line for line in lines)
     assert "Traceback" not in result.stderr and "MemoryError" not in result.stderr
+
+
+def test_replay_refuses_an_oversized_config_before_writing(tmp_path: Path, capsys) -> None:  # noqa: ANN001
+    from sslviz.cli import main
+
+    cfg = tmp_path / "huge.toml"
+    cfg.write_text("[engine]\nlag_margin_samples = 1000\n")
+    out = tmp_path / "out.csv"
+    rec = Path(__file__).resolve().parents[1] / "recordings" / "tirot-1m-az030.wav"
+    assert main(["replay", str(rec), "--config", str(cfg), "--csv", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "engine config too large" in err and err.count("\n") == 1
+    assert not out.exists() and list(tmp_path.iterdir()) == [cfg]

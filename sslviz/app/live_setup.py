@@ -7,6 +7,7 @@ from dataclasses import dataclass
 
 from sslviz.app.outputs import check_live_outputs
 from sslviz.app.setup import LiveRequest, resolve_config
+from sslviz.engine.budget import check_budget
 from sslviz.engine.config import EngineConfig
 from sslviz.engine.geometry import ArrayGeometry
 from sslviz.errors import SslvizError
@@ -68,6 +69,7 @@ def resolve_live(request: LiveRequest) -> LiveSetup:
             f"(choose with --array; see sslviz presets)",
             file=sys.stderr,
         )
+    check_budget(geometry, config)  # before the stream is opened
     channels = geometry.n_input_channels
     dev.check_channels(device, channels, geometry.name, devices)
     rate = request.rate_hz if request.rate_hz is not None else device.default_rate_hz

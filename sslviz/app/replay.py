@@ -20,6 +20,7 @@ from sslviz.app.setup import (
     resolve_array,
     resolve_config,
 )
+from sslviz.engine.budget import check_budget
 from sslviz.engine.config import EngineConfig
 from sslviz.engine.geometry import ArrayGeometry
 from sslviz.files.sidecar import load_sidecar
@@ -60,6 +61,7 @@ def resolve_replay(request: ReplayRequest) -> ReplaySetup:
     geometry = resolve_array(request.engine, meta)
     config = resolve_config(request.engine, meta)
     check_recording(info, geometry, config)
+    check_budget(geometry, config)  # before any output is opened
     return ReplaySetup(
         source=info,
         geometry=geometry,
