@@ -9,15 +9,12 @@ PortAudio, unknown device, a channel count or rate the device cannot give) is a 
 
 from __future__ import annotations
 
-import contextlib
 import math
-import os
-import sys
-from collections.abc import Iterator
 from dataclasses import dataclass
 from types import ModuleType
 
 from sslviz.errors import SslvizError, one_line
+from sslviz.sources.quiet import quiet_stderr
 
 # Device-name fragments (lower case) -> the preset of that array. The first match wins, so
 # longer, more specific fragments come first.
@@ -37,32 +34,6 @@ INSTALL_HINT = "install it (Debian/Ubuntu: apt-get install libportaudio2)"
 
 # --------------------------------------------------------------------------------------------
 # PortAudio access
-
-
-@contextlib.contextmanager
-def quiet_stderr() -> Iterator[None]:
-    """Silence C-level stderr (ALSA/PortAudio chatter) while probing devices.
-
-    PortAudio prints assertion traces such as ``Expression '...' failed`` for every rejected
-    setting, and ALSA prints a line per unusable PCM on initialization; our own one-line error
-    says what matters. Only fd 2 is redirected, and only for the duration of the probe.
-    """
-    try:
-        sys.stderr.flush()
-        saved = os.dup(2)
-    except (OSError, ValueError):
-        yield
-        return
-    try:
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        try:
-            os.dup2(devnull, 2)
-        finally:
-            os.close(devnull)
-        yield
-    finally:
-        os.dup2(saved, 2)
-        os.close(saved)
 
 
 def import_sounddevice() -> ModuleType:
