@@ -70,7 +70,7 @@ def localize(
             f"{info.path}: has {info.n_channels} channel(s) but array {geometry.name!r} needs "
             f"{geometry.n_input_channels}"
         )
-    check_content(info, geometry.channels)
+    info = check_content(info, geometry.channels)
     cfg = _config(config, meta)
     block = max(1, int(info.sample_rate_hz * BLOCK_S))
     return _run(geometry, cfg, info.sample_rate_hz, read_blocks(info, block))

@@ -62,7 +62,7 @@ def resolve_replay(request: ReplayRequest) -> ReplaySetup:
             f"{path}: {info.duration_s * 1000:.1f} ms of audio is shorter than one frame "
             f"({config.frame_samples / config.sample_rate_hz * 1000:.0f} ms)"
         )
-    check_content(info, geometry.channels)
+    info = check_content(info, geometry.channels)
     return ReplaySetup(
         source=info,
         geometry=geometry,
@@ -93,7 +93,7 @@ def run_replay(request: ReplayRequest) -> int:
 
     if not setup.quiet:
         print(
-            f"sslviz: {info.path.name}: {info.duration_s:.1f} s, {info.n_channels} ch at "
+            f"sslviz: {info.file_name}: {info.duration_s:.1f} s, {info.n_channels} ch at "
             f"{info.sample_rate_hz} Hz; array {geometry.describe()}; mode {config.mode}, "
             f"stages {config.stages}",
             file=sys.stderr,
@@ -154,8 +154,8 @@ def _rerun_pipelines(
         setup.outputs.rerun,
         geometry,
         config,
-        recording_name=info.path.stem,
-        source_path=str(info.path),
+        recording_name=info.stem,
+        source_path=info.name,
         truth=truth_fn,
         stage_variants=variants,
         buffer_frames=REPLAY_BUFFER_FRAMES,

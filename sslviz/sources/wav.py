@@ -1,20 +1,41 @@
-"""WAV (and other libsndfile) recordings as a block source, validated at the edge."""
+"""WAV (and other libsndfile) recordings as a block source, validated at the edge.
+
+Every problem here is a one-line :class:`SslvizError` that says what is true of the file (no
+such file, a FIFO, permission denied, a format libsndfile does not know, cut short, undecodable
+from some second on), and names the file printably whatever the bytes of its name.
+"""
 
 from __future__ import annotations
 
-import struct
+import math
+import os
+import warnings
 from collections.abc import Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
+from types import TracebackType
+from typing import BinaryIO
 
 import numpy as np
 import soundfile as sf
 
 from sslviz.errors import SslvizError, one_line
+from sslviz.sources.containers import DataRegion, data_region, ogg_cut_at
+from sslviz.sources.paths import printable_path, regular_file_size
+from sslviz.sources.quiet import quiet_stderr
 
 FLOAT_SUBTYPES = {"FLOAT", "DOUBLE"}
-# Streaming writers leave these in the data-chunk size until they finalize the header.
-UNKNOWN_DATA_SIZES = {0, 0xFFFFFFFF}
+# Samples libsndfile can read headerless (format RAW) from a data chunk whose size is unknown.
+RAW_SUBTYPES = {"PCM_U8", "PCM_S8", "PCM_16", "PCM_24", "PCM_32", "FLOAT", "DOUBLE", "ULAW",
+                "ALAW"}  # fmt: skip
+RAW_CONTAINERS = {"RIFF", "RIFX", "RF64", "W64", "AU"}  # samples stored plainly after the header
+# libsndfile formats whose truncation open_wav sees in the header (sslviz.sources.containers).
+LENGTH_IN_HEADER = {"WAV", "WAVEX", "RF64", "W64", "AIFF", "AU", "CAF", "NIST"}
+# Levels the engine is not made for: a peak above +60 dBFS (e.g. int16 values stored as floats)
+# or below -120 dBFS (where frame powers near its -200 dB silence floor). Such a file is scaled
+# by a power of two, which changes no mantissa, to a peak in [-6, 0) dBFS.
+HIGH_PEAK = 1e3
+LOW_PEAK = 1e-6
 
 
 @dataclass(frozen=True)
@@ -27,67 +48,202 @@ class WavInfo:
     n_samples: int
     subtype: str
     format: str  # libsndfile's container name: WAV, FLAC, W64, RF64, ...
+    # A WAV whose header declares an empty data chunk is read headerless from this byte on.
+    raw_offset: int | None = None
+    raw_endian: str = "LITTLE"
+    gain: float = 1.0  # every sample read is multiplied by this (see check_content)
 
     @property
     def duration_s(self) -> float:
         return self.n_samples / self.sample_rate_hz
 
+    # The path, its file name and stem, printable (see printable_path): Rerun and terminals
+    # take them whatever bytes the name holds.
+    @property
+    def name(self) -> str:
+        return printable_path(self.path)
 
-def _wav_data_chunk(path: Path) -> tuple[int, int] | None:
-    """(byte offset, declared byte size) of a RIFF/WAVE data chunk, or None if not plain RIFF
-    or its size is left unknown."""
-    with path.open("rb") as f:
-        header = f.read(12)
-        if len(header) < 12 or header[:4] != b"RIFF" or header[8:12] != b"WAVE":
-            return None
-        while True:
-            chunk = f.read(8)
-            if len(chunk) < 8:
-                return None
-            chunk_id, chunk_size = chunk[:4], struct.unpack("<I", chunk[4:])[0]
-            if chunk_id == b"data":
-                return None if chunk_size in UNKNOWN_DATA_SIZES else (f.tell(), chunk_size)
-            f.seek(chunk_size + (chunk_size & 1), 1)
+    @property
+    def file_name(self) -> str:
+        return printable_path(self.path.name)
+
+    @property
+    def stem(self) -> str:
+        return printable_path(self.path.stem)
 
 
-def _declared_wav_samples(path: Path, block_align: int) -> tuple[int, int] | None:
-    """(declared, present) sample counts of a RIFF/WAVE data chunk, or None if not plain RIFF."""
-    chunk = _wav_data_chunk(path)
-    if chunk is None:
-        return None
-    offset, size = chunk
-    return size // block_align, (path.stat().st_size - offset) // block_align
+def _libsndfile_reason(exc: Exception) -> str:
+    """What libsndfile's error means, without its ``Error opening 'path':`` prefix."""
+    code = getattr(exc, "code", None)
+    reasons = {
+        # libsndfile reports some unknown bytes (those its MPEG probe rejects) as code 7,
+        # "File does not exist or is not a regular file": the file exists and is regular here.
+        1: "not a readable audio file: libsndfile recognizes no audio format in it",
+        7: "not a readable audio file: libsndfile recognizes no audio format in it",
+        3: "not a readable audio file: libsndfile knows its format but finds the file "
+        "malformed (corrupt or cut short)",
+        4: "not a readable audio file: its encoding is one libsndfile does not support",
+    }
+    if code in reasons:
+        return reasons[code]
+    text = getattr(exc, "error_string", None) or str(exc)
+    return f"not a readable audio file ({one_line(Exception(text))})"
 
 
 def open_wav(path: str | Path) -> WavInfo:
     """Check that ``path`` is a readable, complete recording; raise a one-line SslvizError."""
     path = Path(path)
-    if not path.exists():
-        raise SslvizError(f"{path}: no such file")
-    if path.is_dir():
-        raise SslvizError(f"{path}: is a directory, not a recording")
+    name = printable_path(path)
+    file_size = regular_file_size(path, name)
     try:
-        info = sf.info(str(path))
+        with quiet_stderr():  # libsndfile's mpg123 probe prints a line on some non-MPEG bytes
+            info = sf.info(os.fsencode(path))
     except (sf.LibsndfileError, RuntimeError) as exc:
-        raise SslvizError(f"{path}: not a readable audio file ({one_line(exc)})") from None
-    if info.frames <= 0 or info.samplerate <= 0:
-        raise SslvizError(f"{path}: holds no audio samples")
-    if info.format == "WAV":
-        block_align = info.channels * _bytes_per_sample(info.subtype)
-        counts = _declared_wav_samples(path, block_align) if block_align else None
-        if counts is not None and counts[1] < counts[0]:
-            raise SslvizError(
-                f"{path}: truncated WAV: the header declares {counts[0]} samples per channel "
-                f"but the file holds {counts[1]}"
-            )
-    return WavInfo(
-        path, int(info.samplerate), int(info.channels), int(info.frames), info.subtype, info.format
+        raise SslvizError(f"{name}: {_libsndfile_reason(exc)}") from None
+    if info.samplerate <= 0:
+        raise SslvizError(f"{name}: its header declares a sample rate of {info.samplerate} Hz")
+    with open(path, "rb") as f:
+        region = data_region(f, file_size)
+        ogg_cut = ogg_cut_at(f, file_size) if info.format == "OGG" else None
+    block_align = info.channels * _bytes_per_sample(info.subtype)
+    fmt = info.format
+    rate, channels = int(info.samplerate), int(info.channels)
+    found = WavInfo(path, rate, channels, int(info.frames), info.subtype, fmt)
+    if region is not None and region.declared == 0 and region.present > 0:
+        return _unfinalized(found, region, block_align)
+    if info.frames <= 0:
+        raise SslvizError(f"{name}: holds no audio samples")
+    if region is not None and region.truncated and region.declared is not None:
+        if block_align:
+            declared = f"{region.declared // block_align} samples per channel"
+            present = f"{region.present // block_align}"
+        else:
+            declared, present = f"{region.declared} bytes of audio", f"{region.present}"
+        raise SslvizError(
+            f"{name}: truncated {fmt}: the header declares {declared} but the file holds {present}"
+        )
+    if ogg_cut is not None:
+        raise SslvizError(
+            f"{name}: truncated OGG: the stream stops at byte {ogg_cut} of {file_size} "
+            "without its end-of-stream page"
+        )
+    return found
+
+
+def _unfinalized(found: WavInfo, region: DataRegion, block_align: int) -> WavInfo:
+    """A file whose data chunk declares 0 bytes but has audio after it: read what is there."""
+    # A streaming writer (sox or arecord to a file, or a program that crashed) writes the
+    # header first with size 0 and fills it in on close. The samples are intact, so they are
+    # read rather than refused: a recording cut off that way is still worth localizing, and
+    # the warning says what happened.
+    what = (
+        f"{found.name}: the {region.container} header declares an empty data chunk but "
+        f"{region.present} bytes follow it (a streaming writer's header that was never "
+        "finalized)"
+    )
+    rate = found.sample_rate_hz
+    if (
+        region.container in RAW_CONTAINERS
+        and found.subtype in RAW_SUBTYPES
+        and region.present >= block_align > 0
+    ):
+        n_samples = region.present // block_align
+        warnings.warn(f"{what}; reading the {n_samples / rate:.2f} s there", stacklevel=3)
+        return replace(
+            found, n_samples=n_samples, raw_offset=region.offset, raw_endian=region.endian
+        )
+    if found.n_samples > 0:  # libsndfile reads it by itself
+        warnings.warn(f"{what}; reading the {found.n_samples / rate:.2f} s there", stacklevel=3)
+        return found
+    raise SslvizError(
+        f"{what}; sslviz reads past such a header only for plain samples in WAV, RF64, W64 or "
+        f"AU files, not {found.subtype} in {region.container}"
     )
 
 
 def _bytes_per_sample(subtype: str) -> int:
     return {"PCM_U8": 1, "PCM_S8": 1, "PCM_16": 2, "PCM_24": 3, "PCM_32": 4, "FLOAT": 4,
-            "DOUBLE": 8}.get(subtype, 0)  # fmt: skip
+            "DOUBLE": 8, "ULAW": 1, "ALAW": 1}.get(subtype, 0)  # fmt: skip
+
+
+class _FromOffset:
+    """A binary file seen from byte ``offset`` on, for libsndfile's virtual I/O."""
+
+    def __init__(self, f: BinaryIO, offset: int) -> None:
+        self._f, self._offset = f, offset
+        f.seek(offset)
+
+    def seek(self, pos: int, whence: int = os.SEEK_SET) -> int:
+        return self._f.seek(pos + self._offset if whence == os.SEEK_SET else pos, whence) - (
+            self._offset
+        )
+
+    def tell(self) -> int:
+        return self._f.tell() - self._offset
+
+    def read(self, n: int = -1) -> bytes:
+        return self._f.read(n)
+
+    def readinto(self, buffer: bytearray | memoryview) -> int:
+        return self._f.readinto(buffer)  # type: ignore[attr-defined]
+
+
+class _Reader:
+    """The file's samples through libsndfile: ``read(n, dtype)`` -> ``(m, n_channels)``, with
+    decoder errors as one-line SslvizErrors that say how far decoding got."""
+
+    def __init__(self, info: WavInfo) -> None:
+        self.info = info
+        self.done = 0  # frames decoded so far
+        self._raw: BinaryIO | None = None
+        try:
+            with quiet_stderr():
+                if info.raw_offset is None:
+                    self._file = sf.SoundFile(os.fsencode(info.path))
+                else:
+                    self._raw = open(info.path, "rb")  # noqa: SIM115 (closed in __exit__)
+                    self._file = sf.SoundFile(
+                        _FromOffset(self._raw, info.raw_offset), "r", format="RAW",
+                        samplerate=info.sample_rate_hz, channels=info.n_channels,
+                        subtype=info.subtype, endian=info.raw_endian,
+                    )  # fmt: skip
+        except (OSError, sf.LibsndfileError, RuntimeError) as exc:
+            if self._raw is not None:
+                self._raw.close()
+            raise SslvizError(f"{info.name}: {_libsndfile_reason(exc)}") from None
+
+    def __enter__(self) -> _Reader:
+        return self
+
+    def __exit__(
+        self, kind: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
+        self._file.close()
+        if self._raw is not None:
+            self._raw.close()
+
+    def read(self, frames: int, dtype: str) -> np.ndarray:
+        try:
+            block = self._file.read(frames, dtype=dtype, always_2d=True)
+        except (sf.LibsndfileError, RuntimeError) as exc:
+            text = getattr(exc, "error_string", None) or str(exc)
+            reason = one_line(Exception(text)).removeprefix("Error : ").rstrip(".")
+            rate = self.info.sample_rate_hz
+            raise SslvizError(
+                f"{self.info.name}: decoding failed after {self.done / rate:.3f} s of the "
+                f"{self.info.duration_s:.3f} s declared (sample {self.done}): {reason}"
+            ) from None
+        self.done += block.shape[0]
+        return block
+
+    def check_complete(self) -> None:
+        """Raise if fewer frames were decoded than the header declares."""
+        info = self.info
+        if self.done != info.n_samples:
+            raise SslvizError(
+                f"{info.name}: truncated {info.format}: the header declares {info.n_samples} "
+                f"samples per channel but only {self.done} could be decoded"
+            )
 
 
 # Integer subtypes read as integers and scaled here: the same float64 values libsndfile gives
@@ -100,38 +256,76 @@ _INT_READ: dict[str, tuple[str, float]] = {
 
 
 def read_blocks(info: WavInfo, block_samples: int) -> Iterator[np.ndarray]:
-    """Yield ``(n, n_channels)`` float64 blocks in [-1, 1) of every file channel, in order."""
-    with sf.SoundFile(str(info.path)) as f:
-        if info.subtype not in _INT_READ:
-            yield from f.blocks(blocksize=block_samples, dtype="float64", always_2d=True)
-            return
-        dtype, scale = _INT_READ[info.subtype]
+    """Yield ``(n, n_channels)`` float64 blocks in [-1, 1) of every file channel, in order.
+
+    A decoder error, or a stream that ends before the declared length, raises a one-line
+    :class:`SslvizError` from here (at the end of the stream for the latter), so a caller
+    that finalizes its outputs only after the last block never finalizes them for a bad file.
+    """
+    dtype, scale = _INT_READ.get(info.subtype, ("float64", 1.0))
+    scale *= info.gain  # both powers of two: exact
+    with _Reader(info) as reader:
         while True:
-            block = f.read(block_samples, dtype=dtype, always_2d=True)
+            block = reader.read(block_samples, dtype)
             if not block.shape[0]:
-                return
-            yield block * scale
+                break
+            if dtype != "float64":
+                yield block * scale
+            elif scale != 1.0:
+                block *= scale
+                yield block
+            else:
+                yield block
+        reader.check_complete()
 
 
-def check_content(info: WavInfo, channels: tuple[int, ...], block_samples: int = 1 << 16) -> None:
-    """Reject a recording whose mic channels are all zero, or hold NaN or inf (float files)."""
-    # Integer samples are always finite, so for them the scan stops at the first sound.
-    can_be_nonfinite = not info.subtype.startswith("PCM")
-    any_signal = False
+def check_content(
+    info: WavInfo, channels: tuple[int, ...], block_samples: int = 1 << 16
+) -> WavInfo:
+    """``info`` to read the recording from, after checking its mic channels' samples.
+
+    Refuses mic channels that are all zero or hold NaN or inf. A peak above :data:`HIGH_PEAK`
+    or below :data:`LOW_PEAK` gets one warning and a power-of-two ``gain``, so the engine sees
+    a peak in [0.5, 1); any other recording is returned as it is, its samples untouched.
+    """
+    # Integer samples are finite and within [-1, 1), so for them the scan can stop at the
+    # first sample at or above LOW_PEAK (for 8- and 16-bit files: the first sound). It goes on
+    # to the end where only decoding shows whether the file is whole (FLAC, CAF, ...): the
+    # error then comes before any output is opened.
+    bounded = info.subtype.startswith("PCM") and info.format in LENGTH_IN_HEADER
+    peak = 0.0
     start = 0
     for block in read_blocks(info, block_samples):
         block = block[:, channels]
         if not np.all(np.isfinite(block)):
             bad = start + int(np.argmax(~np.all(np.isfinite(block), axis=1)))
             raise SslvizError(
-                f"{info.path}: non-finite sample (NaN or inf) at {bad / info.sample_rate_hz:.3f} s"
+                f"{info.name}: non-finite sample (NaN or inf) at {bad / info.sample_rate_hz:.3f} s"
             )
-        any_signal = any_signal or bool(np.any(block))
-        if any_signal and not can_be_nonfinite:
-            return
+        if block.size:
+            peak = max(peak, float(np.max(np.abs(block))))
+        if bounded and peak >= LOW_PEAK:
+            return info
         start += block.shape[0]
-    if not any_signal:
-        raise SslvizError(f"{info.path}: the mic channels are all zero (silent recording)")
+    if peak == 0.0:
+        raise SslvizError(f"{info.name}: the mic channels are all zero (silent recording)")
+    if LOW_PEAK <= peak <= HIGH_PEAK:
+        return info
+    exponent = math.frexp(peak)[1]  # peak = m * 2**exponent, m in [0.5, 1)
+    gain = 2.0**-exponent
+    where = "above +60" if peak > HIGH_PEAK else "below -120"
+    warnings.warn(
+        f"{info.name}: the mic channels peak at {20 * math.log10(peak):+.0f} dBFS, far {where} "
+        f"dBFS; their samples are scaled by 2**{-exponent} to a peak of "
+        f"{20 * math.log10(peak * gain):+.1f} dBFS (levels in the output are the scaled ones)",
+        stacklevel=2,
+    )
+    return replace(info, gain=gain)
+
+
+def _fits(info: WavInfo, offset: int) -> bool:
+    """Whether the file holds ``info.n_samples`` int16 frames from byte ``offset`` on."""
+    return os.stat(info.path).st_size - offset >= info.n_samples * info.n_channels * 2
 
 
 def read_int16(info: WavInfo, channel: int | None = None) -> np.ndarray:
@@ -140,13 +334,24 @@ def read_int16(info: WavInfo, channel: int | None = None) -> np.ndarray:
     A 16-bit PCM WAV is mapped and the channel copied out, without decoding the others.
     """
     cols = slice(None) if channel is None else slice(channel, channel + 1)
-    if info.subtype == "PCM_16" and info.format == "WAV":
-        chunk = _wav_data_chunk(info.path)
-        if chunk is not None:
+    if info.gain != 1.0:  # the samples the engine sees, as 16-bit PCM
+        blocks = (np.rint(np.clip(b[:, cols], -1.0, 1.0) * 32767.0).astype(np.int16)
+                  for b in read_blocks(info, 1 << 16))  # fmt: skip
+        return np.ascontiguousarray(np.concatenate(list(blocks)))
+    if info.subtype == "PCM_16" and info.format == "WAV" and info.raw_endian == "LITTLE":
+        offset = info.raw_offset
+        if offset is None:
+            with open(info.path, "rb") as f:
+                region = data_region(f, os.stat(info.path).st_size)
+            if region is not None and region.container in ("RIFF", "RF64"):
+                offset = region.offset
+        if offset is not None and _fits(info, offset):
             shape = (info.n_samples, info.n_channels)
-            data = np.memmap(info.path, dtype="<i2", mode="r", offset=chunk[0], shape=shape)
+            data = np.memmap(info.path, dtype="<i2", mode="r", offset=offset, shape=shape)
             out = np.array(data[:, cols], dtype=np.int16)
             del data  # unmapped now, not at garbage collection
             return out
-    data, _ = sf.read(str(info.path), dtype="int16", always_2d=True)
-    return np.ascontiguousarray(data[:, cols])
+    with _Reader(info) as reader:
+        samples = reader.read(info.n_samples, "int16")
+        reader.check_complete()
+    return np.ascontiguousarray(samples[:, cols])
