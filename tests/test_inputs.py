@@ -146,13 +146,12 @@ def test_flac_with_garbage_inside_names_the_position(tmp_path, capsys, subtype) 
     assert sha256(path) == before
 
 
-def test_flac_refused_before_any_output_is_opened(tmp_path, capsys) -> None:
-    # A cut FLAC is decoded to its end while the content is checked, before the CSV is opened.
-    path = write(tmp_path / "rec.flac", signal(), format="FLAC", subtype="PCM_16")
+def test_cut_flac_is_refused_by_the_block_reader(tmp_path, capsys) -> None:
+    # STREAMINFO keeps the declared length: the header alone looks whole, decoding does not.
+    path = write(tmp_path / "rec.flac", signal(10.0), format="FLAC", subtype="PCM_16")
     os.truncate(path, path.stat().st_size * 3 // 4)
-    code, err = replay(path, capsys)
-    assert_refused(code, err, "rec.flac")
-    assert not (tmp_path / "out.csv").exists()
+    assert open_wav(path).n_samples == 10 * FS
+    assert_refused(*replay(path, capsys), "rec.flac: decoding failed after", "(sample ")
 
 
 def test_block_reader_counts_frames_to_the_declared_length(tmp_path) -> None:

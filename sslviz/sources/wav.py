@@ -29,8 +29,6 @@ FLOAT_SUBTYPES = {"FLOAT", "DOUBLE"}
 RAW_SUBTYPES = {"PCM_U8", "PCM_S8", "PCM_16", "PCM_24", "PCM_32", "FLOAT", "DOUBLE", "ULAW",
                 "ALAW"}  # fmt: skip
 RAW_CONTAINERS = {"RIFF", "RIFX", "RF64", "W64", "AU"}  # samples stored plainly after the header
-# libsndfile formats whose truncation open_wav sees in the header (sslviz.sources.containers).
-LENGTH_IN_HEADER = {"WAV", "WAVEX", "RF64", "W64", "AIFF", "AU", "CAF", "NIST"}
 # Levels the engine is not made for: a peak above +60 dBFS (e.g. int16 values stored as floats)
 # or below -120 dBFS (where frame powers near its -200 dB silence floor). Such a file is scaled
 # by a power of two, which changes no mantissa, to a peak in [-6, 0) dBFS.
@@ -288,11 +286,11 @@ def check_content(
     or below :data:`LOW_PEAK` gets one warning and a power-of-two ``gain``, so the engine sees
     a peak in [0.5, 1); any other recording is returned as it is, its samples untouched.
     """
-    # Integer samples are finite and within [-1, 1), so for them the scan can stop at the
-    # first sample at or above LOW_PEAK (for 8- and 16-bit files: the first sound). It goes on
-    # to the end where only decoding shows whether the file is whole (FLAC, CAF, ...): the
-    # error then comes before any output is opened.
-    bounded = info.subtype.startswith("PCM") and info.format in LENGTH_IN_HEADER
+    # Integer samples are finite and within [-1, 1), so for them the scan stops at the first
+    # sample at or above LOW_PEAK (for 8- and 16-bit files: the first sound). A cut FLAC is
+    # then caught by read_blocks at the end of the replay's own pass, not by a second decode
+    # here (which would add half the replay time of a FLAC).
+    bounded = info.subtype.startswith("PCM")
     peak = 0.0
     start = 0
     for block in read_blocks(info, block_samples):
@@ -302,8 +300,8 @@ def check_content(
             raise SslvizError(
                 f"{info.name}: non-finite sample (NaN or inf) at {bad / info.sample_rate_hz:.3f} s"
             )
-        if block.size:
-            peak = max(peak, float(np.max(np.abs(block))))
+        if block.size:  # max and -min: no |block| temporary
+            peak = max(peak, float(block.max()), -float(block.min()))
         if bounded and peak >= LOW_PEAK:
             return info
         start += block.shape[0]
