@@ -54,7 +54,17 @@ CONTAINERS = [
     ("FLAC", "PCM_16", "flac", FS),
     ("FLAC", "PCM_24", "flac", FS),
     ("CAF", "PCM_16", "caf", FS),
+    ("MAT4", "PCM_16", "mat", FS),
+    ("VOC", "PCM_16", "voc", FS),  # 2 channels at most: a 2-mic array (see write)
+    ("AVR", "PCM_16", "avr", FS),
+    ("WVE", "ALAW", "wve", 8000),  # mono only, as SVX
+    ("SVX", "PCM_16", "svx", FS),  # mono only: no array can run on it, but a cut is refused
 ]
+PAIR_SIDECAR = """[array]
+name = "pair-20cm"
+mics = [[0.1, 0.0, 0.0], [-0.1, 0.0, 0.0]]
+channels = [0, 1]
+"""
 
 
 def signal(seconds: float = 2.0, fs: int = FS) -> np.ndarray:
@@ -64,8 +74,11 @@ def signal(seconds: float = 2.0, fs: int = FS) -> np.ndarray:
 
 
 def write(path: Path, x: np.ndarray, fs: int = FS, **kwargs: str) -> Path:
-    sf.write(path, x, fs, **kwargs)
-    path.with_suffix(".toml").write_text(SIDECAR)
+    """``x`` to ``path`` with the triangle's sidecar; stereo- and mono-only formats get their
+    first 1 or 2 channels (and a 2-mic sidecar)."""
+    limit = {"VOC": 2, "AVR": 2, "WVE": 1, "SVX": 1}.get(kwargs.get("format", ""), x.shape[1])
+    sf.write(path, x[:, :limit], fs, **kwargs)
+    path.with_suffix(".toml").write_text(SIDECAR if limit >= 3 else PAIR_SIDECAR)
     return path
 
 
@@ -109,12 +122,15 @@ def rows(path: Path) -> list[dict[str, str]]:
 # --- truncation and corruption, in every container ------------------------------------------
 
 
-@pytest.mark.parametrize(("fmt", "subtype", "suffix", "fs"), CONTAINERS)
+@pytest.mark.parametrize(("fmt", "subtype", "suffix", "fs"), CONTAINERS[:-2])
 def test_every_container_reads_whole(tmp_path, capsys, fmt, subtype, suffix, fs) -> None:
     path = write(tmp_path / f"rec.{suffix}", signal(fs=fs), fs, format=fmt, subtype=subtype)
     code, err = replay(path, capsys)
     assert code == 0, err
-    assert err == ""
+    pair = "sslviz: warning: array 'pair-20cm': all mics are collinear"
+    assert err == "" or (fmt in ("VOC", "AVR") and err.startswith(pair) and err.count("\n") == 1), (
+        err
+    )
 
 
 @pytest.mark.parametrize("fraction", [0.5, 0.75, 0.99])

@@ -1,15 +1,19 @@
 """What a sound file's header declares about its sample data, read without libsndfile.
 
 libsndfile shortens a data chunk that runs past the end of the file to the bytes present, so a
-WAV, RF64, W64, AIFF, AU, CAF or NIST file cut in half reads as a valid file of half the length, and
-an Ogg stream cut anywhere reads up to its last whole page. These parsers read the sizes the
-header declares (and walk the Ogg pages), so that :func:`sslviz.sources.wav.open_wav` can tell
-a cut file from a short one. FLAC declares its length in STREAMINFO, which libsndfile keeps: a
-cut FLAC is caught by counting the decoded frames (:func:`sslviz.sources.wav.read_blocks`).
+WAV, RF64, W64, AIFF, SVX, AU, CAF, NIST or AVR file cut in half reads as a valid file of half
+the length, and an Ogg stream cut anywhere reads up to its last whole page. These parsers read
+the sizes the header declares (and walk the Ogg pages), so that
+:func:`sslviz.sources.wav.open_wav` can tell a cut file from a short one. FLAC declares its
+length in STREAMINFO, which libsndfile keeps: a cut FLAC is caught by counting the decoded
+frames (:func:`sslviz.sources.wav.read_blocks`). For MAT4, VOC and WVE, libsndfile's own log
+says so (:func:`log_says_truncated`). IRCAM, PAF, PVF and MPC2K headers declare no length, so
+a cut there cannot be told from a short file; MAT5 and XI are not parsed.
 """
 
 from __future__ import annotations
 
+import re
 import struct
 from dataclasses import dataclass
 from typing import BinaryIO
@@ -25,7 +29,7 @@ class DataRegion:
     """The sample data: from byte ``offset``, ``declared`` bytes long by the header (None: left
     unknown, the data runs to the end of the file), ``present`` bytes there up to the end."""
 
-    container: str  # RIFF, RIFX, RF64, W64, AIFF, AU, CAF, NIST
+    container: str  # RIFF, RIFX, RF64, W64, AIFF, SVX, AU, CAF, NIST, AVR
     offset: int
     declared: int | None
     present: int
@@ -45,14 +49,16 @@ def data_region(f: BinaryIO, file_size: int) -> DataRegion | None:
         parse = _riff
     elif head == W64_RIFF:
         parse = _w64
-    elif head[:4] == b"FORM" and head[8:12] in (b"AIFF", b"AIFC"):
-        parse = _aiff
+    elif head[:4] == b"FORM" and head[8:12] in (b"AIFF", b"AIFC", b"8SVX", b"16SV"):
+        parse = _iff
     elif head[:4] in (b".snd", b"dns."):
         parse = _au
     elif head[:8] == b"NIST_1A\n":
         parse = _nist
     elif head[:4] == b"caff":
         parse = _caf
+    elif head[:4] == b"2BIT":
+        parse = _avr
     if parse is None:
         return None
     found = parse(f, head, file_size)
@@ -114,13 +120,15 @@ def _w64(f: BinaryIO, head: bytes, file_size: int) -> tuple[str, int, int | None
         pos += (size + 7) & ~7
 
 
-def _aiff(f: BinaryIO, head: bytes, file_size: int) -> tuple[str, int, int | None] | None:
+def _iff(f: BinaryIO, head: bytes, file_size: int) -> tuple[str, int, int | None] | None:
     f.seek(12)
     while True:
         chunk = f.read(8)
         if len(chunk) < 8:
             return None
         chunk_id, size = chunk[:4], struct.unpack(">I", chunk[4:])[0]
+        if chunk_id == b"BODY":  # Amiga 8SVX / 16SV
+            return "SVX", f.tell(), size
         if chunk_id == b"SSND":
             fields = f.read(8)
             if len(fields) < 8:
@@ -164,6 +172,16 @@ def _caf(f: BinaryIO, head: bytes, file_size: int) -> tuple[str, int, int | None
         pos += 12 + size
 
 
+def _avr(f: BinaryIO, head: bytes, file_size: int) -> tuple[str, int, int | None] | None:
+    f.seek(12)
+    fields = f.read(18)  # mono/stereo, bits, signed, loop, midi, rate, frames
+    if len(fields) < 18:
+        return None
+    stereo, bits = struct.unpack(">hh", fields[:4])
+    frames = struct.unpack(">I", fields[14:18])[0]
+    return "AVR", 128, frames * (2 if stereo else 1) * max(bits // 8, 1)
+
+
 def ogg_cut_at(f: BinaryIO, file_size: int) -> int | None:
     """The byte at which an Ogg file stops while a logical stream is still open (no
     end-of-stream page: a cut or corrupt file), or None if every stream ends properly."""
@@ -185,3 +203,13 @@ def ogg_cut_at(f: BinaryIO, file_size: int) -> int | None:
             open_streams.discard(serial)
         pos = end
     return pos if open_streams or pos == 0 else None
+
+
+def log_says_truncated(log: str) -> str | None:
+    """The line of libsndfile's header log (``sf.info(...).extra_info``) that says the file is
+    cut, for the readers that check it themselves (MAT4, VOC, WVE), or None."""
+    for line in log.splitlines():
+        shorter = re.search(r"length (\d+) should be (\d+)", line)
+        if "truncated" in line.lower() or (shorter and int(shorter[2]) < int(shorter[1])):
+            return " ".join(line.strip(" *").split())
+    return None

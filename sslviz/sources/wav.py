@@ -20,7 +20,7 @@ import numpy as np
 import soundfile as sf
 
 from sslviz.errors import SslvizError, one_line
-from sslviz.sources.containers import DataRegion, data_region, ogg_cut_at
+from sslviz.sources.containers import DataRegion, data_region, log_says_truncated, ogg_cut_at
 from sslviz.sources.paths import printable_path, regular_file_size
 from sslviz.sources.quiet import quiet_stderr
 
@@ -120,6 +120,9 @@ def open_wav(path: str | Path) -> WavInfo:
         raise SslvizError(
             f"{name}: truncated {fmt}: the header declares {declared} but the file holds {present}"
         )
+    cut = log_says_truncated(info.extra_info) if region is None else None
+    if cut is not None:
+        raise SslvizError(f"{name}: truncated {fmt}: libsndfile: {cut}")
     if ogg_cut is not None:
         raise SslvizError(
             f"{name}: truncated OGG: the stream stops at byte {ogg_cut} of {file_size} "
