@@ -24,7 +24,6 @@ from sslviz.sources.containers import DataRegion, data_region, log_says_truncate
 from sslviz.sources.paths import printable_path, regular_file_size
 from sslviz.sources.quiet import quiet_stderr
 
-FLOAT_SUBTYPES = {"FLOAT", "DOUBLE"}
 # Samples libsndfile can read headerless (format RAW) from a data chunk whose size is unknown.
 RAW_SUBTYPES = {"PCM_U8", "PCM_S8", "PCM_16", "PCM_24", "PCM_32", "FLOAT", "DOUBLE", "ULAW",
                 "ALAW"}  # fmt: skip
