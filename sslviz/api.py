@@ -61,16 +61,16 @@ def localize(
 
     info = open_wav(source)
     if fs is not None and _rate(fs) != info.sample_rate_hz:
-        raise SslvizError(f"{info.path}: is at {info.sample_rate_hz} Hz, not fs={fs}")
+        raise SslvizError(f"{info.name}: is at {info.sample_rate_hz} Hz, not fs={fs}")
     meta = load_sidecar(info.path)
     if array is not None:
         geometry = _geometry(array)
     elif meta is not None and meta.array is not None:
         geometry = meta.array
     else:
-        raise SslvizError(f"{info.path}: no sidecar with an [array]; give array=")
+        raise SslvizError(f"{info.name}: no sidecar with an [array]; give array=")
     cfg = _config(config, meta)
-    check_recording(info, geometry, cfg)
+    info = check_recording(info, geometry, cfg)
     block = max(1, int(info.sample_rate_hz * REPLAY_BLOCK_S))
     return _run(geometry, cfg, info.sample_rate_hz, read_blocks(info, block))
 

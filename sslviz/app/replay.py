@@ -60,7 +60,7 @@ def resolve_replay(request: ReplayRequest) -> ReplaySetup:
     meta = load_sidecar(path)
     geometry = resolve_array(request.engine, meta)
     config = resolve_config(request.engine, meta)
-    check_recording(info, geometry, config)
+    info = check_recording(info, geometry, config)
     check_budget(geometry, config)  # before any output is opened
     return ReplaySetup(
         source=info,
@@ -79,8 +79,8 @@ def run_replay(request: ReplayRequest) -> int:
 
 
 def _replay(request: ReplayRequest) -> int:
+    setup = resolve_replay(request)  # reads only: the input's own errors come first
     check_replay_outputs(request)  # before anything is opened for writing
-    setup = resolve_replay(request)
     info, geometry, config = setup.source, setup.geometry, setup.config
     truth_fn = setup.truth.azimuth_at if setup.truth is not None else None
 
@@ -108,7 +108,7 @@ def _replay(request: ReplayRequest) -> int:
 
         if not setup.quiet:
             print(
-                f"sslviz: {info.path.name}: {info.duration_s:.1f} s, {info.n_channels} ch at "
+                f"sslviz: {info.file_name}: {info.duration_s:.1f} s, {info.n_channels} ch at "
                 f"{info.sample_rate_hz} Hz; array {geometry.describe()}; mode {config.mode}, "
                 f"stages {config.stages}",
                 file=sys.stderr,
@@ -183,8 +183,8 @@ def _rerun_pipelines(
         options,
         geometry,
         config,
-        recording_name=info.path.stem,
-        source_path=str(info.path),
+        recording_name=info.stem,
+        source_path=info.name,
         truth=truth_fn,
         stage_variants=variants,
         buffer_frames=REPLAY_BUFFER_FRAMES,

@@ -69,20 +69,22 @@ class LiveRequest:
     latency: str = "high"
 
 
-def check_recording(info: WavInfo, geometry: ArrayGeometry, config: EngineConfig) -> None:
-    """The recording has the array's channels, at least one frame, and sound on its mics."""
+def check_recording(info: WavInfo, geometry: ArrayGeometry, config: EngineConfig) -> WavInfo:
+    """The recording has the array's channels, at least one frame, and sound on its mics.
+
+    Returns the info to read it with (a level far outside [-1, 1] gets a gain there)."""
     if info.n_channels < geometry.n_input_channels:
         raise SslvizError(
-            f"{info.path}: has {info.n_channels} channel(s) but array {geometry.name!r} needs "
+            f"{info.name}: has {info.n_channels} channel(s) but array {geometry.name!r} needs "
             f"{geometry.n_input_channels} (mic channels {list(geometry.channels)})"
         )
     engine_samples = info.n_samples * config.sample_rate_hz / info.sample_rate_hz
     if engine_samples < config.frame_samples:
         raise SslvizError(
-            f"{info.path}: {info.duration_s * 1000:.1f} ms of audio is shorter than one frame "
+            f"{info.name}: {info.duration_s * 1000:.1f} ms of audio is shorter than one frame "
             f"({config.frame_samples / config.sample_rate_hz * 1000:.0f} ms)"
         )
-    check_content(info, geometry.channels)
+    return check_content(info, geometry.channels)
 
 
 def resolve_array(request: EngineRequest, meta: RecordingMeta | None) -> ArrayGeometry:
