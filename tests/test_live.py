@@ -12,6 +12,7 @@ recorder under SIGKILL) come last and are not marked ``live``.
 from __future__ import annotations
 
 import csv
+import dataclasses
 import os
 import re
 import signal
@@ -645,8 +646,21 @@ def test_recorder_wav_survives_sigkill(tmp_path: Path, dtype: str) -> None:
     np.testing.assert_array_equal(data, expect)
 
 
-def test_dropped_blocks_are_zero_filled_in_wav_and_engine_alike(tmp_path: Path) -> None:
-    """Blocks the ring dropped become zeros in the WAV and the pipeline: replay still agrees."""
+@pytest.mark.parametrize(
+    "config",
+    [
+        {"mode": "best"},
+        {"mode": "paper"},
+        {"mode": "paper", "stages": "bayes"},
+        {"mode": "best", "tracker_sigma_deg": 1.5, "band_hz": (200.0, 3000.0)},  # as --config
+    ],
+    ids=["best", "paper", "paper-bayes", "best-config"],
+)
+def test_dropped_blocks_are_zero_filled_in_wav_and_engine_alike(
+    tmp_path: Path, config: dict
+) -> None:
+    """Blocks the ring dropped become zeros in the WAV and the pipeline: replay still agrees,
+    with no flags, whatever config the session ran (the sidecar's [engine] holds it)."""
     from sslviz.app.live import LiveSession
     from sslviz.app.live_setup import LiveSetup
     from sslviz.app.setup import LiveRequest, Outputs
@@ -662,7 +676,12 @@ def test_dropped_blocks_are_zero_filled_in_wav_and_engine_alike(tmp_path: Path) 
         record_dir=tmp_path, outputs=Outputs(csv=tmp_path / "live.csv"), block_samples=block
     )
     choice = DeviceChoice(InputDevice(0, "fake", "ALSA", 3, rate), None, rate, 3, "int16")
-    setup = LiveSetup(choice, g, EngineConfig.for_mode("best"), request)
+    overrides = dict(config)
+    engine_config = EngineConfig.for_mode(overrides.pop("mode"))
+    if "stages" in overrides:
+        engine_config = engine_config.with_stages(overrides.pop("stages"))
+    engine_config = dataclasses.replace(engine_config, **overrides)
+    setup = LiveSetup(choice, g, engine_config, request)
     session = LiveSession(setup, StopSignal())
     session.wav_path = tmp_path / "s.wav"
     session.pipeline = Pipeline(g, session.setup.config, rate, session._open_sinks())

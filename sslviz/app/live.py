@@ -193,6 +193,7 @@ class LiveSession:
             self.wav_path.with_suffix(".toml"),
             self.setup.geometry,
             recording=self._sidecar_recording(final=False),
+            engine=self.setup.config,  # so that replay reproduces the session under any flags
         )
 
     # ---------------------------------------------------------------- run
@@ -433,6 +434,7 @@ class LiveSession:
                     self.wav_path.with_suffix(".toml"),
                     self.setup.geometry,
                     recording=self._sidecar_recording(final=True),
+                    engine=self.setup.config,
                 )
             short = 0 < self.samples_in <= MAX_AUDIO_ASSET_S * self.rate
             if self.rerun_sink is not None and self.wav_path is not None and short:
