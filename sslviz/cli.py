@@ -4,6 +4,7 @@ further; :mod:`sslviz.app` does the work."""
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import warnings
 from collections.abc import Sequence
@@ -116,6 +117,10 @@ def _dispatch(args: argparse.Namespace) -> int:
     if args.command == "live":
         from sslviz.app.live import run_live
 
+        # Live .rrd files are written without Rerun's footer on purpose (memory stays flat; the
+        # summary says so), so its WARN about it would read like a fault. Rerun reads RUST_LOG
+        # once, when first imported; "warn" is its own default for everything else.
+        os.environ.setdefault("RUST_LOG", "warn,re_log_encoding::rrd::file_sink=error")
         return run_live(live_request(args))
     if args.command == "devices":
         from sslviz.sources.device import print_devices

@@ -232,6 +232,8 @@ def test_sigint_stops_cleanly_and_finalizes_files(vmic: VirtualMic, tmp_path: Pa
     assert proc.returncode == 0, err
     assert "Traceback" not in err
     assert "live: interrupted (Ctrl+C)" in out
+    # The footer is left out on purpose: the summary says so, Rerun's own WARN is not shown.
+    assert "write_footer" not in err and "`rerun rrd optimize` adds one" in out
     for key in ("duration:", "frames:", "overflows:", "latency: p50", "wav:", "csv:", "rrd:"):
         assert key in out, out
     wav = the_wav(rec)

@@ -478,7 +478,10 @@ class LiveSession:
         if self.outputs.csv:
             lines.append(f"csv: {self.outputs.csv}")
         if self.outputs.rerun.save:
-            lines.append(f"rrd: {self.outputs.rerun.save}")
+            lines.append(
+                f"rrd: {self.outputs.rerun.save} (no Rerun footer, so memory stayed flat; "
+                "`rerun rrd optimize` adds one)"
+            )
         print("\n".join(lines), flush=True)
 
 
