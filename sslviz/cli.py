@@ -14,7 +14,7 @@ from typing import TextIO
 from sslviz import __version__
 from sslviz.app.setup import EngineRequest, LiveRequest, Outputs, ReplayRequest
 from sslviz.engine.config import MODES, STAGES
-from sslviz.errors import SslvizError
+from sslviz.errors import SslvizError, printable
 from sslviz.files.presets import DEFAULT_PRESET
 from sslviz.sinks.rerun.options import RerunOptions
 
@@ -100,7 +100,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             warnings.showwarning = _show_warning
             return _dispatch(args)
     except SslvizError as exc:
-        print(f"sslviz: error: {exc}", file=sys.stderr)
+        print(f"sslviz: error: {printable(str(exc))}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("sslviz: interrupted", file=sys.stderr)
@@ -145,7 +145,7 @@ def _show_warning(
     file: TextIO | None = None,
     line: str | None = None,
 ) -> None:
-    print(f"sslviz: warning: {message}", file=sys.stderr)
+    print(f"sslviz: warning: {printable(str(message))}", file=sys.stderr)
 
 
 def engine_request(args: argparse.Namespace) -> EngineRequest:

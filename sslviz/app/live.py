@@ -44,6 +44,7 @@ from sslviz.app.progress import Status, StatusLine
 from sslviz.app.setup import LiveRequest
 from sslviz.app.stop import StopSignal
 from sslviz.engine.result import FrameBatch
+from sslviz.errors import printable
 from sslviz.files.sidecar import write_sidecar
 from sslviz.pipeline import Pipeline, Sink
 from sslviz.sinks.summary import SummarySink
@@ -202,13 +203,13 @@ class LiveSession:
         from sslviz.sources.capture import DeviceCapture
 
         c, g = self.setup.choice, self.setup.geometry
-        print(
+        banner = (
             f"sslviz: live from {c.device.describe()} [{c.device.hostapi}]: {c.channels} ch "
             f"{c.dtype} at {self.rate} Hz, blocks of {self.block}; array {g.describe()}, mic "
             f"channels {list(g.channels)}; mode {self.setup.config.mode}, stages "
-            f"{self.setup.config.stages}",
-            file=sys.stderr,
+            f"{self.setup.config.stages}"
         )
+        print(printable(banner), file=sys.stderr)
         try:
             if self.request.record_dir is not None:
                 from sslviz.sources.recorder import session_path
@@ -482,7 +483,7 @@ class LiveSession:
                 f"rrd: {self.outputs.rerun.save} (no Rerun footer, so memory stayed flat; "
                 "`rerun rrd optimize` adds one)"
             )
-        print("\n".join(lines), flush=True)
+        print("\n".join(printable(line) for line in lines), flush=True)
 
 
 def run_live(request: LiveRequest) -> int:

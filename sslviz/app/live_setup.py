@@ -10,7 +10,7 @@ from sslviz.app.setup import LiveRequest, resolve_config
 from sslviz.engine.budget import check_budget
 from sslviz.engine.config import EngineConfig
 from sslviz.engine.geometry import ArrayGeometry
-from sslviz.errors import SslvizError
+from sslviz.errors import SslvizError, printable
 from sslviz.files.presets import DEFAULT_PRESET, load_array
 from sslviz.sources import device as dev
 
@@ -53,22 +53,22 @@ def resolve_live(request: LiveRequest) -> LiveSetup:
     )
     device = pick.device
     if pick.auto:
-        print(
+        notice = (
             f"sslviz: no --device: picked {device.describe()}, whose name matches preset "
-            f"{device.preset}",
-            file=sys.stderr,
+            f"{device.preset}"
         )
+        print(printable(notice), file=sys.stderr)
     if flagged is not None:
         geometry = flagged
     elif pick.preset is not None:
         geometry = load_array(pick.preset)
     else:
         geometry = load_array(DEFAULT_PRESET)
-        print(
+        notice = (
             f"sslviz: no --array and {device.name!r} matches no preset: using {DEFAULT_PRESET} "
-            f"(choose with --array; see sslviz presets)",
-            file=sys.stderr,
+            f"(choose with --array; see sslviz presets)"
         )
+        print(printable(notice), file=sys.stderr)
     check_budget(geometry, config)  # before the stream is opened
     channels = geometry.n_input_channels
     dev.check_channels(device, channels, geometry.name, devices)

@@ -23,6 +23,7 @@ from sslviz.app.setup import (
 from sslviz.engine.budget import check_budget
 from sslviz.engine.config import EngineConfig
 from sslviz.engine.geometry import ArrayGeometry
+from sslviz.errors import printable
 from sslviz.files.sidecar import load_sidecar
 from sslviz.files.truth import Truth
 from sslviz.pipeline import Pipeline, Sink
@@ -107,12 +108,12 @@ def _replay(request: ReplayRequest) -> int:
             pipelines = [Pipeline(geometry, config, info.sample_rate_hz, sinks)]
 
         if not setup.quiet:
-            print(
+            banner = (
                 f"sslviz: {info.file_name}: {info.duration_s:.1f} s, {info.n_channels} ch at "
                 f"{info.sample_rate_hz} Hz; array {geometry.describe()}; mode {config.mode}, "
-                f"stages {config.stages}",
-                file=sys.stderr,
+                f"stages {config.stages}"
             )
+            print(printable(banner), file=sys.stderr)
         progress = Progress(info.n_samples, enabled=not setup.quiet and info.duration_s > 20)
         block = max(1, int(info.sample_rate_hz * REPLAY_BLOCK_S))
         t0 = time.perf_counter()
@@ -136,7 +137,7 @@ def _replay(request: ReplayRequest) -> int:
     except BaseException:
         _discard(discard)
         raise
-    print("\n".join(_summary_lines(setup, summary, elapsed)))
+    print("\n".join(printable(line) for line in _summary_lines(setup, summary, elapsed)))
     return 0
 
 

@@ -13,7 +13,7 @@ import math
 from dataclasses import dataclass
 from types import ModuleType
 
-from sslviz.errors import SslvizError, one_line
+from sslviz.errors import SslvizError, one_line, printable
 from sslviz.sources.quiet import quiet_stderr
 
 # Device-name fragments (lower case) -> the preset of that array. The first match wins, so
@@ -120,7 +120,7 @@ def print_devices() -> int:
         preset = f"  [{d.preset}]" if d.preset else ""
         print(
             f"{mark:2}{d.index:>3}  {d.max_channels:>4}  {d.default_rate_hz:>7}  "
-            f"{d.hostapi[:6]:6}  {d.name}{preset}"
+            f"{printable(d.hostapi[:6]):6}  {printable(d.name)}{preset}"
         )
     print("* default input; [preset] the array sslviz live picks for it without --array")
     return 0

@@ -4,24 +4,14 @@ from __future__ import annotations
 
 import os
 import stat
-import unicodedata
 from pathlib import Path
 
-from sslviz.errors import SslvizError, one_line
+from sslviz.errors import SslvizError, one_line, printable
 
 
 def printable_path(path: str | os.PathLike[str]) -> str:
-    """``path`` for a message: bytes that are not UTF-8 as ``\\xNN``, control and other
-    unprintable characters as Python escapes, so no name can break or recolour a line."""
-    out = []
-    for ch in os.fsdecode(path):
-        if 0xDC80 <= ord(ch) <= 0xDCFF:  # a byte os.fsdecode could not decode
-            out.append(f"\\x{ord(ch) - 0xDC00:02x}")
-        elif ch.isprintable() or unicodedata.category(ch) == "Zs":
-            out.append(ch)
-        else:
-            out.append(repr(ch)[1:-1])
-    return "".join(out)
+    """``path`` for a message (see :func:`sslviz.errors.printable`)."""
+    return printable(path)
 
 
 def regular_file_size(path: Path, name: str) -> int:
