@@ -16,7 +16,7 @@ from sslviz.app.setup import EngineRequest, LiveRequest, Outputs, ReplayRequest
 from sslviz.engine.config import MODES, STAGES
 from sslviz.errors import SslvizError, printable
 from sslviz.files.presets import DEFAULT_PRESET
-from sslviz.sinks.rerun.options import RerunOptions
+from sslviz.sinks.rerun.options import RerunOptions, add_rerun_args
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -85,8 +85,6 @@ def _add_engine_args(parser: argparse.ArgumentParser) -> None:
 
 
 def _add_rerun_args(parser: argparse.ArgumentParser) -> None:
-    from sslviz.sinks.rerun.options import add_rerun_args
-
     group = parser.add_argument_group("Rerun (as Rerun's own tools)")
     add_rerun_args(group)
 
