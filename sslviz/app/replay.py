@@ -23,6 +23,7 @@ from sslviz.app.setup import (
 from sslviz.engine.budget import check_budget
 from sslviz.engine.config import EngineConfig
 from sslviz.engine.geometry import ArrayGeometry
+from sslviz.errors import SslvizError, one_line
 from sslviz.files.sidecar import load_sidecar
 from sslviz.files.truth import Truth
 from sslviz.pipeline import Pipeline, Sink
@@ -136,8 +137,39 @@ def _replay(request: ReplayRequest) -> int:
     except BaseException:
         _discard(discard)
         raise
-    print("\n".join(_summary_lines(setup, summary, elapsed)))
+    # Flushed: a script waiting on --serve below has the results already.
+    print("\n".join(_summary_lines(setup, summary, elapsed)), flush=True)
+    if rec is not None:
+        from sslviz.sinks.rerun.session import serves
+
+        if serves(setup.outputs.rerun):
+            _keep_serving(rec)
     return 0
+
+
+def _keep_serving(rec: Any) -> None:
+    """``--serve``: serve until Ctrl+C or SIGTERM, as Rerun's examples do
+    (``rr.script_teardown``), so that a viewer can still connect; then stop the server."""
+    from sslviz.app.stop import StopSignal
+
+    try:
+        rec.flush()  # every frame in the server's buffer before we say it is served
+    except RuntimeError as exc:
+        raise SslvizError(f"--serve: Rerun could not serve: {one_line(exc)}") from None
+    stop = StopSignal()
+    stop.install()  # before the line below: a script may signal as soon as it reads it
+    try:
+        print(
+            "sslviz: replay done; still serving Rerun until Ctrl+C (or SIGTERM)",
+            file=sys.stderr,
+            flush=True,
+        )
+        while stop.reason is None:
+            time.sleep(0.1)
+    finally:
+        stop.restore()
+    rec.disconnect()
+    print(f"sslviz: stopped serving: {stop.reason}", file=sys.stderr)
 
 
 def _discard(discard: list[Callable[[], None]]) -> None:
@@ -174,7 +206,7 @@ def _rerun_pipelines(
 ) -> tuple[Any, list[Pipeline]]:
     """The recording stream, the main pipeline logging to it (and to ``sinks``), plus one per
     stage variant. ``options``: Rerun's flags (``save`` a temporary file)."""
-    from sslviz.sinks.rerun.session import open_session
+    from sslviz.sinks.rerun.session import open_session, serve_hint, serves
     from sslviz.sinks.rerun.sink import RerunSink
 
     info, geometry, config = setup.source, setup.geometry, setup.config
@@ -189,6 +221,8 @@ def _rerun_pipelines(
         stage_variants=variants,
         buffer_frames=REPLAY_BUFFER_FRAMES,
     )
+    if serves(options):
+        print(serve_hint(options.headless), file=sys.stderr)
     main_sink.log_audio(read_int16(info, geometry.channels[0]), info.sample_rate_hz)
     pipelines = [Pipeline(geometry, config, info.sample_rate_hz, [*sinks, main_sink])]
     for prefix in variants:

@@ -17,6 +17,10 @@ from sslviz.sinks.rerun.blueprint import default_blueprint
 from sslviz.sinks.rerun.options import RerunOptions, has_display
 from sslviz.sinks.rerun.sink import RerunSink, TruthFn
 
+# Rerun's default ports, passed explicitly so that the address printed is the one served.
+GRPC_PORT = 9876
+WEB_PORT = 9090
+
 
 def make_recording(
     application_id: str = "sslviz",
@@ -66,14 +70,16 @@ def open_recording(
         rec = make_recording(application_id, recording_name=recording_name)
         rec.stdout(default_blueprint=blueprint)
         return rec
+    if serves(options):
+        _check_port_free(GRPC_PORT)  # before any sink opens a file
     sinks: list[rr.FileSink | rr.GrpcSink | rr.GrpcServerSink] = []
     if options.save:
         sinks.append(rr.FileSink(str(options.save), write_footer=write_footer))
     if options.connect or options.url is not None:
         sinks.append(rr.GrpcSink(options.url))
     server = None
-    if options.serve:
-        server = rr.GrpcServerSink()
+    if serves(options):
+        server = rr.GrpcServerSink(port=GRPC_PORT)
         sinks.append(server)
     if sinks:
         rec = make_recording(application_id, recording_name=recording_name)
@@ -83,7 +89,12 @@ def open_recording(
             where = f" (--save {options.save})" if options.save else ""
             raise SslvizError(f"Rerun could not start{where}: {one_line(exc)}") from None
         if server is not None and not options.headless:
-            rr.serve_web_viewer(open_browser=True, connect_to=server.uri)
+            try:
+                rr.serve_web_viewer(web_port=WEB_PORT, open_browser=True, connect_to=server.uri)
+            except RuntimeError as exc:  # its port is taken
+                raise SslvizError(
+                    f"--serve: the web viewer cannot start: {one_line(exc)}"
+                ) from None
         return rec
     if options.headless:
         return make_recording(application_id, enabled=False)
@@ -94,10 +105,32 @@ def open_recording(
     return rec
 
 
+def serves(options: RerunOptions) -> bool:
+    """True when ``options`` host a gRPC server (``--serve``; ``--stdout`` overrides it)."""
+    return options.serve and not options.stdout
+
+
+def _check_port_free(port: int) -> None:
+    """Refuse a taken port now: Rerun's server would only log an error from its thread and
+    drop every message (the data would go nowhere, the address printed would be wrong)."""
+    import socket
+
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as probe:
+        # As Rerun's listener binds: a port left in TIME_WAIT is free, a listening one is not.
+        probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            probe.bind(("0.0.0.0", port))  # where Rerun's server listens (all interfaces)
+        except OSError as exc:
+            raise SslvizError(
+                f"--serve: port {port} is taken ({exc.strerror}); another sslviz or Rerun "
+                "is serving: stop it, or push to it with --connect"
+            ) from None
+
+
 class SavedRrd:
     """A replay's ``--save``: Rerun's FileSink writes a temporary file beside the target, and
-    :meth:`commit` renames it onto the target once the recording is flushed and closed, so a
-    failed or interrupted replay never leaves half a file where an old one stood.
+    :meth:`commit` renames it onto the target once the recording is flushed and the file closed,
+    so a failed or interrupted replay never leaves half a file where an old one stood.
 
     Live sessions do not use it: their .rrd must be readable while the session runs (a viewer
     follows it), so live writes the target in place (see :func:`open_session`).
@@ -113,12 +146,19 @@ class SavedRrd:
             self.options = dataclasses.replace(options, save=self._file.write_path)
 
     def commit(self, rec: rr.RecordingStream) -> None:
-        """Flush and close every sink of ``rec`` (its RRD footer written), then rename."""
+        """Flush ``rec`` and close its file sink (RRD footer written), then rename.
+
+        Only the file is closed: a ``--serve`` server and a ``--connect`` stream stay up (the
+        replay keeps serving after the file is in place).
+        """
         if self._file is None:
             return
         try:
             rec.flush()
-            rec.disconnect()  # also ends --serve/--connect streams; replay exits next anyway
+            # Leaving a recording's context finalizes its file-like sinks only, streaming
+            # sinks left intact (Rerun's documented RecordingStream behaviour).
+            with rec:
+                pass
         except RuntimeError as exc:
             self._file.discard()
             raise SslvizError(f"{self._file.path}: cannot write ({one_line(exc)})") from None
@@ -175,13 +215,14 @@ def open_session(
 
 
 def serve_hint(headless: bool) -> str:
-    """How a viewer on another machine reaches ``--serve`` (Rerun's default ports)."""
+    """Where ``--serve`` serves: its gRPC address and, without ``headless``, the web viewer's
+    URL, as a viewer on another machine reaches them (this host's name)."""
     import socket
     from urllib.parse import quote
 
     host = socket.gethostname() or "THIS-HOST"
-    grpc = f"rerun+http://{host}:9876/proxy"
+    grpc = f"rerun+http://{host}:{GRPC_PORT}/proxy"
     hint = f"sslviz: serving Rerun on all interfaces; viewer: rerun --connect {grpc}"
     if not headless:
-        hint += f" ; browser: http://{host}:9090/?url={quote(grpc, safe='')}"
+        hint += f" ; browser: http://{host}:{WEB_PORT}/?url={quote(grpc, safe='')}"
     return hint
