@@ -154,12 +154,8 @@ class LiveSession:
     def _open_sinks(self) -> list[Sink]:
         out, g = self.outputs, self.setup.geometry
         sinks: list[Sink] = [self.summary]
-        if out.csv:
-            from sslviz.sinks.csv import CsvSink
-
-            sinks.append(CsvSink(out.csv, g.pair_labels))
         if out.to_rerun:
-            from sslviz.sinks.rerun.session import open_session, serve_hint
+            from sslviz.sinks.rerun.session import open_session, serve_hint, serves
 
             name = self.wav_path.stem if self.wav_path else f"live-{self.started:%Y%m%d-%H%M%S}"
             # --save is written in place, readable while the session runs (a viewer may follow
@@ -174,9 +170,14 @@ class LiveSession:
                 live_heatmap_every=LIVE_HEATMAP_EVERY,
                 live=True,
             )
-            sinks.append(self.rerun_sink)
-            if out.rerun.serve:
+            if serves(out.rerun):
                 print(serve_hint(out.rerun.headless), file=sys.stderr)
+        if out.csv:  # after Rerun: its error (a taken --serve port) must leave no CSV file
+            from sslviz.sinks.csv import CsvSink
+
+            sinks.append(CsvSink(out.csv, g.pair_labels))
+        if self.rerun_sink is not None:
+            sinks.append(self.rerun_sink)
         return sinks
 
     def _open_recorder(self) -> None:
@@ -482,6 +483,17 @@ class LiveSession:
                 f"rrd: {self.outputs.rerun.save} (no Rerun footer, so memory stayed flat; "
                 "`rerun rrd optimize` adds one)"
             )
+        if self.rec is not None:
+            from sslviz.sinks.rerun.session import serves
+
+            if serves(self.outputs.rerun):  # live serves while it captures, not after
+                again = ""
+                if self.wav_path is not None:
+                    again = f"; `sslviz replay {self.wav_path} --serve` serves it again"
+                lines.append(
+                    "serve: the server stops with the session (a connected viewer keeps what "
+                    f"it received{again})"
+                )
         print("\n".join(lines), flush=True)
 
 
