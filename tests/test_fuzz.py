@@ -19,7 +19,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import pytest
 import soundfile as sf
 from conftest import TRIANGLE_M, delayed_noise, far_field_arrivals
 from fuzz_contract import Outcome, check_csv, run, summary_frames
@@ -178,7 +177,9 @@ def write_recording(folder: Path, recipe: dict[str, Any]) -> Path:
         x = np.full((n, channels), 0.25)
     x *= recipe["scale"]
     if recipe["content"] in ("nan", "inf") and n:
-        x[rng.integers(n), rng.integers(channels)] = np.nan if recipe["content"] == "nan" else np.inf
+        x[rng.integers(n), rng.integers(channels)] = (
+            np.nan if recipe["content"] == "nan" else np.inf
+        )
     path = folder / f"rec.{recipe['suffix']}"
     if recipe["subtype"] not in ("FLOAT", "DOUBLE"):
         # libsndfile's ULAW/ALAW and Vorbis encoders crash on huge or non-finite values, and
@@ -284,7 +285,6 @@ def toml_key(key: str) -> str:
     return f'"{escaped}"'
 
 
-
 def toml_value(value: Any) -> str:
     """``value`` as TOML text (nan and inf as TOML spells them; lone surrogates stay bad)."""
     if value is DATETIME:
@@ -338,7 +338,9 @@ def toml_documents(draw: st.DrawFn, tables: tuple[str, ...]) -> str:
         if table == "truth" and draw(st.integers(0, 2)):
             picked = ["azimuth_deg"]
         body = {key: GOOD[table][key] for key in picked}
-        for key in draw(st.lists(st.sampled_from(picked), unique=True, max_size=2)) if picked else []:
+        for key in (
+            draw(st.lists(st.sampled_from(picked), unique=True, max_size=2)) if picked else []
+        ):
             body[key] = draw(bad_value(GOOD[table][key]))
         if draw(st.integers(0, 6)) == 0:  # an unknown or misspelt key
             unknown = misspell(draw(st.sampled_from(keys)), draw(st.integers(0, 40)))
@@ -367,8 +369,11 @@ def write_recording_3ch(folder: Path) -> Path:
     text=st.sampled_from(["", "\n", *[None] * 18]),
     doc=st.data(),
     mode=st.sampled_from(MODES),
+    quiet=st.booleans(),  # without --quiet the banner shows the array's name
 )
-def test_fuzzed_toml(capfd, role: str, text: str | None, doc: st.DataObject, mode: str) -> None:
+def test_fuzzed_toml(
+    capfd, role: str, text: str | None, doc: st.DataObject, mode: str, quiet: bool
+) -> None:
     tables = {"sidecar": ("array", "truth", "engine", "recording"), "array": ("array",),
               "config": ("engine",)}[role]  # fmt: skip
     if text is None:
@@ -378,7 +383,8 @@ def test_fuzzed_toml(capfd, role: str, text: str | None, doc: st.DataObject, mod
         toml = folder / ("rec.toml" if role == "sidecar" else f"{role}.toml")
         toml.write_text(text, errors="surrogatepass")
         out_csv = folder / "out.csv"
-        argv = ["replay", str(wav), "--csv", str(out_csv), "--quiet", "--mode", mode]
+        argv = ["replay", str(wav), "--csv", str(out_csv), "--mode", mode]
+        argv += ["--quiet"] if quiet else []
         if role == "array":
             argv += ["--array", str(toml)]
         elif role == "config":
@@ -388,9 +394,7 @@ def test_fuzzed_toml(capfd, role: str, text: str | None, doc: st.DataObject, mod
 
 
 @settings(FUZZ, max_examples=40 * SCALE)
-@given(
-    role=st.sampled_from(["sidecar", "array", "config"]), body=st.binary(max_size=512)
-)
+@given(role=st.sampled_from(["sidecar", "array", "config"]), body=st.binary(max_size=512))
 def test_random_bytes_as_toml(capfd, role: str, body: bytes) -> None:
     with scratch() as folder:
         wav = write_recording_3ch(folder)

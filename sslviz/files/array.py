@@ -6,6 +6,7 @@ map); this module only turns TOML types into Python values and puts the file's n
 
 from __future__ import annotations
 
+import unicodedata
 from pathlib import Path
 from typing import Any
 
@@ -17,6 +18,10 @@ from sslviz.files.toml import fail, is_number, unknown_keys
 
 # Every key an [array] table may have (presets and sidecars use all of them).
 KEYS = ("name", "description", "mics", "channels", "n_channels")
+
+# Unicode categories a name may not hold: controls (newline, ESC), format characters (bidi
+# overrides), line and paragraph separators, lone surrogates.
+_UNPRINTABLE = ("Cc", "Cf", "Zl", "Zp", "Cs")
 
 # What the keys of a written [array] table mean, as comments above it.
 NOTES = (
@@ -39,6 +44,9 @@ def parse_array(table: Any, path: Path) -> ArrayGeometry:
     name = table.get("name", path.stem)
     if not isinstance(name, str) or not name:
         raise fail(path, f"[array] name must be a non-empty string, got {name!r}")
+    if any(unicodedata.category(c) in _UNPRINTABLE for c in name):
+        # The name is printed in banners and summaries: no newlines or terminal escapes.
+        raise fail(path, f"[array] name must be printable (no control characters), got {name!r}")
     description = table.get("description", "")
     if not isinstance(description, str):
         raise fail(path, f"[array] description must be a string, got {description!r}")

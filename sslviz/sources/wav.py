@@ -33,6 +33,8 @@ RAW_CONTAINERS = {"RIFF", "RIFX", "RF64", "W64", "AU"}  # samples stored plainly
 # by a power of two, which changes no mantissa, to a peak in [-6, 0) dBFS.
 HIGH_PEAK = 1e3
 LOW_PEAK = 1e-6
+# Recordings are read at the rates the engine runs at (its sample_rate_hz rule).
+MIN_RATE_HZ, MAX_RATE_HZ = 8000, 384000
 
 
 @dataclass(frozen=True)
@@ -97,8 +99,12 @@ def open_wav(path: str | Path) -> WavInfo:
             info = sf.info(os.fsencode(path))
     except (sf.LibsndfileError, RuntimeError) as exc:
         raise SslvizError(f"{name}: {_libsndfile_reason(exc)}") from None
-    if info.samplerate <= 0:
-        raise SslvizError(f"{name}: its header declares a sample rate of {info.samplerate} Hz")
+    if not MIN_RATE_HZ <= info.samplerate <= MAX_RATE_HZ:
+        # The resampler's filter grows with the rate (10 MHz took 11 GB): refused up front.
+        raise SslvizError(
+            f"{name}: its header declares a sample rate of {info.samplerate} Hz; sslviz reads "
+            f"{MIN_RATE_HZ}..{MAX_RATE_HZ} Hz"
+        )
     with open(path, "rb") as f:
         region = data_region(f, file_size)
         ogg_cut = ogg_cut_at(f, file_size) if info.format == "OGG" else None
