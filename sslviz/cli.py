@@ -9,7 +9,7 @@ import sys
 import warnings
 from collections.abc import Sequence
 from pathlib import Path
-from typing import TextIO
+from typing import NoReturn, TextIO
 
 from sslviz import __version__
 from sslviz.app.setup import EngineRequest, LiveRequest, Outputs, ReplayRequest
@@ -19,13 +19,22 @@ from sslviz.files.presets import DEFAULT_PRESET
 from sslviz.sinks.rerun.options import RerunOptions, add_rerun_args
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """argparse, with its errors as every other sslviz error: one line on stderr, exit 2."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"sslviz: error: {printable(message)} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog="sslviz",
         description="Probabilistic sound-source localization with every stage on Rerun.",
     )
     parser.add_argument("--version", action="version", version=f"sslviz {__version__}")
-    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    sub = parser.add_subparsers(
+        dest="command", required=True, metavar="COMMAND", parser_class=OneLineParser
+    )
 
     replay = sub.add_parser("replay", help="localize a recording (WAV + optional sidecar TOML)")
     replay.add_argument("recording", type=Path, help="the recording, NAME.wav")

@@ -288,3 +288,23 @@ print(faults_for_a_fresh_array())
     if out.stdout.strip() == "no-mallopt":
         pytest.skip("no glibc mallopt on this platform")
     assert int(out.stdout) < 100
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["replay", "x.wav", "--mode", "bogus"],
+        ["replay"],
+        ["frob"],
+        [],
+        ["live", "--rate", "fast"],
+        ["replay", "x.wav", "--no-such-flag"],
+    ],
+)
+def test_bad_flags_are_one_line_and_exit_2(argv: list[str]) -> None:
+    r = subprocess.run(
+        [sys.executable, "-m", "sslviz", *argv], capture_output=True, text=True, timeout=60
+    )
+    assert r.returncode == 2
+    assert r.stderr.count("\n") == 1 and r.stderr.startswith("sslviz: error: "), r.stderr
+    assert "--help)" in r.stderr and "usage:" not in r.stderr

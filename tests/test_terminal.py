@@ -20,7 +20,7 @@ def test_printable_escapes_controls_and_undecodable_bytes_only() -> None:
     assert printable(printable("x\ny")) == printable("x\ny") == "x\\ny"
 
 
-def test_a_sidecar_array_name_cannot_break_the_banner(
+def test_a_sidecar_array_name_with_controls_is_refused_in_one_line(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     wav = tmp_path / "evil.wav"
@@ -30,10 +30,21 @@ def test_a_sidecar_array_name_cannot_break_the_banner(
     end = sidecar.index('"', start)
     sidecar = sidecar[:start] + "tri\\nangle\\u001b[2J" + sidecar[end:]
     wav.with_suffix(".toml").write_text(sidecar)
+    assert main(["replay", str(wav), "--csv", str(tmp_path / "o.csv")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "\x1b" not in err and "tri\\nangle\\x1b[2J" in err, err
+
+
+def test_a_file_name_with_controls_cannot_break_the_banner(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    wav = tmp_path / "a\x1b[2Jb.wav"
+    shutil.copy(REC, wav)
+    shutil.copy(REC.with_suffix(".toml"), wav.with_suffix(".toml"))
     assert main(["replay", str(wav), "--csv", str(tmp_path / "o.csv")]) == 0
     err = capsys.readouterr().err
-    banner = [line for line in err.splitlines() if line.startswith("sslviz: evil.wav")]
-    assert len(banner) == 1 and "tri\\nangle\\x1b[2J" in banner[0], err
+    banner = [line for line in err.splitlines() if line.startswith("sslviz: a")]
+    assert len(banner) == 1 and "a\\x1b[2Jb.wav" in banner[0], err
     assert "\x1b" not in err
 
 
