@@ -22,10 +22,9 @@ from conftest import TRIANGLE_M, delayed_noise, far_field_arrivals
 
 from sslviz.cli import main
 from sslviz.engine.geometry import ArrayGeometry
-from sslviz.errors import SslvizError
+from sslviz.errors import SslvizError, printable
 from sslviz.sources import paths
 from sslviz.sources import wav as wav_source
-from sslviz.sources.paths import printable_path
 from sslviz.sources.wav import check_content, open_wav, read_blocks
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -251,10 +250,10 @@ def test_text_is_not_an_audio_file(tmp_path, capsys) -> None:
 # --- names -----------------------------------------------------------------------------------
 
 
-def test_printable_path_escapes_bytes_and_control_characters() -> None:
+def test_printable_escapes_bytes_and_control_characters() -> None:
     name = os.fsdecode(b"/tmp/r\xff\x1b[31m\n\xc3\xa9 \\.wav")
-    assert printable_path(name) == "/tmp/r\\xff\\x1b[31m\\né \\.wav"
-    assert printable_path(Path("/plain/name with space.wav")) == "/plain/name with space.wav"
+    assert printable(name) == "/tmp/r\\xff\\x1b[31m\\né \\.wav"
+    assert printable(Path("/plain/name with space.wav")) == "/plain/name with space.wav"
 
 
 def test_name_that_is_not_utf8_is_printed_escaped(tmp_path) -> None:

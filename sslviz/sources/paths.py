@@ -1,4 +1,5 @@
-"""Input paths: is it a regular file we may read, and how to print its name safely."""
+"""Input paths: is it a regular file we may read (names print safely with
+:func:`sslviz.errors.printable`)."""
 
 from __future__ import annotations
 
@@ -6,12 +7,7 @@ import os
 import stat
 from pathlib import Path
 
-from sslviz.errors import SslvizError, one_line, printable
-
-
-def printable_path(path: str | os.PathLike[str]) -> str:
-    """``path`` for a message (see :func:`sslviz.errors.printable`)."""
-    return printable(path)
+from sslviz.errors import SslvizError, one_line
 
 
 def regular_file_size(path: Path, name: str) -> int:

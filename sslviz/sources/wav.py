@@ -19,9 +19,9 @@ from typing import BinaryIO
 import numpy as np
 import soundfile as sf
 
-from sslviz.errors import SslvizError, one_line
+from sslviz.errors import SslvizError, one_line, printable
 from sslviz.sources.containers import DataRegion, data_region, log_says_truncated, ogg_cut_at
-from sslviz.sources.paths import printable_path, regular_file_size
+from sslviz.sources.paths import regular_file_size
 from sslviz.sources.quiet import quiet_stderr
 
 # Samples libsndfile can read headerless (format RAW) from a data chunk whose size is unknown.
@@ -60,15 +60,15 @@ class WavInfo:
     # take them whatever bytes the name holds.
     @property
     def name(self) -> str:
-        return printable_path(self.path)
+        return printable(self.path)
 
     @property
     def file_name(self) -> str:
-        return printable_path(self.path.name)
+        return printable(self.path.name)
 
     @property
     def stem(self) -> str:
-        return printable_path(self.path.stem)
+        return printable(self.path.stem)
 
 
 def _libsndfile_reason(exc: Exception) -> str:
@@ -92,7 +92,7 @@ def _libsndfile_reason(exc: Exception) -> str:
 def open_wav(path: str | Path) -> WavInfo:
     """Check that ``path`` is a readable, complete recording; raise a one-line SslvizError."""
     path = Path(path)
-    name = printable_path(path)
+    name = printable(path)
     file_size = regular_file_size(path, name)
     try:
         with quiet_stderr():  # libsndfile's mpg123 probe prints a line on some non-MPEG bytes
