@@ -16,9 +16,9 @@ from pathlib import Path
 import numpy as np
 
 from sslviz.app.replay import REPLAY_BLOCK_S
-from sslviz.app.setup import check_recording
-from sslviz.engine.config import MODES, EngineConfig
-from sslviz.engine.correlation import lag_states
+from sslviz.app.setup import EngineRequest, check_recording, resolve_config
+from sslviz.engine.config import EngineConfig
+from sslviz.engine.engine import delay_states
 from sslviz.engine.geometry import ArrayGeometry
 from sslviz.engine.result import FrameBatch
 from sslviz.errors import SslvizError
@@ -120,11 +120,7 @@ def _geometry(array: ArrayLike) -> ArrayGeometry:
 def _config(config: ConfigLike | None, meta: RecordingMeta | None) -> EngineConfig:
     if isinstance(config, EngineConfig):
         return config.validate()
-    mode = config or "best"
-    if mode not in MODES:
-        raise SslvizError(f"unknown mode {mode!r}; choose one of {', '.join(MODES)}")
-    base = EngineConfig.for_mode(mode)
-    return meta.engine_config(base) if meta is not None and meta.engine else base
+    return resolve_config(EngineRequest(mode=config or "best"), meta)
 
 
 def _rate(fs: object) -> int:
@@ -171,9 +167,7 @@ def _checked_samples(
 
 def _check_frames_fit(frames: FrameBatch, geometry: ArrayGeometry, config: EngineConfig) -> None:
     """``frames`` have the pairs, delay states and azimuth grid this array and config give."""
-    fs, c = config.sample_rate_hz, config.speed_of_sound_m_s
-    lags = lag_states(geometry.max_lag_samples(fs, c, config.lag_margin_samples),
-                      config.lag_step_samples)  # fmt: skip
+    lags = delay_states(geometry, config)
     n_azimuths = round(360.0 / config.azimuth_step_deg)
     fits = (
         frames.xcorr.shape[1:] == (geometry.n_pairs, lags.size)

@@ -21,6 +21,13 @@ from sslviz.engine.tracker import AzimuthTracker
 from sslviz.errors import SslvizError
 
 
+def delay_states(geometry: ArrayGeometry, config: EngineConfig) -> np.ndarray:
+    """``(D,)`` delay states, samples, every pair's likelihood and posterior are over."""
+    fs, c = config.sample_rate_hz, config.speed_of_sound_m_s
+    max_lag = geometry.max_lag_samples(fs, c, config.lag_margin_samples)
+    return lag_states(max_lag, config.lag_step_samples)
+
+
 class CollinearArrayWarning(UserWarning):
     """All mics on one line: a source and its mirror image give the same delays."""
 
@@ -113,8 +120,7 @@ class Engine:
                 stacklevel=2,
             )
         fs, c = config.sample_rate_hz, config.speed_of_sound_m_s
-        max_lag = geometry.max_lag_samples(fs, c, config.lag_margin_samples)
-        self.lags_samples = lag_states(max_lag, config.lag_step_samples)
+        self.lags_samples = delay_states(geometry, config)
         limit = geometry.max_delay_samples(fs, c) + config.lag_margin_samples
         self.valid = np.abs(self.lags_samples)[None, :] <= limit[:, None] + 1e-9  # (P, D)
         self.framer = Framer(config.frame_samples, config.hop_samples, geometry.n_mics)
