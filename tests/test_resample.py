@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import tracemalloc
+
 import numpy as np
 import pytest
 from scipy.signal import resample_poly
 
+from sslviz.engine import resample
 from sslviz.engine.resample import StreamingResampler
 
 # (rate_in, expected up, expected down) for rate_out = 16000.
@@ -171,3 +174,64 @@ def test_rejects_bad_channels_and_blocks() -> None:
             r.push(np.zeros(100))
         with pytest.raises(ValueError, match="float"):
             r.push(np.zeros((100, 4), dtype=np.int16))
+
+
+# Rates whose reduced ratio is large (primes): no polyphase table, coefficients per chunk.
+ODD_RATES = [8009, 44101, 95989]
+
+
+@pytest.mark.parametrize("rate_in", ODD_RATES)
+def test_odd_rates_match_resample_poly(rate_in: int) -> None:
+    n = rate_in // 10 + 5
+    x = _noise(n, 2, seed=rate_in)
+    r = StreamingResampler(rate_in, 16000, n_channels=2)
+    assert r.up == 16000 and r.down == rate_in
+    y = _stream(r, x, _split(n, np.random.default_rng(2), [1, 7, 300, 5000]))
+    ref = resample_poly(x, r.up, r.down, axis=0)
+    assert y.shape == ref.shape
+    np.testing.assert_allclose(y, ref, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("rate_in", ODD_RATES)
+def test_odd_rates_chunking_is_bit_exact(rate_in: int) -> None:
+    n = rate_in // 50 + 3  # 20 ms: size-1 blocks stay fast
+    x = _noise(n, 3, seed=11)
+    whole = _stream(StreamingResampler(rate_in, 16000, 3), x, [0, n])
+    rng = np.random.default_rng(rate_in)
+    for sizes in ([1, 2, 3], [7], [1, 64, 1000]):
+        y = _stream(StreamingResampler(rate_in, 16000, 3), x, _split(n, rng, sizes))
+        assert np.array_equal(y, whole), f"{rate_in} Hz, blocks of {sizes}"
+
+
+@pytest.mark.parametrize("rate_in", [44100, 11025, 48000])
+def test_per_chunk_coefficients_equal_the_table(monkeypatch, rate_in: int) -> None:
+    # The same ratio through both paths: the closed form equals firwin's table to rounding.
+    x = _noise(rate_in // 10, 2, seed=4)
+    table = _stream(StreamingResampler(rate_in, 16000, 2), x, [0, x.shape[0]])
+    monkeypatch.setattr(resample, "_TABLE_MAX_RATE", 0)
+    lean = StreamingResampler(rate_in, 16000, 2)
+    assert lean._lean
+    y = _stream(lean, x, _split(x.shape[0], np.random.default_rng(5), [1, 99, 2000]))
+    np.testing.assert_allclose(y, table, rtol=0, atol=1e-13)
+
+
+def test_common_rates_keep_the_table() -> None:
+    # Their outputs stay bit-identical to earlier versions because they keep the table path.
+    for rate_in in (8000, 11025, 22050, 32000, 44100, 48000, 88200, 96000, 192000, 384000):
+        assert not StreamingResampler(rate_in, 16000, 2)._lean, rate_in
+
+
+def test_memory_does_not_grow_with_a_prime_rate() -> None:
+    # 383987 Hz is prime: a table would hold 7.7 million coefficients (62 MB), and its design
+    # and gather took 574 MB of peak RSS for 0.5 s of audio.
+    x = _noise(383987 // 5, 3, seed=8)
+    tracemalloc.start()
+    try:
+        r = StreamingResampler(383987, 16000, 3)
+        n_out = sum(r.push(x[i : i + 4096]).shape[0] for i in range(0, x.shape[0], 4096))
+        n_out += r.flush().shape[0]
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    assert n_out == -(-x.shape[0] * 16000 // 383987)
+    assert peak < 8 * 2**20, f"peak {peak / 2**20:.1f} MB"

@@ -21,6 +21,15 @@ chunk is computed again, and those outputs come out the same because each one re
 own input window (dot products share no partial sums). The dot products use numpy's own
 single-threaded einsum loop rather than BLAS, whose rounding can change with its thread count;
 results are therefore reproducible for a given numpy build and CPU, across processes too.
+
+Memory does not grow with an odd rate. The polyphase table holds ``up`` branches of
+``n_taps`` coefficients, about ``20 max(up, down)`` in all: 8821 for 44.1 kHz but 7.7 million
+(62 MB, with several times that while it is designed and gathered) for a prime rate near
+384 kHz. Above ``_TABLE_MAX_RATE`` no table is built: each chunk of ``_LEAN_CHUNK_OUT`` outputs
+evaluates its own coefficients from firwin's closed form (Kaiser-windowed sinc, scaled by the
+sum of the whole filter, which is summed once in blocks), so memory stays a few MB whatever the
+rate. Those coefficients equal firwin's to rounding; the common rates (max(up, down) up to a
+few hundred) keep the table and its exact arithmetic.
 """
 
 from __future__ import annotations
@@ -34,6 +43,27 @@ import numpy as np
 # it; the chunk length is fixed per resampler, so results never depend on the block split.
 _CHUNK_ELEMENTS = 1 << 16
 _CHUNK_MAX_OUT = 512
+# Above this max(up, down) the polyphase table is not built (see the module docstring): 4096
+# keeps every rate with a small reduced ratio (44.1 kHz family: 441, 11025 Hz: 640) on the
+# table, and a prime rate (max = rate or 16000) off it. Lean chunks hold this many outputs.
+_TABLE_MAX_RATE = 4096
+_LEAN_CHUNK_OUT = 64
+_KAISER_BETA = 5.0  # resample_poly's default window ('kaiser', 5.0)
+# Filter coefficients evaluated per step when summing the whole filter once.
+_SUM_BLOCK = 1 << 16
+# I0(2 sqrt(t)) = sum_k t^k / (k!)^2; for t <= (beta / 2)^2 = 6.25 the terms after k = 24
+# are below 1e-30 of the sum, so this equals scipy.special.i0 to ~1e-15 and is 4x faster.
+_I0_TERMS = tuple(1.0 / math.factorial(k) ** 2 for k in range(25))
+_I0_BETA = math.fsum(0.25**k * _KAISER_BETA ** (2 * k) * c for k, c in enumerate(_I0_TERMS))
+
+
+def _i0_series(t: np.ndarray) -> np.ndarray:
+    """I0(2 sqrt(t)) for ``0 <= t <= 6.25`` by Horner's rule on the power series."""
+    acc = np.full_like(t, _I0_TERMS[-1])
+    for coef in _I0_TERMS[-2::-1]:
+        acc *= t
+        acc += coef
+    return acc
 
 
 def _aligned_empty(shape: tuple[int, ...]) -> np.ndarray:
@@ -65,6 +95,7 @@ class StreamingResampler:
         rate_in = _check_rate("rate_in_hz", rate_in_hz)
         rate_out = _check_rate("rate_out_hz", rate_out_hz)
         self._n_channels = _check_rate("n_channels", n_channels)
+        self._lean = False  # set by _design_filter
         g = math.gcd(rate_in, rate_out)
         self._up = rate_out // g
         self._down = rate_in // g
@@ -76,6 +107,58 @@ class StreamingResampler:
         self.reset()
 
     def _design_filter(self) -> None:
+        self._lean = max(self._up, self._down) > _TABLE_MAX_RATE
+        if self._lean:
+            self._design_lean()
+        else:
+            self._design_table()
+
+    def _design_lean(self) -> None:
+        """No table: chunks of ``_LEAN_CHUNK_OUT`` outputs, coefficients made per chunk."""
+        up, down, n_ch = self._up, self._down, self._n_channels
+        max_rate = max(up, down)
+        half_len = 10 * max_rate
+        n_filter = 2 * half_len + 1  # firwin's numtaps; its centre (alpha) is half_len
+        self._half_len = half_len
+        self._cutoff = 1.0 / max_rate  # firwin's, relative to Nyquist
+        self._n_pre_pad = down - half_len % down  # as resample_poly pads (see _design_table)
+        self._n_pre_remove = (half_len + self._n_pre_pad) // down
+        self._n_taps = -(-(self._n_pre_pad + n_filter) // up)
+        self._chunk_len = _LEAN_CHUNK_OUT
+        # firwin scales the windowed sinc by its sum (unit gain at DC); resample_poly then by up.
+        total = 0.0
+        for start in range(0, n_filter, _SUM_BLOCK):
+            k = np.arange(start, min(start + _SUM_BLOCK, n_filter), dtype=np.int64)
+            total += float(np.sum(self._windowed_sinc(k)))
+        self._gain = up / total
+        # A chunk's newest inputs span at most ceil((L - 1) down / up) samples, whatever its phase.
+        self._span_len = -(-(_LEAN_CHUNK_OUT - 1) * down // up) + self._n_taps
+        # Aligned workspaces reused by every chunk, as in the table path.
+        self._weights = _aligned_empty((_LEAN_CHUNK_OUT, self._n_taps))
+        self._windows = _aligned_empty((n_ch, _LEAN_CHUNK_OUT, self._n_taps))
+        self._products = _aligned_empty((n_ch, _LEAN_CHUNK_OUT))
+
+    def _windowed_sinc(self, k: np.ndarray) -> np.ndarray:
+        """firwin's coefficients ``k`` (int64, 0 <= k < 2 half_len + 1) before its scaling."""
+        alpha = float(self._half_len)
+        m = k.astype(np.float64) - alpha
+        c = self._cutoff
+        # sinc(c m) as np.sinc computes it, without its extra passes.
+        x = np.pi * c * m
+        centre = m == 0
+        x[centre] = 1.0
+        sinc = np.sin(x)
+        sinc /= x
+        sinc[centre] = 1.0
+        # Kaiser window I0(beta sqrt(1 - (m / alpha)^2)) / I0(beta), I0 by its power series.
+        t = (0.5 * _KAISER_BETA) ** 2 * (1.0 - (m / alpha) ** 2)
+        return (c / _I0_BETA) * sinc * _i0_series(t)
+
+    def _newest(self, j: int) -> int:
+        """Absolute index of the newest input that output ``j`` reads."""
+        return (j + self._n_pre_remove) * self._down // self._up
+
+    def _design_table(self) -> None:
         up, down, n_ch = self._up, self._down, self._n_channels
         # Same filter as scipy.signal.resample_poly: firwin low-pass at the lower Nyquist,
         # 2 * 10 * max_rate + 1 taps, gain `up` to make up for the zeros upsampling inserts.
@@ -185,7 +268,10 @@ class StreamingResampler:
 
     def _span_start(self, chunk: int) -> int:
         """Absolute input index of the oldest tap any output of ``chunk`` uses."""
-        j0 = chunk * self._chunk_len  # a multiple of up, so j0 * down / up is exact
+        j0 = chunk * self._chunk_len
+        if self._lean:
+            return self._newest(j0) - (self._n_taps - 1)
+        # j0 is a multiple of up here, so j0 * down / up is exact.
         return j0 * self._down // self._up + self._newest0 - (self._n_taps - 1)
 
     def _emit(self, n_ready: int) -> np.ndarray:
@@ -220,15 +306,10 @@ class StreamingResampler:
         Always the same shapes and the same operations for every chunk, so an output's value
         depends only on its own input window, never on the block split.
         """
+        span = self._span(chunk)
+        if self._lean:
+            return self._compute_lean(chunk, span)
         n_ch, n_taps, reps = self._n_channels, self._n_taps, self._reps
-        s0 = self._span_start(chunk)
-        # Input span of the chunk, zero outside the received samples [0, n_in) (the zero
-        # padding before the signal, and after it at flush, is what resample_poly assumes).
-        span = np.zeros((n_ch, self._span_len))
-        lo = max(s0, self._buf_start)
-        hi = min(s0 + self._span_len, self._n_in)
-        if hi > lo:
-            span[:, lo - s0 : hi - s0] = self._buf[:, lo - self._buf_start : hi - self._buf_start]
         # view[o, c, k, i] = span[c, o + k * down + i] (np.ndarray over the buffer is
         # as_strided without its per-call Python overhead); residue r's windows are
         # view[offsets[r]], gathered into (up, n_channels, reps, n_taps).
@@ -257,3 +338,34 @@ class StreamingResampler:
         )
         # y[r, c, k] is output k * up + r of the chunk.
         return y.reshape(self._up, n_ch, reps).transpose(1, 2, 0).reshape(n_ch, self._chunk_len)
+
+    def _span(self, chunk: int) -> np.ndarray:
+        """Input span ``(n_channels, span_len)`` of ``chunk``, zero outside ``[0, n_in)`` (the
+        zero padding before the signal, and after it at flush, is what resample_poly assumes)."""
+        s0 = self._span_start(chunk)
+        span = np.zeros((self._n_channels, self._span_len))
+        lo = max(s0, self._buf_start)
+        hi = min(s0 + self._span_len, self._n_in)
+        if hi > lo:
+            span[:, lo - s0 : hi - s0] = self._buf[:, lo - self._buf_start : hi - self._buf_start]
+        return span
+
+    def _compute_lean(self, chunk: int, span: np.ndarray) -> np.ndarray:
+        """``_compute_chunk`` without a table: ``(n_channels, L)`` from this chunk's own
+        coefficients, by the same operations on the same shapes for every chunk."""
+        up, n_taps, length = self._up, self._n_taps, self._chunk_len
+        j = np.arange(chunk * length, (chunk + 1) * length, dtype=np.int64) + self._n_pre_remove
+        t = j * self._down
+        newest = t // up
+        # Window element i is input newest - (n_taps - 1) + i and takes tap q = n_taps - 1 - i
+        # of phase p = t % up, i.e. filter coefficient p + q up (before the pre-pad zeros).
+        q = np.arange(n_taps - 1, -1, -1, dtype=np.int64)
+        k = (t % up)[:, None] + q * up - self._n_pre_pad
+        valid = (k >= 0) & (k < 2 * self._half_len + 1)
+        weights, windows, y = self._weights, self._windows, self._products
+        np.multiply(np.where(valid, self._windowed_sinc(np.where(valid, k, 0)), 0.0),
+                    self._gain, out=weights)  # fmt: skip
+        first = newest - (n_taps - 1) - self._span_start(chunk)
+        np.take(span, first[:, None] + np.arange(n_taps), axis=1, out=windows)
+        np.einsum("clq,lq->cl", windows, weights, out=y, optimize=False)
+        return y.copy()
