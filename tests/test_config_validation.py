@@ -9,11 +9,14 @@ import shutil
 import subprocess
 import sys
 import textwrap
+import tomllib
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
 
 from sslviz.cli import main
 from sslviz.engine.budget import LIMIT_BYTES, check_budget, chunk_frames, sizes_bytes
@@ -427,3 +430,105 @@ def test_replay_refuses_an_oversized_config_before_writing(tmp_path: Path, capsy
     err = capsys.readouterr().err
     assert "engine config too large" in err and err.count("\n") == 1
     assert not out.exists() and list(tmp_path.iterdir()) == [cfg]
+
+
+# ------------------------------------------------------------------------------------------
+# engine_toml round-trips every config, None values included (`false` = off in TOML)
+# ------------------------------------------------------------------------------------------
+
+OPTIONAL = sorted(name for name, rule in RULES.items() if rule.none)
+
+
+def _field_values(name: str) -> st.SearchStrategy[Any]:
+    """Values of field ``name`` that its rule allows (named bounds are left to validate)."""
+    rule = RULES[name]
+    special = {  # fields with more than a range: whole steps, or sizes the tests can afford
+        "sample_rate_hz": st.sampled_from([8000, 16000, 44100, 384000]),
+        "azimuth_step_deg": st.sampled_from([0.1, 0.5, 1.0, 2.0, 5.0, 360.0]),
+        "lag_step_samples": st.sampled_from([1.0, 0.5, 0.25, 0.125, 1 / 3]),
+    }
+    if name in special:
+        base = special[name]
+    elif rule.kind == "bool":
+        base = st.booleans()
+    elif rule.kind == "choice":
+        base = st.sampled_from(rule.choices)
+    elif rule.kind == "band":
+        base = st.tuples(
+            st.floats(0.0, 1000.0), st.floats(1000.0, 4000.0, exclude_min=True)
+        ).filter(lambda band: band[0] < band[1])
+    elif rule.kind == "int":
+        low = int(rule.low) if isinstance(rule.low, int | float) else 1
+        high = int(rule.high) if isinstance(rule.high, int | float) else 4096
+        base = st.integers(low, min(high, low + 4096))
+    else:
+        low = rule.low if isinstance(rule.low, int | float) else -1e3
+        high = rule.high if isinstance(rule.high, int | float) else 1e6
+        base = st.floats(
+            low, high, exclude_min=rule.open_low, exclude_max=rule.open_high, allow_nan=False
+        )
+    return st.one_of(st.none(), base) if rule.none else base
+
+
+@st.composite
+def engine_configs(draw: st.DrawFn) -> EngineConfig:
+    start = EngineConfig.for_mode(draw(st.sampled_from(["paper", "best"])))
+    names = draw(st.sets(st.sampled_from([n for n in RULES if n != "mode"])))
+    config = dataclasses.replace(start, **{n: draw(_field_values(n)) for n in sorted(names)})
+    try:
+        return config.validate()
+    except SslvizError:
+        assume(False)
+        raise
+
+
+@settings(max_examples=200, deadline=None, derandomize=True)
+@given(config=engine_configs(), other=st.sampled_from(["paper", "best"]))
+def test_engine_toml_round_trips_every_config(config: EngineConfig, other: str) -> None:
+    from sslviz.files.engine_table import engine_from_table, engine_toml
+
+    text = engine_toml(config)
+    table = tomllib.loads(text)["engine"]
+    assert set(table) == set(config.to_dict())  # every field written, no comments needed
+    for name in OPTIONAL:
+        assert (table[name] is False) == (getattr(config, name) is None)
+    read = engine_from_table(table, EngineConfig.for_mode(other), None)
+    assert read == config and read.mode == config.mode
+    assert EngineConfig.from_dict(table, EngineConfig.for_mode(other)) == config
+
+
+def test_false_turns_an_optional_field_off_over_any_base(tmp_path: Path) -> None:
+    path = tmp_path / "c.toml"
+    path.write_text(
+        "[engine]\nband_hz = false\nactivity_gate_db = false\nsource_distance_m = false\n"
+    )
+    for base in (EngineConfig.paper(), EngineConfig.best()):
+        config = read_toml(path).engine_config(base)
+        assert (config.band_hz, config.activity_gate_db, config.source_distance_m) == (None,) * 3
+        assert config == dataclasses.replace(
+            base, band_hz=None, activity_gate_db=None, source_distance_m=None
+        )
+
+
+def test_files_written_with_none_comments_still_read_as_before(tmp_path: Path) -> None:
+    # The former writer put a None field as a comment: absent, so the base's value (here the
+    # mode's, which is what was written).
+    path = tmp_path / "old.toml"
+    path.write_text(
+        '# band_hz = (none)\n# activity_gate_db = (none)\n[engine]\nmode = "paper"\n'
+        "hop_samples = 128\n"
+    )
+    assert read_toml(path).engine_config(EngineConfig.best()) == EngineConfig.paper(
+        hop_samples=128
+    )
+
+
+@pytest.mark.parametrize("name", OPTIONAL)
+def test_true_in_an_optional_field_is_refused(tmp_path: Path, name: str) -> None:
+    path = tmp_path / "c.toml"
+    path.write_text(f"[engine]\n{name} = true\n")
+    one_line_error(
+        lambda: read_toml(path).engine_config(EngineConfig.best()),
+        f"{name} = true",
+        f"(or false: {RULES[name].none})",
+    )

@@ -208,11 +208,11 @@ def test_engine_toml_reads_back_over_its_mode(mode, stages):
     text = engine_toml(config)
     table = tomllib.loads(text)["engine"]
     assert EngineConfig.from_dict(table, EngineConfig.for_mode(mode)) == config
-    # every field is written, the None ones as comments
+    # every field is written, the None ones as false (TOML has no null)
     none = {k for k, v in config.to_dict().items() if v is None}
-    assert none and set(table) == set(config.to_dict()) - none
+    assert none and set(table) == set(config.to_dict())
     for key in none:
-        assert f"# {key} = (none)\n" in text
+        assert table[key] is False
 
 
 def test_write_sidecar_refuses_what_toml_cannot_hold(tmp_path):

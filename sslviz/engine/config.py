@@ -237,7 +237,9 @@ class EngineConfig:
 
         A ``mode`` key starts over from that mode's config (``base`` is set aside), and the
         table's other keys overlay it. Unknown keys are errors (with a "did you mean");
-        values are checked by :meth:`validate`. None values keep the base's.
+        values are checked by :meth:`validate`. None values keep the base's; ``false`` in a
+        field that may be None (``band_hz``, ``source_distance_m``, ``activity_gate_db``) sets
+        it to None, since TOML has no null.
         """
         names = [f.name for f in dataclasses.fields(cls)]
         unknown = sorted(set(table) - set(names))
@@ -255,6 +257,9 @@ class EngineConfig:
         for name in names:
             value = table.get(name)
             if value is None:
+                continue
+            if value is False and RULES[name].none:  # TOML's "off" for an optional field
+                values[name] = None
                 continue
             kind = RULES[name].kind
             # TOML's 1 in a float field is 1.0; a list band is a tuple, as the defaults hold it.

@@ -59,7 +59,8 @@ def is_whole(x: float) -> bool:
 class Rule:
     """What one field may hold. ``low``/``high`` are numbers or the name of another field
     (its value is the bound); ``open_low``/``open_high`` exclude the bound itself. ``none``:
-    what None means, for fields that may be None (empty: None is not allowed)."""
+    what None means, for fields that may be None (empty: None is not allowed). TOML has no
+    null, so in a file such a field is ``false`` for None ("off"); ``true`` is an error."""
 
     kind: Literal["int", "float", "bool", "choice", "band"]
     unit: str = ""
@@ -123,7 +124,7 @@ def check_field(name: str, value: Any, rule: Rule, values: Mapping[str, Any]) ->
         allowed = ", ".join(show(c) for c in rule.choices)
         hint = did_you_mean(value, rule.choices, '"{}"') if isinstance(value, str) else ""
         return f"{head} must be one of {allowed}{hint}"
-    or_none = f" (or absent: {rule.none})" if rule.none else ""
+    or_none = f" (or false: {rule.none})" if rule.none else ""
     if rule.kind == "band":
         return _check_band(head, value, rule, values, or_none)
     if rule.kind == "int":

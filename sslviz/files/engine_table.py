@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from sslviz.engine.config import EngineConfig
+from sslviz.engine.config import RULES, EngineConfig
 from sslviz.errors import SslvizError
 from sslviz.files.toml import fail, table_text
 
@@ -30,9 +30,15 @@ def engine_from_table(
 
 
 def engine_toml(config: EngineConfig) -> str:
-    """``config`` as an ``[engine]`` TOML table (what was used, for the record).
+    """``config`` as an ``[engine]`` TOML table (what was used, for the record), every field
+    written, so that it reads back equal over any base.
 
-    Fields that are None (no band limit, far field, no activity gate) are ``# key = (none)``
-    comments, since TOML has no null; they read back as the base config's value.
+    TOML has no null: a field that is None (no band limit, far field, no activity gate) is
+    written ``false``, which reads back as None. (Files written before this held such a field
+    as a ``# key = (none)`` comment; it reads as absent, i.e. the base's value, as it did.)
     """
-    return table_text("engine", config.to_dict(), where="engine config")
+    table = {
+        name: False if value is None and RULES[name].none else value
+        for name, value in config.to_dict().items()
+    }
+    return table_text("engine", table, where="engine config")
