@@ -518,9 +518,7 @@ def test_files_written_with_none_comments_still_read_as_before(tmp_path: Path) -
         '# band_hz = (none)\n# activity_gate_db = (none)\n[engine]\nmode = "paper"\n'
         "hop_samples = 128\n"
     )
-    assert read_toml(path).engine_config(EngineConfig.best()) == EngineConfig.paper(
-        hop_samples=128
-    )
+    assert read_toml(path).engine_config(EngineConfig.best()) == EngineConfig.paper(hop_samples=128)
 
 
 @pytest.mark.parametrize("name", OPTIONAL)

@@ -360,3 +360,26 @@ def test_noise_and_dc_alone_are_not_speech(tmp_path: Path, capfd, kind: str) -> 
     outcome = run(argv, capfd, [tmp_path / "rec.wav"])
     rows = check_csv(tmp_path / "o.csv", summary_frames(outcome.out))
     assert sum(r["active"] == "1" for r in rows) <= 0.05 * len(rows)
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="found by test_fuzz_live.py: --headless alone starts a Rerun stream with no sink, "
+    "and Rerun prints 'Recording disabled' WARN lines (with ANSI escapes) to stderr "
+    "(sslviz/sinks/rerun/session.py; replay and live alike)",
+)
+def test_headless_alone_prints_only_sslviz_lines(folder: Path) -> None:
+    # A fresh interpreter: Rerun's Rust logger writes to fd 2 from its own threads.
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    env.pop("DISPLAY", None)
+    r = subprocess.run(
+        [sys.executable, "-m", "sslviz", "replay", "rec.wav", "--headless", "--quiet"],
+        cwd=folder,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert r.returncode == 0, r.stderr
+    for line in r.stderr.splitlines():
+        assert line.startswith("sslviz: ") and "\x1b" not in line, r.stderr

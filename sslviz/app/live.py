@@ -217,8 +217,17 @@ class LiveSession:
 
                 self.wav_path = session_path(Path(self.request.record_dir), self.started)
             sinks = self._open_sinks()  # first: a Rerun error must not leave an empty WAV
-            self._open_recorder()
-            self.pipeline = Pipeline(g, self.setup.config, self.rate, sinks)
+            try:
+                self._open_recorder()
+                self.pipeline = Pipeline(g, self.setup.config, self.rate, sinks)
+            except BaseException:
+                # Nothing ran: the CSV's temporary file goes (found by test_fuzz_live.py with
+                # a --record-dir that is a file).
+                for sink in sinks:
+                    abort = getattr(sink, "abort", None)
+                    if abort is not None:
+                        abort()
+                raise
             self.capture = DeviceCapture(c, self.block, queue_s=QUEUE_S)
             if self.stop.reason is None:
                 self.capture.start()
