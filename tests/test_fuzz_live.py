@@ -311,3 +311,23 @@ def check_session_files(folder: Path, flags: list[str], out: str) -> None:
     side = tomllib.loads(wavs[0].with_suffix(".toml").read_text())
     assert side["recording"]["samples"] >= 0 and "engine" in side
     assert math.isfinite(float(side["recording"]["sample_rate_hz"]))
+
+
+@pytest.mark.live
+def test_a_session_that_cannot_record_leaves_no_csv_temporary(_portaudio_ok: None) -> None:
+    # Found by the fuzzer: --record-dir naming a file failed after the CSV's temporary file was
+    # opened, and left it behind.
+    flags = ["--device", DEVICE, "--rate", "16000", "--latency", "low", "--duration", "0.3",
+             "--csv", "out.csv", "--record-dir", "file.txt"]  # fmt: skip
+    case = {"flags": flags, "feed": "noise", "feed_channels": None, "interrupt_after_s": 0.3}
+    case["seed"] = 0
+    with scratch() as folder:
+        scratch_inputs(folder)
+        mic = VirtualMic(folder / "vmic")
+        try:
+            code, _, err, _ = run_session(mic, folder, case)
+        finally:
+            mic.cleanup()
+        assert code == 2 and "file.txt" in err.splitlines()[-1], err
+        check_refusal(err, case["flags"])
+        assert not list(folder.rglob(".*.tmp")) and not (folder / "out.csv").exists()
