@@ -331,3 +331,23 @@ def test_a_session_that_cannot_record_leaves_no_csv_temporary(_portaudio_ok: Non
         assert code == 2 and "file.txt" in err.splitlines()[-1], err
         check_refusal(err, case["flags"])
         assert not list(folder.rglob(".*.tmp")) and not (folder / "out.csv").exists()
+
+
+@pytest.mark.live
+def test_a_session_without_duration_ends_on_ctrl_c(_portaudio_ok: None) -> None:
+    # The harness's Ctrl+C path, every run (the derandomized examples may not draw it).
+    flags = ["--device", DEVICE, "--array", "triangle-20cm", "--rate", "48000", "--latency",
+             "low", "--csv", "out.csv", "--record-dir", "rec"]  # fmt: skip
+    case = {"flags": flags, "feed": "noise", "feed_channels": None, "interrupt_after_s": 0.8}
+    case["seed"] = 1
+    with scratch() as folder:
+        scratch_inputs(folder)
+        mic = VirtualMic(folder / "vmic")
+        try:
+            code, out, err, interrupted = run_session(mic, folder, case)
+        finally:
+            mic.cleanup()
+        assert interrupted and code == 0, err
+        assert "live: interrupted (Ctrl+C)" in out
+        check_stderr_of_success(err, flags)
+        check_session_files(folder, flags, out)
