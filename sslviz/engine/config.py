@@ -11,6 +11,7 @@ from sslviz.errors import SslvizError
 
 STAGES: tuple[str, ...] = ("xcorr", "bayes", "full")
 MODES: tuple[str, ...] = ("paper", "best")
+MAX_SOURCES = 4  # track slots the multi-source tracker can fill (--sources 1..4)
 
 _P = Rule("float", low=0.0, high=1.0)  # a probability or weight in [0, 1]
 
@@ -60,6 +61,7 @@ RULES: dict[str, Rule] = {
     "activity_gate_db": Rule("float", "dB", none="no gate"),
     "noise_window_s": _positive("s"),
     "activity_ramp_db": Rule("float", "dB", 0.0),
+    "max_sources": Rule("int", "sources", 1, MAX_SOURCES),
     "mode": Rule("choice", choices=MODES),
 }
 
@@ -127,6 +129,9 @@ class EngineConfig:
     noise_window_s: float = 1.5
     # Evidence weight of a frame ramps from 0 at floor + gate to 1 at floor + gate + ramp (0: hard).
     activity_ramp_db: float = 0.0
+    # Track slots: 1 is the single-source method; 2..4 add the multi-source tracker
+    # (sslviz.engine.multi), whose tracks fill the result's track_* fields.
+    max_sources: int = 1
     mode: str = field(default="paper", compare=False)
 
     @classmethod
@@ -229,7 +234,13 @@ class EngineConfig:
         return self
 
     def to_dict(self) -> dict[str, Any]:
-        return dataclasses.asdict(self)
+        """Every field, except ``max_sources`` when it is 1 (the default): a single-source
+        run's written config (sidecar, the .rrd's config text) stays as it was before the
+        field existed, and reads back the same."""
+        values = dataclasses.asdict(self)
+        if self.max_sources == 1:
+            del values["max_sources"]
+        return values
 
     @classmethod
     def from_dict(cls, table: dict[str, Any], base: EngineConfig | None = None) -> EngineConfig:
