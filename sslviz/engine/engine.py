@@ -16,7 +16,8 @@ from sslviz.engine.correlation import SubwindowCorrelator, lag_states, likelihoo
 from sslviz.engine.framing import Framer
 from sslviz.engine.geometry import ArrayGeometry
 from sslviz.engine.localization import GridLocalizer
-from sslviz.engine.result import FrameBatch, PostFilterReason
+from sslviz.engine.multi import MultiSource
+from sslviz.engine.result import FrameBatch, PostFilterReason, single_source_tracks
 from sslviz.engine.tracker import AzimuthTracker
 from sslviz.errors import SslvizError
 
@@ -150,6 +151,8 @@ class Engine:
             config.tracker_drift_prob,
             config.tracker_drift_away,
         )
+        # More than one source: its own candidates and tracker beside the single-source path.
+        self.multi = MultiSource(self.localizer, config) if config.max_sources > 1 else None
         n_k = 1 if config.subwindow_combine == "average" else config.n_subwindows
         states = geometry.n_pairs * n_k * self.lags_samples.size
         self.chunk_frames = chunk_frames(states)
@@ -164,6 +167,8 @@ class Engine:
         self.bayes.reset()
         self.correlator.reset()
         self.tracker.reset()
+        if self.multi is not None:
+            self.multi.reset()
         self._held_delays = np.full(self.geometry.n_pairs, np.nan)
         self._held_posterior = np.zeros_like(self._uniform)
 
@@ -198,7 +203,11 @@ class Engine:
         selected, held_post = self._hold(decision.accepted, delays)
         loc, has_set = self._localize(delays.xcorr, held_post, selected, fr.active)
         az = self._estimate(loc, has_set, fr, delays.xcorr_argmax)
-        return self._batch(fr, delays, decision, selected, az)
+        if self.multi is not None:
+            tracks = self.multi.process(delays.posterior, fr.level_db, fr.weight, az.azimuth_deg)
+        else:
+            tracks = single_source_tracks(az.azimuth_deg, az.confidence, fr.active)
+        return self._batch(fr, delays, decision, selected, az, tracks)
 
     def _frame_and_gate(self, block: np.ndarray) -> tuple[np.ndarray, _Frames]:
         """``(n, M)`` block -> its completed ``(F, M, frame_samples)`` frames, levels and gate."""
@@ -338,8 +347,11 @@ class Engine:
         decision: _Decision,
         selected: np.ndarray,
         az: _Azimuth,
+        tracks: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
     ) -> FrameBatch:
-        """The steps' results as one :class:`FrameBatch` of F frames."""
+        """The steps' results as one :class:`FrameBatch` of F frames (``tracks``: the
+        ``(F, K)`` slots: id, azimuth, confidence, state)."""
+        track_id, track_az, track_conf, track_state = tracks
         return FrameBatch(
             frame_index=fr.frame_index,
             center_sample=fr.center_sample,
@@ -366,4 +378,8 @@ class Engine:
             tracker_weight=az.tracker_weight,
             azimuth_deg=az.azimuth_deg,
             confidence=az.confidence,
+            track_id=track_id,
+            track_azimuth_deg=track_az,
+            track_confidence=track_conf,
+            track_state=track_state,
         )
