@@ -40,6 +40,7 @@ def build_parser() -> argparse.ArgumentParser:
     replay.add_argument("recording", type=Path, help="the recording, NAME.wav")
     _add_engine_args(replay)
     replay.add_argument("--csv", type=Path, metavar="OUT.csv", help="write one row per frame")
+    _add_tracks_csv_arg(replay)
     replay.add_argument(
         "--compare-stages",
         action="store_true",
@@ -56,6 +57,7 @@ def build_parser() -> argparse.ArgumentParser:
     live.add_argument("--record-dir", type=Path, default=Path("recordings"))
     live.add_argument("--no-record", action="store_true", help="do not write the session WAV")
     live.add_argument("--csv", type=Path, metavar="OUT.csv", help="write one row per frame")
+    _add_tracks_csv_arg(live)
     live.add_argument("--block", type=int, default=256, help="capture block, samples")
     live.add_argument(
         "--latency",
@@ -91,6 +93,21 @@ def _add_engine_args(parser: argparse.ArgumentParser) -> None:
         "(default: full, or as the config says)",
     )
     parser.add_argument("--config", type=Path, metavar="FILE", help="TOML with an [engine] table")
+    parser.add_argument(
+        "--sources",
+        type=int,
+        metavar="K",
+        help="track up to K simultaneous sources, 1-4 (default: 1, or as the config says)",
+    )
+
+
+def _add_tracks_csv_arg(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--tracks-csv",
+        type=Path,
+        metavar="OUT.csv",
+        help="write one row per frame and track (id, azimuth, confidence, state)",
+    )
 
 
 def _add_rerun_args(parser: argparse.ArgumentParser) -> None:
@@ -157,7 +174,11 @@ def _show_warning(
 
 def engine_request(args: argparse.Namespace) -> EngineRequest:
     return EngineRequest(
-        array=args.array, mode=args.mode, stages=args.stages, config_path=args.config
+        array=args.array,
+        mode=args.mode,
+        stages=args.stages,
+        config_path=args.config,
+        sources=args.sources,
     )
 
 
@@ -170,7 +191,7 @@ def outputs(args: argparse.Namespace) -> Outputs:
         headless=args.headless,
         stdout=args.stdout,
     )
-    return Outputs(csv=args.csv, rerun=rerun)
+    return Outputs(csv=args.csv, rerun=rerun, tracks_csv=args.tracks_csv)
 
 
 def replay_request(args: argparse.Namespace) -> ReplayRequest:

@@ -177,6 +177,10 @@ class LiveSession:
             from sslviz.sinks.csv import CsvSink
 
             sinks.append(CsvSink(out.csv, g.pair_labels))
+        if out.tracks_csv:
+            from sslviz.sinks.tracks_csv import TracksCsvSink
+
+            sinks.append(TracksCsvSink(out.tracks_csv))
         if self.rerun_sink is not None:
             sinks.append(self.rerun_sink)
         return sinks
@@ -479,6 +483,8 @@ class LiveSession:
             lines.append(f"sidecar: {self.wav_path.with_suffix('.toml')}")
         if self.outputs.csv:
             lines.append(f"csv: {self.outputs.csv}")
+        if self.outputs.tracks_csv:
+            lines.append(f"tracks csv: {self.outputs.tracks_csv}")
         if self.outputs.rerun.save:
             lines.append(
                 f"rrd: {self.outputs.rerun.save} (no Rerun footer, so memory stayed flat; "

@@ -41,10 +41,12 @@ class Named:
 
 
 def output_paths(outputs: Outputs) -> list[Named]:
-    """The files ``--csv`` and ``--save`` ask for."""
+    """The files ``--csv``, ``--tracks-csv`` and ``--save`` ask for."""
     named = []
     if outputs.csv is not None:
         named.append(Named(Path(outputs.csv), "--csv"))
+    if outputs.tracks_csv is not None:
+        named.append(Named(Path(outputs.tracks_csv), "--tracks-csv"))
     if outputs.rerun.save is not None:
         named.append(Named(Path(outputs.rerun.save), "--save"))
     return named

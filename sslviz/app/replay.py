@@ -98,6 +98,12 @@ def _replay(request: ReplayRequest) -> int:
             csv_sink = CsvSink(setup.outputs.csv, geometry.pair_labels, truth_fn)
             discard.append(csv_sink.abort)
             sinks.append(csv_sink)
+        if setup.outputs.tracks_csv:
+            from sslviz.sinks.tracks_csv import TracksCsvSink
+
+            tracks_sink = TracksCsvSink(setup.outputs.tracks_csv)
+            discard.append(tracks_sink.abort)
+            sinks.append(tracks_sink)
         if setup.outputs.to_rerun:
             from sslviz.sinks.rerun.session import SavedRrd
 
@@ -197,6 +203,8 @@ def _summary_lines(setup: ReplaySetup, summary: SummarySink, elapsed_s: float) -
         lines.append(result.describe())
     if setup.outputs.csv:
         lines.append(f"csv: {setup.outputs.csv}")
+    if setup.outputs.tracks_csv:
+        lines.append(f"tracks csv: {setup.outputs.tracks_csv}")
     if setup.outputs.rerun.save:
         lines.append(f"rrd: {setup.outputs.rerun.save}")
     return lines

@@ -7,11 +7,12 @@ Nothing below the app layer sees an ``argparse.Namespace``.
 
 from __future__ import annotations
 
+import dataclasses
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from sslviz.engine.config import EngineConfig
+from sslviz.engine.config import MAX_SOURCES, EngineConfig
 from sslviz.engine.geometry import ArrayGeometry
 from sslviz.errors import SslvizError
 from sslviz.files.presets import DEFAULT_PRESET, load_array
@@ -22,26 +23,29 @@ from sslviz.sources.wav import WavInfo, check_content
 
 @dataclass(frozen=True)
 class EngineRequest:
-    """``--array --mode --stages --config``: ``array`` is a file path or a preset name."""
+    """``--array --mode --stages --config --sources``: ``array`` is a file path or a preset
+    name; ``sources`` None keeps the config's ``max_sources``."""
 
     array: str | None = None
     mode: str = "best"
     stages: str | None = None
     config_path: Path | None = None
+    sources: int | None = None
 
 
 @dataclass(frozen=True)
 class Outputs:
-    """Where frame results go: a CSV file and/or Rerun (``rerun``: its flags)."""
+    """Where frame results go: a CSV file, a tracks CSV and/or Rerun (``rerun``: its flags)."""
 
     csv: Path | None = None
     rerun: RerunOptions = field(default_factory=RerunOptions)
+    tracks_csv: Path | None = None
 
     @property
     def to_rerun(self) -> bool:
-        """Rerun flags log to Rerun; ``--csv`` alone is the scripting path; no flag spawns a
-        viewer."""
-        return self.rerun.any_flag or self.csv is None
+        """Rerun flags log to Rerun; ``--csv`` or ``--tracks-csv`` alone is the scripting path;
+        no flag spawns a viewer."""
+        return self.rerun.any_flag or (self.csv is None and self.tracks_csv is None)
 
 
 @dataclass(frozen=True)
@@ -98,7 +102,8 @@ def resolve_array(request: EngineRequest, meta: RecordingMeta | None) -> ArrayGe
 
 
 def resolve_config(request: EngineRequest, meta: RecordingMeta | None) -> EngineConfig:
-    """Config layers, last wins: the mode, the sidecar's [engine], --config's [engine], --stages."""
+    """Config layers, last wins: the mode, the sidecar's [engine], --config's [engine], --stages,
+    --sources."""
     config = EngineConfig.for_mode(request.mode)
     if meta is not None and meta.engine:
         config = meta.engine_config(config)
@@ -109,4 +114,8 @@ def resolve_config(request: EngineRequest, meta: RecordingMeta | None) -> Engine
         config = config_meta.engine_config(config)
     if request.stages:
         config = config.with_stages(request.stages)
+    if request.sources is not None:
+        if not 1 <= request.sources <= MAX_SOURCES:
+            raise SslvizError(f"--sources {request.sources}: must be 1..{MAX_SOURCES}")
+        config = dataclasses.replace(config, max_sources=request.sources)
     return config
