@@ -657,6 +657,20 @@ def test_options_module_does_not_load_rerun() -> None:
     assert result.returncode == 0, result.stderr
 
 
+def with_two_tracks(batch: FrameBatch) -> FrameBatch:
+    """``batch`` with two track slots: id 0 on the estimate, id 1 from mid-batch on."""
+    n = len(batch)
+    ids = np.stack([np.zeros(n), np.where(np.arange(n) >= n // 2, 1, -1)], axis=1)
+    az = np.stack([np.nan_to_num(batch.azimuth_deg), np.where(ids[:, 1] >= 0, 90.0, np.nan)], 1)
+    return dataclasses.replace(
+        batch,
+        track_id=ids.astype(np.int32),
+        track_azimuth_deg=az,
+        track_confidence=np.where(ids >= 0, 0.5, 0.0),
+        track_state=np.where(ids >= 0, 2, 0).astype(np.uint8),
+    )
+
+
 def _slice(batch: FrameBatch, a: int, b: int) -> FrameBatch:
     shared = ("lags_samples", "azimuth_grid_deg")
     return FrameBatch(
@@ -747,7 +761,8 @@ def blueprint_paths(path: Path) -> set[str]:
 def test_every_entity_path_is_a_paths_member(tmp_path: Path) -> None:
     """The data (sink), the styles (static) and the views (blueprint) take every entity path
     from Paths; and every Paths member is logged or shown."""
-    geometry, config = triangle_geometry(), EngineConfig.best()
+    # Two sources, so that the track entities (two ids) are logged too.
+    geometry, config = triangle_geometry(), EngineConfig.best(max_sources=2)
     labels = geometry.pair_labels
     variant = "stages/xcorr"
     path = tmp_path / "all.rrd"
@@ -760,7 +775,7 @@ def test_every_entity_path_is_a_paths_member(tmp_path: Path) -> None:
         rec, geometry, config, truth=default_truth, live_heatmap_every=32, buffer_frames=0
     )
     sink.log_static()
-    full = make_batch(geometry, config, 120)
+    full = with_two_tracks(make_batch(geometry, config, 120))
     sink.log_audio(0.1 * np.sin(np.arange(int(full.center_sample[-1])) * 0.05), 16_000)
     for k in range(0, 120, 8):
         sink.write(_slice(full, k, k + 8))

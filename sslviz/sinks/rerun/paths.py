@@ -132,6 +132,10 @@ class Paths:
     def polar_truth(self) -> str:
         return self._p("polar/top/truth")
 
+    def polar_track(self, track_id: int) -> str:
+        """Track ``track_id``'s arrow (``--sources`` > 1)."""
+        return self._p(f"polar/top/tracks/{track_id}")
+
     # Time series.
     @property
     def azimuth(self) -> str:
@@ -144,6 +148,10 @@ class Paths:
     @property
     def azimuth_truth(self) -> str:
         return self._p("azimuth/truth")
+
+    def azimuth_track(self, track_id: int) -> str:
+        """Track ``track_id``'s azimuth over time (``--sources`` > 1)."""
+        return self._p(f"azimuth/tracks/{track_id}")
 
     @property
     def azimuth_error(self) -> str:
@@ -176,6 +184,11 @@ class Paths:
     @property
     def events(self) -> str:
         return self._p("events")
+
+    @property
+    def track_events(self) -> str:
+        """Births, deaths and id switches of tracks (``--sources`` > 1)."""
+        return self._p("events/tracks")
 
     @property
     def audio(self) -> str:

@@ -23,6 +23,7 @@ Entity layout (below ``prefix``, see :class:`sslviz.sinks.rerun.paths.Paths`)::
     array3d/mics, array3d/forward     Points3D / Arrows3D (static)
     polar/top/...                     top view: mics, +x arrow, L(theta), estimate/truth arrows
     azimuth/{estimate,truth,error,mislocalized}, confidence     time series (deg, [0, 1])
+    polar/top/tracks/<id>, azimuth/tracks/<id>, events/tracks   --sources > 1: per track
     pairs/<i-j>/curves/{xcorr,prior,posterior}                 BarChart over lags (samples)
     pairs/<i-j>/heatmap/plot/{image/*,cursor,truth}            posterior over time
     tracker/heatmap/plot/{image/*,cursor,truth}     azimuth tracker's posterior over time
@@ -61,7 +62,8 @@ from sslviz.sinks.rerun import audio, live
 from sslviz.sinks.rerun.arrow import bar_values_column, sample_to_ns, strips_column, time_columns
 from sslviz.sinks.rerun.heatmap import Heatmaps
 from sslviz.sinks.rerun.paths import Paths
-from sslviz.sinks.rerun.static import log_lag_statics, log_static, polar_radii
+from sslviz.sinks.rerun.static import array_radius_m, log_lag_statics, log_static, polar_radii
+from sslviz.sinks.rerun.tracks import TrackLogger
 
 TruthFn = Callable[[np.ndarray], np.ndarray]  # time_s (F,) -> azimuth deg (F,), NaN = unknown
 
@@ -145,6 +147,15 @@ class RerunSink:
             live_every=live_heatmap_every,
             live_window=live_heatmap_window,
         )
+        # --sources > 1: the tracks, each its own arrow and series (a K = 1 run logs none).
+        self._tracks: TrackLogger | None = None
+        if config.max_sources > 1:
+            self._tracks = TrackLogger(
+                recording,
+                self.paths,
+                polar_radii(geometry)[1],
+                array_radius_m(geometry),
+            )
         self._static_done = False
         self._n_mislocalized = 0
         self._n_frames = 0
@@ -265,6 +276,8 @@ class RerunSink:
         self._log_decisions(batch, times, ns)
         self._heatmaps.log_batch(batch, post, times, int(ns[-1]), expected, truth_az)
         self._log_localization(batch, times, ns, truth_az)
+        if self._tracks is not None:
+            self._tracks.log(batch, times, ns)
         self._log_events(batch, ns, truth_az, expected)
 
         self._prev.frame = last_frame(batch)

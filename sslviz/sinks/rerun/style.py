@@ -72,3 +72,22 @@ def variant_color(prefix: str) -> RGBA | None:
     if not name:
         return None
     return VARIANT_COLORS.get(name, _PALETTE[sum(name.encode()) % len(_PALETTE)])
+
+
+# Track colours (``--sources`` > 1), by track id in turn: apart from the estimate (red), the
+# truth (green) and L(theta) (blue).
+TRACK_COLORS: tuple[RGBA, ...] = (
+    (255, 165, 0, 255),
+    (220, 80, 255, 255),
+    (0, 220, 230, 255),
+    (255, 240, 60, 255),
+    (255, 110, 170, 255),
+    (150, 255, 90, 255),
+    (140, 140, 255, 255),
+    (255, 200, 150, 255),
+)
+
+
+def track_color(track_id: int) -> RGBA:
+    """Colour of track ``track_id`` (ids cycle through :data:`TRACK_COLORS`)."""
+    return TRACK_COLORS[track_id % len(TRACK_COLORS)]
