@@ -6,12 +6,15 @@ azimuth with a variance (a random-walk Kalman filter on the circle), an evidence
 [0, 1] and the frame it was last observed on:
 
 - association: candidates and tracks are paired greedily by angular distance within
-  ``gate_deg``, nearest first, one candidate per track;
+  ``gate_deg`` (``tentative_gate_deg`` for a tentative track), nearest first, one candidate
+  per track;
 - evidence: an observed track moves h towards the candidate's value at rate ``w / tau_hit``,
   the value being 1 for the frame's strongest candidate and ``secondary_gain * strength``
-  for the others (an array's sidelobes and reflections are never the strongest direction
-  for long; a second talker is, in the frames it dominates); an unobserved one decays at
-  rate ``w / tau_miss``. Silence (w = 0) changes nothing: a track coasts through pauses;
+  for the others; an unobserved one decays at rate ``w / tau_miss`` (``tau_miss_tentative``
+  before confirmation). Silence (w = 0) changes nothing: a track coasts through pauses;
+- a tentative track gains only from frames where it is the strongest direction: an array's
+  sidelobes and a talker's reflections are second peaks, often and at a steady offset, but
+  rarely the first for long; a second talker is the first in the frames it dominates;
 - birth: only the frame's strongest candidate, away from every track, starts a *tentative*
   track; it is confirmed (gets the next id, counted from 0) when h reaches ``confirm`` —
   a handful of frames in which it was the strongest direction — and dropped unseen when it
@@ -41,12 +44,14 @@ class MultiTrackerParams:
     """The tracker's knobs (tuned on seeds 500000+, see tests/test_multi_tracks.py)."""
 
     gate_deg: float = 20.0
+    tentative_gate_deg: float = 10.0  # a candidate must repeat its direction to confirm
     measurement_sigma_deg: float = 6.0
     walk_sigma_deg: float = 1.0  # azimuth random walk per frame
     tau_hit_frames: float = 15.0
     tau_miss_frames: float = 80.0
+    tau_miss_tentative_frames: float = 10.0
     secondary_gain: float = 0.5
-    min_strength: float = 0.4  # candidates weaker than this (relative to the top) are ignored
+    min_strength: float = 0.5  # candidates weaker than this (relative to the top) are ignored
     confirm: float = 0.3
     drop: float = 0.04
     birth_clearance_deg: float = 25.0
@@ -136,7 +141,8 @@ class MultiTracker:
             if s >= p.min_strength and a == a
         ]
         taken: set[int] = set()
-        seen: set[int] = set()
+        seen: set[int] = set()  # tracks a candidate went to
+        gained: set[int] = set()  # ... whose evidence it updated
         if w > 0 and cands and tracks:
             pairs = sorted(
                 (abs(_wrap(a - t.azimuth_deg)), ci, ti)
@@ -148,6 +154,8 @@ class MultiTracker:
                     break
                 if ci in taken or ti in seen:
                     continue
+                if d > p.tentative_gate_deg and tracks[ti].track_id < 0:
+                    continue
                 taken.add(ci)
                 seen.add(ti)
                 a, s, first = cands[ci]
@@ -155,15 +163,18 @@ class MultiTracker:
                 gain = t.variance / (t.variance + self._r / max(w, 1e-3))
                 t.azimuth_deg = _wrap(t.azimuth_deg + gain * _wrap(a - t.azimuth_deg))
                 t.variance *= 1.0 - gain
-                value = 1.0 if first else p.secondary_gain * s
-                t.evidence += (value - t.evidence) * min(w / p.tau_hit_frames, 1.0)
+                if first or t.track_id >= 0:
+                    value = 1.0 if first else p.secondary_gain * s
+                    t.evidence += (value - t.evidence) * min(w / p.tau_hit_frames, 1.0)
+                    gained.add(ti)
                 t.last_seen = now
                 t.hits += 1
         if w > 0:
             decay = 1.0 - min(w / p.tau_miss_frames, 1.0)
+            decay_tentative = 1.0 - min(w / p.tau_miss_tentative_frames, 1.0)
             for ti, t in enumerate(tracks):
-                if ti not in seen:
-                    t.evidence *= decay
+                if ti not in gained:
+                    t.evidence *= decay if t.track_id >= 0 else decay_tentative
         # Birth: the strongest candidate, if no track took it and none is near it.
         if w > 0 and cands and cands[0][2] and 0 not in taken:
             a = cands[0][0]
