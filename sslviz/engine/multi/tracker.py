@@ -121,94 +121,114 @@ class MultiTracker:
         conf = np.zeros((n_frames, k))
         state = np.zeros((n_frames, k), dtype=np.uint8)
         events = TrackEvents()
-        az_rows, st_rows = azimuth_deg.tolist(), strength.tolist()
+        # Candidates too weak to count are dropped here, for all frames at once.
+        weak = ~(np.asarray(strength) >= self.params.min_strength)
+        az_rows = np.where(weak, np.nan, azimuth_deg).tolist()
+        st_rows = np.asarray(strength, dtype=np.float64).tolist()
         w_rows, lead_rows = np.asarray(weight, dtype=np.float64).tolist(), lead_deg.tolist()
+        q = self._q
         for f in range(n_frames):
-            self._step(az_rows[f], st_rows[f], w_rows[f], events)
-            self._emit(f, lead_rows[f], ids, az_out, conf, state)
+            w = w_rows[f]
+            if w > 0:
+                self._step(az_rows[f], st_rows[f], w, events)
+            else:
+                # Silence: the tracks coast (only their variance grows); only the idle limit
+                # can end one.
+                for t in self.tracks:
+                    t.variance += q
+                if any(self.frame - t.last_seen > self._max_idle for t in self.tracks):
+                    self._confirm_and_prune(events)
+            if self.tracks:
+                self._emit(f, lead_rows[f], ids, az_out, conf, state)
             self.frame += 1
         return ids, az_out, conf, state, events
 
     def _step(
         self, azimuths: list[float], strengths: list[float], w: float, events: TrackEvents
     ) -> None:
+        """One frame of evidence (``w > 0``): association, evidence, birth, confirmation."""
         p, tracks, now = self.params, self.tracks, self.frame
         for t in tracks:
             t.variance += self._q
-        cands = [
-            (a, s, c == 0)
-            for c, (a, s) in enumerate(zip(azimuths, strengths, strict=True))
-            if s >= p.min_strength and a == a
-        ]
+        # (azimuth, strength, is the frame's strongest); NaN: dropped as too weak.
+        cands = [(a, strengths[c], c == 0) for c, a in enumerate(azimuths) if a == a]
         taken: set[int] = set()
         seen: set[int] = set()  # tracks a candidate went to
         gained: set[int] = set()  # ... whose evidence it updated
-        if w > 0 and cands and tracks:
+        if cands and tracks:
             pairs = sorted(
-                (abs(_wrap(a - t.azimuth_deg)), ci, ti)
+                (abs((a - t.azimuth_deg + 180.0) % 360.0 - 180.0), ci, ti)
                 for ci, (a, _, _) in enumerate(cands)
                 for ti, t in enumerate(tracks)
             )
+            hit_rate = min(w / p.tau_hit_frames, 1.0)
+            r = self._r / max(w, 1e-3)
             for d, ci, ti in pairs:
                 if d > p.gate_deg:
                     break
                 if ci in taken or ti in seen:
                     continue
-                if d > p.tentative_gate_deg and tracks[ti].track_id < 0:
+                t = tracks[ti]
+                if d > p.tentative_gate_deg and t.track_id < 0:
                     continue
                 taken.add(ci)
                 seen.add(ti)
                 a, s, first = cands[ci]
-                t = tracks[ti]
-                gain = t.variance / (t.variance + self._r / max(w, 1e-3))
+                gain = t.variance / (t.variance + r)
                 t.azimuth_deg = _wrap(t.azimuth_deg + gain * _wrap(a - t.azimuth_deg))
                 t.variance *= 1.0 - gain
                 if first or t.track_id >= 0:
                     value = 1.0 if first else p.secondary_gain * s
-                    t.evidence += (value - t.evidence) * min(w / p.tau_hit_frames, 1.0)
+                    t.evidence += (value - t.evidence) * hit_rate
                     gained.add(ti)
                 t.last_seen = now
                 t.hits += 1
-        if w > 0:
-            decay = 1.0 - min(w / p.tau_miss_frames, 1.0)
-            decay_tentative = 1.0 - min(w / p.tau_miss_tentative_frames, 1.0)
-            for ti, t in enumerate(tracks):
-                if ti not in gained:
-                    t.evidence *= decay if t.track_id >= 0 else decay_tentative
+        decay = 1.0 - min(w / p.tau_miss_frames, 1.0)
+        decay_tentative = 1.0 - min(w / p.tau_miss_tentative_frames, 1.0)
+        for ti, t in enumerate(tracks):
+            if ti not in gained:
+                t.evidence *= decay if t.track_id >= 0 else decay_tentative
         # Birth: the strongest candidate, if no track took it and none is near it.
-        if w > 0 and cands and cands[0][2] and 0 not in taken:
+        if cands and cands[0][2] and 0 not in taken:
             a = cands[0][0]
-            if all(abs(_wrap(a - t.azimuth_deg)) > p.birth_clearance_deg for t in tracks):
+            clear = p.birth_clearance_deg
+            if all(abs((a - t.azimuth_deg + 180.0) % 360.0 - 180.0) > clear for t in tracks):
                 e = min(w / p.tau_hit_frames, 1.0)
                 tracks.append(_Track(a, p.measurement_sigma_deg**2, e, now, now, hits=1))
         self._confirm_and_prune(events)
 
     def _confirm_and_prune(self, events: TrackEvents) -> None:
-        p, now = self.params, self.frame
-        alive: list[_Track] = []
-        for t in self.tracks:
-            dead = t.evidence < p.drop or now - t.last_seen > self._max_idle
-            if dead:
-                if t.track_id >= 0:
+        """Deaths (evidence, idle limit, merges), then confirmations, at this frame."""
+        p, now, idle = self.params, self.frame, self._max_idle
+        alive = self.tracks
+        if any(t.evidence < p.drop or now - t.last_seen > idle for t in alive):
+            for t in alive:
+                if t.track_id >= 0 and (t.evidence < p.drop or now - t.last_seen > idle):
                     events.deaths.append((now, t.track_id))
-                continue
-            alive.append(t)
-        # Two confirmed tracks on one source: the younger goes.
+            alive = [t for t in alive if t.evidence >= p.drop and now - t.last_seen <= idle]
         confirmed = [t for t in alive if t.track_id >= 0]
-        for i, a in enumerate(confirmed):
-            for b in confirmed[i + 1 :]:
-                close = abs(_wrap(a.azimuth_deg - b.azimuth_deg)) < p.merge_deg
-                if close and a in alive and b in alive:
-                    young = a if a.born > b.born else b
-                    alive.remove(young)
-                    events.deaths.append((now, young.track_id))
-        n_confirmed = sum(t.track_id >= 0 for t in alive)
-        for t in sorted(alive, key=lambda t: -t.evidence):
-            if t.track_id < 0 and t.evidence >= p.confirm and n_confirmed < self.max_tracks:
-                t.track_id = self.next_id
-                self.next_id += 1
-                n_confirmed += 1
-                events.births.append((now, t.track_id))
+        if len(confirmed) > 1:
+            # Two confirmed tracks on one source: the younger goes.
+            gone: set[int] = set()
+            for i, a in enumerate(confirmed):
+                for b in confirmed[i + 1 :]:
+                    close = abs(_wrap(a.azimuth_deg - b.azimuth_deg)) < p.merge_deg
+                    if close and a.track_id not in gone and b.track_id not in gone:
+                        young = a if a.born > b.born else b
+                        gone.add(young.track_id)
+                        events.deaths.append((now, young.track_id))
+            if gone:
+                alive = [t for t in alive if t.track_id not in gone]
+                confirmed = [t for t in confirmed if t.track_id not in gone]
+        n_confirmed = len(confirmed)
+        ready = [t for t in alive if t.track_id < 0 and t.evidence >= p.confirm]
+        for t in sorted(ready, key=lambda t: -t.evidence):
+            if n_confirmed >= self.max_tracks:
+                break
+            t.track_id = self.next_id
+            self.next_id += 1
+            n_confirmed += 1
+            events.births.append((now, t.track_id))
         self.tracks = alive
 
     def _emit(
