@@ -32,11 +32,14 @@ about 15 us a frame, small beside the engine.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from sslviz.engine.result import TrackState
+
+ACTIVE, COASTING = int(TrackState.ACTIVE), int(TrackState.COASTING)
 
 
 @dataclass(frozen=True)
@@ -116,10 +119,6 @@ class MultiTracker:
         confidence and state (K = ``max_tracks``) and the call's births and deaths.
         """
         n_frames, k = azimuth_deg.shape[0], self.max_tracks
-        ids = np.full((n_frames, k), -1, dtype=np.int32)
-        az_out = np.full((n_frames, k), np.nan)
-        conf = np.zeros((n_frames, k))
-        state = np.zeros((n_frames, k), dtype=np.uint8)
         events = TrackEvents()
         # Candidates too weak to count are dropped here, for all frames at once.
         weak = ~(np.asarray(strength) >= self.params.min_strength)
@@ -127,6 +126,10 @@ class MultiTracker:
         st_rows = np.asarray(strength, dtype=np.float64).tolist()
         w_rows, lead_rows = np.asarray(weight, dtype=np.float64).tolist(), lead_deg.tolist()
         q = self._q
+        # One (id, azimuth, confidence, state) row of K slots per frame, as Python lists
+        # (setting numpy elements one by one costs more than the tracking).
+        empty = [-1] * k, [math.nan] * k, [0.0] * k, [0] * k
+        rows = []
         for f in range(n_frames):
             w = w_rows[f]
             if w > 0:
@@ -138,9 +141,12 @@ class MultiTracker:
                     t.variance += q
                 if any(self.frame - t.last_seen > self._max_idle for t in self.tracks):
                     self._confirm_and_prune(events)
-            if self.tracks:
-                self._emit(f, lead_rows[f], ids, az_out, conf, state)
+            rows.append(self._emit(lead_rows[f], empty) if self.tracks else empty)
             self.frame += 1
+        ids = np.array([r[0] for r in rows], dtype=np.int32).reshape(n_frames, k)
+        az_out = np.array([r[1] for r in rows], dtype=np.float64).reshape(n_frames, k)
+        conf = np.array([r[2] for r in rows], dtype=np.float64).reshape(n_frames, k)
+        state = np.array([r[3] for r in rows], dtype=np.uint8).reshape(n_frames, k)
         return ids, az_out, conf, state, events
 
     def _step(
@@ -148,24 +154,26 @@ class MultiTracker:
     ) -> None:
         """One frame of evidence (``w > 0``): association, evidence, birth, confirmation."""
         p, tracks, now = self.params, self.tracks, self.frame
+        q = self._q
         for t in tracks:
-            t.variance += self._q
+            t.variance += q
         # (azimuth, strength, is the frame's strongest); NaN: dropped as too weak.
         cands = [(a, strengths[c], c == 0) for c, a in enumerate(azimuths) if a == a]
         taken: set[int] = set()
         seen: set[int] = set()  # tracks a candidate went to
         gained: set[int] = set()  # ... whose evidence it updated
         if cands and tracks:
-            pairs = sorted(
-                (abs((a - t.azimuth_deg + 180.0) % 360.0 - 180.0), ci, ti)
-                for ci, (a, _, _) in enumerate(cands)
-                for ti, t in enumerate(tracks)
-            )
+            gate = p.gate_deg
+            pairs = []
+            for ci, (a, _, _) in enumerate(cands):
+                for ti, t in enumerate(tracks):
+                    d = abs((a - t.azimuth_deg + 180.0) % 360.0 - 180.0)
+                    if d <= gate:
+                        pairs.append((d, ci, ti))
+            pairs.sort()
             hit_rate = min(w / p.tau_hit_frames, 1.0)
             r = self._r / max(w, 1e-3)
             for d, ci, ti in pairs:
-                if d > p.gate_deg:
-                    break
                 if ci in taken or ti in seen:
                     continue
                 t = tracks[ti]
@@ -201,7 +209,19 @@ class MultiTracker:
         """Deaths (evidence, idle limit, merges), then confirmations, at this frame."""
         p, now, idle = self.params, self.frame, self._max_idle
         alive = self.tracks
-        if any(t.evidence < p.drop or now - t.last_seen > idle for t in alive):
+        # The usual frame changes nothing: found in one pass, without building lists.
+        dying = ready = False
+        n_confirmed = 0
+        for t in alive:
+            if t.evidence < p.drop or now - t.last_seen > idle:
+                dying = True
+            if t.track_id >= 0:
+                n_confirmed += 1
+            elif t.evidence >= p.confirm:
+                ready = True
+        if not (dying or ready or n_confirmed > 1):
+            return
+        if dying:
             for t in alive:
                 if t.track_id >= 0 and (t.evidence < p.drop or now - t.last_seen > idle):
                     events.deaths.append((now, t.track_id))
@@ -221,8 +241,8 @@ class MultiTracker:
                 alive = [t for t in alive if t.track_id not in gone]
                 confirmed = [t for t in confirmed if t.track_id not in gone]
         n_confirmed = len(confirmed)
-        ready = [t for t in alive if t.track_id < 0 and t.evidence >= p.confirm]
-        for t in sorted(ready, key=lambda t: -t.evidence):
+        candidates = [t for t in alive if t.track_id < 0 and t.evidence >= p.confirm]
+        for t in sorted(candidates, key=lambda t: -t.evidence):
             if n_confirmed >= self.max_tracks:
                 break
             t.track_id = self.next_id
@@ -232,26 +252,28 @@ class MultiTracker:
         self.tracks = alive
 
     def _emit(
-        self,
-        f: int,
-        lead: float,
-        ids: np.ndarray,
-        az_out: np.ndarray,
-        conf: np.ndarray,
-        state: np.ndarray,
-    ) -> None:
+        self, lead: float, empty: tuple[list[int], list[float], list[float], list[int]]
+    ) -> tuple[list[int], list[float], list[float], list[int]]:
+        """This frame's slots: the confirmed tracks, the one ``lead`` agrees with first."""
         confirmed = [t for t in self.tracks if t.track_id >= 0]
         if not confirmed:
-            return
-        confirmed.sort(key=lambda t: -t.evidence)
+            return empty
+        if len(confirmed) == 2:
+            if confirmed[1].evidence > confirmed[0].evidence:
+                confirmed.reverse()
+        elif len(confirmed) > 2:
+            confirmed.sort(key=lambda t: -t.evidence)
         if lead == lead:
-            near = min(confirmed, key=lambda t: abs(_wrap(t.azimuth_deg - lead)))
-            if abs(_wrap(near.azimuth_deg - lead)) <= self.params.gate_deg:
-                confirmed.remove(near)
-                confirmed.insert(0, near)
-        for slot, t in enumerate(confirmed[: self.max_tracks]):
-            ids[f, slot] = t.track_id
-            az_out[f, slot] = t.azimuth_deg
-            conf[f, slot] = min(max(t.evidence, 0.0), 1.0)
-            recent = self.frame - t.last_seen <= self._active
-            state[f, slot] = TrackState.ACTIVE if recent else TrackState.COASTING
+            gaps = [abs((t.azimuth_deg - lead + 180.0) % 360.0 - 180.0) for t in confirmed]
+            best = gaps.index(min(gaps))
+            if best and gaps[best] <= self.params.gate_deg:
+                confirmed.insert(0, confirmed.pop(best))
+        k, now, active = self.max_tracks, self.frame, self._active
+        shown = confirmed[:k]
+        pad = k - len(shown)
+        return (
+            [t.track_id for t in shown] + [-1] * pad,
+            [t.azimuth_deg for t in shown] + [math.nan] * pad,
+            [min(max(t.evidence, 0.0), 1.0) for t in shown] + [0.0] * pad,
+            [ACTIVE if now - t.last_seen <= active else COASTING for t in shown] + [0] * pad,
+        )
