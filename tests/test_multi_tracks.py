@@ -223,3 +223,29 @@ def test_at_most_k_tracks() -> None:
     out = [feed(tracker, three[k % 3 :] + three[: k % 3], 10)[0] for k in range(30)]
     assert all(o.shape[1] == 2 for o in out)
     assert len({int(i) for o in out for i in o[o >= 0]}) >= 2
+
+
+def test_frame_records_carry_their_slots(two_talkers) -> None:
+    _, batch = two_talkers
+    for k in (0, len(batch) // 2, len(batch) - 1):
+        record = batch[k]
+        np.testing.assert_array_equal(record.track_id, batch.track_id[k])
+        np.testing.assert_array_equal(record.track_azimuth_deg, batch.track_azimuth_deg[k])
+        np.testing.assert_array_equal(record.track_state, batch.track_state[k])
+    assert batch.max_sources == 2
+
+
+def test_max_sources_in_the_written_config() -> None:
+    """At 1 the written [engine] table is as before the field existed; at 2 it reads back."""
+    import tomllib
+
+    from sslviz.errors import SslvizError
+    from sslviz.files.engine_table import engine_from_table, engine_toml
+
+    assert "max_sources" not in EngineConfig.best().to_dict()
+    two = EngineConfig.best(max_sources=2)
+    text = engine_toml(two)
+    assert "max_sources = 2" in text
+    assert engine_from_table(tomllib.loads(text)["engine"], None, None).max_sources == 2
+    with pytest.raises(SslvizError, match="max_sources"):
+        EngineConfig.best(max_sources=5).validate()
