@@ -15,7 +15,9 @@ azimuth with a variance (a random-walk Kalman filter on the circle), an evidence
 - a tentative track gains only from frames where it is the strongest direction: an array's
   sidelobes and a talker's reflections are second peaks, often and at a steady offset, but
   rarely the first for long; a second talker is the first in the frames it dominates;
-- birth: only the frame's strongest candidate, away from every track, starts a *tentative*
+- birth: only the frame's strongest candidate, away from every track, in a frame of weight
+  at least ``birth_min_weight`` (clearly above the noise floor: at 2 m a wall reflection
+  can be the strongest direction in the quiet tail of a phrase), starts a *tentative*
   track; it is confirmed (gets the next id, counted from 0) when h reaches ``confirm`` —
   a handful of frames in which it was the strongest direction — and dropped unseen when it
   decays below ``drop``. Ids are given at confirmation so that a candidate that never
@@ -56,6 +58,7 @@ class MultiTrackerParams:
     secondary_gain: float = 0.5
     min_strength: float = 0.5  # candidates weaker than this (relative to the top) are ignored
     confirm: float = 0.3
+    birth_min_weight: float = 0.9  # frames weighed less neither start nor confirm a track
     drop: float = 0.04
     birth_clearance_deg: float = 25.0
     merge_deg: float = 12.0
@@ -185,7 +188,7 @@ class MultiTracker:
                 gain = t.variance / (t.variance + r)
                 t.azimuth_deg = _wrap(t.azimuth_deg + gain * _wrap(a - t.azimuth_deg))
                 t.variance *= 1.0 - gain
-                if first or t.track_id >= 0:
+                if t.track_id >= 0 or (first and w >= p.birth_min_weight):
                     value = 1.0 if first else p.secondary_gain * s
                     t.evidence += (value - t.evidence) * hit_rate
                     gained.add(ti)
@@ -197,7 +200,7 @@ class MultiTracker:
             if ti not in gained:
                 t.evidence *= decay if t.track_id >= 0 else decay_tentative
         # Birth: the strongest candidate, if no track took it and none is near it.
-        if cands and cands[0][2] and 0 not in taken:
+        if cands and cands[0][2] and 0 not in taken and w >= p.birth_min_weight:
             a = cands[0][0]
             clear = p.birth_clearance_deg
             if all(abs((a - t.azimuth_deg + 180.0) % 360.0 - 180.0) > clear for t in tracks):
