@@ -12,6 +12,9 @@ azimuth with a variance (a random-walk Kalman filter on the circle), an evidence
   the value being 1 for the frame's strongest candidate and ``secondary_gain * strength``
   for the others; an unobserved one decays at rate ``w / tau_miss`` (``tau_miss_tentative``
   before confirmation). Silence (w = 0) changes nothing: a track coasts through pauses;
+- a weaker peak also moves a track's azimuth less (its measurement variance is
+  ``secondary_variance_factor`` times larger): on the 20 cm triangle one talker's sidelobes
+  fall near the other talker when they are about 120 deg apart, and would pull its track;
 - a tentative track gains only from frames where it is the strongest direction: an array's
   sidelobes and a talker's reflections are second peaks, often and at a steady offset, but
   rarely the first for long; a second talker is the first in the frames it dominates;
@@ -56,6 +59,9 @@ class MultiTrackerParams:
     tau_miss_frames: float = 80.0
     tau_miss_tentative_frames: float = 10.0
     secondary_gain: float = 0.5
+    # A weaker peak moves a track this many times less surely (it may be another source's
+    # sidelobe near this one).
+    secondary_variance_factor: float = 4.0
     min_strength: float = 0.5  # candidates weaker than this (relative to the top) are ignored
     confirm: float = 0.3
     birth_min_weight: float = 0.9  # frames weighed less neither start nor confirm a track
@@ -185,7 +191,7 @@ class MultiTracker:
                 taken.add(ci)
                 seen.add(ti)
                 a, s, first = cands[ci]
-                gain = t.variance / (t.variance + r)
+                gain = t.variance / (t.variance + (r if first else r * p.secondary_variance_factor))
                 t.azimuth_deg = _wrap(t.azimuth_deg + gain * _wrap(a - t.azimuth_deg))
                 t.variance *= 1.0 - gain
                 if t.track_id >= 0 or (first and w >= p.birth_min_weight):
