@@ -16,6 +16,14 @@ key in ``[array]``, ``[truth]`` or ``[engine]``, is an error naming the closest 
     azimuth_deg = 30.0
     # ... or a moving one: (time_s, azimuth_deg) points, linear in between
     # track = [[0.0, -70.0], [6.5, 60.0]]
+    # speech_s = [[0.3, 1.9]]   # optional (start_s, end_s) spans where it is active
+
+    # ... or several sources, each a table with the [truth] keys and an optional label:
+    # [[truth.source]]
+    # label = "talker A"
+    # azimuth_deg = -30.0
+    # [[truth.source]]
+    # track = [[0.0, 90.0], [6.0, -60.0]]
 
     [engine]               # optional: overrides for EngineConfig.from_dict(table, base);
     # mode = "paper"       # ... a mode key starts from that mode's config, then the others
@@ -28,6 +36,7 @@ starts with the file's path and names the problem.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -40,7 +49,7 @@ from sslviz.files.array import array_table, parse_array
 from sslviz.files.engine_table import engine_from_table, engine_toml
 from sslviz.files.toml import fail, read_file, table_text, unknown_keys, write_file
 from sslviz.files.truth import KEY_NOTES as TRUTH_NOTES
-from sslviz.files.truth import Truth
+from sslviz.files.truth import Truth, sources_from_table, sources_table
 
 _KNOWN_TABLES = ("array", "truth", "engine", "recording")
 _HEADER = (
@@ -54,7 +63,9 @@ class RecordingMeta:
     """What a sidecar or array file says.
 
     ``array``: the geometry from ``[array]`` (None when the file has no such table);
-    ``truth``: ground truth from ``[truth]`` or None; ``engine``: the raw ``[engine]`` table
+    ``truth``: ground truth from ``[truth]`` or None (with ``[[truth.source]]`` tables, the first
+    source); ``sources``: every source, in the file's order (``(truth,)`` for a single
+    ``[truth]``, ``()`` without truth); ``engine``: the raw ``[engine]`` table
     (already checked against :class:`EngineConfig`) or None; ``recording``: the free-form
     ``[recording]`` table ({} when absent); ``path``: the file read, or None.
     """
@@ -64,6 +75,16 @@ class RecordingMeta:
     engine: dict[str, Any] | None = None
     recording: dict[str, Any] = field(default_factory=dict)
     path: Path | None = None
+    sources: tuple[Truth, ...] = ()
+
+    def __post_init__(self) -> None:
+        # Either field may be given: the other follows, so the two always agree.
+        if not self.sources and self.truth is not None:
+            object.__setattr__(self, "sources", (self.truth,))
+        elif self.sources and self.truth is None:
+            object.__setattr__(self, "truth", self.sources[0])
+        elif self.sources and self.truth != self.sources[0]:
+            raise SslvizError("RecordingMeta: truth must be the first of sources")
 
     def engine_config(self, base: EngineConfig | None = None) -> EngineConfig:
         """``base`` (default ``EngineConfig.best()``) overlaid with this file's ``[engine]``."""
@@ -88,10 +109,10 @@ def read_toml(path: str | Path) -> RecordingMeta:
 
     array = parse_array(data["array"], path) if "array" in data else None
 
-    truth = None
+    sources: tuple[Truth, ...] = ()
     if "truth" in data:
         try:
-            truth = Truth.from_table(data["truth"])
+            sources = sources_from_table(data["truth"])
         except SslvizError as exc:
             raise fail(path, str(exc)) from None
 
@@ -106,7 +127,9 @@ def read_toml(path: str | Path) -> RecordingMeta:
     if not isinstance(recording, dict):
         raise fail(path, f"[recording] must be a table, got {type(recording).__name__}")
 
-    return RecordingMeta(array=array, truth=truth, engine=engine, recording=recording, path=path)
+    return RecordingMeta(
+        array=array, engine=engine, recording=recording, path=path, sources=sources
+    )
 
 
 def sidecar_path(wav_path: str | Path) -> Path:
@@ -128,8 +151,13 @@ def write_sidecar(
     truth: Truth | None = None,
     recording: dict[str, Any] | None = None,
     engine: EngineConfig | None = None,
+    sources: Sequence[Truth] | None = None,
 ) -> None:
     """Write ``[array]`` (+ ``[truth]``, ``[engine]``, ``[recording]``) to ``toml_path``.
+
+    ``sources`` (instead of ``truth``) writes several sources as ``[[truth.source]]`` tables
+    (one source without a label is written as ``[truth]``); they read back as
+    ``RecordingMeta.sources``.
 
     The file reads back through :func:`load_sidecar` / :func:`read_toml` to equal positions,
     channels, channel count, truth and recording (``None`` values in ``recording`` are left out,
@@ -139,9 +167,16 @@ def write_sidecar(
     toml_path = Path(toml_path)
     where = str(toml_path)
     parts = [_HEADER, table_text("array", array_table(geometry), where, ARRAY_NOTES)]
+    if truth is not None and sources is not None:
+        raise SslvizError(f"{where}: give truth or sources, not both")
     if truth is not None:
         table = truth.to_table()
         notes = [TRUTH_NOTES[key] for key in table if key in TRUTH_NOTES]
+        parts.append(table_text("truth", table, where, notes))
+    elif sources is not None:
+        table = sources_table(sources)
+        keys = {key for source in table.get("source", [table]) for key in source}
+        notes = [TRUTH_NOTES[key] for key in TRUTH_NOTES if key in keys]
         parts.append(table_text("truth", table, where, notes))
     if engine is not None:
         parts.append(engine_toml(engine))

@@ -1,10 +1,14 @@
-"""Ground truth: the source's direction, static or moving, and when it speaks (``[truth]``)."""
+"""Ground truth: each source's direction, static or moving, and when it is active.
+
+One source is a ``[truth]`` table; several are ``[[truth.source]]`` tables (the same keys, plus an
+optional ``label``), read by :func:`sources_from_table` and written by :func:`sources_table`.
+"""
 
 from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, cast
 
 import numpy as np
@@ -14,6 +18,8 @@ from sslviz.errors import SslvizError
 from sslviz.files.toml import is_number, unknown_keys
 
 KEYS = ("azimuth_deg", "track", "speech_s")
+SOURCE_KEYS = (*KEYS, "label")
+"""Keys of a ``[[truth.source]]`` table: those of ``[truth]`` and a name for the source."""
 
 # What the keys of a written [truth] table mean, as comments above it.
 KEY_NOTES = {
@@ -36,8 +42,12 @@ class Truth:
     track: tuple[tuple[float, float], ...] | None = None
     # Optional (start_s, end_s) spans where the source speaks; accuracy is scored on them.
     speech_s: tuple[tuple[float, float], ...] | None = None
+    # Optional name of the source ("talker A", "fan"); only a [[truth.source]] table has one.
+    label: str | None = None
 
     def __post_init__(self) -> None:
+        if self.label is not None and (not isinstance(self.label, str) or not self.label.strip()):
+            raise SslvizError(f"[truth] label must be a non-empty string, got {self.label!r}")
         if self.speech_s is not None:
             spans = []
             for k, span in enumerate(self.speech_s):
@@ -159,7 +169,10 @@ class Truth:
         return wrap_deg(np.interp(t, times, unwrapped))
 
     def describe(self) -> str:
-        """One line, e.g. ``static at 30.0 deg`` or ``track of 2 points: -70.0 deg at 0 s ...``."""
+        """One line, e.g. ``static at 30.0 deg`` or ``track of 2 points: -70.0 deg at 0 s ...``
+        (``talker A: static at 30.0 deg`` with a label)."""
+        if self.label is not None:
+            return f"{self.label}: {replace(self, label=None).describe()}"
         if self.azimuth_deg is not None:
             return f"static at {float(wrap_deg(self.azimuth_deg)):.1f} deg"
         assert self.track is not None
@@ -178,4 +191,55 @@ class Truth:
             table["track"] = [list(point) for point in self.track]
         if self.speech_s is not None:
             table["speech_s"] = [list(span) for span in self.speech_s]
+        if self.label is not None:
+            table["label"] = self.label
         return table
+
+
+def sources_from_table(table: Any) -> tuple[Truth, ...]:
+    """Every source of a ``[truth]`` table: itself, or its ``[[truth.source]]`` tables in order.
+
+    A ``[truth]`` table holds either one source's keys (:data:`KEYS`) or only ``source``, a
+    non-empty list of tables with :data:`SOURCE_KEYS`. Raises SslvizError (without a file
+    prefix) naming the source, one-based, and its problem.
+    """
+    if not isinstance(table, dict) or "source" not in table:
+        return (Truth.from_table(table),)
+    others = [key for key in table if key != "source"]
+    if others:
+        raise SslvizError(
+            f"[truth] has [[truth.source]] tables and the key(s) {', '.join(others)}; give "
+            "one source's keys in [truth] or several [[truth.source]] tables, not both"
+        )
+    listed = table["source"]
+    if not isinstance(listed, list) or not listed:
+        raise SslvizError(
+            f"[[truth.source]] must be one or more tables, got {type(listed).__name__}"
+        )
+    out = []
+    for k, item in enumerate(listed, start=1):
+        where = f"[[truth.source]] {k} of {len(listed)}"
+        if not isinstance(item, dict):
+            raise SslvizError(f"{where} must be a table, got {type(item).__name__}")
+        problem = unknown_keys(item, SOURCE_KEYS, f"{where}: ")
+        if problem:
+            raise SslvizError(problem)
+        try:
+            out.append(Truth.from_table({key: v for key, v in item.items() if key != "label"}))
+            if "label" in item:
+                out[-1] = replace(out[-1], label=item["label"])
+        except SslvizError as exc:
+            message = str(exc).removeprefix("[truth] ")
+            raise SslvizError(f"{where}: {message}") from None
+    return tuple(out)
+
+
+def sources_table(sources: Sequence[Truth]) -> dict[str, Any]:
+    """The ``[truth]`` table of ``sources`` as TOML-ready values: one source without a label is
+    written as ``[truth]`` keys, anything else as ``[[truth.source]]`` tables (both read back
+    to equal sources through :func:`sources_from_table`)."""
+    if not sources:
+        raise SslvizError("[truth] needs at least one source")
+    if len(sources) == 1 and sources[0].label is None:
+        return sources[0].to_table()
+    return {"source": [truth.to_table() for truth in sources]}
