@@ -73,6 +73,9 @@ def test_false_track_needs_a_long_enough_run_and_counts_each_run():
     ids = np.where(np.isnan(az), -1, np.array([0, 1]))
     s = score_tracks(az, truth, active, FRAME_S, LABELS, ids)
     assert s.false_tracks == 2
+    assert s.reports == F + (n_min - 1) + n_min + 3 * n_min
+    assert s.unmatched == (n_min - 1) + n_min + 3 * n_min  # every stray frame, short runs too
+    assert s.unmatched_share == pytest.approx(s.unmatched / s.reports)
     assert s.false_per_min == pytest.approx(2 * 60 / (F * FRAME_S))
 
 
@@ -127,6 +130,7 @@ def test_pooling_adds_counts_and_durations():
     assert pooled.frames == {"A": 2 * F, "B": 2 * F}
     assert pooled.detection_of(["A", "B"]) == pytest.approx(0.5)
     assert pooled.false_tracks == 2 and pooled.id_switches is None
+    assert pooled.reports == 4 * F and pooled.unmatched_share == pytest.approx(0.5)
     assert pooled.duration_s == pytest.approx(2 * F * FRAME_S)
 
 

@@ -16,6 +16,9 @@ Definitions (one frame lasts ``frame_s``):
 - **False track**: a run of at least :data:`FALSE_MIN_S` consecutive frames in which one track
   (one id) is present, is assigned to no source, and lies within +-15 deg of no present source.
   Each such run counts once (a track that wanders off twice counts twice).
+- **Unmatched share**: of all (frame, track) reports, the share that is assigned to no source
+  and lies within +-15 deg of no present source (the false-track test frame by frame, without
+  the run length; it also counts a per-frame method's scattered directions).
 - **Id switch**: for each source, over its frames with an assigned track, each change of the
   assigned id from the one assigned before (gaps in between do not reset it). Not defined
   without ids.
@@ -89,7 +92,8 @@ class MultiScore:
 
     ``hits``/``frames``: per source label, assigned frames and active frames;
     ``false_tracks`` and ``id_switches`` counts (``id_switches`` None without ids);
-    ``duration_s`` the audio scored.
+    ``duration_s`` the audio scored; ``reports``/``unmatched``: (frame, track) reports, and
+    those near no present source.
     """
 
     hits: dict[str, int] = field(default_factory=dict)
@@ -97,6 +101,8 @@ class MultiScore:
     false_tracks: int = 0
     id_switches: int | None = 0
     duration_s: float = 0.0
+    reports: int = 0
+    unmatched: int = 0
 
     def add(self, other: MultiScore) -> None:
         for key, n in other.frames.items():
@@ -108,6 +114,8 @@ class MultiScore:
         else:
             self.id_switches += other.id_switches
         self.duration_s += other.duration_s
+        self.reports += other.reports
+        self.unmatched += other.unmatched
 
     def detection(self, label: str) -> float:
         """Share of ``label``'s active frames with a track assigned to it (NaN if none)."""
@@ -118,6 +126,11 @@ class MultiScore:
         """Detection pooled over the sources ``labels``."""
         n = sum(self.frames.get(key, 0) for key in labels)
         return sum(self.hits.get(key, 0) for key in labels) / n if n else float("nan")
+
+    @property
+    def unmatched_share(self) -> float:
+        """Share of (frame, track) reports near no present source (NaN without reports)."""
+        return self.unmatched / self.reports if self.reports else float("nan")
 
     @property
     def false_per_min(self) -> float:
@@ -188,6 +201,8 @@ def score_tracks(
     near = angular_error_deg(az[:, None, :], truth.T[:, :, None]) <= TOLERANCE_DEG  # (F, S, K)
     near &= present(act, frame_s, hold_s).T[:, :, None]
     unexplained = has & ~assigned & ~near.any(axis=1)
+    score.reports = int(has.sum())
+    score.unmatched = int(unexplained.sum())
     score.false_tracks = _false_runs(ids, unexplained, max(int(round(false_min_s / frame_s)), 1))
 
     if track_id is None:
