@@ -3,7 +3,9 @@
 Usage: ``python scripts/make_recordings.py [--out recordings]``. Deterministic: rerunning it on
 the same versions of espeak-ng, numpy, scipy and pyroomacoustics rewrites the same files. Writes
 ``NAME.wav`` (16 kHz, 16-bit PCM, one channel per mic), ``NAME.toml`` (array, truth and a
-description) and ``README.md`` into the output folder.
+description) and ``README.md`` into the output folder; the two-talker recordings go to
+``two-talkers/`` in it, each sidecar with one ``[[truth.source]]`` table per talker (a subfolder,
+so tools that take ``recordings/*.wav`` as single-source recordings keep doing so).
 """
 
 from __future__ import annotations
@@ -21,9 +23,12 @@ import soundfile as sf
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from sslviz.analysis.evaluation import Score, score  # noqa: E402
+from sslviz.analysis.multi_evaluation import MultiScore, score_tracks  # noqa: E402
 from sslviz.api import localize  # noqa: E402
+from sslviz.engine.config import EngineConfig  # noqa: E402
 from sslviz.files.sidecar import load_sidecar  # noqa: E402
-from sslviz.simulate import phrase_schedule, simulate, speech_phrases  # noqa: E402
+from sslviz.simulate import VOICES, phrase_schedule, simulate, speech_phrases  # noqa: E402
+from sslviz.simulate.multi import Source, render, talker_speech  # noqa: E402
 
 FS = 16000
 ARRAY_NAME = "triangle-20cm"
@@ -55,6 +60,45 @@ RECORDINGS = [
     Spec("tirot-3m-az150", 8.0, 3.0, 150.0, 0.30, 14.0, "diffuse", 5),
     Spec("tirot-3m-az-010", 6.0, 3.0, -10.0, 0.35, 13.0, "diffuse", 6),
     Spec("moving-m70-to-p60", 6.5, 2.0, [(0.0, -70.0), (6.5, 60.0)], 0.40, 14.0, "diffuse", 7),
+]
+
+MULTI_DIR = "two-talkers"
+
+
+@dataclass(frozen=True)
+class Talker:
+    """One talker of a multi-talker recording: where, which voice, when it talks."""
+
+    label: str
+    azimuth: float
+    distance_m: float
+    voice: int  # index into sslviz.simulate.VOICES
+    start_s: float
+
+
+@dataclass(frozen=True)
+class MultiSpec:
+    """A recording of several static talkers, each talking from its start to the end."""
+
+    name: str
+    duration_s: float
+    talkers: tuple[Talker, ...]
+    rt60_s: float
+    snr_db: float
+    noise: str
+    seed: int
+
+
+MULTI_RECORDINGS = [
+    MultiSpec(
+        "two-talkers-60deg",
+        8.0,
+        (Talker("talker A", -20.0, 1.5, 0, 0.3), Talker("talker B", 40.0, 2.0, 1, 1.1)),
+        0.40,
+        15.0,
+        "white",
+        8,
+    ),
 ]
 
 NOISE_TEXT = {
@@ -173,6 +217,148 @@ def best_mode_score(wav: Path) -> Score:
     return score(frames.azimuth_deg, meta.truth.azimuth_at(frames.center_time_s), speech)
 
 
+def multi_sidecar(spec: MultiSpec, description: str, spans: list[list[tuple[float, float]]]) -> str:
+    """The NAME.toml text of a multi-talker recording: one [[truth.source]] per talker."""
+    mics = ", ".join("[" + ", ".join(fmt(v) for v in row) + "]" for row in MICS)
+    parts = [
+        "[array]\n"
+        f'name = "{ARRAY_NAME}"\n'
+        "# one row per microphone, metres; x forward, y left, z up; "
+        "azimuth 0 deg = +x, counter-clockwise positive\n"
+        f"mics = [{mics}]\n"
+        f"channels = [{', '.join(str(i) for i in range(len(MICS)))}]\n",
+        "# one [[truth.source]] table per talker; speech_s: (start_s, end_s) spans of its speech "
+        "at the array, for scoring\n",
+    ]
+    for talker, own in zip(spec.talkers, spans, strict=True):
+        parts.append(
+            "[[truth.source]]\n"
+            f"label = {json.dumps(talker.label)}\n"
+            f"azimuth_deg = {fmt(talker.azimuth)}\n"
+            f"speech_s = [{', '.join(f'[{fmt(a)}, {fmt(b)}]' for a, b in own)}]\n"
+        )
+    parts.append(f"[recording]\ndescription = {json.dumps(description)}\n")
+    return "\n".join(parts)
+
+
+def multi_scores(wav: Path) -> dict[str, MultiScore]:
+    """Per-talker scores of sslviz at K = 1 (the default) and K = 2, from the sidecar's spans."""
+    meta = load_sidecar(wav)
+    assert meta is not None
+    labels = [t.label or f"source {k}" for k, t in enumerate(meta.sources)]
+    out = {}
+    for name, config in (("K=1", None), ("K=2", EngineConfig.best(max_sources=2))):
+        frames = localize(wav) if config is None else localize(wav, config=config)
+        t = frames.center_time_s
+        truth = np.stack([src.azimuth_at(t) for src in meta.sources])
+        active = np.stack([src.speech_at(t) for src in meta.sources])  # type: ignore[arg-type]
+        out[name] = score_tracks(
+            frames.track_azimuth_deg, truth, active, 256 / FS, labels, frames.track_id
+        )
+    return out
+
+
+def make_multi(spec: MultiSpec, out: Path) -> dict[str, object]:
+    t0 = time.perf_counter()
+    sources = []
+    for k, talker in enumerate(spec.talkers):
+        sig, mask = talker_speech(
+            FS, spec.duration_s, talker.voice, [(talker.start_s, spec.duration_s)], spec.seed + k
+        )
+        sources.append(Source(talker.label, "talker", sig, mask, talker.azimuth, talker.distance_m))
+    res = render(
+        np.array(MICS),
+        sources,
+        FS,
+        spec.rt60_s,
+        spec.snr_db,
+        room_dim_m=ROOM,
+        array_center_m=(ROOM[0] / 2, ROOM[1] / 2, ARRAY_HEIGHT_M),
+        noise=spec.noise,  # type: ignore[arg-type]
+        seed=spec.seed,
+        max_order=full_order(spec.rt60_s),
+    )
+    folder = out / MULTI_DIR
+    folder.mkdir(parents=True, exist_ok=True)
+    audio = res.audio * (PEAK / np.abs(res.audio).max())
+    wav = folder / f"{spec.name}.wav"
+    sf.write(str(wav), audio, FS, subtype="PCM_16", format="WAV")
+    first = res.metadata["sources"][0]
+    measured = first["rt60_measured_s"]
+    who = "; ".join(
+        f"{t.label} {t.distance_m:g} m away at {t.azimuth:g} deg, espeak-ng voice "
+        f"{VOICES[t.voice][0]} (pitch {VOICES[t.voice][1]}), talking from {t.start_s:g} s"
+        for t in spec.talkers
+    )
+    description = (
+        f"Simulated {ROOM[0]:g} x {ROOM[1]:g} x {ROOM[2]:g} m shoebox room (pyroomacoustics, "
+        f"image sources to order {first['max_order']}), RT60 {spec.rt60_s:.2f} s "
+        f"(measured {measured:.2f} s), SNR {spec.snr_db:g} dB against talker A "
+        f"({NOISE_TEXT[spec.noise]}); array centred in the room at {ARRAY_HEIGHT_M:g} m height; "
+        f"{len(spec.talkers)} talkers at the array's height, equal level at the array: {who}"
+    )
+    spans = [speech_spans(res.active[k], FS) for k in range(res.n_sources)]
+    (folder / f"{spec.name}.toml").write_text(
+        multi_sidecar(spec, description, spans), encoding="utf-8"
+    )
+    overlap = float((res.active[0] & res.active[1]).mean()) if res.n_sources > 1 else 0.0
+    print(
+        f"{MULTI_DIR}/{spec.name}: {wav.stat().st_size / 1e6:.2f} MB in "
+        f"{time.perf_counter() - t0:.1f} s",
+        flush=True,
+    )
+    return {
+        "spec": spec,
+        "rt60_measured": measured,
+        "size": wav.stat().st_size,
+        "overlap": overlap,
+        "scores": multi_scores(wav),
+    }
+
+
+def readme_multi(rows: list[dict[str, object]]) -> str:
+    """The README section of the multi-talker recordings."""
+    lines = [
+        "## Two talkers",
+        "",
+        f"In `{MULTI_DIR}/`, the same room, array and noise rules, with two people talking at "
+        "once. Each sidecar has one `[[truth.source]]` table per talker (label, azimuth, "
+        "speech spans). Detection: the share of each talker's speech frames (its own spans) "
+        "in which a track lies within ±15° of it, one track per talker; `sslviz replay "
+        "NAME.wav` (K = 1, the default) and `--sources 2` (K = 2).",
+        "",
+        "| file | duration | talkers (azimuth, distance) | both talking | RT60 nominal / measured "
+        "| SNR | noise | size | detection K = 1 | detection K = 2 |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for row in rows:
+        spec = row["spec"]
+        assert isinstance(spec, MultiSpec)
+        scores = row["scores"]
+        assert isinstance(scores, dict)
+        talkers = ", ".join(f"{t.azimuth:g} deg at {t.distance_m:g} m" for t in spec.talkers)
+        labels = [t.label for t in spec.talkers]
+        det = {
+            k: " / ".join(f"{100 * scores[k].detection(lab):.1f} %" for lab in labels)
+            for k in ("K=1", "K=2")
+        }
+        lines.append(
+            f"| `{MULTI_DIR}/{spec.name}.wav` | {spec.duration_s:g} s | {talkers} | "
+            f"{100 * float(row['overlap']):.0f} % of the time | "  # type: ignore[arg-type]
+            f"{spec.rt60_s:.2f} s / {row['rt60_measured']:.2f} s | {spec.snr_db:g} dB | "
+            f"{spec.noise} | {int(row['size']) / 1e6:.2f} MB | {det['K=1']} | {det['K=2']} |"  # type: ignore[call-overload]
+        )
+    lines += [
+        "",
+        "Notes: each talker speaks every phrase in one espeak-ng voice; talker B starts later "
+        "and on another phrase, so the two overlap without moving in step. Each talker is its "
+        "own `simulate()` run in the same room; the noise comes once, with talker A, and B is "
+        "scaled to A's level at the array (speech power at mic 0 over its active samples).",
+        "",
+    ]
+    return "\n".join(lines)
+
+
 def readme(rows: list[dict[str, object]]) -> str:
     lines = [
         "# Demo recordings",
@@ -240,12 +426,23 @@ def readme(rows: list[dict[str, object]]) -> str:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=Path("recordings"), help="output folder")
+    parser.add_argument(
+        "--multi-only",
+        action="store_true",
+        help=f"write only the {MULTI_DIR}/ recordings (README.md untouched; its section printed)",
+    )
     args = parser.parse_args(argv)
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
+    if args.multi_only:
+        for spec in MULTI_RECORDINGS:
+            row = make_multi(spec, out)
+            print(readme_multi([row]))
+        return 0
     rows = [make(spec, out) for spec in RECORDINGS]
-    (out / "README.md").write_text(readme(rows), encoding="utf-8")
+    multi_rows = [make_multi(spec, out) for spec in MULTI_RECORDINGS]
+    (out / "README.md").write_text(readme(rows) + readme_multi(multi_rows), encoding="utf-8")
     total = sum(int(r["size"]) for r in rows)  # type: ignore[call-overload]
     print(f"{len(rows)} recordings, {total / 1e6:.2f} MB, in {time.perf_counter() - t0:.1f} s")
     return 0
