@@ -159,3 +159,18 @@ def test_cli_refuses_a_bad_source_with_one_line_and_exit_2(tmp_path, capsys):
     assert main(["replay", str(wav), "--csv", str(tmp_path / "o.csv"), "--quiet"]) == 2
     err = capsys.readouterr().err.strip()
     assert "\n" not in err and "rec.toml" in err and "[[truth.source]] 1 of 1" in err
+
+
+def test_the_bundled_two_talker_recording_has_a_truth_per_talker():
+    from pathlib import Path
+
+    wav = Path(__file__).resolve().parents[1] / "recordings/two-talkers/two-talkers-60deg.wav"
+    meta = load_sidecar(wav)
+    assert meta is not None and meta.array is not None
+    a, b = meta.sources
+    assert (a.label, b.label) == ("talker A", "talker B")
+    assert a.azimuth_deg is not None and b.azimuth_deg is not None
+    assert 50.0 <= abs(b.azimuth_deg - a.azimuth_deg) <= 70.0  # about 60 deg apart
+    t = np.arange(0.0, 8.0, 0.016)
+    both = a.speech_at(t) & b.speech_at(t)  # type: ignore[operator]
+    assert both.mean() > 0.3  # they overlap
