@@ -6,12 +6,15 @@ azimuth with a variance (a random-walk Kalman filter on the circle), an evidence
 [0, 1] and the frame it was last observed on:
 
 - association: candidates and tracks are paired greedily by angular distance within
-  ``gate_deg``, nearest first, one candidate per track;
+  ``gate_deg`` (``tentative_gate_deg`` for a tentative track), nearest first, one candidate
+  per track;
 - evidence: an observed track moves h towards the candidate's value at rate ``w / tau_hit``,
   the value being 1 for the frame's strongest candidate and ``secondary_gain * strength``
-  for the others (an array's sidelobes and reflections are never the strongest direction
-  for long; a second talker is, in the frames it dominates); an unobserved one decays at
-  rate ``w / tau_miss``. Silence (w = 0) changes nothing: a track coasts through pauses;
+  for the others; an unobserved one decays at rate ``w / tau_miss`` (``tau_miss_tentative``
+  before confirmation). Silence (w = 0) changes nothing: a track coasts through pauses;
+- a tentative track gains only from frames where it is the strongest direction: an array's
+  sidelobes and a talker's reflections are second peaks, often and at a steady offset, but
+  rarely the first for long; a second talker is the first in the frames it dominates;
 - birth: only the frame's strongest candidate, away from every track, starts a *tentative*
   track; it is confirmed (gets the next id, counted from 0) when h reaches ``confirm`` —
   a handful of frames in which it was the strongest direction — and dropped unseen when it
@@ -29,11 +32,14 @@ about 15 us a frame, small beside the engine.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from sslviz.engine.result import TrackState
+
+ACTIVE, COASTING = int(TrackState.ACTIVE), int(TrackState.COASTING)
 
 
 @dataclass(frozen=True)
@@ -41,12 +47,14 @@ class MultiTrackerParams:
     """The tracker's knobs (tuned on seeds 500000+, see tests/test_multi_tracks.py)."""
 
     gate_deg: float = 20.0
+    tentative_gate_deg: float = 10.0  # a candidate must repeat its direction to confirm
     measurement_sigma_deg: float = 6.0
     walk_sigma_deg: float = 1.0  # azimuth random walk per frame
     tau_hit_frames: float = 15.0
     tau_miss_frames: float = 80.0
+    tau_miss_tentative_frames: float = 10.0
     secondary_gain: float = 0.5
-    min_strength: float = 0.4  # candidates weaker than this (relative to the top) are ignored
+    min_strength: float = 0.5  # candidates weaker than this (relative to the top) are ignored
     confirm: float = 0.3
     drop: float = 0.04
     birth_clearance_deg: float = 25.0
@@ -111,116 +119,161 @@ class MultiTracker:
         confidence and state (K = ``max_tracks``) and the call's births and deaths.
         """
         n_frames, k = azimuth_deg.shape[0], self.max_tracks
-        ids = np.full((n_frames, k), -1, dtype=np.int32)
-        az_out = np.full((n_frames, k), np.nan)
-        conf = np.zeros((n_frames, k))
-        state = np.zeros((n_frames, k), dtype=np.uint8)
         events = TrackEvents()
-        az_rows, st_rows = azimuth_deg.tolist(), strength.tolist()
+        # Candidates too weak to count are dropped here, for all frames at once.
+        weak = ~(np.asarray(strength) >= self.params.min_strength)
+        az_rows = np.where(weak, np.nan, azimuth_deg).tolist()
+        st_rows = np.asarray(strength, dtype=np.float64).tolist()
         w_rows, lead_rows = np.asarray(weight, dtype=np.float64).tolist(), lead_deg.tolist()
+        q = self._q
+        # One (id, azimuth, confidence, state) row of K slots per frame, as Python lists
+        # (setting numpy elements one by one costs more than the tracking).
+        empty = [-1] * k, [math.nan] * k, [0.0] * k, [0] * k
+        rows = []
         for f in range(n_frames):
-            self._step(az_rows[f], st_rows[f], w_rows[f], events)
-            self._emit(f, lead_rows[f], ids, az_out, conf, state)
+            w = w_rows[f]
+            if w > 0:
+                self._step(az_rows[f], st_rows[f], w, events)
+            else:
+                # Silence: the tracks coast (only their variance grows); only the idle limit
+                # can end one.
+                for t in self.tracks:
+                    t.variance += q
+                if any(self.frame - t.last_seen > self._max_idle for t in self.tracks):
+                    self._confirm_and_prune(events)
+            rows.append(self._emit(lead_rows[f], empty) if self.tracks else empty)
             self.frame += 1
+        ids = np.array([r[0] for r in rows], dtype=np.int32).reshape(n_frames, k)
+        az_out = np.array([r[1] for r in rows], dtype=np.float64).reshape(n_frames, k)
+        conf = np.array([r[2] for r in rows], dtype=np.float64).reshape(n_frames, k)
+        state = np.array([r[3] for r in rows], dtype=np.uint8).reshape(n_frames, k)
         return ids, az_out, conf, state, events
 
     def _step(
         self, azimuths: list[float], strengths: list[float], w: float, events: TrackEvents
     ) -> None:
+        """One frame of evidence (``w > 0``): association, evidence, birth, confirmation."""
         p, tracks, now = self.params, self.tracks, self.frame
+        q = self._q
         for t in tracks:
-            t.variance += self._q
-        cands = [
-            (a, s, c == 0)
-            for c, (a, s) in enumerate(zip(azimuths, strengths, strict=True))
-            if s >= p.min_strength and a == a
-        ]
+            t.variance += q
+        # (azimuth, strength, is the frame's strongest); NaN: dropped as too weak.
+        cands = [(a, strengths[c], c == 0) for c, a in enumerate(azimuths) if a == a]
         taken: set[int] = set()
-        seen: set[int] = set()
-        if w > 0 and cands and tracks:
-            pairs = sorted(
-                (abs(_wrap(a - t.azimuth_deg)), ci, ti)
-                for ci, (a, _, _) in enumerate(cands)
-                for ti, t in enumerate(tracks)
-            )
+        seen: set[int] = set()  # tracks a candidate went to
+        gained: set[int] = set()  # ... whose evidence it updated
+        if cands and tracks:
+            gate = p.gate_deg
+            pairs = []
+            for ci, (a, _, _) in enumerate(cands):
+                for ti, t in enumerate(tracks):
+                    d = abs((a - t.azimuth_deg + 180.0) % 360.0 - 180.0)
+                    if d <= gate:
+                        pairs.append((d, ci, ti))
+            pairs.sort()
+            hit_rate = min(w / p.tau_hit_frames, 1.0)
+            r = self._r / max(w, 1e-3)
             for d, ci, ti in pairs:
-                if d > p.gate_deg:
-                    break
                 if ci in taken or ti in seen:
+                    continue
+                t = tracks[ti]
+                if d > p.tentative_gate_deg and t.track_id < 0:
                     continue
                 taken.add(ci)
                 seen.add(ti)
                 a, s, first = cands[ci]
-                t = tracks[ti]
-                gain = t.variance / (t.variance + self._r / max(w, 1e-3))
+                gain = t.variance / (t.variance + r)
                 t.azimuth_deg = _wrap(t.azimuth_deg + gain * _wrap(a - t.azimuth_deg))
                 t.variance *= 1.0 - gain
-                value = 1.0 if first else p.secondary_gain * s
-                t.evidence += (value - t.evidence) * min(w / p.tau_hit_frames, 1.0)
+                if first or t.track_id >= 0:
+                    value = 1.0 if first else p.secondary_gain * s
+                    t.evidence += (value - t.evidence) * hit_rate
+                    gained.add(ti)
                 t.last_seen = now
                 t.hits += 1
-        if w > 0:
-            decay = 1.0 - min(w / p.tau_miss_frames, 1.0)
-            for ti, t in enumerate(tracks):
-                if ti not in seen:
-                    t.evidence *= decay
+        decay = 1.0 - min(w / p.tau_miss_frames, 1.0)
+        decay_tentative = 1.0 - min(w / p.tau_miss_tentative_frames, 1.0)
+        for ti, t in enumerate(tracks):
+            if ti not in gained:
+                t.evidence *= decay if t.track_id >= 0 else decay_tentative
         # Birth: the strongest candidate, if no track took it and none is near it.
-        if w > 0 and cands and cands[0][2] and 0 not in taken:
+        if cands and cands[0][2] and 0 not in taken:
             a = cands[0][0]
-            if all(abs(_wrap(a - t.azimuth_deg)) > p.birth_clearance_deg for t in tracks):
+            clear = p.birth_clearance_deg
+            if all(abs((a - t.azimuth_deg + 180.0) % 360.0 - 180.0) > clear for t in tracks):
                 e = min(w / p.tau_hit_frames, 1.0)
                 tracks.append(_Track(a, p.measurement_sigma_deg**2, e, now, now, hits=1))
         self._confirm_and_prune(events)
 
     def _confirm_and_prune(self, events: TrackEvents) -> None:
-        p, now = self.params, self.frame
-        alive: list[_Track] = []
-        for t in self.tracks:
-            dead = t.evidence < p.drop or now - t.last_seen > self._max_idle
-            if dead:
-                if t.track_id >= 0:
-                    events.deaths.append((now, t.track_id))
-                continue
-            alive.append(t)
-        # Two confirmed tracks on one source: the younger goes.
-        confirmed = [t for t in alive if t.track_id >= 0]
-        for i, a in enumerate(confirmed):
-            for b in confirmed[i + 1 :]:
-                close = abs(_wrap(a.azimuth_deg - b.azimuth_deg)) < p.merge_deg
-                if close and a in alive and b in alive:
-                    young = a if a.born > b.born else b
-                    alive.remove(young)
-                    events.deaths.append((now, young.track_id))
-        n_confirmed = sum(t.track_id >= 0 for t in alive)
-        for t in sorted(alive, key=lambda t: -t.evidence):
-            if t.track_id < 0 and t.evidence >= p.confirm and n_confirmed < self.max_tracks:
-                t.track_id = self.next_id
-                self.next_id += 1
+        """Deaths (evidence, idle limit, merges), then confirmations, at this frame."""
+        p, now, idle = self.params, self.frame, self._max_idle
+        alive = self.tracks
+        # The usual frame changes nothing: found in one pass, without building lists.
+        dying = ready = False
+        n_confirmed = 0
+        for t in alive:
+            if t.evidence < p.drop or now - t.last_seen > idle:
+                dying = True
+            if t.track_id >= 0:
                 n_confirmed += 1
-                events.births.append((now, t.track_id))
+            elif t.evidence >= p.confirm:
+                ready = True
+        if not (dying or ready or n_confirmed > 1):
+            return
+        if dying:
+            for t in alive:
+                if t.track_id >= 0 and (t.evidence < p.drop or now - t.last_seen > idle):
+                    events.deaths.append((now, t.track_id))
+            alive = [t for t in alive if t.evidence >= p.drop and now - t.last_seen <= idle]
+        confirmed = [t for t in alive if t.track_id >= 0]
+        if len(confirmed) > 1:
+            # Two confirmed tracks on one source: the younger goes.
+            gone: set[int] = set()
+            for i, a in enumerate(confirmed):
+                for b in confirmed[i + 1 :]:
+                    close = abs(_wrap(a.azimuth_deg - b.azimuth_deg)) < p.merge_deg
+                    if close and a.track_id not in gone and b.track_id not in gone:
+                        young = a if a.born > b.born else b
+                        gone.add(young.track_id)
+                        events.deaths.append((now, young.track_id))
+            if gone:
+                alive = [t for t in alive if t.track_id not in gone]
+                confirmed = [t for t in confirmed if t.track_id not in gone]
+        n_confirmed = len(confirmed)
+        candidates = [t for t in alive if t.track_id < 0 and t.evidence >= p.confirm]
+        for t in sorted(candidates, key=lambda t: -t.evidence):
+            if n_confirmed >= self.max_tracks:
+                break
+            t.track_id = self.next_id
+            self.next_id += 1
+            n_confirmed += 1
+            events.births.append((now, t.track_id))
         self.tracks = alive
 
     def _emit(
-        self,
-        f: int,
-        lead: float,
-        ids: np.ndarray,
-        az_out: np.ndarray,
-        conf: np.ndarray,
-        state: np.ndarray,
-    ) -> None:
+        self, lead: float, empty: tuple[list[int], list[float], list[float], list[int]]
+    ) -> tuple[list[int], list[float], list[float], list[int]]:
+        """This frame's slots: the confirmed tracks, the one ``lead`` agrees with first."""
         confirmed = [t for t in self.tracks if t.track_id >= 0]
         if not confirmed:
-            return
-        confirmed.sort(key=lambda t: -t.evidence)
+            return empty
+        if len(confirmed) == 2:
+            if confirmed[1].evidence > confirmed[0].evidence:
+                confirmed.reverse()
+        elif len(confirmed) > 2:
+            confirmed.sort(key=lambda t: -t.evidence)
         if lead == lead:
-            near = min(confirmed, key=lambda t: abs(_wrap(t.azimuth_deg - lead)))
-            if abs(_wrap(near.azimuth_deg - lead)) <= self.params.gate_deg:
-                confirmed.remove(near)
-                confirmed.insert(0, near)
-        for slot, t in enumerate(confirmed[: self.max_tracks]):
-            ids[f, slot] = t.track_id
-            az_out[f, slot] = t.azimuth_deg
-            conf[f, slot] = min(max(t.evidence, 0.0), 1.0)
-            recent = self.frame - t.last_seen <= self._active
-            state[f, slot] = TrackState.ACTIVE if recent else TrackState.COASTING
+            gaps = [abs((t.azimuth_deg - lead + 180.0) % 360.0 - 180.0) for t in confirmed]
+            best = gaps.index(min(gaps))
+            if best and gaps[best] <= self.params.gate_deg:
+                confirmed.insert(0, confirmed.pop(best))
+        k, now, active = self.max_tracks, self.frame, self._active
+        shown = confirmed[:k]
+        pad = k - len(shown)
+        return (
+            [t.track_id for t in shown] + [-1] * pad,
+            [t.azimuth_deg for t in shown] + [math.nan] * pad,
+            [min(max(t.evidence, 0.0), 1.0) for t in shown] + [0.0] * pad,
+            [ACTIVE if now - t.last_seen <= active else COASTING for t in shown] + [0] * pad,
+        )
