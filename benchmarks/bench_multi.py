@@ -248,6 +248,19 @@ def rates(s: MultiScore) -> str:
     )
 
 
+GROUP_ORDER = [
+    *(
+        f"{kind} {sep}° {where}"
+        for kind in ("overlap", "alternate")
+        for where in ("1-2 m", "3 m")
+        for sep in (30, 60, 120)
+    ),
+    "walk past",
+    "talker + fan",
+    "talker + TV",
+]
+
+
 def fmt_pct(x: float) -> str:
     return "–" if np.isnan(x) else f"{100 * x:.1f}"
 
@@ -287,8 +300,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             if name + " azimuth" in out:
                 single_err.setdefault(name, []).append(out[name + " azimuth"])
     methods = [m for m in METHODS if any(m in per for per in groups.values())]
-    order = [g for g in groups if g != "single"]
-    order.sort(key=lambda g: (not g.startswith("overlap"), not g.startswith("alternate"), g))
+    order = [g for g in GROUP_ORDER if g in groups]
     total = sum(r.duration_s for r in rooms)
     print(f"{len(rooms)} rooms, {total:.0f} s of audio, seeds >= {SEED0} (held out)")
     print(
