@@ -327,7 +327,9 @@ def readme_multi(rows: list[dict[str, object]]) -> str:
         "in which a track lies within ±15° of it, one track per talker; `sslviz replay "
         "NAME.wav` (K = 1, the default) and `--sources 2` (K = 2).",
         "",
-        "| file | duration | talkers (azimuth, distance) | both talking | RT60 nominal / measured "
+        # Not "| file |" nor "| `" rows: the single-source table's readers skip this one.
+        "| recording | duration | talkers (azimuth, distance) | both talking | "
+        "RT60 nominal / measured "
         "| SNR | noise | size | detection K = 1 | detection K = 2 |",
         "|---|---|---|---|---|---|---|---|---|---|",
     ]
@@ -343,7 +345,7 @@ def readme_multi(rows: list[dict[str, object]]) -> str:
             for k in ("K=1", "K=2")
         }
         lines.append(
-            f"| `{MULTI_DIR}/{spec.name}.wav` | {spec.duration_s:g} s | {talkers} | "
+            f"| {MULTI_DIR}/{spec.name}.wav | {spec.duration_s:g} s | {talkers} | "
             f"{100 * float(row['overlap']):.0f} % of the time | "  # type: ignore[arg-type]
             f"{spec.rt60_s:.2f} s / {row['rt60_measured']:.2f} s | {spec.snr_db:g} dB | "
             f"{spec.noise} | {int(row['size']) / 1e6:.2f} MB | {det['K=1']} | {det['K=2']} |"  # type: ignore[call-overload]
