@@ -362,12 +362,8 @@ def test_noise_and_dc_alone_are_not_speech(tmp_path: Path, capfd, kind: str) -> 
     assert sum(r["active"] == "1" for r in rows) <= 0.05 * len(rows)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="found by test_fuzz_live.py: --headless alone starts a Rerun stream with no sink, "
-    "and Rerun prints 'Recording disabled' WARN lines (with ANSI escapes) to stderr "
-    "(sslviz/sinks/rerun/session.py; replay and live alike)",
-)
+# Found by test_fuzz_live.py: --headless alone used to open a disabled Rerun recording, and
+# Rerun printed "Recording disabled" WARN lines (with ANSI escapes) on every log call.
 def test_headless_alone_prints_only_sslviz_lines(folder: Path) -> None:
     # A fresh interpreter: Rerun's Rust logger writes to fd 2 from its own threads.
     env = {**os.environ, "PYTHONPATH": str(ROOT)}

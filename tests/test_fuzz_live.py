@@ -153,6 +153,8 @@ def live_cases(draw: st.DrawFn) -> dict[str, Any]:
             elif "." not in Path(place).name and place not in ("sub", "/dev/full", "/dev/null"):
                 place += suffix
             flags += [flag, place]
+    if draw(st.integers(0, 2)) == 0:
+        flags.append("--headless")
     record = draw(st.sampled_from(pool["record"]))
     flags += ["--no-record"] if record is None else ["--record-dir", record]
     return {
@@ -228,8 +230,6 @@ def run_session(mic: VirtualMic, folder: Path, case: dict[str, Any]) -> tuple[in
     env = mic.env()
     env["PYTHONPATH"] = str(REPO) + os.pathsep + env.get("PYTHONPATH", "")
     env.pop("DISPLAY", None)  # never a viewer
-    # No --headless: alone it starts a Rerun stream that logs nothing, and Rerun then prints
-    # "Recording disabled" warnings (test_fuzz_corpus.py keeps that case as a strict xfail).
     cmd = [sys.executable, "-m", "sslviz", "live", *flags]
     interrupted = False
     # The feed runs at the rate asked for (the device's own when none is: 44.1 kHz here).

@@ -43,9 +43,12 @@ class Outputs:
 
     @property
     def to_rerun(self) -> bool:
-        """Rerun flags log to Rerun; ``--csv`` or ``--tracks-csv`` alone is the scripting path;
-        no flag spawns a viewer."""
-        return self.rerun.any_flag or (self.csv is None and self.tracks_csv is None)
+        """Rerun flags that name a sink log to Rerun; ``--csv`` or ``--tracks-csv`` alone is the
+        scripting path; no flag spawns a viewer. ``--headless`` alone logs nothing: a disabled
+        recording would make Rerun print a warning on every log call."""
+        if self.rerun.has_sink:
+            return True
+        return not self.rerun.any_flag and self.csv is None and self.tracks_csv is None
 
 
 @dataclass(frozen=True)

@@ -30,6 +30,11 @@ class RerunOptions:
     stdout: bool = False
 
     @property
+    def has_sink(self) -> bool:
+        """Some flag names a place to log to (``--headless`` alone names none)."""
+        return bool(self.save or self.connect or self.url or self.serve or self.stdout)
+
+    @property
     def any_flag(self) -> bool:
         """Some Rerun sink flag was given (else replay with --csv alone logs nothing to Rerun)."""
         return bool(
