@@ -1,0 +1,330 @@
+"""Per-channel checks: dead, clipping, dc_offset, hum, gain, polarity, duplicate.
+
+Levels are measured on the loud part of the recording (the frames where the mics together are
+loudest), so that a talker's pauses do not dilute them; every level is against the median mic,
+since the mics of one array hear one talker at nearly one level.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import numpy as np
+from scipy.signal import welch
+
+from sslviz.analysis.check.report import ChannelStats, CheckResult, DelayStats, Status
+
+LEVEL_FRAME_S = 0.032
+LOUD_SHARE = 0.3  # the loudest 30 % of frames: speech, in any recording with some
+# A mic 30 dB below the others hears nothing of the talker (the issue's definition of dead);
+# digital silence (all samples equal) is dead whatever the others do.
+DEAD_DB = -30.0
+# The mics of an array hear a talker 1 m away within ~3 dB of each other (1/r over the
+# aperture, the body of the board); 6 dB is a gain setting, 10 dB a fault (-12 dB is named).
+GAIN_WARN_DB = 6.0
+GAIN_FAIL_DB = 10.0
+# Samples within 0.1 % of the channel's peak: speech reaches its peak on a handful of samples,
+# a clipped channel on many (a flat top, at full scale or wherever an analog stage clips).
+CLIP_LEVEL = 0.999
+CLIP_WARN_PCT = 0.05
+CLIP_FAIL_PCT = 0.5
+# A DC offset as a share of full scale: 1 % costs a 16-bit ADC 1 % of its range and shows in
+# the plain correlation's peak; 5 % is a broken bias.
+DC_WARN_PCT = 1.0
+DC_FAIL_PCT = 5.0
+# Mains hum: power within 1 Hz of 50 or 60 Hz and their first harmonics against the channel's
+# power. Speech and room noise put about -30 dB there; -15 dB is audible hum.
+HUM_BASES_HZ = (50.0, 60.0)
+HUM_HARMONICS = 5
+HUM_WARN_DB = -15.0
+HUM_FAIL_DB = -6.0
+# Polarity: share of a pair's confident correlation peaks that are negative. Reflections
+# flip a few; an inverted mic flips most of them with every other mic.
+POLARITY_SHARE = 0.6
+# Duplicate: a least-squares mix of the other channels (first differences, so the low
+# frequencies where every mic looks alike do not count) that reproduces the channel this well.
+# Real mics, even 3 cm apart, differ by their delays and their own noise.
+DUPLICATE_R2 = 0.995
+DUPLICATE_WARN_R2 = 0.98
+
+
+def loud_frames(mics: np.ndarray, fs: float) -> tuple[np.ndarray, int]:
+    """``(n_frames,)`` bool: the loudest frames of the mean power over mics, and frame size."""
+    size = max(1, int(LEVEL_FRAME_S * fs))
+    n_frames = mics.shape[0] // size
+    if n_frames == 0:
+        return np.ones(1, dtype=bool), mics.shape[0]
+    power = (mics[: n_frames * size] ** 2).reshape(n_frames, size, -1).mean(axis=(1, 2))
+    cut = np.quantile(power, 1.0 - LOUD_SHARE)
+    return power >= cut, size
+
+
+def channel_levels(mics: np.ndarray, fs: float) -> np.ndarray:
+    """``(n_mics,)`` RMS over the loud frames (DC removed), dBFS (-inf for silence)."""
+    loud, size = loud_frames(mics, fs)
+    n = loud.size * size
+    frames = mics[:n].reshape(loud.size, size, -1)[loud]
+    ac = frames - mics.mean(axis=0)
+    rms = np.sqrt(np.mean(ac**2, axis=(0, 1)))
+    with np.errstate(divide="ignore"):
+        return 20.0 * np.log10(rms)
+
+
+def clipping_pct(mics: np.ndarray) -> np.ndarray:
+    """``(n_mics,)`` percent of samples within 0.1 % of the channel's peak."""
+    peak = np.abs(mics).max(axis=0)
+    at_peak = (np.abs(mics) >= CLIP_LEVEL * peak) & (peak > 0)
+    return 100.0 * at_peak.mean(axis=0)
+
+
+def hum_db(mics: np.ndarray, fs: float) -> np.ndarray:
+    """``(n_mics,)`` power at the mains lines (either 50 or 60 Hz, the worse) against all."""
+    nper = int(min(mics.shape[0], fs))  # 1 Hz bins
+    freqs, psd = welch(mics, fs=fs, nperseg=nper, axis=0, detrend="constant")
+    total = psd[freqs > 20].sum(axis=0)
+    worst = np.full(mics.shape[1], -np.inf)
+    for base in HUM_BASES_HZ:
+        lines = np.zeros(freqs.size, dtype=bool)
+        for k in range(1, HUM_HARMONICS + 1):
+            lines |= np.abs(freqs - k * base) <= 1.0
+        with np.errstate(divide="ignore", invalid="ignore"):
+            share = 10.0 * np.log10(psd[lines].sum(axis=0) / total)
+        worst = np.maximum(worst, np.nan_to_num(share, nan=-np.inf))
+    return worst
+
+
+def mix_r2(mics: np.ndarray, fs: float) -> tuple[np.ndarray, np.ndarray]:
+    """``(n_mics,)`` R^2 of each channel as a least-squares mix of the others, and ``(n_mics,)``
+    the norm of that mix's weights (an average of the others has small weights)."""
+    loud, size = loud_frames(mics, fs)
+    frames = mics[: loud.size * size].reshape(loud.size, size, -1)[loud].reshape(-1, mics.shape[1])
+    x = np.diff(frames, axis=0)
+    n = x.shape[1]
+    r2, norm = np.zeros(n), np.full(n, np.inf)
+    if n < 2 or x.shape[0] < 4:
+        return r2, norm
+    for k in range(n):
+        others = np.delete(x, k, axis=1)
+        energy = float(x[:, k] @ x[:, k])
+        if energy <= 0.0:
+            continue
+        w, *_ = np.linalg.lstsq(others, x[:, k], rcond=None)
+        residual = x[:, k] - others @ w
+        r2[k] = 1.0 - float(residual @ residual) / energy
+        norm[k] = float(np.linalg.norm(w))
+    return r2, norm
+
+
+def polarity_signs(stats: DelayStats, n_mics: int) -> tuple[np.ndarray, np.ndarray]:
+    """``(n_mics,)`` share of each mic's confident peaks that are negative, and ``(n_mics,)``
+    bool: inverted, from the sign pattern of the pairs (the minority of mics flipped)."""
+    neg = np.full(len(stats.pairs), np.nan)
+    for p in range(len(stats.pairs)):
+        peaks = stats.peak[stats.confident[:, p], p]
+        if peaks.size:
+            neg[p] = float(np.mean(peaks < 0))
+    per_mic = np.array(
+        [np.nanmean([neg[p] for p, pair in enumerate(stats.pairs) if m in pair] or [np.nan])
+         for m in range(n_mics)]
+    )  # fmt: skip
+    negative = np.nan_to_num(neg, nan=0.0) >= POLARITY_SHARE
+    known = ~np.isnan(neg)
+    best: tuple[int, np.ndarray] = (-1, np.zeros(n_mics, dtype=bool))
+    for flips in itertools.product((False, True), repeat=n_mics - 1):
+        inverted = np.array((False, *flips))
+        if inverted.sum() > n_mics / 2:
+            inverted = ~inverted  # the minority is what was flipped
+        agree = sum(
+            int(negative[p] == (inverted[i] != inverted[j]))
+            for p, (i, j) in enumerate(stats.pairs)
+            if known[p]
+        )
+        if agree > best[0] or (agree == best[0] and inverted.sum() < best[1].sum()):
+            best = (agree, inverted)
+    return per_mic, best[1]
+
+
+def measure_channels(
+    mics: np.ndarray, fs: float, channels: tuple[int, ...], delays: DelayStats | None
+) -> ChannelStats:
+    """``(n, n_mics)`` mic audio at ``fs`` -> :class:`ChannelStats`."""
+    level = channel_levels(mics, fs)
+    finite = level[np.isfinite(level)]
+    median = float(np.median(finite)) if finite.size else -np.inf
+    r2, _ = mix_r2(mics, fs)
+    negative = (
+        polarity_signs(delays, mics.shape[1])[0]
+        if delays is not None
+        else np.full(mics.shape[1], np.nan)
+    )
+    return ChannelStats(
+        channels=channels,
+        level_db=level,
+        level_rel_db=level - median,
+        clipping_pct=clipping_pct(mics),
+        dc_pct=100.0 * mics.mean(axis=0),
+        hum_db=hum_db(mics, fs),
+        negative_share=negative,
+        mix_r2=r2,
+    )
+
+
+def _rank(value: float, warn: float, fail: float) -> Status:
+    return "fail" if value >= fail else "warn" if value >= warn else "ok"
+
+
+def channel_checks(
+    mics: np.ndarray, fs: float, stats: ChannelStats, delays: DelayStats | None
+) -> tuple[list[CheckResult], set[int]]:
+    """The per-channel results, and the mics that carry no usable signal (dead, duplicate)
+    whose pairs the geometry checks must leave out."""
+    ch = stats.channels
+    n = len(ch)
+    results: list[CheckResult] = []
+    unusable: set[int] = set()
+
+    silent = [m for m in range(n) if np.ptp(mics[:, m]) == 0.0]
+    quiet = [m for m in range(n) if m not in silent and stats.level_rel_db[m] <= DEAD_DB]
+    dead = silent + quiet
+    unusable.update(dead)
+    if dead:
+        what = ", ".join(
+            f"mic {m} (channel {ch[m]}) "
+            + ("is digital silence" if m in silent
+               else f"is {stats.level_rel_db[m]:.0f} dB below the median mic")
+            for m in dead
+        )  # fmt: skip
+        results.append(CheckResult(
+            "dead", "fail", tuple(ch[m] for m in dead),
+            None if not quiet else float(min(stats.level_rel_db[m] for m in quiet)), DEAD_DB, "dB",
+            f"{what}: check its wiring and the channel map (channels = [...] in the array file)",
+        ))  # fmt: skip
+    else:
+        results.append(CheckResult(
+            "dead", "ok", (), float(np.min(stats.level_rel_db)), DEAD_DB, "dB",
+            f"every mic within {-np.min(stats.level_rel_db):.1f} dB of the median mic",
+        ))  # fmt: skip
+
+    results.append(_per_channel(
+        "clipping", stats.clipping_pct, CLIP_WARN_PCT, CLIP_FAIL_PCT, "%", ch, dead,
+        "of samples at the peak", "lower the input gain",
+    ))  # fmt: skip
+    dc = np.abs(stats.dc_pct)
+    results.append(_per_channel(
+        "dc_offset", dc, DC_WARN_PCT, DC_FAIL_PCT, "%", ch, silent,
+        "of full scale DC offset", "high-pass the input or fix the mic's bias",
+    ))  # fmt: skip
+    results.append(_per_channel(
+        "hum", stats.hum_db, HUM_WARN_DB, HUM_FAIL_DB, "dB", ch, dead,
+        "of the power at 50/60 Hz and harmonics", "check grounding and the USB/power supply",
+    ))  # fmt: skip
+    gain = np.where(np.isin(np.arange(n), dead), 0.0, np.abs(stats.level_rel_db))
+    results.append(_per_channel(
+        "gain", gain, GAIN_WARN_DB, GAIN_FAIL_DB, "dB", ch, dead,
+        "from the median mic's level", "match the channel gains (or check the mic's port)",
+        signed=stats.level_rel_db,
+    ))  # fmt: skip
+
+    results.append(_polarity(delays, n, ch, unusable))
+    results.append(_duplicate(mics, fs, stats, ch, dead, unusable))
+    return results, unusable
+
+
+def _per_channel(
+    name: str, values: np.ndarray, warn: float, fail: float, unit: str, ch: tuple[int, ...],
+    skip: list[int], what: str, advice: str, signed: np.ndarray | None = None,
+) -> CheckResult:  # fmt: skip
+    vals = np.where(np.isin(np.arange(len(ch)), skip), -np.inf, np.nan_to_num(values, nan=-np.inf))
+    worst = int(np.argmax(vals))
+    shown = signed if signed is not None else values
+    value = float(vals[worst]) if np.isfinite(vals[worst]) else None
+    bad = [m for m in range(len(ch)) if _rank(float(vals[m]), warn, fail) != "ok"]
+    if not bad:
+        figure = "n/a" if value is None else f"{float(shown[worst]):.2f} {unit}"
+        return CheckResult(
+            name, "ok", (), value, warn, unit,
+            f"worst mic {worst} (channel {ch[worst]}): {figure} {what}",
+        )  # fmt: skip
+    status: Status = (
+        "fail" if any(_rank(float(vals[m]), warn, fail) == "fail" for m in bad) else "warn"
+    )
+    listed = ", ".join(f"mic {m} (channel {ch[m]}) {float(shown[m]):.2f} {unit}" for m in bad)
+    return CheckResult(
+        name, status, tuple(ch[m] for m in bad), value, fail if status == "fail" else warn,
+        unit, f"{listed} {what}: {advice}",
+    )  # fmt: skip
+
+
+def _polarity(
+    delays: DelayStats | None, n: int, ch: tuple[int, ...], unusable: set[int]
+) -> CheckResult:
+    if delays is None or not delays.confident.any():
+        return CheckResult(
+            "polarity", "ok", (), None, POLARITY_SHARE * 100, "%",
+            "too few confident frames to tell",
+        )  # fmt: skip
+    share, inverted = polarity_signs(delays, n)
+    flipped = [m for m in range(n) if inverted[m] and m not in unusable]
+    if not flipped:
+        value = float(np.nanmax(share)) * 100 if np.any(~np.isnan(share)) else None
+        return CheckResult(
+            "polarity", "ok", (), value, POLARITY_SHARE * 100, "%",
+            "every mic's correlation peaks with the others are positive",
+        )  # fmt: skip
+    value = float(np.nanmax(share[flipped])) * 100
+    names = ", ".join(f"mic {m} (channel {ch[m]})" for m in flipped)
+    ambiguous = " (with two mics, either one)" if n == 2 else ""
+    return CheckResult(
+        "polarity", "fail", tuple(ch[m] for m in flipped), value, POLARITY_SHARE * 100, "%",
+        f"{names} inverted{ambiguous}: {value:.0f} % of its correlation peaks with the other "
+        "mics are negative; swap its wires or negate the channel",
+    )  # fmt: skip
+
+
+def _duplicate(
+    mics: np.ndarray, fs: float, stats: ChannelStats, ch: tuple[int, ...], dead: list[int],
+    unusable: set[int],
+) -> CheckResult:  # fmt: skip
+    n = len(ch)
+    live = [m for m in range(n) if m not in dead]
+    if len(live) < 2:
+        return CheckResult("duplicate", "ok", (), None, DUPLICATE_R2, "", "too few live mics")
+    sub = mics[:, live]
+    r2_live, norm_live = mix_r2(sub, fs)
+    d = np.diff(sub, axis=0)
+    # Exact copies first: a channel equal (up to a gain) to another.
+    copies = []
+    for a, b in itertools.combinations(range(len(live)), 2):
+        den = math.sqrt(float(d[:, a] @ d[:, a]) * float(d[:, b] @ d[:, b]))
+        if den > 0 and abs(float(d[:, a] @ d[:, b])) / den >= math.sqrt(DUPLICATE_R2):
+            copies.append((live[a], live[b]))
+    worst = int(np.argmax(r2_live))
+    value = float(r2_live[worst])
+    if copies:
+        a, b = copies[0]
+        unusable.update({b})
+        return CheckResult(
+            "duplicate", "fail", (ch[a], ch[b]), value, DUPLICATE_R2, "",
+            f"channels {ch[a]} and {ch[b]} carry the same signal (mics {a} and {b}): one of "
+            "them is not its mic; check the channel map (channels = [...] in the array file)",
+        )  # fmt: skip
+    if value < DUPLICATE_WARN_R2:
+        return CheckResult(
+            "duplicate", "ok", (), value, DUPLICATE_WARN_R2, "",
+            f"no channel is a mix of the others (best R^2 {value:.3f}, mic {live[worst]})",
+        )  # fmt: skip
+    # Of the channels the others reproduce, the mix is the one with the smallest weights: an
+    # average of the others (a device's beam) has weights ~1/(n-1); solving a real mic from
+    # the average and the rest needs large ones.
+    candidates = [k for k in range(len(live)) if r2_live[k] >= DUPLICATE_WARN_R2]
+    k = min(candidates, key=lambda k: norm_live[k])
+    m = live[k]
+    unusable.add(m)
+    status: Status = "fail" if r2_live[k] >= DUPLICATE_R2 else "warn"
+    return CheckResult(
+        "duplicate", status, (ch[m],), float(r2_live[k]),
+        DUPLICATE_R2 if status == "fail" else DUPLICATE_WARN_R2, "",
+        f"channel {ch[m]} (mic {m}) is a mix of the other channels (R^2 {r2_live[k]:.4f}): "
+        "a processed or beamformed output, not a raw mic; map the raw mic channels instead",
+    )  # fmt: skip

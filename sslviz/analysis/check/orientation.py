@@ -1,0 +1,61 @@
+"""Rotation and mirror of the declared array against a known direction.
+
+With the blocks' best azimuths ``est`` in the declared frame and the true ones ``truth``,
+a rotation by phi gives ``truth = est + phi`` and a mirror (y -> -y, clockwise numbering) then
+a rotation ``truth = -est + phi``. With a single direction both fit exactly: they are told apart
+only by a source that moves (or recordings from two directions).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from sslviz.engine.localization import wrap_deg
+
+# An offset below this is the talker not standing exactly where the truth says.
+ORIENTATION_TOL_DEG = 10.0
+# A hypothesis fits when its blocks scatter less than this around it (median |error|).
+SPREAD_FIT_DEG = 12.0
+
+
+def circular_median_deg(angles_deg: np.ndarray) -> tuple[float, float]:
+    """The angle minimizing the median absolute wrapped difference (1-degree search), and
+    that median, degrees."""
+    candidates = np.arange(-179.0, 181.0, 1.0)
+    diff = np.abs(wrap_deg(angles_deg[None, :] - candidates[:, None]))
+    spread = np.median(diff, axis=1)
+    k = int(np.argmin(spread))
+    return float(candidates[k]), float(spread[k])
+
+
+def orientation_fit(est_deg: np.ndarray, truth_deg: np.ndarray) -> tuple[float, bool, float, bool]:
+    """``(phi_deg, mirror, spread_deg, decided)``: the rotation (after the mirror) that best
+    maps the declared frame's azimuths onto the truth; ``decided`` is False when rotation and
+    mirror fit equally (a static source)."""
+    rot, rot_spread = circular_median_deg(wrap_deg(truth_deg - est_deg))
+    mir, mir_spread = circular_median_deg(wrap_deg(truth_deg + est_deg))
+    moving = float(np.ptp(np.unwrap(np.deg2rad(truth_deg)))) > math.radians(30.0)
+    if moving and mir_spread + 3.0 < rot_spread:
+        return mir, True, mir_spread, True
+    if moving:
+        return rot, False, rot_spread, True
+    # One direction: a plain mirror (phi ~ 0) is the likelier fault than a rotation by an odd
+    # angle; otherwise take the rotation.
+    if abs(mir) <= ORIENTATION_TOL_DEG < abs(rot):
+        return mir, True, mir_spread, False
+    return rot, False, rot_spread, False
+
+
+def oriented_positions(positions_m: np.ndarray, phi_deg: float, mirror: bool) -> np.ndarray:
+    """``(n, 3)`` positions mirrored (y -> -y) if ``mirror``, then rotated by ``phi_deg`` about
+    the array's centroid (z up): the array that gives ``truth = (+-est) + phi``."""
+    pos = np.array(positions_m, dtype=np.float64)
+    centre = pos.mean(axis=0)
+    rel = pos - centre
+    if mirror:
+        rel[:, 1] = -rel[:, 1]
+    a = math.radians(phi_deg)
+    rot = np.array([[math.cos(a), -math.sin(a), 0.0], [math.sin(a), math.cos(a), 0.0], [0, 0, 1]])
+    return rel @ rot.T + centre

@@ -1,0 +1,413 @@
+"""All checks of one recording: :func:`run_checks`."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable
+
+import numpy as np
+
+from sslviz.analysis.check import order as order_mod
+from sslviz.analysis.check.channels import channel_checks, measure_channels
+from sslviz.analysis.check.delays import check_delay_limit, measure_delays
+from sslviz.analysis.check.orientation import (
+    ORIENTATION_TOL_DEG,
+    orientation_fit,
+    oriented_positions,
+)
+from sslviz.analysis.check.report import (
+    ArrayFix,
+    CheckReport,
+    CheckResult,
+    DelayStats,
+    OrderFit,
+    Status,
+)
+from sslviz.engine.config import EngineConfig
+from sslviz.engine.geometry import ArrayGeometry
+from sslviz.engine.localization import wrap_deg
+from sslviz.engine.resample import StreamingResampler
+
+TruthFn = Callable[[np.ndarray], np.ndarray]
+
+# Spacing: the scale the delays imply. A source above or below the array's plane shortens
+# the delays by cos(elevation) (0.87 at 30 deg), so a small scale is less sure than a large
+# one, which no direction gives.
+SCALE_HIGH_WARN, SCALE_HIGH_FAIL = 1.12, 1.25
+SCALE_LOW_WARN, SCALE_LOW_FAIL = 0.75, 0.6
+# Common mistakes, snapped to when the measured scale is within SNAP of one (the fix is then
+# exact): radius for diameter, cm for m, mm for m.
+SCALE_SNAPS = (0.001, 0.01, 0.1, 0.5, 2.0, 10.0)
+SNAP = 0.15
+STANDARD_RATES_HZ = (8000, 11025, 16000, 22050, 24000, 32000, 44100, 48000, 96000)
+RATE_MATCH = 0.03
+# An assignment beats the declared one when it fits at least this much better (RMS samples):
+# the half-lag grid and reflections leave about half a sample in clean rooms.
+ORDER_MARGIN_SAMPLES = 0.5
+ORDER_RATIO = 0.6
+# Assignments within this of the best fit are the same fit (the array's symmetries).
+NEAR_SAMPLES = 0.25
+# With a known direction, an assignment fits when its residual there is within this.
+TRUTH_FIT_SAMPLES = 1.2
+# A channel offset of at least this (samples) that explains the residuals is a fault.
+OFFSET_MIN_SAMPLES = 0.75
+OFFSET_EXPLAINED = 0.35  # the residual left after the offset, as a share of it
+
+
+def run_checks(
+    audio: np.ndarray,
+    sample_rate_hz: int,
+    geometry: ArrayGeometry,
+    *,
+    truth_deg: TruthFn | None = None,
+    speed_of_sound_m_s: float = 343.0,
+    expected_rate_hz: int | None = None,
+) -> CheckReport:
+    """Check a recording against its array.
+
+    ``audio`` ``(n, n_channels)`` float, every WAV channel, at ``sample_rate_hz``; the mics are
+    the columns ``geometry.channels``. ``truth_deg`` maps ``(F,)`` times (s) to the talker's
+    azimuth (deg), when known. ``expected_rate_hz``: the rate the array file or device says.
+    """
+    channels = geometry.channels
+    mics = np.asarray(audio, dtype=np.float64)[:, list(channels)]
+    fs16 = EngineConfig().sample_rate_hz
+    mics16 = _resample(mics, sample_rate_hz, fs16)
+    enough = mics16.shape[0] >= EngineConfig().frame_samples * 8
+    delays = measure_delays(mics16, geometry, speed_of_sound_m_s) if enough else None
+    stats = measure_channels(mics, float(sample_rate_hz), channels, delays)
+    results, unusable = channel_checks(mics, float(sample_rate_hz), stats, delays)
+    fit: OrderFit | None = None
+    fix: ArrayFix | None = None
+    n_conf = 0
+    if delays is not None:
+        results.append(check_delay_limit(delays, channels))
+        geo, fit, fix, n_conf = _geometry_checks(
+            delays, geometry, unusable, truth_deg, speed_of_sound_m_s, sample_rate_hz,
+            expected_rate_hz,
+        )  # fmt: skip
+        results.extend(geo)
+    else:
+        for name in ("delay_limit", "channel_offset", "spacing", "rate", "channel_order",
+                     "orientation"):  # fmt: skip
+            results.append(CheckResult(name, "ok", (), None, None, "", "recording too short"))
+    return CheckReport(
+        results=tuple(results),
+        fix=fix,
+        channels=stats,
+        delays=delays,
+        order=fit,
+        duration_s=mics.shape[0] / sample_rate_hz,
+        n_confident_frames=n_conf,
+    )
+
+
+def _resample(mics: np.ndarray, rate_in: int, rate_out: int) -> np.ndarray:
+    resampler = StreamingResampler(int(rate_in), rate_out, mics.shape[1])
+    if resampler.is_identity:
+        return mics
+    return np.concatenate([resampler.push(mics), resampler.flush()])
+
+
+def _geometry_checks(
+    delays: DelayStats,
+    geometry: ArrayGeometry,
+    unusable: set[int],
+    truth_deg: TruthFn | None,
+    c: float,
+    sample_rate_hz: int,
+    expected_rate_hz: int | None,
+) -> tuple[list[CheckResult], OrderFit | None, ArrayFix | None, int]:
+    pairs, n, ch = geometry.pairs, geometry.n_mics, geometry.channels
+    fs = delays.sample_rate_hz
+    mask = delays.confident.copy()
+    for p, (i, j) in enumerate(pairs):
+        if i in unusable or j in unusable:
+            mask[:, p] = False
+    tau = np.nan_to_num(delays.delay_samples)
+    grid = geometry.delay_grid_samples(order_mod.AZIMUTH_GRID_DEG, fs, c)
+    truth = truth_deg(delays.frame_time_s) if truth_deg is not None else None
+    n_conf = int(order_mod.usable(mask).sum())
+    results: list[CheckResult] = []
+    if n_conf < order_mod.MIN_BLOCKS:
+        msg = "too few confident frames to test the geometry (speak louder or longer)"
+        for name in ("channel_offset", "spacing", "rate", "channel_order", "orientation"):
+            results.append(CheckResult(name, "ok", (), None, None, "", msg))
+        return results, None, None, n_conf
+
+    # Offsets first: a delayed channel would otherwise read as a wrong order.
+    offset = _channel_offset(tau, mask, pairs, n, grid, truth, ch)
+    results.append(offset.result)
+    tau = tau - offset.shift[None, :]
+
+    scale = order_mod.estimate_scale(tau, mask, grid)
+    results.append(_spacing(scale, geometry))
+    results.append(_rate(scale, sample_rate_hz, expected_rate_hz))
+    scale_used = scale if math.isfinite(scale) else 1.0
+    grid_s = grid * scale_used
+    costs = order_mod.assignment_costs(tau, mask, pairs, grid_s, n)
+    identity = tuple(range(n))
+    declared_cost = next(cost for perm, cost in costs if perm == identity)
+    best_perm, best_cost = costs[0]
+    near = [perm for perm, cost in costs if cost <= best_cost + NEAR_SAMPLES]
+    symmetric = order_mod.symmetries(geometry)
+    keep = order_mod.usable(mask)
+
+    chosen: tuple[int, ...] = identity
+    orient = None
+    if truth is not None:
+        truth_k = truth[keep]
+        truth_idx = np.round(wrap_deg(truth_k) - order_mod.AZIMUTH_GRID_DEG[0]).astype(int) % 360
+        scored = []
+        for perm in dict.fromkeys([identity, *near]):
+            d, m = order_mod.permuted(tau[keep], mask[keep], pairs, perm)
+            err = np.where(m, d - grid_s[truth_idx], 0.0)
+            rms = np.sqrt((err**2).sum(axis=1) / np.maximum(m.sum(axis=1), 1))
+            scored.append((float(np.median(rms)), perm))
+        scored.sort(key=lambda item: (item[0], item[1] != identity))
+        truth_cost, perm = scored[0]
+        if truth_cost <= max(TRUTH_FIT_SAMPLES, best_cost + NEAR_SAMPLES):
+            chosen = perm
+        else:
+            chosen = identity if declared_cost <= best_cost + ORDER_MARGIN_SAMPLES else best_perm
+            d, m = order_mod.permuted(tau[keep], mask[keep], pairs, chosen)
+            _, az_idx = order_mod.block_fit(d, m, grid_s)
+            orient = orientation_fit(order_mod.AZIMUTH_GRID_DEG[az_idx], truth_k)
+    elif _beats(best_cost, declared_cost):
+        # The near-best closest to the declared order (fewest channels moved).
+        chosen = min(near, key=lambda perm: sum(a != b for a, b in enumerate(perm)))
+
+    fit = OrderFit(
+        declared_residual_samples=declared_cost,
+        best_residual_samples=best_cost,
+        best_channels=tuple(ch[best_perm[m]] for m in range(n)),
+        candidates=tuple(
+            (tuple(ch[s] for s in perm), cost) for perm, cost in costs[: order_mod.CANDIDATES_KEPT]
+        ),
+        indistinguishable=len(symmetric),
+        n_assignments=math.factorial(n) if n <= order_mod.EXHAUSTIVE_MAX_MICS else len(costs),
+        scale=scale,
+    )  # fmt: skip
+    results.append(_order_result(chosen, fit, geometry, truth is not None))
+    results.append(_orientation_result(chosen, orient, symmetric, geometry, truth is not None))
+
+    positions = geometry.positions_m
+    spacing_bad = next(r for r in results if r.check == "spacing").status == "fail"
+    if spacing_bad:
+        positions = (positions - geometry.centroid_m) * _snap(scale) + geometry.centroid_m
+    oriented = orient is not None and (abs(orient[0]) > ORIENTATION_TOL_DEG or orient[1])
+    if oriented and orient is not None:
+        positions = oriented_positions(positions, orient[0], orient[1])
+    fix = None
+    if chosen != identity or spacing_bad or oriented:
+        fix = ArrayFix(channels=tuple(ch[chosen[m]] for m in range(n)), mics_m=positions)
+    return results, fit, fix, n_conf
+
+
+@dataclasses.dataclass
+class _Offset:
+    result: CheckResult
+    shift: np.ndarray  # (P,) samples to take off each pair's delays
+
+
+def _channel_offset(
+    tau: np.ndarray, mask: np.ndarray, pairs: tuple[tuple[int, int], ...], n: int,
+    grid: np.ndarray, truth: np.ndarray | None, ch: tuple[int, ...],
+) -> _Offset:  # fmt: skip
+    keep = order_mod.usable(mask)
+    t, m = tau[keep], mask[keep]
+    none = np.zeros(len(pairs))
+    if truth is not None:
+        idx = np.round(wrap_deg(truth[keep]) - order_mod.AZIMUTH_GRID_DEG[0]).astype(int) % 360
+        expected = grid[idx]
+    else:
+        _, best = order_mod.block_fit(t, m, grid)
+        expected = grid[best]
+    resid = np.array(
+        [np.median((t - expected)[m[:, p], p]) if m[:, p].any() else 0.0 for p in range(len(pairs))]
+    )  # fmt: skip
+    best_k, best_delta, best_left = -1, 0.0, math.inf
+    for k in range(n):
+        sign = np.array([1.0 if i == k else -1.0 if j == k else 0.0 for i, j in pairs])
+        on = sign != 0
+        delta = float(np.mean(resid[on] * sign[on]))
+        left = float(np.sqrt(np.mean((resid - delta * sign) ** 2)))
+        if left < best_left:
+            best_k, best_delta, best_left = k, delta, left
+    explained = abs(best_delta) >= OFFSET_MIN_SAMPLES and best_left <= OFFSET_EXPLAINED * abs(
+        best_delta
+    )
+    if truth is None and explained:
+        # Without a direction a shifted block may still fit another direction: confirm that
+        # taking the offset off makes the delays fit the array clearly better.
+        sign = np.array([1.0 if i == best_k else -1.0 if j == best_k else 0.0 for i, j in pairs])
+        before = order_mod.fit_residual(t, m, grid)
+        after = order_mod.fit_residual(t - best_delta * sign, m, grid)
+        explained = after < ORDER_RATIO * before and before - after >= ORDER_MARGIN_SAMPLES
+    if not explained:
+        return _Offset(
+            CheckResult(
+                "channel_offset", "ok", (), float(np.max(np.abs(resid))), OFFSET_MIN_SAMPLES,
+                "samples", f"no mic's pairs share an offset (largest pair residual "
+                f"{float(np.max(np.abs(resid))):.2f} samples)",
+            ),
+            none,
+        )  # fmt: skip
+    sign = np.array([1.0 if i == best_k else -1.0 if j == best_k else 0.0 for i, j in pairs])
+    status: Status = "fail" if truth is not None else "warn"
+    late = "late" if best_delta > 0 else "early"
+    return _Offset(
+        CheckResult(
+            "channel_offset", status, (ch[best_k],), best_delta, OFFSET_MIN_SAMPLES, "samples",
+            f"mic {best_k} (channel {ch[best_k]}) is {abs(best_delta):.1f} samples {late} on "
+            "all its pairs: buffering in the driver; align the channel (or capture all mics on "
+            "one device clock)" + ("" if truth is not None else
+            "; without a known direction this is the likeliest reading, give --truth to confirm"),
+        ),
+        best_delta * sign,
+    )  # fmt: skip
+
+
+def _snap(scale: float) -> float:
+    for s in SCALE_SNAPS:
+        if abs(scale / s - 1.0) <= SNAP:
+            return s
+    return scale
+
+
+def _spacing(scale: float, geometry: ArrayGeometry) -> CheckResult:
+    if not math.isfinite(scale):
+        return CheckResult("spacing", "ok", (), None, None, "x", "too few frames to measure")
+    status: Status = (
+        "fail" if scale >= SCALE_HIGH_FAIL or scale <= SCALE_LOW_FAIL
+        else "warn" if scale >= SCALE_HIGH_WARN or scale <= SCALE_LOW_WARN
+        else "ok"
+    )  # fmt: skip
+    threshold = SCALE_HIGH_FAIL if scale >= 1 else SCALE_LOW_FAIL
+    if status == "ok":
+        return CheckResult(
+            "spacing", "ok", (), scale, threshold, "x",
+            f"the delays fit the declared spacing x{scale:.2f}",
+        )  # fmt: skip
+    snapped = _snap(scale)
+    hint = {
+        0.001: "the positions look like millimetres written as metres",
+        0.01: "the positions look like centimetres written as metres",
+        0.1: "the positions are 10 times too large",
+        0.5: "a diameter given where a radius belongs, or positions twice too large",
+        2.0: "a radius given where a diameter belongs, or positions half the true size",
+        10.0: "the positions are 10 times too small",
+    }.get(snapped, "the positions are out of scale")
+    above = " (a source above the array also shortens the delays)" if scale < 1 else ""
+    return CheckResult(
+        "spacing", status, (), scale, threshold, "x",
+        f"the delays imply the array is x{scale:.3g} the declared size{above}: {hint}; "
+        f"multiply the mic positions by {snapped:g}",
+    )  # fmt: skip
+
+
+def _rate(scale: float, rate_hz: int, expected_hz: int | None) -> CheckResult:
+    if expected_hz is not None and expected_hz != rate_hz:
+        return CheckResult(
+            "rate", "fail", (), float(rate_hz), float(expected_hz), "Hz",
+            f"the recording is at {rate_hz} Hz but the array file or device says "
+            f"{expected_hz} Hz: capture at {expected_hz} Hz or fix the file",
+        )  # fmt: skip
+    if math.isfinite(scale) and not any(abs(scale / s - 1.0) <= SNAP for s in SCALE_SNAPS):
+        for true_rate in STANDARD_RATES_HZ:
+            ratio = true_rate / rate_hz
+            if true_rate != rate_hz and abs(scale / ratio - 1.0) <= RATE_MATCH:
+                return CheckResult(
+                    "rate", "warn", (), float(rate_hz), float(true_rate), "Hz",
+                    f"the delays fit the geometry at {true_rate} Hz, not the file's {rate_hz} "
+                    "Hz: the header's rate may be wrong",
+                )  # fmt: skip
+    return CheckResult("rate", "ok", (), float(rate_hz), None, "Hz", f"{rate_hz} Hz")
+
+
+def _beats(best: float, declared: float) -> bool:
+    """The best assignment clearly fits better than the declared one."""
+    return declared > best + ORDER_MARGIN_SAMPLES and best < ORDER_RATIO * declared
+
+
+def _moved(perm: tuple[int, ...], ch: tuple[int, ...]) -> str:
+    moved = [m for m in range(len(perm)) if perm[m] != m]
+    return ", ".join(f"mic {m}: channel {ch[m]} -> {ch[perm[m]]}" for m in moved)
+
+
+def _order_result(
+    chosen: tuple[int, ...], fit: OrderFit, geometry: ArrayGeometry, has_truth: bool
+) -> CheckResult:
+    ch, n = geometry.channels, geometry.n_mics
+    figure = (
+        f"declared fit {fit.declared_residual_samples:.2f} samples RMS, best "
+        f"{fit.best_residual_samples:.2f}"
+    )
+    if chosen == tuple(range(n)):
+        note = ""
+        if fit.indistinguishable > 1 and not has_truth:
+            note = (
+                f"; {fit.indistinguishable} of {math.factorial(n)} assignments are rotations or "
+                "mirror images of this array and fit any recording equally: give --truth to "
+                "tell them apart"
+            )
+        return CheckResult(
+            "channel_order", "ok", (), fit.declared_residual_samples, ORDER_MARGIN_SAMPLES,
+            "samples", f"the declared channel order fits ({figure}){note}",
+        )  # fmt: skip
+    concerned = tuple(sorted({ch[m] for m in range(n) if chosen[m] != m}))
+    corrected = [ch[chosen[m]] for m in range(n)]
+    return CheckResult(
+        "channel_order", "fail", concerned, fit.declared_residual_samples, ORDER_MARGIN_SAMPLES,
+        "samples", f"channels {', '.join(map(str, concerned))} look swapped ({_moved(chosen, ch)}; "
+        f"{figure}): set channels = {corrected} in the array file",
+    )  # fmt: skip
+
+
+def _orientation_result(
+    chosen: tuple[int, ...],
+    orient: tuple[float, bool, float, bool] | None,
+    symmetric: list[tuple[int, ...]],
+    geometry: ArrayGeometry,
+    has_truth: bool,
+) -> CheckResult:
+    n = geometry.n_mics
+    if not has_truth:
+        return CheckResult(
+            "orientation", "ok", (), None, ORIENTATION_TOL_DEG, "deg",
+            "no known direction (sidecar truth or --truth AZ): the front and the handedness "
+            f"cannot be told; {len(symmetric)} of {math.factorial(n)} channel orders are rotations "
+            "or mirror images of the array",
+        )  # fmt: skip
+    if orient is None and chosen in symmetric and chosen != tuple(range(n)):
+        angle, mirror = order_mod.isometry(geometry, chosen)
+        turned = f" and rotated by {angle:.0f} deg" if abs(angle) > 1 else ""
+        what = "mirrored" + turned if mirror else f"rotated by {angle:.0f} deg"
+        return CheckResult(
+            "orientation", "fail", tuple(sorted(geometry.channels)), angle, ORIENTATION_TOL_DEG,
+            "deg", f"against the known direction the array is {what}; for this array that is the "
+            "channel reordering channel_order gives (the fix)",
+        )  # fmt: skip
+    if orient is None:
+        return CheckResult(
+            "orientation", "ok", (), 0.0, ORIENTATION_TOL_DEG, "deg",
+            "the declared front and handedness fit the known direction",
+        )  # fmt: skip
+    phi, mirror, spread, decided = orient
+    if abs(phi) <= ORIENTATION_TOL_DEG and not mirror:
+        return CheckResult(
+            "orientation", "ok", (), phi, ORIENTATION_TOL_DEG, "deg",
+            f"the declared front fits the known direction within {abs(phi):.0f} deg",
+        )  # fmt: skip
+    caveat = "" if decided else (
+        "; from one direction a rotation and a mirror fit equally (a second direction or a "
+        "moving talker tells them apart), the fix is right for this one"
+    )  # fmt: skip
+    turned = f", then rotated by {phi:.0f} deg" if abs(phi) > ORIENTATION_TOL_DEG else ""
+    what = "mirrored (numbered clockwise)" + turned if mirror else f"rotated by {phi:.0f} deg"
+    return CheckResult(
+        "orientation", "fail", (), phi, ORIENTATION_TOL_DEG, "deg",
+        f"against the known direction the array is {what} (median spread {spread:.0f} deg)"
+        f"{caveat}; use the corrected mic positions (--fix)",
+    )  # fmt: skip
