@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import NoReturn, TextIO
 
 from sslviz import __version__
+from sslviz.app.check import CheckRequest
 from sslviz.app.setup import EngineRequest, LiveRequest, Outputs, ReplayRequest
 from sslviz.engine.config import MODES, STAGES
 from sslviz.errors import SslvizError, printable
@@ -64,6 +65,28 @@ def build_parser() -> argparse.ArgumentParser:
         help="PortAudio input latency (driver buffer): low, high (default, most robust) or seconds",
     )
     _add_rerun_args(live)
+
+    check = sub.add_parser(
+        "check", help="say what is wrong with the array, its channels or the recording"
+    )
+    check.add_argument("recording", type=Path, help="the recording, NAME.wav")
+    check.add_argument(
+        "--array",
+        metavar="FILE|PRESET",
+        help=f"array file or preset name (default: the sidecar, else {DEFAULT_PRESET})",
+    )
+    check.add_argument(
+        "--truth",
+        type=float,
+        metavar="AZ",
+        help="the talker's azimuth, deg (default: the sidecar's [truth]); "
+        "needed to tell the front and a mirror image",
+    )
+    check.add_argument("--json", type=Path, metavar="OUT.json", help="write the problems as JSON")
+    check.add_argument(
+        "--fix", type=Path, metavar="OUT.toml", help="write the corrected array file"
+    )
+    check.add_argument("--quiet", action="store_true", help="no banner line")
 
     sub.add_parser("devices", help="list audio input devices")
     sub.add_parser("presets", help="list the array presets shipped with sslviz")
@@ -129,6 +152,10 @@ def _dispatch(args: argparse.Namespace) -> int:
         # once, when first imported; "warn" is its own default for everything else.
         os.environ.setdefault("RUST_LOG", "warn,re_log_encoding::rrd::file_sink=error")
         return run_live(live_request(args))
+    if args.command == "check":
+        from sslviz.app.check import run_check
+
+        return run_check(check_request(args))
     if args.command == "devices":
         from sslviz.sources.device import print_devices
 
@@ -179,6 +206,17 @@ def replay_request(args: argparse.Namespace) -> ReplayRequest:
         engine=engine_request(args),
         outputs=outputs(args),
         compare_stages=args.compare_stages,
+        quiet=args.quiet,
+    )
+
+
+def check_request(args: argparse.Namespace) -> CheckRequest:
+    return CheckRequest(
+        recording=args.recording,
+        array=args.array,
+        truth_deg=args.truth,
+        json_path=args.json,
+        fix_path=args.fix,
         quiet=args.quiet,
     )
 

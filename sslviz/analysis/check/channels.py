@@ -11,7 +11,6 @@ import itertools
 import math
 
 import numpy as np
-from scipy.signal import welch
 
 from sslviz.analysis.check.report import ChannelStats, CheckResult, DelayStats, Status
 
@@ -79,39 +78,58 @@ def clipping_pct(mics: np.ndarray) -> np.ndarray:
 
 
 def hum_db(mics: np.ndarray, fs: float) -> np.ndarray:
-    """``(n_mics,)`` power at the mains lines (either 50 or 60 Hz, the worse) against all."""
-    nper = int(min(mics.shape[0], fs))  # 1 Hz bins
-    freqs, psd = welch(mics, fs=fs, nperseg=nper, axis=0, detrend="constant")
-    total = psd[freqs > 20].sum(axis=0)
+    """``(n_mics,)`` power at the mains lines (either 50 or 60 Hz, the worse) against all,
+    dB: one periodogram of the whole recording (bins of 1/duration Hz)."""
+    n = mics.shape[0]
+    spectrum = np.abs(np.fft.rfft(mics - mics.mean(axis=0), axis=0)) ** 2
+    freqs = np.fft.rfftfreq(n, 1.0 / fs)
+    total = spectrum[freqs > 20].sum(axis=0)
     worst = np.full(mics.shape[1], -np.inf)
     for base in HUM_BASES_HZ:
-        lines = np.zeros(freqs.size, dtype=bool)
+        excess = np.zeros(mics.shape[1])
         for k in range(1, HUM_HARMONICS + 1):
-            lines |= np.abs(freqs - k * base) <= 1.0
+            f0 = k * base
+            line = np.abs(freqs - f0) <= 1.0
+            # The smooth spectrum around the line (speech, noise) is not hum: only the excess.
+            near = (np.abs(freqs - f0) > 2.0) & (np.abs(freqs - f0) <= 10.0)
+            if not line.any() or not near.any():
+                continue
+            floor = np.median(spectrum[near], axis=0) * line.sum()
+            excess += np.maximum(spectrum[line].sum(axis=0) - floor, 0.0)
         with np.errstate(divide="ignore", invalid="ignore"):
-            share = 10.0 * np.log10(psd[lines].sum(axis=0) / total)
+            share = 10.0 * np.log10(excess / total)
         worst = np.maximum(worst, np.nan_to_num(share, nan=-np.inf))
     return worst
+
+
+def _loud_differences(mics: np.ndarray, fs: float) -> np.ndarray:
+    """``(n', n_mics)`` first differences of the loud frames' samples."""
+    loud, size = loud_frames(mics, fs)
+    frames = mics[: loud.size * size].reshape(loud.size, size, -1)[loud]
+    return np.diff(frames, axis=1).reshape(-1, mics.shape[1])
 
 
 def mix_r2(mics: np.ndarray, fs: float) -> tuple[np.ndarray, np.ndarray]:
     """``(n_mics,)`` R^2 of each channel as a least-squares mix of the others, and ``(n_mics,)``
     the norm of that mix's weights (an average of the others has small weights)."""
-    loud, size = loud_frames(mics, fs)
-    frames = mics[: loud.size * size].reshape(loud.size, size, -1)[loud].reshape(-1, mics.shape[1])
-    x = np.diff(frames, axis=0)
-    n = x.shape[1]
+    x = _loud_differences(mics, fs)
+    return _mix_from_cov(x.T @ x)
+
+
+def _mix_from_cov(cov: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """R^2 and weight norms of each channel regressed on the others, from ``X^T X``."""
+    n = cov.shape[0]
     r2, norm = np.zeros(n), np.full(n, np.inf)
-    if n < 2 or x.shape[0] < 4:
+    if n < 2:
         return r2, norm
     for k in range(n):
-        others = np.delete(x, k, axis=1)
-        energy = float(x[:, k] @ x[:, k])
+        others = [m for m in range(n) if m != k]
+        energy = float(cov[k, k])
         if energy <= 0.0:
             continue
-        w, *_ = np.linalg.lstsq(others, x[:, k], rcond=None)
-        residual = x[:, k] - others @ w
-        r2[k] = 1.0 - float(residual @ residual) / energy
+        a, b = cov[np.ix_(others, others)], cov[others, k]
+        w = np.linalg.lstsq(a, b, rcond=None)[0]
+        r2[k] = float(b @ w) / energy
         norm[k] = float(np.linalg.norm(w))
     return r2, norm
 
@@ -290,14 +308,14 @@ def _duplicate(
     live = [m for m in range(n) if m not in dead]
     if len(live) < 2:
         return CheckResult("duplicate", "ok", (), None, DUPLICATE_R2, "", "too few live mics")
-    sub = mics[:, live]
-    r2_live, norm_live = mix_r2(sub, fs)
-    d = np.diff(sub, axis=0)
+    d = _loud_differences(mics[:, live], fs)
+    cov = d.T @ d
+    r2_live, norm_live = _mix_from_cov(cov)
     # Exact copies first: a channel equal (up to a gain) to another.
     copies = []
     for a, b in itertools.combinations(range(len(live)), 2):
-        den = math.sqrt(float(d[:, a] @ d[:, a]) * float(d[:, b] @ d[:, b]))
-        if den > 0 and abs(float(d[:, a] @ d[:, b])) / den >= math.sqrt(DUPLICATE_R2):
+        den = math.sqrt(float(cov[a, a]) * float(cov[b, b]))
+        if den > 0 and abs(float(cov[a, b])) / den >= math.sqrt(DUPLICATE_R2):
             copies.append((live[a], live[b]))
     worst = int(np.argmax(r2_live))
     value = float(r2_live[worst])

@@ -1,7 +1,7 @@
 """Per-pair delays of a recording, measured as the engine measures them, and their checks.
 
 The delays are the peaks of the engine's own sub-window correlator
-(:class:`sslviz.engine.correlation.SubwindowCorrelator`), PHAT-whitened, over a lag range wider
+(:class:`sslviz.engine.correlation.SubwindowCorrelator`), in best mode, over a lag range wider
 than the declared array allows (a wrong spacing or a delayed channel puts peaks beyond it).
 Only *confident* frames count: loud ones (speech, not the noise floor) whose peak is sharp. In
 a reverberant room the other frames' peaks are often reflections.
@@ -21,12 +21,12 @@ from sslviz.engine.correlation import SubwindowCorrelator, lag_states
 from sslviz.engine.framing import Framer
 from sslviz.engine.geometry import ArrayGeometry
 
-# The correlator's setup: the engine's framing, averaged (Welch) sub-window cross-spectra,
-# half-lag states and its speech band, whitened (PHAT) so that the peak height says how sharp
-# the peak is (1 for a pure delay) and its sign survives an inverted channel.
-CHECK_CONFIG = EngineConfig.best(
-    weighting="phat", onset_alpha=0.0, lag_margin_samples=0, tracker=False
-)
+# The correlator's setup is best mode's: averaged (Welch) sub-window cross-spectra, half-lag
+# states, its speech band and onset weighting (direct-path emphasis), normalized (eq. 5) so
+# the peak's height says how sharp it is and its sign survives an inverted channel. PHAT was
+# measured too: on the bundled and tuning rooms its peaks were reflections in 24 % of the
+# confident blocks (plain with onset weighting: 11 %), and their medians up to 9 samples off.
+CHECK_CONFIG = EngineConfig.best(lag_margin_samples=0, tracker=False)
 # Lags searched: this many times the declared limit, plus a driver's buffering offset, so that
 # a spacing half the true one (true delays twice the limit) and a 5-sample delay still show
 # as peaks, not as the edge of the search.
@@ -37,7 +37,10 @@ MIN_SEARCH_SAMPLES = 12
 # mic pair: mm written as m gives a limit of thousands of samples, and the search stops here.
 MAX_SEARCH_SAMPLES = 72
 CHUNK_FRAMES = 256
+# A block is the mean correlation of 4 frames (80 ms: a talker walking at 50 deg/s moves 4
+# deg), one every 2 frames: one frame's peak is too often a reflection.
 GROUP_FRAMES = 4
+BLOCK_STEP = 2
 # A frame is loud enough when it is within this of the loudest frames (the 95th percentile of
 # frame levels): speech, not the pauses between words, whose peaks are the room's noise.
 ACTIVE_RANGE_DB = 25.0
@@ -54,12 +57,12 @@ BEST_PERCENTILE = 90.0
 # A peak within this of the physical limit is inside it: the half-lag grid, the parabola and a
 # source closer than the far field move a true peak by up to about a sample.
 LIMIT_TOLERANCE_SAMPLES = 1.0
-# Share of a pair's confident frames beyond the limit. In clean rooms (RT60 0.6 s at 3 m,
-# diffuse noise) a few percent of peaks are reflections beyond it; a wrong spacing or a
-# delayed channel puts most of them there.
-LIMIT_WARN_SHARE = 0.15
-LIMIT_FAIL_SHARE = 0.35
-MIN_CONFIDENT = 20  # frames; fewer say nothing about a pair
+# Share of a pair's confident frames beyond the limit. In clean rooms at 3 m, RT60 0.6 s, up
+# to a third of one pair's peaks are reflections beyond it (measured on the bundled
+# recordings); a spacing half the true one puts most of them there (fail: the median).
+LIMIT_WARN_SHARE = 0.4
+LIMIT_FAIL_SHARE = 0.5
+MIN_CONFIDENT = 8  # blocks; fewer say nothing about a pair
 
 
 def search_samples(geometry: ArrayGeometry, fs: float, c: float) -> float:
@@ -79,31 +82,25 @@ def measure_delays(mics: np.ndarray, geometry: ArrayGeometry, c: float) -> Delay
     framer = Framer(config.frame_samples, config.hop_samples, geometry.n_mics)
     frames, _ = framer.push(np.asarray(mics, dtype=np.float64))
     n_frames, n_pairs = frames.shape[0], geometry.n_pairs
-    delay = np.full((n_frames, n_pairs), np.nan)
-    peak = np.zeros((n_frames, n_pairs))
     level = frame_level_db(frames) if n_frames else np.zeros(0)
-    for start in range(0, n_frames, CHUNK_FRAMES):
-        corr = correlator.correlate(frames[start : start + CHUNK_FRAMES])[:, :, 0, :]
-        d, h = _peaks(corr, lags)
-        delay[start : start + d.shape[0]] = d
-        peak[start : start + d.shape[0]] = h
-    n_blocks = n_frames // GROUP_FRAMES
-    delay = np.full((n_blocks, n_pairs), np.nan)
-    peak = np.zeros((n_blocks, n_pairs))
-    for start in range(0, n_blocks, CHUNK_FRAMES // GROUP_FRAMES):
-        stop = min(start + CHUNK_FRAMES // GROUP_FRAMES, n_blocks)
-        corr = correlator.correlate(frames[start * GROUP_FRAMES : stop * GROUP_FRAMES])[:, :, 0, :]
-        corr = corr.reshape(stop - start, GROUP_FRAMES, n_pairs, -1).mean(axis=1)
-        d, h = _peaks(corr, lags)
-        delay[start:stop] = d
-        peak[start:stop] = h
-    level = level[: n_blocks * GROUP_FRAMES].reshape(n_blocks, GROUP_FRAMES).mean(axis=1)
+    # Blocks of GROUP_FRAMES frames every BLOCK_STEP frames: the mean of their correlations.
+    n_blocks = max(0, (n_frames - GROUP_FRAMES) // BLOCK_STEP + 1)
+    corr = np.concatenate(
+        [correlator.correlate(frames[s : s + CHUNK_FRAMES])[:, :, 0, :]
+         for s in range(0, n_frames, CHUNK_FRAMES)]
+    ) if n_frames else np.zeros((0, n_pairs, lags.size))  # fmt: skip
+    starts = np.arange(n_blocks) * BLOCK_STEP
+    total = np.concatenate([np.zeros((1, n_pairs, lags.size)), np.cumsum(corr, axis=0)])
+    block_corr = (total[starts + GROUP_FRAMES] - total[starts]) / GROUP_FRAMES
+    delay, peak = _peaks(block_corr, lags)
+    level_sum = np.concatenate([[0.0], np.cumsum(level)])
+    level = (level_sum[starts + GROUP_FRAMES] - level_sum[starts]) / GROUP_FRAMES
     n_frames = n_blocks
     active = _active(level)
     at_edge = np.abs(delay) >= search - config.lag_step_samples
     confident = active[:, None] & (np.abs(peak) >= _peak_threshold(peak, active)) & ~at_edge
     span = (GROUP_FRAMES - 1) * config.hop_samples + config.frame_samples
-    center = (np.arange(n_frames) * GROUP_FRAMES * config.hop_samples + span / 2) / fs
+    center = (np.arange(n_frames) * BLOCK_STEP * config.hop_samples + span / 2) / fs
     return DelayStats(
         sample_rate_hz=float(fs),
         pairs=geometry.pairs,

@@ -95,7 +95,7 @@ class DelayStats:
     are ``channels[i], channels[j]`` of :class:`ChannelStats`); ``frame_time_s`` ``(F,)``
     frame centres; ``delay_samples`` ``(F, P)`` the correlation peak of each pair (t_ij as in
     :mod:`sslviz.engine.geometry`, NaN where not measured); ``peak`` ``(F, P)`` its height,
-    signed (PHAT-whitened, in [-1, 1]); ``confident`` ``(F, P)`` the frames used for the
+    signed (normalized, in [-1, 1]); ``confident`` ``(F, P)`` the frames used for the
     statistics (active, sharp peak): ``delay_samples[confident[:, p], p]`` is pair p's
     histogram; ``limit_samples`` ``(P,)`` the physical limit +-d/c*fs of the declared array;
     ``search_samples``: the largest |lag| searched.

@@ -35,7 +35,7 @@ TruthFn = Callable[[np.ndarray], np.ndarray]
 # the delays by cos(elevation) (0.87 at 30 deg), so a small scale is less sure than a large
 # one, which no direction gives.
 SCALE_HIGH_WARN, SCALE_HIGH_FAIL = 1.12, 1.25
-SCALE_LOW_WARN, SCALE_LOW_FAIL = 0.75, 0.6
+SCALE_LOW_WARN, SCALE_LOW_FAIL = 0.7, 0.6
 # Common mistakes, snapped to when the measured scale is within SNAP of one (the fix is then
 # exact): radius for diameter, cm for m, mm for m.
 SCALE_SNAPS = (0.001, 0.01, 0.1, 0.5, 2.0, 10.0)
@@ -50,9 +50,13 @@ ORDER_RATIO = 0.6
 NEAR_SAMPLES = 0.25
 # With a known direction, an assignment fits when its residual there is within this.
 TRUTH_FIT_SAMPLES = 1.2
-# A channel offset of at least this (samples) that explains the residuals is a fault.
-OFFSET_MIN_SAMPLES = 0.75
-OFFSET_EXPLAINED = 0.35  # the residual left after the offset, as a share of it
+# A channel offset of at least this (samples) that explains the residuals is a fault. In the
+# bundled 2-3 m recordings (RT60 0.3-0.6 s) reflections bias single pairs' medians by up to
+# 1.5 samples, so a 1-sample offset is not told from the room there.
+OFFSET_MIN_SAMPLES = 1.6
+OFFSET_EXPLAINED = 0.3
+# ... and that leaves clearly less than a rotation or mirror of the array would.
+OFFSET_WORSE_SAMPLES = 0.1  # the residual left after the offset, as a share of it
 
 
 def run_checks(
@@ -137,17 +141,32 @@ def _geometry_checks(
         return results, None, None, n_conf
 
     # Offsets first: a delayed channel would otherwise read as a wrong order.
-    offset = _channel_offset(tau, mask, pairs, n, grid, truth, ch)
+    scale = order_mod.estimate_scale(tau, mask, grid)
+    scale_used = scale if math.isfinite(scale) else 1.0
+    # A delayed channel biases the scale too: the offset is sought at the declared scale
+    # unless that is clearly wrong.
+    plausible = SCALE_LOW_FAIL < scale_used < SCALE_HIGH_FAIL
+    offset = _channel_offset(
+        tau, mask, pairs, n, grid * (1.0 if plausible else scale_used), truth, ch
+    )
     results.append(offset.result)
     tau = tau - offset.shift[None, :]
-
-    scale = order_mod.estimate_scale(tau, mask, grid)
+    if offset.result.is_problem:
+        scale = order_mod.estimate_scale(tau, mask, grid)
+        scale_used = scale if math.isfinite(scale) else 1.0
+    costs = order_mod.assignment_costs(tau, mask, pairs, grid * scale_used, n)
+    identity = tuple(range(n))
+    if costs[0][0] != identity:
+        # A wrong order also misleads the scale: measure it again under the best order.
+        d, m = order_mod.permuted(tau, mask, pairs, costs[0][0])
+        rescaled = order_mod.estimate_scale(d, m, grid)
+        if math.isfinite(rescaled):
+            costs2 = order_mod.assignment_costs(tau, mask, pairs, grid * rescaled, n)
+            if costs2[0][1] < costs[0][1]:
+                costs, scale, scale_used = costs2, rescaled, rescaled
     results.append(_spacing(scale, geometry))
     results.append(_rate(scale, sample_rate_hz, expected_rate_hz))
-    scale_used = scale if math.isfinite(scale) else 1.0
     grid_s = grid * scale_used
-    costs = order_mod.assignment_costs(tau, mask, pairs, grid_s, n)
-    identity = tuple(range(n))
     declared_cost = next(cost for perm, cost in costs if perm == identity)
     best_perm, best_cost = costs[0]
     near = [perm for perm, cost in costs if cost <= best_cost + NEAR_SAMPLES]
@@ -165,8 +184,11 @@ def _geometry_checks(
             err = np.where(m, d - grid_s[truth_idx], 0.0)
             rms = np.sqrt((err**2).sum(axis=1) / np.maximum(m.sum(axis=1), 1))
             scored.append((float(np.median(rms)), perm))
-        scored.sort(key=lambda item: (item[0], item[1] != identity))
-        truth_cost, perm = scored[0]
+        # A direction on one of the array's symmetry axes fits an assignment and its mirror
+        # image alike: of the ones that fit about as well as the best, the fewest moved.
+        lowest = min(cost for cost, _ in scored)
+        tied = [(cost, perm) for cost, perm in scored if cost <= lowest + NEAR_SAMPLES]
+        truth_cost, perm = min(tied, key=lambda item: (_n_moved(item[1]), item[0]))
         if truth_cost <= max(TRUTH_FIT_SAMPLES, best_cost + NEAR_SAMPLES):
             chosen = perm
         else:
@@ -176,7 +198,7 @@ def _geometry_checks(
             orient = orientation_fit(order_mod.AZIMUTH_GRID_DEG[az_idx], truth_k)
     elif _beats(best_cost, declared_cost):
         # The near-best closest to the declared order (fewest channels moved).
-        chosen = min(near, key=lambda perm: sum(a != b for a, b in enumerate(perm)))
+        chosen = min(near, key=_n_moved)
 
     fit = OrderFit(
         declared_residual_samples=declared_cost,
@@ -238,13 +260,18 @@ def _channel_offset(
     explained = abs(best_delta) >= OFFSET_MIN_SAMPLES and best_left <= OFFSET_EXPLAINED * abs(
         best_delta
     )
-    if truth is None and explained:
+    if explained:
         # Without a direction a shifted block may still fit another direction: confirm that
-        # taking the offset off makes the delays fit the array clearly better.
+        # taking the offset off makes the delays fit the array clearly better. With one, a
+        # rotated or mirrored array leaves residuals too, but its delays fit some direction:
+        # taking an offset off those would make them fit worse.
         sign = np.array([1.0 if i == best_k else -1.0 if j == best_k else 0.0 for i, j in pairs])
         before = order_mod.fit_residual(t, m, grid)
         after = order_mod.fit_residual(t - best_delta * sign, m, grid)
-        explained = after < ORDER_RATIO * before and before - after >= ORDER_MARGIN_SAMPLES
+        if truth is None:
+            explained = after < ORDER_RATIO * before and before - after >= ORDER_MARGIN_SAMPLES
+        else:
+            explained = best_left < _rotation_left(t, m, grid, truth[keep]) - OFFSET_WORSE_SAMPLES
     if not explained:
         return _Offset(
             CheckResult(
@@ -267,6 +294,20 @@ def _channel_offset(
         ),
         best_delta * sign,
     )  # fmt: skip
+
+
+def _rotation_left(t: np.ndarray, m: np.ndarray, grid: np.ndarray, truth: np.ndarray) -> float:
+    """RMS over pairs of the median residual left when the array is rotated (and mirrored)
+    to fit the known direction best: what an orientation fault leaves, samples."""
+    best = math.inf
+    base = np.round(wrap_deg(truth) - order_mod.AZIMUTH_GRID_DEG[0]).astype(int)
+    for phi in range(-180, 180, 3):
+        for idx in ((base - phi) % 360, (phi - base + 358) % 360):
+            err = np.where(m, t - grid[idx], np.nan)
+            with np.errstate(all="ignore"):
+                med = np.nanmedian(err, axis=0)
+            best = min(best, float(np.sqrt(np.nanmean(med**2))))
+    return best
 
 
 def _snap(scale: float) -> float:
@@ -329,6 +370,10 @@ def _rate(scale: float, rate_hz: int, expected_hz: int | None) -> CheckResult:
 def _beats(best: float, declared: float) -> bool:
     """The best assignment clearly fits better than the declared one."""
     return declared > best + ORDER_MARGIN_SAMPLES and best < ORDER_RATIO * declared
+
+
+def _n_moved(perm: tuple[int, ...]) -> int:
+    return sum(a != b for a, b in enumerate(perm))
 
 
 def _moved(perm: tuple[int, ...], ch: tuple[int, ...]) -> str:
