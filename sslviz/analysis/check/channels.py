@@ -134,6 +134,10 @@ def _mix_from_cov(cov: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return r2, norm
 
 
+def known_pair(value: float) -> bool:
+    return not np.isnan(value)
+
+
 def polarity_signs(stats: DelayStats, n_mics: int) -> tuple[np.ndarray, np.ndarray]:
     """``(n_mics,)`` share of each mic's confident peaks that are negative, and ``(n_mics,)``
     bool: inverted, from the sign pattern of the pairs (the minority of mics flipped)."""
@@ -142,10 +146,11 @@ def polarity_signs(stats: DelayStats, n_mics: int) -> tuple[np.ndarray, np.ndarr
         peaks = stats.peak[stats.confident[:, p], p]
         if peaks.size:
             neg[p] = float(np.mean(peaks < 0))
-    per_mic = np.array(
-        [np.nanmean([neg[p] for p, pair in enumerate(stats.pairs) if m in pair] or [np.nan])
-         for m in range(n_mics)]
-    )  # fmt: skip
+    per_mic = np.full(n_mics, np.nan)
+    for m in range(n_mics):
+        values = [neg[p] for p, pair in enumerate(stats.pairs) if m in pair and known_pair(neg[p])]
+        if values:
+            per_mic[m] = float(np.mean(values))
     negative = np.nan_to_num(neg, nan=0.0) >= POLARITY_SHARE
     known = ~np.isnan(neg)
     best: tuple[int, np.ndarray] = (-1, np.zeros(n_mics, dtype=bool))
