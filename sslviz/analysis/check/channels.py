@@ -11,6 +11,7 @@ import itertools
 import math
 
 import numpy as np
+import scipy.fft
 
 from sslviz.analysis.check.report import ChannelStats, CheckResult, DelayStats, Status
 
@@ -79,10 +80,12 @@ def clipping_pct(mics: np.ndarray) -> np.ndarray:
 
 def hum_db(mics: np.ndarray, fs: float) -> np.ndarray:
     """``(n_mics,)`` power at the mains lines (either 50 or 60 Hz, the worse) against all,
-    dB: one periodogram of the whole recording (bins of 1/duration Hz)."""
-    n = mics.shape[0]
-    spectrum = np.abs(np.fft.rfft(mics - mics.mean(axis=0), axis=0)) ** 2
-    freqs = np.fft.rfftfreq(n, 1.0 / fs)
+    dB: the mean periodogram of 1-s segments (1 Hz bins)."""
+    seg = int(min(mics.shape[0], fs))
+    n_seg = mics.shape[0] // seg
+    x = mics[: n_seg * seg].reshape(n_seg, seg, -1)
+    spectrum = (np.abs(scipy.fft.rfft(x - x.mean(axis=1, keepdims=True), axis=1)) ** 2).mean(0)
+    freqs = np.fft.rfftfreq(seg, 1.0 / fs)
     total = spectrum[freqs > 20].sum(axis=0)
     worst = np.full(mics.shape[1], -np.inf)
     for base in HUM_BASES_HZ:

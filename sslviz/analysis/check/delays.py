@@ -26,7 +26,9 @@ from sslviz.engine.geometry import ArrayGeometry
 # the peak's height says how sharp it is and its sign survives an inverted channel. PHAT was
 # measured too: on the bundled and tuning rooms its peaks were reflections in 24 % of the
 # confident blocks (plain with onset weighting: 11 %), and their medians up to 9 samples off.
-CHECK_CONFIG = EngineConfig.best(lag_margin_samples=0, tracker=False)
+# Whole-lag states: the peak is refined by a parabola, and the half-lag interpolation cost a
+# fifth of the check's time.
+CHECK_CONFIG = EngineConfig.best(lag_margin_samples=0, tracker=False, lag_step_samples=1.0)
 # Lags searched: this many times the declared limit, plus a driver's buffering offset, so that
 # a spacing half the true one (true delays twice the limit) and a 5-sample delay still show
 # as peaks, not as the edge of the search.
@@ -41,6 +43,7 @@ CHUNK_FRAMES = 256
 # deg), one every 2 frames: one frame's peak is too often a reflection.
 GROUP_FRAMES = 4
 BLOCK_STEP = 2
+WARMUP_FRAMES = 2
 # A frame is loud enough when it is within this of the loudest frames (the 95th percentile of
 # frame levels): speech, not the pauses between words, whose peaks are the room's noise.
 ACTIVE_RANGE_DB = 25.0
@@ -85,18 +88,16 @@ def measure_delays(mics: np.ndarray, geometry: ArrayGeometry, c: float) -> Delay
     level = frame_level_db(frames) if n_frames else np.zeros(0)
     # Blocks of GROUP_FRAMES frames every BLOCK_STEP frames: the mean of their correlations.
     n_blocks = max(0, (n_frames - GROUP_FRAMES) // BLOCK_STEP + 1)
-    corr = np.concatenate(
-        [correlator.correlate(frames[s : s + CHUNK_FRAMES])[:, :, 0, :]
-         for s in range(0, n_frames, CHUNK_FRAMES)]
-    ) if n_frames else np.zeros((0, n_pairs, lags.size))  # fmt: skip
     starts = np.arange(n_blocks) * BLOCK_STEP
+    level_sum = np.concatenate([[0.0], np.cumsum(level)])
+    level = (level_sum[starts + GROUP_FRAMES] - level_sum[starts]) / GROUP_FRAMES
+    active = _active(level)
+    corr = _correlate_active(correlator, frames, starts[active], n_pairs, lags.size)
     total = np.concatenate([np.zeros((1, n_pairs, lags.size)), np.cumsum(corr, axis=0)])
     block_corr = (total[starts + GROUP_FRAMES] - total[starts]) / GROUP_FRAMES
     delay, peak = _peaks(block_corr, lags)
-    level_sum = np.concatenate([[0.0], np.cumsum(level)])
-    level = (level_sum[starts + GROUP_FRAMES] - level_sum[starts]) / GROUP_FRAMES
+    delay[~active] = np.nan
     n_frames = n_blocks
-    active = _active(level)
     at_edge = np.abs(delay) >= search - config.lag_step_samples
     confident = active[:, None] & (np.abs(peak) >= _peak_threshold(peak, active)) & ~at_edge
     span = (GROUP_FRAMES - 1) * config.hop_samples + config.frame_samples
@@ -111,6 +112,30 @@ def measure_delays(mics: np.ndarray, geometry: ArrayGeometry, c: float) -> Delay
         limit_samples=geometry.max_delay_samples(fs, c),
         search_samples=search,
     )
+
+
+def _correlate_active(
+    correlator: SubwindowCorrelator,
+    frames: np.ndarray,
+    block_starts: np.ndarray,
+    n_pairs: int,
+    n_lags: int,
+) -> np.ndarray:
+    """``(F, P, D)`` correlation of the frames the loud blocks cover (0 elsewhere: pauses are
+    not measured, which halves the work on speech). Each run of frames is correlated in one
+    piece, from :data:`WARMUP_FRAMES` earlier (the onset weights' memory)."""
+    n_frames = frames.shape[0]
+    corr = np.zeros((n_frames, n_pairs, n_lags))
+    need = np.zeros(n_frames + 1, dtype=bool)
+    for s in block_starts:
+        need[max(0, s - WARMUP_FRAMES) : s + GROUP_FRAMES] = True
+    edges = np.flatnonzero(np.diff(np.concatenate([[False], need]).astype(np.int8)))
+    for lo, hi in zip(edges[::2], edges[1::2], strict=True):
+        correlator.reset()
+        for s in range(int(lo), int(hi), CHUNK_FRAMES):
+            e = min(s + CHUNK_FRAMES, int(hi))
+            corr[s:e] = correlator.correlate(frames[s:e])[:, :, 0, :]
+    return corr
 
 
 def _peaks(corr: np.ndarray, lags: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
