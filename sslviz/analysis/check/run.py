@@ -403,6 +403,11 @@ def _order_result(
         )  # fmt: skip
     concerned = tuple(sorted({ch[m] for m in range(n) if chosen[m] != m}))
     corrected = [ch[chosen[m]] for m in range(n)]
+    if not has_truth and fit.indistinguishable > 1:
+        figure += (
+            f"; up to the {fit.indistinguishable} rotations and mirror images of the array, "
+            "which fit alike: give --truth to pin the front"
+        )
     return CheckResult(
         "channel_order", "fail", concerned, fit.declared_residual_samples, ORDER_MARGIN_SAMPLES,
         "samples", f"channels {', '.join(map(str, concerned))} look swapped ({_moved(chosen, ch)}; "
