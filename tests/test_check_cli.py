@@ -132,3 +132,14 @@ def test_bad_input_is_one_line_and_exit_2(
     assert fragment in lines[0]
     assert (rec.read_bytes(), rec.with_suffix(".toml").read_bytes()) == before
     assert not (tmp_path / "a.json").exists()
+
+
+def test_a_rate_other_than_the_sidecar_says_is_named(tmp_path: Path, capsys) -> None:
+    rec = copy_recording(tmp_path)
+    sidecar = rec.with_suffix(".toml")
+    text = sidecar.read_text().replace("[recording]\n", "[recording]\nsample_rate_hz = 48000\n")
+    assert "sample_rate_hz = 48000" in text
+    sidecar.write_text(text)
+    code, out, _ = run(["check", str(rec)], capsys)
+    assert code == 1
+    assert re.search(r"^fail\s+rate\s.*48000 Hz", out, re.M), out

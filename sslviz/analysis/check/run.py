@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import math
 from collections.abc import Callable
 
@@ -35,7 +36,8 @@ TruthFn = Callable[[np.ndarray], np.ndarray]
 # the delays by cos(elevation) (0.87 at 30 deg), so a small scale is less sure than a large
 # one, which no direction gives.
 SCALE_HIGH_WARN, SCALE_HIGH_FAIL = 1.12, 1.25
-SCALE_LOW_WARN, SCALE_LOW_FAIL = 0.7, 0.6
+# Small arrays (the ReSpeaker's 32 mm radius) at 3 m, RT60 0.6 s measure down to x0.7.
+SCALE_LOW_WARN, SCALE_LOW_FAIL = 0.65, 0.6
 # Common mistakes, snapped to when the measured scale is within SNAP of one (the fix is then
 # exact): radius for diameter, cm for m, mm for m.
 SCALE_SNAPS = (0.001, 0.01, 0.1, 0.5, 2.0, 10.0)
@@ -143,12 +145,15 @@ def _geometry_checks(
     # Offsets first: a delayed channel would otherwise read as a wrong order.
     scale = order_mod.estimate_scale(tau, mask, grid)
     scale_used = scale if math.isfinite(scale) else 1.0
-    # A delayed channel biases the scale too: the offset is sought at the declared scale
-    # unless that is clearly wrong.
-    plausible = SCALE_LOW_FAIL < scale_used < SCALE_HIGH_FAIL
-    offset = _channel_offset(
-        tau, mask, pairs, n, grid * (1.0 if plausible else scale_used), truth, ch
-    )
+    # A delayed channel biases the scale too: the offset is sought at the declared scale,
+    # then at the measured one.
+    # An offset must explain the delays better than a wrong scale (and a rotation) would.
+    scaled = grid * scale_used
+    offset = _channel_offset(tau, mask, pairs, n, grid, scaled, truth, ch)
+    if not offset.result.is_problem and abs(scale_used - 1.0) > 0.05:
+        at_scale = _channel_offset(tau, mask, pairs, n, scaled, scaled, truth, ch)
+        if at_scale.result.is_problem:
+            offset = at_scale
     results.append(offset.result)
     tau = tau - offset.shift[None, :]
     if offset.result.is_problem:
@@ -164,8 +169,11 @@ def _geometry_checks(
             costs2 = order_mod.assignment_costs(tau, mask, pairs, grid * rescaled, n)
             if costs2[0][1] < costs[0][1]:
                 costs, scale, scale_used = costs2, rescaled, rescaled
-    results.append(_spacing(scale, geometry))
-    results.append(_rate(scale, sample_rate_hz, expected_rate_hz))
+    spacing = _spacing(scale, geometry)
+    results.append(spacing)
+    results.append(
+        _rate(scale if spacing.status == "fail" else 1.0, sample_rate_hz, expected_rate_hz)
+    )
     grid_s = grid * scale_used
     declared_cost = next(cost for perm, cost in costs if perm == identity)
     best_perm, best_cost = costs[0]
@@ -235,8 +243,10 @@ class _Offset:
 
 def _channel_offset(
     tau: np.ndarray, mask: np.ndarray, pairs: tuple[tuple[int, int], ...], n: int,
-    grid: np.ndarray, truth: np.ndarray | None, ch: tuple[int, ...],
+    grid: np.ndarray, scaled: np.ndarray, truth: np.ndarray | None, ch: tuple[int, ...],
 ) -> _Offset:  # fmt: skip
+    """``channel_offset`` at ``grid``; ``scaled``: the grid at the measured scale, the other
+    explanation the offset must beat."""
     keep = order_mod.usable(mask)
     t, m = tau[keep], mask[keep]
     none = np.zeros(len(pairs))
@@ -266,12 +276,20 @@ def _channel_offset(
         # rotated or mirrored array leaves residuals too, but its delays fit some direction:
         # taking an offset off those would make them fit worse.
         sign = np.array([1.0 if i == best_k else -1.0 if j == best_k else 0.0 for i, j in pairs])
-        before = order_mod.fit_residual(t, m, grid)
+        before = min(order_mod.fit_residual(t, m, grid), order_mod.fit_residual(t, m, scaled))
         after = order_mod.fit_residual(t - best_delta * sign, m, grid)
         if truth is None:
             explained = after < ORDER_RATIO * before and before - after >= ORDER_MARGIN_SAMPLES
         else:
-            explained = best_left < _rotation_left(t, m, grid, truth[keep]) - OFFSET_WORSE_SAMPLES
+            # A rotation explains residuals by one angle, as an offset does by one delay; a
+            # rotation that also needs the scale changed, by two: it is only the likelier
+            # reading when the scale is clearly off anyway (a spacing fault).
+            other = _rotation_left(t, m, grid, truth[keep])
+            ratio = float(np.sqrt(np.sum(scaled**2) / max(np.sum(grid**2), 1e-12)))
+            if not SCALE_LOW_FAIL < ratio < SCALE_HIGH_FAIL:
+                other = min(other, _rotation_left(t, m, scaled, truth[keep]))
+            other = min(other, _permutation_left(t, m, pairs, n, grid, truth[keep]))
+            explained = best_left < other - OFFSET_WORSE_SAMPLES
     if not explained:
         return _Offset(
             CheckResult(
@@ -307,6 +325,28 @@ def _rotation_left(t: np.ndarray, m: np.ndarray, grid: np.ndarray, truth: np.nda
             with np.errstate(all="ignore"):
                 med = np.nanmedian(err, axis=0)
             best = min(best, float(np.sqrt(np.nanmean(med**2))))
+    return best
+
+
+def _permutation_left(
+    t: np.ndarray, m: np.ndarray, pairs: tuple[tuple[int, int], ...], n: int,
+    grid: np.ndarray, truth: np.ndarray,
+) -> float:  # fmt: skip
+    """The same for the other channel orders (up to :data:`order.EXHAUSTIVE_MAX_MICS` mics):
+    what a swapped channel leaves."""
+    if n > order_mod.EXHAUSTIVE_MAX_MICS:
+        return math.inf
+    idx = np.round(wrap_deg(truth) - order_mod.AZIMUTH_GRID_DEG[0]).astype(int) % 360
+    expected = grid[idx]
+    best = math.inf
+    for perm in itertools.permutations(range(n)):
+        if perm == tuple(range(n)):
+            continue
+        d, mm = order_mod.permuted(t, m, pairs, perm)
+        err = np.where(mm, d - expected, np.nan)
+        with np.errstate(all="ignore"):
+            med = np.nanmedian(err, axis=0)
+        best = min(best, float(np.sqrt(np.nanmean(med**2))))
     return best
 
 
@@ -349,6 +389,8 @@ def _spacing(scale: float, geometry: ArrayGeometry) -> CheckResult:
 
 
 def _rate(scale: float, rate_hz: int, expected_hz: int | None) -> CheckResult:
+    """``rate``: the file's rate against the expected one; and, when the delays are out of
+    scale (``scale`` != 1), whether another standard rate would explain them."""
     if expected_hz is not None and expected_hz != rate_hz:
         return CheckResult(
             "rate", "fail", (), float(rate_hz), float(expected_hz), "Hz",
