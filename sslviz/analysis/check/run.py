@@ -289,7 +289,8 @@ def _channel_offset(
             if not SCALE_LOW_FAIL < ratio < SCALE_HIGH_FAIL:
                 other = min(other, _rotation_left(t, m, scaled, truth[keep]))
             other = min(other, _permutation_left(t, m, pairs, n, grid, truth[keep]))
-            explained = best_left < other - OFFSET_WORSE_SAMPLES
+            offset_left = _block_left(t, m, expected + best_delta * sign)
+            explained = offset_left < other - OFFSET_WORSE_SAMPLES
     if not explained:
         return _Offset(
             CheckResult(
@@ -314,17 +315,22 @@ def _channel_offset(
     )  # fmt: skip
 
 
+def _block_left(t: np.ndarray, m: np.ndarray, expected: np.ndarray) -> float:
+    """Median over blocks of the RMS residual ``t - expected`` over each block's confident
+    pairs, samples: how well an explanation fits block by block (a moving talker too)."""
+    err = np.where(m, t - expected, 0.0)
+    rms = np.sqrt((err**2).sum(axis=1) / np.maximum(m.sum(axis=1), 1))
+    return float(np.median(rms)) if rms.size else math.inf
+
+
 def _rotation_left(t: np.ndarray, m: np.ndarray, grid: np.ndarray, truth: np.ndarray) -> float:
-    """RMS over pairs of the median residual left when the array is rotated (and mirrored)
+    """The block residual (:func:`_block_left`) left when the array is rotated (and mirrored)
     to fit the known direction best: what an orientation fault leaves, samples."""
     best = math.inf
     base = np.round(wrap_deg(truth) - order_mod.AZIMUTH_GRID_DEG[0]).astype(int)
     for phi in range(-180, 180, 3):
         for idx in ((base - phi) % 360, (phi - base + 358) % 360):
-            err = np.where(m, t - grid[idx], np.nan)
-            with np.errstate(all="ignore"):
-                med = np.nanmedian(err, axis=0)
-            best = min(best, float(np.sqrt(np.nanmean(med**2))))
+            best = min(best, _block_left(t, m, grid[idx]))
     return best
 
 
@@ -343,10 +349,7 @@ def _permutation_left(
         if perm == tuple(range(n)):
             continue
         d, mm = order_mod.permuted(t, m, pairs, perm)
-        err = np.where(mm, d - expected, np.nan)
-        with np.errstate(all="ignore"):
-            med = np.nanmedian(err, axis=0)
-        best = min(best, float(np.sqrt(np.nanmean(med**2))))
+        best = min(best, _block_left(d, mm, expected))
     return best
 
 
