@@ -57,14 +57,16 @@ CONFIDENT_PEAK = 0.15
 # blocks): how high a direct path peaks depends on the spacing, the room and the noise.
 CONFIDENT_SHARE_OF_BEST = 0.7
 BEST_PERCENTILE = 90.0
-# A peak within this of the physical limit is inside it: the half-lag grid, the parabola and a
-# source closer than the far field move a true peak by up to about a sample.
-LIMIT_TOLERANCE_SAMPLES = 1.0
+# A peak within this of the physical limit is inside it: the parabola on whole lags, the
+# reflections that merge with the direct path at end-fire and a source closer than the far
+# field move a true peak by up to 1.5 samples (a 3 m, RT60 0.6 s room put half an end-fire
+# pair's peaks 1-1.5 samples beyond the limit).
+LIMIT_TOLERANCE_SAMPLES = 1.5
 # Share of a pair's confident frames beyond the limit. In clean rooms at 3 m, RT60 0.6 s, up
-# to a third of one pair's peaks are reflections beyond it (measured on the bundled
-# recordings); a spacing half the true one puts most of them there (fail: the median).
-LIMIT_WARN_SHARE = 0.4
-LIMIT_FAIL_SHARE = 0.5
+# to 44 % of one pair's peaks were reflections beyond it (the bundled recordings and own
+# simulated rooms); a spacing half the true one puts nearly all of them there.
+LIMIT_WARN_SHARE = 0.5
+LIMIT_FAIL_SHARE = 0.6
 MIN_CONFIDENT = 8  # blocks; fewer say nothing about a pair
 
 
