@@ -36,8 +36,9 @@ TruthFn = Callable[[np.ndarray], np.ndarray]
 # the delays by cos(elevation) (0.87 at 30 deg), so a small scale is less sure than a large
 # one, which no direction gives.
 SCALE_HIGH_WARN, SCALE_HIGH_FAIL = 1.12, 1.25
-# Small arrays (the ReSpeaker's 32 mm radius) at 3 m, RT60 0.6 s measure down to x0.7.
-SCALE_LOW_WARN, SCALE_LOW_FAIL = 0.65, 0.6
+# Small arrays (the ReSpeaker's 32 mm radius) at 3 m, RT60 0.6 s measure down to x0.65; a
+# spacing twice the true one measures x0.5.
+SCALE_LOW_WARN, SCALE_LOW_FAIL = 0.62, 0.58
 # Common mistakes, snapped to when the measured scale is within SNAP of one (the fix is then
 # exact): radius for diameter, cm for m, mm for m.
 SCALE_SNAPS = (0.001, 0.01, 0.1, 0.5, 2.0, 10.0)
