@@ -1,0 +1,504 @@
+"""Benchmark of ``sslviz check``: setup faults named, fixed, and false alarms on clean rooms.
+
+Run: ``nice -n 10 python benchmarks/bench_check.py [--quick] [--cache DIR] [--json OUT]``.
+
+Every recording is a fresh simulated room (pyroomacoustics + espeak-ng, 6 s) on seeds
+>= 900000 that no test and no tuning uses: rooms from 3.5 x 3 m to 10 x 8 m, the array in the
+middle, near a wall or in a corner with a random yaw, a talker 1-3 m away (a quarter of them
+walking at 20-50 deg/s for 3 s and back), RT60 0.2-0.8 s, white or diffuse noise (babble
+and pink point sources) at 8-25 dB SNR, peak level -12..-3 dBFS; the 20 cm triangle and the
+two 4-mic presets (square-4mic-10cm, respeaker-usb-v2 with its 6 channels: mics on 1-4, a
+beam on 0, silence on 5), in turn. Faulty recordings get one fault each from
+:mod:`sslviz.simulate.faults` (its own room: no two faults share a recording); clean recordings
+are rooms of their own.
+
+Each recording is checked twice: with the true direction known (the static azimuth or the
+moving track, as a calibration recording would have it) and without. Figures:
+
+- detected: some check warns or fails; named: a check the fault expects reports it on exactly
+  its WAV channels (a copy: a non-empty subset of the two); other checks that fire too are
+  counted separately (``also``);
+- fixed (order and orientation faults, truth known): the report's fix replays, with
+  ``sslviz.localize`` in best mode, within 3 points of the accuracy (+-15 deg, speech frames)
+  of the true array;
+- false alarms on the clean rooms: any warn or fail, and any fail;
+- speed: recording duration / wall time of ``run_checks`` (range over recordings).
+
+Rooms are cached on disk (``~/.cache/sslviz-bench/check`` or ``--cache``), keyed by every
+parameter and a hash of the simulator's sources; ``--quick`` runs a subset (one fault of each
+kind, 6 clean rooms).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import hashlib
+import json
+import math
+import os
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this tree's sslviz
+
+from sslviz.analysis.check import CheckReport
+from sslviz.analysis.evaluation import score_frames
+from sslviz.api import localize
+from sslviz.engine.geometry import ArrayGeometry
+from sslviz.engine.localization import wrap_deg
+from sslviz.simulate import faults as F
+from sslviz.simulate.phrases import speech_phrases
+from sslviz.simulate.room import simulate
+from sslviz.simulate.scenarios import geometry as preset_geometry
+
+FS = 16000
+DURATION_S = 6.0
+ARRAYS = ("triangle", "square-4mic-10cm", "respeaker-usb-v2")
+CLEAN_SEED0 = 900_000
+FAULT_SEED0 = 910_000
+FAULTS_PER_KIND = 12  # 16 kinds x 12 = 192 faulty rooms, 4 per kind and array
+N_CLEAN = 60
+FIX_MARGIN = 0.03  # the fix's replay accuracy must be within 3 points of the true array's
+DEFAULT_CACHE = (
+    Path(os.environ.get("SSLVIZ_BENCH_CACHE", "~/.cache/sslviz-bench")).expanduser() / "check"
+)
+CACHE_VERSION = 1
+MOVING_BLOCK_S = 0.1  # a moving talker's RIR changes every 0.1 s (2-5 deg at 20-50 deg/s)
+# The simulator's modules: a change to any of them re-simulates (faults.py is applied after).
+SIM_MODULES = ("noise.py", "phrases.py", "placement.py", "rendering.py", "room.py", "snr.py")
+
+Track = tuple[tuple[float, float], ...]
+
+
+@dataclass(frozen=True)
+class BenchRoom:
+    """One simulated recording. ``azimuth_deg`` (or the track's) is in the array's frame."""
+
+    seed: int
+    array: str
+    placement: str  # "middle", "wall" or "corner"
+    room_m: tuple[float, float, float]
+    centre_m: tuple[float, float, float]
+    yaw_deg: float  # the array's x axis in the room, counter-clockwise from the room's x
+    distance_m: float
+    azimuth_deg: float | Track
+    rt60_s: float
+    snr_db: float
+    noise: str
+    peak_dbfs: float
+    duration_s: float = DURATION_S
+
+    @property
+    def moving(self) -> bool:
+        return not isinstance(self.azimuth_deg, int | float)
+
+    def describe(self) -> str:
+        az = (
+            f"{self.azimuth_deg:+.0f} deg"
+            if isinstance(self.azimuth_deg, int | float)
+            else f"{self.azimuth_deg[0][1]:+.0f}->{self.azimuth_deg[-1][1]:+.0f} deg"
+        )
+        return (
+            f"s{self.seed} {self.array} {self.room_m[0]:.1f}x{self.room_m[1]:.1f} m "
+            f"{self.placement} {self.distance_m:.1f} m {az} rt{self.rt60_s:.2f} "
+            f"{self.noise} {self.snr_db:.0f} dB"
+        )
+
+
+def _source_fits(room: np.ndarray, ref: np.ndarray, distance: float, az_room: np.ndarray) -> bool:
+    rad = np.deg2rad(az_room)
+    xy = ref[:2] + distance * np.stack([np.cos(rad), np.sin(rad)], axis=-1)
+    margin = 0.45  # the simulator's 0.3 m, and some room to spare
+    return bool(np.all(xy >= margin) and np.all(xy <= room[:2] - margin))
+
+
+def draw_room(seed: int, array: str) -> BenchRoom:
+    """A random room for ``seed``: size, array placement and yaw, talker, acoustics, noise."""
+    rng = np.random.default_rng(seed)
+
+    def near() -> float:  # an array's distance from a wall it stands near, metres
+        return float(rng.uniform(0.2, 0.5))
+
+    for _ in range(200):
+        width = rng.uniform(3.5, 10.0)
+        room = np.array([width, rng.uniform(3.0, min(8.0, width)), rng.uniform(2.5, 3.2)])
+        placement = str(rng.choice(["middle", "wall", "corner"], p=[0.4, 0.35, 0.25]))
+        centre = np.array([rng.uniform(0.3, 0.7) * room[0], rng.uniform(0.3, 0.7) * room[1], 0.0])
+        if placement in ("wall", "corner"):
+            axis = int(rng.integers(2))
+            centre[axis] = near() if rng.random() < 0.5 else room[axis] - near()
+            if placement == "corner":
+                other = 1 - axis
+                centre[other] = near() if rng.random() < 0.5 else room[other] - near()
+        centre[2] = rng.uniform(0.8, 1.5)
+        yaw = float(rng.uniform(-180.0, 180.0))
+        moving = rng.random() < 0.25
+        talker = _draw_talker(rng, room, centre, yaw, moving)
+        if talker is None:
+            continue
+        distance, azimuth = talker
+        return BenchRoom(
+            seed=seed,
+            array=array,
+            placement=placement,
+            room_m=(float(room[0]), float(room[1]), float(room[2])),
+            centre_m=(float(centre[0]), float(centre[1]), float(centre[2])),
+            yaw_deg=yaw,
+            distance_m=distance,
+            azimuth_deg=azimuth,
+            rt60_s=float(rng.uniform(0.2, 0.8)),
+            snr_db=float(rng.uniform(8.0, 25.0)),
+            noise=str(rng.choice(["white", "diffuse"])),
+            peak_dbfs=float(rng.uniform(-12.0, -3.0)),
+        )
+    raise RuntimeError(f"seed {seed}: no room fits a talker")
+
+
+def _draw_talker(
+    rng: np.random.Generator, room: np.ndarray, centre: np.ndarray, yaw: float, moving: bool
+) -> tuple[float, float | Track] | None:
+    """(distance, azimuth or track in the array's frame) of a talker that stays in the room.
+
+    A moving talker walks at 20-50 deg/s for half the recording and comes back.
+    """
+    for _ in range(100):
+        distance = float(rng.uniform(1.0, 3.0))
+        az0 = float(rng.uniform(-180.0, 180.0))
+        if moving:
+            speed = float(rng.choice([-1.0, 1.0]) * rng.uniform(20.0, 50.0))
+            half = DURATION_S / 2
+            track: Track = ((0.0, az0), (half, az0 + speed * half), (DURATION_S, az0))
+            az_room = np.linspace(az0, az0 + speed * half, 31) + yaw
+            if _source_fits(room, centre, distance, az_room):
+                return distance, track
+        elif _source_fits(room, centre, distance, np.array([az0 + yaw])):
+            return distance, az0
+    return None
+
+
+@dataclass
+class Recording:
+    """A simulated room as the device delivers it: ``audio`` ``(n, n_input_channels)``, and
+    per sample the true azimuth in the array's frame and the clean-source speech activity."""
+
+    room: BenchRoom
+    geometry: ArrayGeometry
+    audio: np.ndarray
+    truth_deg: np.ndarray
+    speech: np.ndarray
+
+
+def _code_hash() -> str:
+    import pyroomacoustics
+
+    sim = Path(F.__file__).resolve().parent
+    digest = hashlib.sha256(pyroomacoustics.__version__.encode())
+    for name in SIM_MODULES:
+        digest.update(name.encode() + b"\0" + (sim / name).read_bytes())
+    return digest.hexdigest()[:12]
+
+
+def _rotation_z(deg: float) -> np.ndarray:
+    r = math.radians(deg)
+    return np.array([[math.cos(r), -math.sin(r), 0.0], [math.sin(r), math.cos(r), 0.0], [0, 0, 1]])
+
+
+def load_recording(room: BenchRoom, cache: Path | None, code_hash: str) -> Recording:
+    """Simulate ``room`` (or read it from ``cache``)."""
+    geom = preset_geometry(room.array)
+    key = json.dumps(
+        [CACHE_VERSION, code_hash, MOVING_BLOCK_S, dataclasses.asdict(room)], sort_keys=True
+    )
+    path = None
+    if cache is not None:
+        path = cache / f"{hashlib.sha256(key.encode()).hexdigest()[:20]}.npz"
+        if path.exists():
+            with np.load(path) as z:
+                return Recording(room, geom, z["audio"], z["truth"], z["speech"])
+    signal, mask = speech_phrases(FS, room.duration_s, seed=room.seed)
+    mics = (geom.positions_m - geom.centroid_m) @ _rotation_z(room.yaw_deg).T
+    az = room.azimuth_deg
+    az_room = (
+        az + room.yaw_deg if isinstance(az, int | float) else [[t, a + room.yaw_deg] for t, a in az]
+    )
+    sim = simulate(
+        mics,
+        signal,
+        FS,
+        az_room,
+        room.distance_m,
+        room.rt60_s,
+        room.snr_db,
+        room_dim_m=room.room_m,
+        array_center_m=room.centre_m,
+        noise=room.noise,  # type: ignore[arg-type]
+        seed=room.seed,
+        source_mask=mask,
+        block_s=MOVING_BLOCK_S,
+    )
+    peak = float(np.max(np.abs(sim.audio)))
+    mic_audio = sim.audio * (10.0 ** (room.peak_dbfs / 20.0) / peak)
+    audio = F.device_layout(mic_audio, geom).astype(np.float32)
+    truth = wrap_deg(sim.truth_azimuth_deg - room.yaw_deg).astype(np.float32)
+    if path is not None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(".tmp.npz")
+        np.savez_compressed(tmp, audio=audio, truth=truth, speech=sim.mask)
+        tmp.replace(path)
+    return Recording(room, geom, audio, truth, sim.mask)
+
+
+def truth_for_check(room: BenchRoom) -> Any:
+    """The known direction as ``run_checks`` takes it: a static azimuth or the track."""
+    az = room.azimuth_deg
+    return float(wrap_deg(az)) if isinstance(az, int | float) else az
+
+
+def accuracy(audio: np.ndarray, array: ArrayGeometry, rec: Recording) -> float:
+    """Best-mode replay accuracy of ``audio`` with ``array``: share of speech frames within
+    +-15 deg of the truth (a frame with no estimate misses)."""
+    frames = localize(audio, array=array, fs=FS)
+    err, _, _ = score_frames(frames.center_sample, frames.azimuth_deg, rec.truth_deg, rec.speech)
+    return float(np.mean(err <= 15.0)) if err.size else float("nan")
+
+
+def fix_array(report: CheckReport, declared: ArrayGeometry) -> ArrayGeometry | None:
+    if report.fix is None:
+        return None
+    return ArrayGeometry(
+        np.asarray(report.fix.mics_m, dtype=np.float64),
+        name=f"{declared.name} (fixed)",
+        channels=tuple(report.fix.channels),
+        n_input_channels=declared.n_input_channels,
+    )
+
+
+@dataclass
+class Outcome:
+    """One recording checked with and without the truth."""
+
+    kind: str  # a fault kind, or "clean"
+    room: str
+    description: str
+    problems: list[str]  # "check:status:channels" with the truth known
+    problems_no_truth: list[str]
+    detected: bool = False
+    named: bool = False
+    also: bool = False  # a check the fault does not expect fails too
+    named_no_truth: bool | None = None  # None: the fault needs a known direction
+    any_fail: bool = False
+    any_fail_no_truth: bool = False
+    fixed: bool | None = None  # None: not an order/orientation fault
+    accuracy_true: float | None = None
+    accuracy_declared: float | None = None
+    accuracy_fix: float | None = None
+    speed_x: list[float] = field(default_factory=list)
+
+
+def run_check(audio: np.ndarray, declared: ArrayGeometry, truth: Any) -> tuple[CheckReport, float]:
+    from sslviz.analysis.check import run_checks  # type: ignore[attr-defined]
+
+    t0 = time.perf_counter()
+    report: CheckReport = run_checks(audio, FS, declared, truth_deg=truth)
+    elapsed = time.perf_counter() - t0
+    return report, audio.shape[0] / FS / max(elapsed, 1e-9)
+
+
+def _problems(report: CheckReport) -> list[str]:
+    return [f"{r.check}:{r.status}:{list(r.channels)}" for r in report.problems]
+
+
+def _named(report: CheckReport, expected: F.Expected) -> bool:
+    return any(expected.names(r.check, r.channels) for r in report.problems)
+
+
+def evaluate_fault(rec: Recording, kind: str, fault_seed: int) -> Outcome:
+    fault = F.draw(
+        kind, rec.audio.astype(np.float64), rec.geometry, np.random.default_rng(fault_seed)
+    )
+    exp = fault.expected
+    report, speed = run_check(fault.audio, fault.declared, truth_for_check(rec.room))
+    report_nt, speed_nt = run_check(fault.audio, fault.declared, None)
+    out = Outcome(
+        kind,
+        rec.room.describe(),
+        fault.description,
+        _problems(report),
+        _problems(report_nt),
+        detected=not report.ok,
+        named=_named(report, exp),
+        also=any(r.status == "fail" and r.check not in exp.checks for r in report.problems),
+        named_no_truth=None if exp.needs_truth else _named(report_nt, exp),
+        any_fail=any(r.status == "fail" for r in report.results),
+        any_fail_no_truth=any(r.status == "fail" for r in report_nt.results),
+        speed_x=[speed, speed_nt],
+    )
+    if exp.resolvable:
+        out.accuracy_true = accuracy(fault.audio, fault.true_array, rec)
+        out.accuracy_declared = accuracy(fault.audio, fault.declared, rec)
+        fixed = fix_array(report, fault.declared)
+        if fixed is not None:
+            out.accuracy_fix = accuracy(fault.audio, fixed, rec)
+        out.fixed = (
+            out.accuracy_fix is not None and out.accuracy_fix >= out.accuracy_true - FIX_MARGIN
+        )
+    return out
+
+
+def evaluate_clean(rec: Recording) -> Outcome:
+    audio = rec.audio.astype(np.float64)
+    report, speed = run_check(audio, rec.geometry, truth_for_check(rec.room))
+    report_nt, speed_nt = run_check(audio, rec.geometry, None)
+    return Outcome(
+        "clean",
+        rec.room.describe(),
+        "clean",
+        _problems(report),
+        _problems(report_nt),
+        detected=not report.ok,
+        named_no_truth=None,
+        any_fail=any(r.status == "fail" for r in report.results),
+        any_fail_no_truth=any(r.status == "fail" for r in report_nt.results),
+        speed_x=[speed, speed_nt],
+    )
+
+
+def plan(quick: bool) -> tuple[list[tuple[BenchRoom, str, int]], list[BenchRoom]]:
+    """(faulty rooms with their kind and fault seed, clean rooms), arrays in turn."""
+    per_kind = 1 if quick else FAULTS_PER_KIND
+    faulty = []
+    for k, kind in enumerate(F.FAULT_KINDS):
+        for r in range(per_kind):
+            seed = FAULT_SEED0 + 100 * k + r
+            array = ARRAYS[(k + r) % len(ARRAYS)]
+            faulty.append((draw_room(seed, array), kind, seed + 50_000))
+    n_clean = 6 if quick else N_CLEAN
+    clean = [draw_room(CLEAN_SEED0 + i, ARRAYS[i % len(ARRAYS)]) for i in range(n_clean)]
+    return faulty, clean
+
+
+def _pct(num: int, den: int) -> str:
+    return f"{num}/{den} ({100 * num / den:.0f} %)" if den else "-"
+
+
+def table(outcomes: Sequence[Outcome]) -> list[str]:
+    lines = [
+        "| fault | n | detected | named (truth known) | named (no truth) | other fail too "
+        "| fixed (order/orientation) |",
+        "|---|---:|---:|---:|---:|---:|---:|",
+    ]
+    faults = [o for o in outcomes if o.kind != "clean"]
+    for kind in [*F.FAULT_KINDS, "all faults"]:
+        rows = faults if kind == "all faults" else [o for o in faults if o.kind == kind]
+        if not rows:
+            continue
+        nt = [o for o in rows if o.named_no_truth is not None]
+        fx = [o for o in rows if o.fixed is not None]
+        cells = [
+            kind,
+            str(len(rows)),
+            _pct(sum(o.detected for o in rows), len(rows)),
+            _pct(sum(o.named for o in rows), len(rows)),
+            _pct(sum(bool(o.named_no_truth) for o in nt), len(nt)),
+            _pct(sum(o.also for o in rows), len(rows)),
+            _pct(sum(bool(o.fixed) for o in fx), len(fx)),
+        ]
+        lines.append("| " + " | ".join(cells) + " |")
+    clean = [o for o in outcomes if o.kind == "clean"]
+    if clean:
+        n = len(clean)
+        nt_warn = sum(bool(o.problems_no_truth) for o in clean)
+        lines += [
+            "",
+            "| clean rooms | n | any warn or fail | any fail |",
+            "|---|---:|---:|---:|",
+            f"| truth known | {n} | {_pct(sum(o.detected for o in clean), n)} "
+            f"| {_pct(sum(o.any_fail for o in clean), n)} |",
+            f"| no truth | {n} | {_pct(nt_warn, n)} "
+            f"| {_pct(sum(o.any_fail_no_truth for o in clean), n)} |",
+        ]
+    speeds = np.array([s for o in outcomes for s in o.speed_x])
+    if speeds.size:
+        lines += [
+            "",
+            f"check speed: {speeds.min():.0f}-{speeds.max():.0f}x real time "
+            f"(median {np.median(speeds):.0f}x) over {speeds.size} checks of "
+            f"{DURATION_S:g}-s recordings",
+        ]
+    return lines
+
+
+def misses(outcomes: Sequence[Outcome], limit: int) -> list[str]:
+    out = []
+    for o in outcomes:
+        bad = (o.kind == "clean" and (o.problems or o.problems_no_truth)) or (
+            o.kind != "clean" and (not o.named or o.fixed is False or o.named_no_truth is False)
+        )
+        if bad:
+            acc = (
+                f" acc true/declared/fix {o.accuracy_true:.2f}/{o.accuracy_declared:.2f}/"
+                f"{'-' if o.accuracy_fix is None else f'{o.accuracy_fix:.2f}'}"
+                if o.accuracy_true is not None and o.accuracy_declared is not None
+                else ""
+            )
+            out.append(
+                f"  {o.kind:14s} {o.description}: [{', '.join(o.problems) or 'ok'}] "
+                f"no truth [{', '.join(o.problems_no_truth) or 'ok'}]{acc}  ({o.room})"
+            )
+    return out[:limit] + ([f"  ... and {len(out) - limit} more"] if len(out) > limit else [])
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="one fault of each kind, 6 clean rooms")
+    ap.add_argument("--cache", type=Path, default=DEFAULT_CACHE, help="cache folder")
+    ap.add_argument("--no-cache", action="store_true", help="simulate everything afresh")
+    ap.add_argument("--json", type=Path, help="write every recording's outcome here")
+    ap.add_argument("--misses", type=int, default=40, help="list at most this many misses")
+    ap.add_argument("--simulate-only", action="store_true", help="only fill the cache")
+    args = ap.parse_args(argv)
+    cache = None if args.no_cache else args.cache
+    code_hash = _code_hash()
+    faulty, clean = plan(args.quick)
+    if args.simulate_only:
+        rooms = [room for room, _, _ in faulty] + clean
+        t0 = time.perf_counter()
+        for k, room in enumerate(rooms):
+            load_recording(room, cache, code_hash)
+            print(f"\r{k + 1}/{len(rooms)} rooms", end="", file=sys.stderr, flush=True)
+        print(f"\nsimulated {len(rooms)} rooms in {time.perf_counter() - t0:.0f} s")
+        return 0
+    t0 = time.perf_counter()
+    outcomes: list[Outcome] = []
+    total = len(faulty) + len(clean)
+    for k, (room, kind, fault_seed) in enumerate(faulty):
+        outcomes.append(evaluate_fault(load_recording(room, cache, code_hash), kind, fault_seed))
+        print(f"\r{k + 1}/{total} rooms", end="", file=sys.stderr, flush=True)
+    for k, room in enumerate(clean):
+        outcomes.append(evaluate_clean(load_recording(room, cache, code_hash)))
+        print(f"\r{len(faulty) + k + 1}/{total} rooms", end="", file=sys.stderr, flush=True)
+    elapsed = time.perf_counter() - t0
+    print(file=sys.stderr)
+    print(
+        f"sslviz check benchmark: {len(faulty)} faulty + {len(clean)} clean simulated rooms "
+        f"(seeds >= {CLEAN_SEED0}), {elapsed:.0f} s\n"
+    )
+    print("\n".join(table(outcomes)))
+    missed = misses(outcomes, args.misses)
+    if missed:
+        print("\nnot named, not fixed, or a false alarm (problems with truth; without):")
+        print("\n".join(missed))
+    if args.json:
+        args.json.write_text(json.dumps([dataclasses.asdict(o) for o in outcomes], indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,408 @@
+"""``sslviz check --save``: the check's figures as a Rerun recording, with its own layout.
+
+Everything is static (a check looks at the whole recording at once). Entity layout, all below
+``check/`` (:class:`CheckPaths` spells every path)::
+
+    check/report                          TextDocument: one row per check, the fix as TOML
+    check/channels/<figure>/{ok,flagged}  BarChart per WAV channel (level, clipping, DC, hum,
+                                          polarity, duplicate); flagged: a check warns/fails
+    check/pairs/<i-j>/{histogram,limit}   BarChart: confident frames per delay bin (samples),
+                                          and the physical limits +-d/c*fs as two thin bars
+    check/fit/{declared,best,others}      BarChart: RMS residual of the assignments tried
+    check/array/{declared,fix,moves}      top view: declared positions, the fix, where each
+                                          channel moves (y-up child ``check/array``)
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import rerun as rr
+import rerun.blueprint as rrb
+
+from sslviz.analysis.check.report import CheckReport, CheckResult
+from sslviz.engine.geometry import ArrayGeometry
+from sslviz.sinks.rerun.options import RerunOptions
+from sslviz.sinks.rerun.session import SavedRrd, open_recording
+from sslviz.sinks.rerun.style import C_ESTIMATE, C_GRID, C_TRUTH, RGBA
+
+C_OK: RGBA = (110, 160, 230, 255)
+C_FLAGGED: RGBA = (240, 80, 70, 255)
+C_LIMIT: RGBA = (240, 80, 70, 255)
+C_HIST: RGBA = (110, 160, 230, 255)
+C_DECLARED: RGBA = (255, 160, 40, 255)
+C_OTHERS: RGBA = (130, 130, 140, 255)
+HIST_BIN_SAMPLES = 0.25
+
+
+@dataclass(frozen=True)
+class ChannelFigure:
+    """One per-channel bar chart: ``field`` of ChannelStats, its ``check``, title and unit."""
+
+    field: str
+    check: str
+    title: str
+
+
+CHANNEL_FIGURES: tuple[ChannelFigure, ...] = (
+    ChannelFigure("level_rel_db", "gain", "level vs median mic (dB)"),
+    ChannelFigure("clipping_pct", "clipping", "samples at peak (%)"),
+    ChannelFigure("dc_pct", "dc_offset", "DC (% of full scale)"),
+    ChannelFigure("hum_db", "hum", "hum 50/60 Hz (dB vs channel)"),
+    ChannelFigure("negative_share", "polarity", "negative correlation peaks (share)"),
+    ChannelFigure("mix_r2", "duplicate", "explained by the other mics (R²)"),
+)
+# A dead channel is flagged on the level chart too.
+LEVEL_CHECKS = ("gain", "dead")
+
+
+@dataclass(frozen=True)
+class CheckPaths:
+    """Entity paths of a check recording (the only place they are spelled)."""
+
+    root: str = "/check"
+
+    @property
+    def report(self) -> str:
+        return f"{self.root}/report"
+
+    @property
+    def channels(self) -> str:
+        return f"{self.root}/channels"
+
+    def channel_figure(self, field: str) -> str:
+        return f"{self.root}/channels/{field}"
+
+    def channel_bars(self, field: str, flagged: bool) -> str:
+        return f"{self.root}/channels/{field}/{'flagged' if flagged else 'ok'}"
+
+    def pair(self, label: str) -> str:
+        return f"{self.root}/pairs/{label}"
+
+    def pair_histogram(self, label: str) -> str:
+        return f"{self.root}/pairs/{label}/histogram"
+
+    def pair_limit(self, label: str) -> str:
+        return f"{self.root}/pairs/{label}/limit"
+
+    @property
+    def fit(self) -> str:
+        return f"{self.root}/fit"
+
+    def fit_bars(self, which: str) -> str:
+        return f"{self.root}/fit/{which}"
+
+    @property
+    def array(self) -> str:
+        return f"{self.root}/array"
+
+    @property
+    def array_top(self) -> str:
+        return f"{self.root}/array/top"
+
+    @property
+    def array_declared(self) -> str:
+        return f"{self.root}/array/top/declared"
+
+    @property
+    def array_fix(self) -> str:
+        return f"{self.root}/array/top/fix"
+
+    @property
+    def array_moves(self) -> str:
+        return f"{self.root}/array/top/moves"
+
+    @property
+    def array_forward(self) -> str:
+        return f"{self.root}/array/top/forward"
+
+
+def _flagged_channels(report: CheckReport, checks: Sequence[str]) -> set[int]:
+    return {c for r in report.problems if r.check in checks for c in r.channels}
+
+
+def _fmt(value: float | None) -> str:
+    return "-" if value is None else f"{value:.3g}"
+
+
+def report_markdown(
+    report: CheckReport, geometry: ArrayGeometry, source_name: str | None = None
+) -> str:
+    """The report as a markdown document: verdict, one row per check, the fix."""
+    verdict = "nothing wrong found" if report.ok else f"{len(report.problems)} problem(s)"
+    lines = [
+        f"# sslviz check: {verdict}",
+        "",
+        f"- recording: `{source_name}`" if source_name else "- recording: (samples)",
+        f"- array: {geometry.describe()}, WAV channels {list(geometry.channels)}",
+        f"- {report.duration_s:.1f} s analysed, {report.n_confident_frames} confident frames",
+        "",
+        "| check | status | channels | value | threshold | unit | message |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    order = {"fail": 0, "warn": 1, "ok": 2}
+    for r in sorted(report.results, key=lambda r: order[r.status]):
+        lines.append(_result_row(r))
+    if report.fix is not None:
+        lines += ["", "## Fix (`--fix OUT.toml` writes it)", "", "```toml", "[array]"]
+        lines.append(f"channels = {list(report.fix.channels)}")
+        mics = ", ".join(
+            "[" + ", ".join(f"{v:.5f}" for v in row) + "]" for row in np.asarray(report.fix.mics_m)
+        )
+        lines += [f"mics = [{mics}]", "```"]
+    return "\n".join(lines) + "\n"
+
+
+def _result_row(r: CheckResult) -> str:
+    status = {"fail": "**FAIL**", "warn": "*warn*", "ok": "ok"}[r.status]
+    chans = ", ".join(str(c) for c in r.channels) or "-"
+    message = r.message.replace("|", "\\|").replace("\n", " ")
+    return (
+        f"| {r.check} | {status} | {chans} | {_fmt(r.value)} | {_fmt(r.threshold)} "
+        f"| {r.unit} | {message} |"
+    )
+
+
+def _bars(
+    rec: rr.RecordingStream, path: str, x: np.ndarray, y: np.ndarray, color: RGBA, width: float
+) -> None:
+    rec.log(
+        path,
+        rr.BarChart(
+            np.asarray(y, np.float32),
+            color=list(color),
+            abscissa=np.asarray(x, np.float32),
+            widths=np.full(len(x), width, np.float32),
+        ),
+        static=True,
+    )
+
+
+def log_channels(rec: rr.RecordingStream, paths: CheckPaths, report: CheckReport) -> None:
+    """One bar chart per figure over WAV channels; flagged channels in their own series."""
+    stats = report.channels
+    chans = np.asarray(stats.channels, dtype=np.float64)
+    for fig in CHANNEL_FIGURES:
+        values = np.nan_to_num(np.asarray(getattr(stats, fig.field), dtype=np.float64))
+        checks = LEVEL_CHECKS if fig.check == "gain" else (fig.check,)
+        flagged = _flagged_channels(report, checks)
+        mask = np.array([c in flagged for c in stats.channels], dtype=bool)
+        for is_flagged, color in ((False, C_OK), (True, C_FLAGGED)):
+            sel = mask if is_flagged else ~mask
+            if sel.any():
+                _bars(
+                    rec,
+                    paths.channel_bars(fig.field, is_flagged),
+                    chans[sel],
+                    values[sel],
+                    color,
+                    0.7,
+                )
+
+
+def pair_labels(report: CheckReport) -> list[str]:
+    """``"i-j"`` per pair of the report's delays, as :attr:`ArrayGeometry.pair_labels`."""
+    return [] if report.delays is None else [f"{i}-{j}" for i, j in report.delays.pairs]
+
+
+def log_pairs(rec: rr.RecordingStream, paths: CheckPaths, report: CheckReport) -> None:
+    """Per pair: histogram of the confident frames' delays and the physical limits."""
+    delays = report.delays
+    if delays is None:
+        return
+    edge = max(float(delays.search_samples), float(np.max(delays.limit_samples)) + 1.0)
+    n_bins = int(np.ceil(edge / HIST_BIN_SAMPLES))
+    bins = np.arange(-n_bins, n_bins + 1) * HIST_BIN_SAMPLES
+    centres = 0.5 * (bins[:-1] + bins[1:])
+    for p, label in enumerate(pair_labels(report)):
+        counts, _ = np.histogram(delays.pair_delays(p), bins=bins)
+        _bars(rec, paths.pair_histogram(label), centres, counts, C_HIST, HIST_BIN_SAMPLES * 0.9)
+        limit = float(delays.limit_samples[p])
+        top = max(float(counts.max(initial=0)), 1.0)
+        _bars(
+            rec, paths.pair_limit(label), np.array([-limit, limit]), np.full(2, top), C_LIMIT, 0.08
+        )
+
+
+def log_fit(rec: rr.RecordingStream, paths: CheckPaths, report: CheckReport) -> None:
+    """Residuals of the assignments tried: declared (left), best, the others in rank order."""
+    fit = report.order
+    if fit is None:
+        return
+    _bars(
+        rec,
+        paths.fit_bars("declared"),
+        np.array([-1.5]),
+        np.array([fit.declared_residual_samples]),
+        C_DECLARED,
+        0.8,
+    )
+    _bars(
+        rec,
+        paths.fit_bars("best"),
+        np.array([0.0]),
+        np.array([fit.best_residual_samples]),
+        C_TRUTH,
+        0.8,
+    )
+    others = [res for chans, res in fit.candidates if tuple(chans) != tuple(fit.best_channels)]
+    if others:
+        x = np.arange(1, len(others) + 1, dtype=np.float64)
+        _bars(rec, paths.fit_bars("others"), x, np.asarray(others), C_OTHERS, 0.8)
+
+
+def log_array(
+    rec: rr.RecordingStream, paths: CheckPaths, report: CheckReport, geometry: ArrayGeometry
+) -> None:
+    """Top view: the declared mics labelled with their WAV channels, the fix, the moves."""
+    rec.log(paths.array_top, rr.Transform3D(scale=[1.0, -1.0, 1.0]), static=True)
+    centroid = geometry.centroid_m
+    declared = geometry.positions_m - centroid
+    radius = float(max(np.linalg.norm(declared[:, :2], axis=1).max(), 1e-3))
+    rec.log(
+        paths.array_forward,
+        rr.Arrows2D(
+            vectors=[[1.4 * radius, 0.0]], labels=["+x front"], colors=[C_GRID], radii=0.02 * radius
+        ),
+        static=True,
+    )
+    labels = [f"mic {m} = ch {c}" for m, c in enumerate(geometry.channels)]
+    rec.log(
+        paths.array_declared,
+        rr.Points2D(
+            declared[:, :2],
+            labels=labels,
+            radii=0.07 * radius,
+            colors=[C_DECLARED],
+            show_labels=True,
+        ),
+        static=True,
+    )
+    fix = report.fix
+    if fix is None:
+        return
+    fixed = np.asarray(fix.mics_m, dtype=np.float64)
+    fixed = fixed - fixed.mean(axis=0)
+    rec.log(
+        paths.array_fix,
+        rr.Points2D(
+            fixed[:, :2],
+            labels=[f"fix: ch {c}" for c in fix.channels],
+            radii=0.05 * radius,
+            colors=[C_TRUTH],
+            show_labels=True,
+        ),
+        static=True,
+    )
+    where = {c: declared[m, :2] for m, c in enumerate(geometry.channels)}
+    strips = [
+        [where[c], fixed[m, :2]]
+        for m, c in enumerate(fix.channels)
+        if c in where and np.linalg.norm(where[c] - fixed[m, :2]) > 1e-6
+    ]
+    if strips:
+        rec.log(
+            paths.array_moves,
+            rr.Arrows2D(
+                origins=[s[0] for s in strips],
+                vectors=[s[1] - s[0] for s in strips],
+                colors=[C_ESTIMATE],
+                radii=0.015 * radius,
+            ),
+            static=True,
+        )
+
+
+def log_check(
+    rec: rr.RecordingStream,
+    report: CheckReport,
+    geometry: ArrayGeometry,
+    *,
+    source_name: str | None = None,
+    paths: CheckPaths | None = None,
+) -> None:
+    """Log every part of the check (static) to ``rec``."""
+    paths = paths or CheckPaths()
+    rec.log(
+        paths.report,
+        rr.TextDocument(report_markdown(report, geometry, source_name), media_type="text/markdown"),
+        static=True,
+    )
+    log_channels(rec, paths, report)
+    log_pairs(rec, paths, report)
+    log_fit(rec, paths, report)
+    log_array(rec, paths, report, geometry)
+
+
+def check_blueprint(report: CheckReport, paths: CheckPaths | None = None) -> rrb.Blueprint:
+    """The report and the array on the left, per-channel figures, then the pairs and the fit."""
+    paths = paths or CheckPaths()
+    channel_views = [
+        rrb.BarChartView(
+            origin=paths.channel_figure(fig.field),
+            name=f"{fig.title}, per WAV channel; red: {fig.check} flags it",
+            plot_legend=rrb.PlotLegend(visible=False),
+        )
+        for fig in CHANNEL_FIGURES
+    ]
+    limit_note = "red: physical limit ±d/c"
+    pair_views = [
+        rrb.BarChartView(
+            origin=paths.pair(label),
+            name=f"pair {label} (mics): delay (samples) of confident frames; {limit_note}",
+            plot_legend=rrb.PlotLegend(visible=False),
+        )
+        for label in pair_labels(report)
+    ]
+    fit_view = rrb.BarChartView(
+        origin=paths.fit,
+        name="assignment fit, RMS residual (samples): declared (orange, left), best (green), "
+        "others (gray)",
+        plot_legend=rrb.PlotLegend(visible=False),
+    )
+    left = rrb.Vertical(
+        rrb.TextDocumentView(origin=paths.report, name="report"),
+        rrb.Spatial2DView(
+            origin=paths.array,
+            name="array, top view (x →): declared (orange), fix (green), moves (red)",
+            background=[20, 20, 24],
+        ),
+        row_shares=[3.0, 2.0],
+        name="report",
+    )
+    right: list[rrb.View] = [*pair_views, fit_view]
+    return rrb.Blueprint(
+        rrb.Horizontal(
+            left,
+            rrb.Grid(*channel_views, grid_columns=2, name="channels"),
+            rrb.Grid(*right, grid_columns=2 if len(right) > 3 else 1, name="pairs"),
+            column_shares=[1.6, 1.2, 1.4],
+        ),
+        rrb.TimePanel(state="collapsed"),
+        rrb.BlueprintPanel(state="collapsed"),
+        rrb.SelectionPanel(state="collapsed"),
+        collapse_panels=False,
+    )
+
+
+def save_check(
+    options: RerunOptions,
+    report: CheckReport,
+    geometry: ArrayGeometry,
+    *,
+    source_name: str | None = None,
+) -> None:
+    """Log the check where ``options`` say (``--save`` is written atomically: a temporary file
+    beside the target, renamed once complete)."""
+    saved = SavedRrd(options)
+    name = f"sslviz check {Path(source_name).name}" if source_name else "sslviz check"
+    try:
+        rec = open_recording(saved.options, check_blueprint(report), recording_name=name)
+        log_check(rec, report, geometry, source_name=source_name)
+        saved.commit(rec)
+    except BaseException:
+        saved.discard()
+        raise
