@@ -39,7 +39,7 @@ import math
 import os
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -49,6 +49,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this tree's sslviz
 
 from sslviz.analysis.check import CheckReport
+from sslviz.analysis.check.run import run_checks
 from sslviz.analysis.evaluation import score_frames
 from sslviz.api import localize
 from sslviz.engine.geometry import ArrayGeometry
@@ -249,16 +250,22 @@ def load_recording(room: BenchRoom, cache: Path | None, code_hash: str) -> Recor
     truth = wrap_deg(sim.truth_azimuth_deg - room.yaw_deg).astype(np.float32)
     if path is not None:
         path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_suffix(".tmp.npz")
+        tmp = path.with_suffix(f".{os.getpid()}.tmp.npz")
         np.savez_compressed(tmp, audio=audio, truth=truth, speech=sim.mask)
         tmp.replace(path)
     return Recording(room, geom, audio, truth, sim.mask)
 
 
-def truth_for_check(room: BenchRoom) -> Any:
-    """The known direction as ``run_checks`` takes it: a static azimuth or the track."""
-    az = room.azimuth_deg
-    return float(wrap_deg(az)) if isinstance(az, int | float) else az
+def truth_for_check(rec: Recording) -> Callable[[np.ndarray], np.ndarray]:
+    """The known direction as ``run_checks`` takes it: azimuth (deg) at ``(F,)`` times (s),
+    the simulation's own per-sample truth at the mics (static, or the moving track)."""
+    truth = rec.truth_deg.astype(np.float64)
+
+    def at(time_s: np.ndarray) -> np.ndarray:
+        k = np.clip(np.round(np.asarray(time_s) * FS).astype(np.int64), 0, truth.size - 1)
+        return truth[k]
+
+    return at
 
 
 def accuracy(audio: np.ndarray, array: ArrayGeometry, rec: Recording) -> float:
@@ -303,8 +310,6 @@ class Outcome:
 
 
 def run_check(audio: np.ndarray, declared: ArrayGeometry, truth: Any) -> tuple[CheckReport, float]:
-    from sslviz.analysis.check import run_checks  # type: ignore[attr-defined]
-
     t0 = time.perf_counter()
     report: CheckReport = run_checks(audio, FS, declared, truth_deg=truth)
     elapsed = time.perf_counter() - t0
@@ -324,7 +329,7 @@ def evaluate_fault(rec: Recording, kind: str, fault_seed: int) -> Outcome:
         kind, rec.audio.astype(np.float64), rec.geometry, np.random.default_rng(fault_seed)
     )
     exp = fault.expected
-    report, speed = run_check(fault.audio, fault.declared, truth_for_check(rec.room))
+    report, speed = run_check(fault.audio, fault.declared, truth_for_check(rec))
     report_nt, speed_nt = run_check(fault.audio, fault.declared, None)
     out = Outcome(
         kind,
@@ -354,7 +359,7 @@ def evaluate_fault(rec: Recording, kind: str, fault_seed: int) -> Outcome:
 
 def evaluate_clean(rec: Recording) -> Outcome:
     audio = rec.audio.astype(np.float64)
-    report, speed = run_check(audio, rec.geometry, truth_for_check(rec.room))
+    report, speed = run_check(audio, rec.geometry, truth_for_check(rec))
     report_nt, speed_nt = run_check(audio, rec.geometry, None)
     return Outcome(
         "clean",

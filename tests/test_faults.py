@@ -236,6 +236,19 @@ def test_expected_names_needs_the_check_and_the_exact_channels() -> None:
     assert not exp.names("channel_order", [])
 
 
+def test_a_geometry_fault_may_be_named_array_wide() -> None:
+    tri = scenario_geometry("triangle")
+    mirrored = F.mirror_geometry(clean(tri), tri).expected
+    assert mirrored.array_wide and mirrored.channels == (1, 2)
+    for channels in ([], [1, 2], [0, 1, 2]):
+        assert mirrored.names("orientation", channels)
+    assert not mirrored.names("orientation", [0]) and not mirrored.names("spacing", [])
+    spacing = F.scale_spacing(clean(tri), tri, 2.0).expected
+    assert spacing.names("spacing", []) and not spacing.names("spacing", [0])
+    # A channel order fault must name its channels.
+    assert not F.swap_channels(clean(tri), tri, 1, 2).expected.names("orientation", [])
+
+
 @pytest.mark.parametrize("kind", F.FAULT_KINDS)
 def test_draw_makes_every_kind_on_every_array(kind: str) -> None:
     for name in ARRAYS:

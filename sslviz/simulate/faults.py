@@ -43,7 +43,9 @@ class Expected:
     (a copy: which of the two is the copy cannot be told) a non-empty subset of them.
     ``resolvable``: the check's fix should restore ``Fault.true_array`` (order and orientation
     faults). ``needs_truth``: the fault is a rotation or mirror image of the array, so only a
-    known source direction can tell it.
+    known source direction can tell it. ``array_wide``: a fault of the whole declared geometry
+    (mirrored, rotated, out of scale), which a report may also name with no channel (the
+    report's "array-wide") or with every mic channel ``mic_channels``.
     """
 
     checks: tuple[str, ...]
@@ -51,12 +53,18 @@ class Expected:
     resolvable: bool = False
     needs_truth: bool = False
     exact: bool = True
+    array_wide: bool = False
+    mic_channels: tuple[int, ...] = ()
 
     def names(self, check: str, channels: set[int] | tuple[int, ...] | list[int]) -> bool:
         """True when a reported problem ``check`` on ``channels`` names this fault."""
         got = {int(c) for c in channels}
         want = set(self.channels)
-        if check not in self.checks or not got:
+        if check not in self.checks:
+            return False
+        if self.array_wide and (not got or got == set(self.mic_channels)):
+            return True
+        if not got:
             return False
         return got == want if self.exact else got <= want
 
@@ -215,7 +223,12 @@ def _geometry_fault(
     declared = _with(geometry, declared_m, f" ({kind})")
     moved = moved_channels(declared, geometry)
     expected = Expected(
-        checks, moved, resolvable=resolvable, needs_truth=is_planar_isometry(declared, geometry)
+        checks,
+        moved,
+        resolvable=resolvable,
+        needs_truth=is_planar_isometry(declared, geometry),
+        array_wide=True,
+        mic_channels=tuple(sorted(geometry.channels)),
     )
     return Fault(kind, description, np.array(audio, dtype=np.float64), declared, geometry, expected)
 
