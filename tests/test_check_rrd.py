@@ -133,12 +133,33 @@ def test_entities_are_the_ones_check_paths_spell(saved) -> None:
         expected.add(p.channel_bars(fig.field, flagged=False))
     expected.add(p.channel_bars("level_rel_db", flagged=True))  # channel 3 is quiet
     for label in GEOMETRY.pair_labels:
-        expected |= {p.pair_histogram(label), p.pair_limit(label)}
+        expected |= {p.pair_histogram(label), p.pair_limit(label), p.pair_delays(label)}
     logged = {e for e in store if not e.startswith("/__")}
     assert logged == expected
-    # Everything is static: no timeline column anywhere.
+    # Everything is static but the delays over time, on replay's audio_time timeline.
     for chunk in RrdReader(path).stream().to_chunks():
-        assert not list(chunk.timeline_names)
+        timelines = set(chunk.timeline_names)
+        assert (
+            timelines == ({"audio_time"} if chunk.entity_path.startswith(p.delays + "/") else set())
+            or not timelines
+        ), chunk.entity_path
+
+
+def test_delays_over_time_are_the_confident_frames(saved) -> None:
+    path, report = saved
+    store = read_rrd(path)
+    for k, label in enumerate(GEOMETRY.pair_labels):
+        ns, values = [], []
+        for rb in store[CheckPaths().pair_delays(label)]:
+            if "audio_time" in rb.schema.names and "Scalars:scalars" in rb.schema.names:
+                ns += rb.column("audio_time").cast("int64").to_pylist()
+                values += [v[0] for v in rb.column("Scalars:scalars").to_pylist()]
+        sel = report.delays.confident[:, k]
+        order = np.argsort(ns)
+        np.testing.assert_allclose(np.array(values)[order], report.delays.delay_samples[sel, k])
+        np.testing.assert_array_equal(
+            np.array(ns)[order], np.round(report.delays.frame_time_s[sel] * 1e9).astype(np.int64)
+        )
 
 
 def test_report_document_lists_every_check_and_the_fix(saved) -> None:
@@ -224,4 +245,5 @@ def test_blueprint_is_saved_with_the_recording(saved) -> None:
             names += [n[0] for n in rb.column("ViewBlueprint:display_name").to_pylist() if n]
     assert "report" in names
     assert sum(n.startswith("pair ") for n in names) == GEOMETRY.n_pairs
+    assert "pair 0-1 (ch 1, 2): delay" in names
     assert any(n.startswith("assignment fit") for n in names)

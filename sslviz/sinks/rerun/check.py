@@ -1,6 +1,7 @@
 """``sslviz check --save``: the check's figures as a Rerun recording, with its own layout.
 
-Everything is static (a check looks at the whole recording at once). Entity layout, all below
+Everything is static (a check looks at the whole recording at once) but the delays over time,
+on the ``audio_time`` timeline of replay. Entity layout, all below
 ``check/`` (:class:`CheckPaths` spells every path)::
 
     check/report                          TextDocument: one row per check, the fix as TOML
@@ -8,6 +9,7 @@ Everything is static (a check looks at the whole recording at once). Entity layo
                                           polarity, duplicate); flagged: a check warns/fails
     check/pairs/<i-j>/{histogram,limit}   BarChart: confident frames per delay bin (samples),
                                           and the physical limits +-d/c*fs as two thin bars
+    check/delays/<i-j>                    confident delays over time (audio_time), samples
     check/fit/{declared,best,others}      BarChart: RMS residual of the assignments tried
     check/array/{declared,fix,moves}      top view: declared positions, the fix, where each
                                           channel moves (y-up child ``check/array``)
@@ -26,6 +28,7 @@ import rerun.blueprint as rrb
 from sslviz.analysis.check.report import CheckReport, CheckResult
 from sslviz.engine.geometry import ArrayGeometry
 from sslviz.sinks.rerun.options import RerunOptions
+from sslviz.sinks.rerun.paths import AUDIO_TIMELINE
 from sslviz.sinks.rerun.session import SavedRrd, open_recording
 from sslviz.sinks.rerun.style import C_ESTIMATE, C_GRID, C_TRUTH, RGBA
 
@@ -48,12 +51,12 @@ class ChannelFigure:
 
 
 CHANNEL_FIGURES: tuple[ChannelFigure, ...] = (
-    ChannelFigure("level_rel_db", "gain", "level vs median mic (dB)"),
-    ChannelFigure("clipping_pct", "clipping", "samples at peak (%)"),
-    ChannelFigure("dc_pct", "dc_offset", "DC (% of full scale)"),
-    ChannelFigure("hum_db", "hum", "hum 50/60 Hz (dB vs channel)"),
-    ChannelFigure("negative_share", "polarity", "negative correlation peaks (share)"),
-    ChannelFigure("mix_r2", "duplicate", "explained by the other mics (R²)"),
+    ChannelFigure("level_rel_db", "gain", "level vs median (dB)"),
+    ChannelFigure("clipping_pct", "clipping", "clipped samples (%)"),
+    ChannelFigure("dc_pct", "dc_offset", "DC (% full scale)"),
+    ChannelFigure("hum_db", "hum", "hum 50/60 Hz (dB)"),
+    ChannelFigure("negative_share", "polarity", "polarity: share negative"),
+    ChannelFigure("mix_r2", "duplicate", "duplicate: R² of a mix"),
 )
 # A dead channel is flagged on the level chart too.
 LEVEL_CHECKS = ("gain", "dead")
@@ -87,6 +90,13 @@ class CheckPaths:
 
     def pair_limit(self, label: str) -> str:
         return f"{self.root}/pairs/{label}/limit"
+
+    @property
+    def delays(self) -> str:
+        return f"{self.root}/delays"
+
+    def pair_delays(self, label: str) -> str:
+        return f"{self.root}/delays/{label}"
 
     @property
     def fit(self) -> str:
@@ -131,7 +141,7 @@ def _fmt(value: float | None) -> str:
 def report_markdown(
     report: CheckReport, geometry: ArrayGeometry, source_name: str | None = None
 ) -> str:
-    """The report as a markdown document: verdict, one row per check, the fix."""
+    """The report as a markdown document: verdict, the fix, one row per check, a legend."""
     verdict = "nothing wrong found" if report.ok else f"{len(report.problems)} problem(s)"
     lines = [
         f"# sslviz check: {verdict}",
@@ -139,13 +149,7 @@ def report_markdown(
         f"- recording: `{source_name}`" if source_name else "- recording: (samples)",
         f"- array: {geometry.describe()}, WAV channels {list(geometry.channels)}",
         f"- {report.duration_s:.1f} s analysed, {report.n_confident_frames} confident frames",
-        "",
-        "| check | status | channels | value | threshold | unit | message |",
-        "|---|---|---|---|---|---|---|",
     ]
-    order = {"fail": 0, "warn": 1, "ok": 2}
-    for r in sorted(report.results, key=lambda r: order[r.status]):
-        lines.append(_result_row(r))
     if report.fix is not None:
         lines += ["", "## Fix (`--fix OUT.toml` writes it)", "", "```toml", "[array]"]
         lines.append(f"channels = {list(report.fix.channels)}")
@@ -153,6 +157,23 @@ def report_markdown(
             "[" + ", ".join(f"{v:.5f}" for v in row) + "]" for row in np.asarray(report.fix.mics_m)
         )
         lines += [f"mics = [{mics}]", "```"]
+    lines += [
+        "",
+        "## Checks",
+        "",
+        "| check | status | channels | value | threshold | unit | message |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    order = {"fail": 0, "warn": 1, "ok": 2}
+    lines += [_result_row(r) for r in sorted(report.results, key=lambda r: order[r.status])]
+    lines += [
+        "",
+        "Charts: one bar per WAV channel, red where its check warns or fails; pair i-j "
+        "(mics i and j): histogram of the confident frames' delays, the physical limit "
+        "+-d/c in red; assignment fit: RMS residual of the declared channels (orange), the "
+        "best (green), the others tried (gray); top view: declared mics (orange), the fix "
+        "(green), where a channel moves (red).",
+    ]
     return "\n".join(lines) + "\n"
 
 
@@ -227,6 +248,42 @@ def log_pairs(rec: rr.RecordingStream, paths: CheckPaths, report: CheckReport) -
         )
 
 
+PAIR_COLORS: tuple[RGBA, ...] = (
+    (110, 160, 230, 255),
+    (255, 160, 40, 255),
+    (80, 220, 120, 255),
+    (230, 90, 200, 255),
+    (240, 220, 90, 255),
+    (90, 220, 200, 255),
+    (200, 200, 200, 255),
+    (160, 120, 255, 255),
+)
+
+
+def log_delays_over_time(rec: rr.RecordingStream, paths: CheckPaths, report: CheckReport) -> None:
+    """Each pair's confident delays at their frame times (``audio_time``), one series a pair."""
+    delays = report.delays
+    if delays is None:
+        return
+    ns = np.round(np.asarray(delays.frame_time_s, dtype=np.float64) * 1e9).astype(np.int64)
+    for p, label in enumerate(pair_labels(report)):
+        color = PAIR_COLORS[p % len(PAIR_COLORS)]
+        path = paths.pair_delays(label)
+        rec.log(
+            path,
+            rr.SeriesPoints(colors=[color], names=[f"pair {label}"], marker_sizes=[1.5]),
+            static=True,
+        )
+        sel = delays.confident[:, p] & np.isfinite(delays.delay_samples[:, p])
+        if not sel.any():
+            continue
+        rec.send_columns(
+            path,
+            indexes=[rr.TimeColumn(AUDIO_TIMELINE, duration=ns[sel].astype("m8[ns]"))],
+            columns=rr.Scalars.columns(scalars=delays.delay_samples[sel, p]),
+        )
+
+
 def log_fit(rec: rr.RecordingStream, paths: CheckPaths, report: CheckReport) -> None:
     """Residuals of the assignments tried: declared (left), best, the others in rank order."""
     fit = report.order
@@ -265,7 +322,11 @@ def log_array(
     rec.log(
         paths.array_forward,
         rr.Arrows2D(
-            vectors=[[1.4 * radius, 0.0]], labels=["+x front"], colors=[C_GRID], radii=0.02 * radius
+            vectors=[[1.9 * radius, 0.0]],
+            labels=["+x front"],
+            colors=[C_GRID],
+            radii=0.02 * radius,
+            show_labels=True,
         ),
         static=True,
     )
@@ -333,6 +394,7 @@ def log_check(
     )
     log_channels(rec, paths, report)
     log_pairs(rec, paths, report)
+    log_delays_over_time(rec, paths, report)
     log_fit(rec, paths, report)
     log_array(rec, paths, report, geometry)
 
@@ -343,37 +405,42 @@ def check_blueprint(report: CheckReport, paths: CheckPaths | None = None) -> rrb
     channel_views = [
         rrb.BarChartView(
             origin=paths.channel_figure(fig.field),
-            name=f"{fig.title}, per WAV channel; red: {fig.check} flags it",
+            name=fig.title,
             plot_legend=rrb.PlotLegend(visible=False),
         )
         for fig in CHANNEL_FIGURES
     ]
-    limit_note = "red: physical limit ±d/c"
+    chans = report.channels.channels
+    pairs = report.delays.pairs if report.delays is not None else ()
     pair_views = [
         rrb.BarChartView(
             origin=paths.pair(label),
-            name=f"pair {label} (mics): delay (samples) of confident frames; {limit_note}",
+            name=f"pair {label} (ch {chans[i]}, {chans[j]}): delay",
             plot_legend=rrb.PlotLegend(visible=False),
         )
-        for label in pair_labels(report)
+        for label, (i, j) in zip(pair_labels(report), pairs, strict=True)
     ]
     fit_view = rrb.BarChartView(
         origin=paths.fit,
-        name="assignment fit, RMS residual (samples): declared (orange, left), best (green), "
-        "others (gray)",
+        name="assignment fit (RMS, samples)",
         plot_legend=rrb.PlotLegend(visible=False),
     )
     left = rrb.Vertical(
         rrb.TextDocumentView(origin=paths.report, name="report"),
         rrb.Spatial2DView(
             origin=paths.array,
-            name="array, top view (x →): declared (orange), fix (green), moves (red)",
+            name="array, top view (x →)",
             background=[20, 20, 24],
         ),
         row_shares=[3.0, 2.0],
         name="report",
     )
-    right: list[rrb.View] = [*pair_views, fit_view]
+    delay_view = rrb.TimeSeriesView(
+        origin=paths.delays,
+        name="delays over time (samples)",
+        plot_legend=rrb.PlotLegend(corner="LeftTop"),
+    )
+    right: list[rrb.View] = [*pair_views, fit_view, delay_view]
     return rrb.Blueprint(
         rrb.Horizontal(
             left,
@@ -381,7 +448,7 @@ def check_blueprint(report: CheckReport, paths: CheckPaths | None = None) -> rrb
             rrb.Grid(*right, grid_columns=2 if len(right) > 3 else 1, name="pairs"),
             column_shares=[1.6, 1.2, 1.4],
         ),
-        rrb.TimePanel(state="collapsed"),
+        rrb.TimePanel(timeline=AUDIO_TIMELINE, state="collapsed"),
         rrb.BlueprintPanel(state="collapsed"),
         rrb.SelectionPanel(state="collapsed"),
         collapse_panels=False,
