@@ -306,14 +306,19 @@ class Outcome:
     accuracy_true: float | None = None
     accuracy_declared: float | None = None
     accuracy_fix: float | None = None
-    speed_x: list[float] = field(default_factory=list)
+    speed_x: list[float] = field(default_factory=list)  # wall clock, per check
+    speed_cpu_x: list[float] = field(default_factory=list)  # CPU time, per check
 
 
-def run_check(audio: np.ndarray, declared: ArrayGeometry, truth: Any) -> tuple[CheckReport, float]:
-    t0 = time.perf_counter()
+def run_check(
+    audio: np.ndarray, declared: ArrayGeometry, truth: Any
+) -> tuple[CheckReport, tuple[float, float]]:
+    """The report, and its speed as (audio duration / wall time, / CPU time of this process)."""
+    t0, c0 = time.perf_counter(), time.process_time()
     report: CheckReport = run_checks(audio, FS, declared, truth_deg=truth)
-    elapsed = time.perf_counter() - t0
-    return report, audio.shape[0] / FS / max(elapsed, 1e-9)
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    duration = audio.shape[0] / FS
+    return report, (duration / max(wall, 1e-9), duration / max(cpu, 1e-9))
 
 
 def _problems(report: CheckReport) -> list[str]:
@@ -343,7 +348,8 @@ def evaluate_fault(rec: Recording, kind: str, fault_seed: int) -> Outcome:
         named_no_truth=None if exp.needs_truth else _named(report_nt, exp),
         any_fail=any(r.status == "fail" for r in report.results),
         any_fail_no_truth=any(r.status == "fail" for r in report_nt.results),
-        speed_x=[speed, speed_nt],
+        speed_x=[speed[0], speed_nt[0]],
+        speed_cpu_x=[speed[1], speed_nt[1]],
     )
     if exp.resolvable:
         out.accuracy_true = accuracy(fault.audio, fault.true_array, rec)
@@ -371,7 +377,8 @@ def evaluate_clean(rec: Recording) -> Outcome:
         named_no_truth=None,
         any_fail=any(r.status == "fail" for r in report.results),
         any_fail_no_truth=any(r.status == "fail" for r in report_nt.results),
-        speed_x=[speed, speed_nt],
+        speed_x=[speed[0], speed_nt[0]],
+        speed_cpu_x=[speed[1], speed_nt[1]],
     )
 
 
@@ -430,12 +437,14 @@ def table(outcomes: Sequence[Outcome]) -> list[str]:
             f"| {_pct(sum(o.any_fail_no_truth for o in clean), n)} |",
         ]
     speeds = np.array([s for o in outcomes for s in o.speed_x])
+    cpu = np.array([s for o in outcomes for s in o.speed_cpu_x])
     if speeds.size:
         lines += [
             "",
-            f"check speed: {speeds.min():.0f}-{speeds.max():.0f}x real time "
-            f"(median {np.median(speeds):.0f}x) over {speeds.size} checks of "
-            f"{DURATION_S:g}-s recordings",
+            f"check speed over {speeds.size} checks of {DURATION_S:g}-s recordings: "
+            f"{speeds.min():.0f}-{speeds.max():.0f}x real time by the wall clock "
+            f"(median {np.median(speeds):.0f}x), {cpu.min():.0f}-{cpu.max():.0f}x by CPU time "
+            f"(median {np.median(cpu):.0f}x)",
         ]
     return lines
 
@@ -491,9 +500,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"\r{len(faulty) + k + 1}/{total} rooms", end="", file=sys.stderr, flush=True)
     elapsed = time.perf_counter() - t0
     print(file=sys.stderr)
+    load = os.getloadavg()
     print(
         f"sslviz check benchmark: {len(faulty)} faulty + {len(clean)} clean simulated rooms "
-        f"(seeds >= {CLEAN_SEED0}), {elapsed:.0f} s\n"
+        f"(seeds >= {CLEAN_SEED0}), {elapsed:.0f} s; load average at the end "
+        f"{load[0]:.1f} / {load[1]:.1f} / {load[2]:.1f} on {os.cpu_count()} cores\n"
     )
     print("\n".join(table(outcomes)))
     missed = misses(outcomes, args.misses)
