@@ -87,6 +87,9 @@ def build_parser() -> argparse.ArgumentParser:
         "--fix", type=Path, metavar="OUT.toml", help="write the corrected array file"
     )
     check.add_argument("--quiet", action="store_true", help="no banner line")
+    check.add_argument(
+        "--save", type=Path, metavar="check.rrd", help="write a Rerun recording of the check"
+    )
 
     sub.add_parser("devices", help="list audio input devices")
     sub.add_parser("presets", help="list the array presets shipped with sslviz")
@@ -218,6 +221,7 @@ def check_request(args: argparse.Namespace) -> CheckRequest:
         json_path=args.json,
         fix_path=args.fix,
         quiet=args.quiet,
+        save_path=args.save,
     )
 
 

@@ -3,11 +3,14 @@ with the physical limits, the assignment fit and the array (read back with RrdRe
 
 from __future__ import annotations
 
+import json
+import shutil
 from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
 import pytest
+import soundfile as sf
 from rerun.chunk import RrdReader
 
 from sslviz.analysis.check.report import (
@@ -18,6 +21,7 @@ from sslviz.analysis.check.report import (
     DelayStats,
     OrderFit,
 )
+from sslviz.cli import main
 from sslviz.engine.geometry import ArrayGeometry
 from sslviz.sinks.rerun.check import (
     CHANNEL_FIGURES,
@@ -247,3 +251,23 @@ def test_blueprint_is_saved_with_the_recording(saved) -> None:
     assert sum(n.startswith("pair ") for n in names) == GEOMETRY.n_pairs
     assert "pair 0-1 (ch 1, 2): delay" in names
     assert any(n.startswith("assignment fit") for n in names)
+
+
+def test_sslviz_check_save_writes_the_report_of_the_run(tmp_path: Path) -> None:
+    root = Path(__file__).resolve().parents[1] / "recordings"
+    x, fs = sf.read(root / "tirot-1m-az030.wav", always_2d=True)
+    wav = tmp_path / "swapped.wav"
+    sf.write(wav, x[: 4 * fs, [0, 2, 1]], fs, subtype="PCM_16")
+    shutil.copy(root / "tirot-1m-az030.toml", tmp_path / "swapped.toml")
+    out, js = tmp_path / "check.rrd", tmp_path / "check.json"
+    status = main(["check", str(wav), "--save", str(out), "--json", str(js), "--quiet"])
+    problems = json.loads(js.read_text())["problems"]
+    assert status == (1 if problems else 0)
+    text = column(read_rrd(out), CheckPaths().report, "TextDocument:text")[0][0]
+    assert "`" + str(wav) + "`" in text
+    for p in problems:
+        assert f"| {p['check']} | {'**FAIL**' if p['status'] == 'fail' else '*warn*'} |" in text
+    # --save never lands on an input.
+    before = wav.read_bytes()
+    assert main(["check", str(wav), "--save", str(wav)]) == 2
+    assert wav.read_bytes() == before

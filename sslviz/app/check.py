@@ -48,6 +48,7 @@ class CheckRequest:
     json_path: Path | None = None
     fix_path: Path | None = None
     quiet: bool = False
+    save_path: Path | None = None  # --save: a Rerun recording of the check
 
 
 @dataclass(frozen=True)
@@ -69,7 +70,21 @@ class CheckSink(Protocol):
 def run_check(request: CheckRequest, sinks: Sequence[CheckSink] = ()) -> int:
     """``sslviz check``: 0 when nothing is wrong, 1 when a problem is found (errors raise
     :class:`SslvizError`, exit 2)."""
+    if request.save_path is not None:
+        sinks = [*sinks, _rerun_sink(request.save_path)]
     return quiet_on_closed_pipe(lambda: _check(request, sinks))
+
+
+def _rerun_sink(path: Path) -> CheckSink:
+    """``--save``: the check as a Rerun recording (rerun imported only then)."""
+
+    def save(report: CheckReport, setup: CheckSetup, audio: np.ndarray) -> None:
+        from sslviz.sinks.rerun.check import save_check
+        from sslviz.sinks.rerun.options import RerunOptions
+
+        save_check(RerunOptions(save=path), report, setup.geometry, source_name=setup.source.name)
+
+    return save
 
 
 def resolve_check(request: CheckRequest) -> CheckSetup:
@@ -103,6 +118,8 @@ def check_check_outputs(request: CheckRequest) -> None:
         outputs.append(Named(Path(request.json_path), "--json"))
     if request.fix_path is not None:
         outputs.append(Named(Path(request.fix_path), "--fix"))
+    if request.save_path is not None:
+        outputs.append(Named(Path(request.save_path), "--save"))
     check_outputs(outputs, inputs)
 
 
