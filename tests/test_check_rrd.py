@@ -131,7 +131,7 @@ def test_entities_are_the_ones_check_paths_spell(saved) -> None:
     path, report = saved
     store = read_rrd(path)
     p = CheckPaths()
-    expected = {p.report, p.array_top, p.array_forward, p.array_declared, p.array_fix}
+    expected = {p.report, p.array_top, p.array_forward, p.array_declared}
     expected |= {p.array_moves, p.fit_bars("declared"), p.fit_bars("best"), p.fit_bars("others")}
     for fig in CHANNEL_FIGURES:
         expected.add(p.channel_bars(fig.field, flagged=False))
@@ -218,10 +218,10 @@ def test_fit_and_array_views(saved) -> None:
     assert bars(store, p.fit_bars("declared"))[1].tolist() == pytest.approx([1.8])
     assert bars(store, p.fit_bars("best"))[1].tolist() == pytest.approx([0.3])
     assert bars(store, p.fit_bars("others"))[1].tolist() == pytest.approx([1.2, 1.8])
+    # The fix keeps the positions: each declared mic says which channel the fix reads there.
     labels = column(store, p.array_declared, "Points2D:labels")[0]
-    assert labels == ["mic 0 = ch 1", "mic 1 = ch 2", "mic 2 = ch 3", "mic 3 = ch 4"]
-    fix_labels = column(store, p.array_fix, "Points2D:labels")[0]
-    assert fix_labels == ["fix: ch 1", "fix: ch 4", "fix: ch 3", "fix: ch 2"]
+    assert labels == ["mic 0 = ch 1", "mic 1 = ch 2 → ch 4", "mic 2 = ch 3", "mic 3 = ch 4 → ch 2"]
+    assert p.array_fix not in store
     # Channels 2 and 4 (at +-y) trade places; 1 and 3 stay.
     vectors = np.array(column(store, p.array_moves, "Arrows2D:vectors")[0])
     assert vectors.shape == (2, 2)
@@ -271,3 +271,25 @@ def test_sslviz_check_save_writes_the_report_of_the_run(tmp_path: Path) -> None:
     before = wav.read_bytes()
     assert main(["check", str(wav), "--save", str(wav)]) == 2
     assert wav.read_bytes() == before
+
+
+def test_a_fix_that_moves_mics_draws_them_apart(tmp_path: Path) -> None:
+    rotated = POSITIONS @ np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]) * 0.5
+    report = synthetic_report()
+    report = CheckReport(
+        report.results,
+        ArrayFix((1, 2, 3, 4), rotated),
+        report.channels,
+        report.delays,
+        report.order,
+    )
+    path = tmp_path / "rot.rrd"
+    save_check(RerunOptions(save=path), report, GEOMETRY)
+    store = read_rrd(path)
+    p = CheckPaths()
+    assert column(store, p.array_fix, "Points2D:labels")[0] == [
+        f"fix: ch {c}" for c in (1, 2, 3, 4)
+    ]
+    points = np.array(column(store, p.array_fix, "Points2D:positions")[0])
+    np.testing.assert_allclose(points, rotated[:, :2], atol=1e-6)
+    assert len(column(store, p.array_moves, "Arrows2D:vectors")[0]) == 4

@@ -11,8 +11,9 @@ on the ``audio_time`` timeline of replay. Entity layout, all below
                                           and the physical limits +-d/c*fs as two thin bars
     check/delays/<i-j>                    confident delays over time (audio_time), samples
     check/fit/{declared,best,others}      BarChart: RMS residual of the assignments tried
-    check/array/{declared,fix,moves}      top view: declared positions, the fix, where each
-                                          channel moves (y-up child ``check/array``)
+    check/array/top/{declared,fix,moves}  top view: declared mics labelled with their channel
+                                          (and the fix's, where it differs), fix positions
+                                          no declared mic has, where each channel moves
 """
 
 from __future__ import annotations
@@ -234,7 +235,11 @@ def log_pairs(rec: rr.RecordingStream, paths: CheckPaths, report: CheckReport) -
     delays = report.delays
     if delays is None:
         return
-    edge = max(float(delays.search_samples), float(np.max(delays.limit_samples)) + 1.0)
+    # Wide enough for the limits and every delay seen, no wider: a narrow peak stays visible.
+    seen = np.abs(delays.delay_samples[delays.confident & np.isfinite(delays.delay_samples)])
+    limit_max = float(np.max(delays.limit_samples))
+    edge = max(1.5 * limit_max + 1.0, float(seen.max(initial=0.0)) + 0.5)
+    edge = min(edge, max(float(delays.search_samples), limit_max + 1.0))
     n_bins = int(np.ceil(edge / HIST_BIN_SAMPLES))
     bins = np.arange(-n_bins, n_bins + 1) * HIST_BIN_SAMPLES
     centres = 0.5 * (bins[:-1] + bins[1:])
@@ -244,7 +249,7 @@ def log_pairs(rec: rr.RecordingStream, paths: CheckPaths, report: CheckReport) -
         limit = float(delays.limit_samples[p])
         top = max(float(counts.max(initial=0)), 1.0)
         _bars(
-            rec, paths.pair_limit(label), np.array([-limit, limit]), np.full(2, top), C_LIMIT, 0.08
+            rec, paths.pair_limit(label), np.array([-limit, limit]), np.full(2, top), C_LIMIT, 0.12
         )
 
 
@@ -330,7 +335,19 @@ def log_array(
         ),
         static=True,
     )
+    fix = report.fix
+    fixed = None if fix is None else np.asarray(fix.mics_m, dtype=np.float64)
     labels = [f"mic {m} = ch {c}" for m, c in enumerate(geometry.channels)]
+    apart: list[int] = []  # fix mics at no declared position
+    if fix is not None and fixed is not None:
+        fixed = fixed - fixed.mean(axis=0)
+        for k, c in enumerate(fix.channels):
+            dist = np.linalg.norm(declared[:, :2] - fixed[k, :2], axis=1)
+            m = int(np.argmin(dist))
+            if dist[m] > 0.02 * radius:
+                apart.append(k)
+            elif c != geometry.channels[m]:
+                labels[m] += f" → ch {c}"  # the fix reads this position from channel c
     rec.log(
         paths.array_declared,
         rr.Points2D(
@@ -342,22 +359,20 @@ def log_array(
         ),
         static=True,
     )
-    fix = report.fix
-    if fix is None:
+    if fix is None or fixed is None:
         return
-    fixed = np.asarray(fix.mics_m, dtype=np.float64)
-    fixed = fixed - fixed.mean(axis=0)
-    rec.log(
-        paths.array_fix,
-        rr.Points2D(
-            fixed[:, :2],
-            labels=[f"fix: ch {c}" for c in fix.channels],
-            radii=0.05 * radius,
-            colors=[C_TRUTH],
-            show_labels=True,
-        ),
-        static=True,
-    )
+    if apart:
+        rec.log(
+            paths.array_fix,
+            rr.Points2D(
+                fixed[apart, :2],
+                labels=[f"fix: ch {fix.channels[k]}" for k in apart],
+                radii=0.05 * radius,
+                colors=[C_TRUTH],
+                show_labels=True,
+            ),
+            static=True,
+        )
     where = {c: declared[m, :2] for m, c in enumerate(geometry.channels)}
     strips = [
         [where[c], fixed[m, :2]]
