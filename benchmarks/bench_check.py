@@ -21,6 +21,9 @@ moving track, as a calibration recording would have it) and without. Figures:
 - fixed (order and orientation faults, truth known): the report's fix replays, with
   ``sslviz.localize`` in best mode, within 3 points of the accuracy (+-15 deg, speech frames)
   of the true array;
+- hidden: a rotation or mirror image of the array that this talker's direction does not
+  reveal (the declared and true delays at the true azimuths differ by <= 1 sample RMS, e.g. a
+  mirror about the axis the talker stands on); such faults are counted apart, not scored;
 - false alarms on the clean rooms: any warn or fail, and any fail;
 - speed: recording duration / wall time of ``run_checks`` (range over recordings).
 
@@ -104,7 +107,7 @@ class BenchRoom:
         az = (
             f"{self.azimuth_deg:+.0f} deg"
             if isinstance(self.azimuth_deg, int | float)
-            else f"{self.azimuth_deg[0][1]:+.0f}->{self.azimuth_deg[-1][1]:+.0f} deg"
+            else "->".join(f"{a:+.0f}" for _, a in self.azimuth_deg) + " deg"
         )
         return (
             f"s{self.seed} {self.array} {self.room_m[0]:.1f}x{self.room_m[1]:.1f} m "
@@ -308,6 +311,7 @@ class Outcome:
     accuracy_fix: float | None = None
     speed_x: list[float] = field(default_factory=list)  # wall clock, per check
     speed_cpu_x: list[float] = field(default_factory=list)  # CPU time, per check
+    observable: bool = True  # False: a symmetry of the array this talker's direction hides
 
 
 def run_check(
@@ -327,6 +331,31 @@ def _problems(report: CheckReport) -> list[str]:
 
 def _named(report: CheckReport, expected: F.Expected) -> bool:
     return any(expected.names(r.check, r.channels) for r in report.problems)
+
+
+OBSERVABLE_SAMPLES = 1.0
+"""A fault only a known direction can tell (a rotation or mirror image) is observable on a
+recording when, at the talker's azimuths, the declared array's delays differ from the true
+ones by more than this, RMS over channel pairs and speech (samples at 16 kHz)."""
+
+
+def delay_gap_samples(fault: F.Fault, rec: Recording, c_m_s: float = 343.0) -> float:
+    """RMS difference, over WAV channel pairs and speech samples, between the far-field
+    delays the declared array and the true one give at the true azimuth, samples."""
+    declared = dict(zip(fault.declared.channels, fault.declared.positions_m, strict=True))
+    true = dict(zip(fault.true_array.channels, fault.true_array.positions_m, strict=True))
+    chans = sorted(set(declared) & set(true))
+    az = np.deg2rad(rec.truth_deg[rec.speech][::160].astype(np.float64))
+    if az.size == 0:
+        return 0.0
+    u = np.stack([np.cos(az), np.sin(az), np.zeros_like(az)], axis=1)
+    gaps = []
+    for k, a in enumerate(chans):
+        for b in chans[k + 1 :]:
+            t_decl = -(u @ (declared[a] - declared[b])) / c_m_s * FS
+            t_true = -(u @ (true[a] - true[b])) / c_m_s * FS
+            gaps.append(t_decl - t_true)
+    return float(np.sqrt(np.mean(np.square(gaps))))
 
 
 def evaluate_fault(rec: Recording, kind: str, fault_seed: int) -> Outcome:
@@ -350,6 +379,7 @@ def evaluate_fault(rec: Recording, kind: str, fault_seed: int) -> Outcome:
         any_fail_no_truth=any(r.status == "fail" for r in report_nt.results),
         speed_x=[speed[0], speed_nt[0]],
         speed_cpu_x=[speed[1], speed_nt[1]],
+        observable=not exp.needs_truth or delay_gap_samples(fault, rec) > OBSERVABLE_SAMPLES,
     )
     if exp.resolvable:
         out.accuracy_true = accuracy(fault.audio, fault.true_array, rec)
@@ -402,20 +432,22 @@ def _pct(num: int, den: int) -> str:
 
 def table(outcomes: Sequence[Outcome]) -> list[str]:
     lines = [
-        "| fault | n | detected | named (truth known) | named (no truth) | other fail too "
-        "| fixed (order/orientation) |",
-        "|---|---:|---:|---:|---:|---:|---:|",
+        "| fault | n | hidden | detected | named (truth known) | named (no truth) "
+        "| other fail too | fixed (order/orientation) |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|",
     ]
     faults = [o for o in outcomes if o.kind != "clean"]
     for kind in [*F.FAULT_KINDS, "all faults"]:
-        rows = faults if kind == "all faults" else [o for o in faults if o.kind == kind]
-        if not rows:
+        every = faults if kind == "all faults" else [o for o in faults if o.kind == kind]
+        rows = [o for o in every if o.observable]
+        if not every:
             continue
         nt = [o for o in rows if o.named_no_truth is not None]
         fx = [o for o in rows if o.fixed is not None]
         cells = [
             kind,
             str(len(rows)),
+            str(len(every) - len(rows)),
             _pct(sum(o.detected for o in rows), len(rows)),
             _pct(sum(o.named for o in rows), len(rows)),
             _pct(sum(bool(o.named_no_truth) for o in nt), len(nt)),
@@ -453,7 +485,9 @@ def misses(outcomes: Sequence[Outcome], limit: int) -> list[str]:
     out = []
     for o in outcomes:
         bad = (o.kind == "clean" and (o.problems or o.problems_no_truth)) or (
-            o.kind != "clean" and (not o.named or o.fixed is False or o.named_no_truth is False)
+            o.kind != "clean"
+            and o.observable
+            and (not o.named or o.fixed is False or o.named_no_truth is False)
         )
         if bad:
             acc = (
