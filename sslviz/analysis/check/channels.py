@@ -11,6 +11,7 @@ import itertools
 import math
 
 import numpy as np
+import scipy.fft
 
 from sslviz.analysis.check.report import ChannelStats, CheckResult, DelayStats, Status
 
@@ -79,10 +80,12 @@ def clipping_pct(mics: np.ndarray) -> np.ndarray:
 
 def hum_db(mics: np.ndarray, fs: float) -> np.ndarray:
     """``(n_mics,)`` power at the mains lines (either 50 or 60 Hz, the worse) against all,
-    dB: one periodogram of the whole recording (bins of 1/duration Hz)."""
-    n = mics.shape[0]
-    spectrum = np.abs(np.fft.rfft(mics - mics.mean(axis=0), axis=0)) ** 2
-    freqs = np.fft.rfftfreq(n, 1.0 / fs)
+    dB: the mean periodogram of 1-s segments (1 Hz bins)."""
+    seg = int(min(mics.shape[0], fs))
+    n_seg = mics.shape[0] // seg
+    x = mics[: n_seg * seg].reshape(n_seg, seg, -1)
+    spectrum = (np.abs(scipy.fft.rfft(x - x.mean(axis=1, keepdims=True), axis=1)) ** 2).mean(0)
+    freqs = np.fft.rfftfreq(seg, 1.0 / fs)
     total = spectrum[freqs > 20].sum(axis=0)
     worst = np.full(mics.shape[1], -np.inf)
     for base in HUM_BASES_HZ:
@@ -134,6 +137,10 @@ def _mix_from_cov(cov: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return r2, norm
 
 
+def known_pair(value: float) -> bool:
+    return not np.isnan(value)
+
+
 def polarity_signs(stats: DelayStats, n_mics: int) -> tuple[np.ndarray, np.ndarray]:
     """``(n_mics,)`` share of each mic's confident peaks that are negative, and ``(n_mics,)``
     bool: inverted, from the sign pattern of the pairs (the minority of mics flipped)."""
@@ -142,10 +149,11 @@ def polarity_signs(stats: DelayStats, n_mics: int) -> tuple[np.ndarray, np.ndarr
         peaks = stats.peak[stats.confident[:, p], p]
         if peaks.size:
             neg[p] = float(np.mean(peaks < 0))
-    per_mic = np.array(
-        [np.nanmean([neg[p] for p, pair in enumerate(stats.pairs) if m in pair] or [np.nan])
-         for m in range(n_mics)]
-    )  # fmt: skip
+    per_mic = np.full(n_mics, np.nan)
+    for m in range(n_mics):
+        values = [neg[p] for p, pair in enumerate(stats.pairs) if m in pair and known_pair(neg[p])]
+        if values:
+            per_mic[m] = float(np.mean(values))
     negative = np.nan_to_num(neg, nan=0.0) >= POLARITY_SHARE
     known = ~np.isnan(neg)
     best: tuple[int, np.ndarray] = (-1, np.zeros(n_mics, dtype=bool))
