@@ -312,6 +312,7 @@ class Outcome:
     speed_x: list[float] = field(default_factory=list)  # wall clock, per check
     speed_cpu_x: list[float] = field(default_factory=list)  # CPU time, per check
     observable: bool = True  # False: a symmetry of the array this talker's direction hides
+    conditions: dict[str, str] = field(default_factory=dict)  # array, placement, RT60, ...
 
 
 def run_check(
@@ -393,6 +394,20 @@ def evaluate_fault(rec: Recording, kind: str, fault_seed: int) -> Outcome:
     return out
 
 
+def conditions(room: BenchRoom) -> dict[str, str]:
+    """The room's conditions, binned, for the false-alarm breakdown."""
+    rt = "0.2-0.4 s" if room.rt60_s < 0.4 else "0.4-0.6 s" if room.rt60_s < 0.6 else "0.6-0.8 s"
+    dist = "1-2 m" if room.distance_m < 2.0 else "2-3 m"
+    return {
+        "array": room.array,
+        "placement": room.placement,
+        "RT60": rt,
+        "distance": dist,
+        "noise": room.noise,
+        "talker": "moving" if room.moving else "static",
+    }
+
+
 def evaluate_clean(rec: Recording) -> Outcome:
     audio = rec.audio.astype(np.float64)
     report, speed = run_check(audio, rec.geometry, truth_for_check(rec))
@@ -409,6 +424,7 @@ def evaluate_clean(rec: Recording) -> Outcome:
         any_fail_no_truth=any(r.status == "fail" for r in report_nt.results),
         speed_x=[speed[0], speed_nt[0]],
         speed_cpu_x=[speed[1], speed_nt[1]],
+        conditions=conditions(rec.room),
     )
 
 
@@ -468,6 +484,24 @@ def table(outcomes: Sequence[Outcome]) -> list[str]:
             f"| no truth | {n} | {_pct(nt_warn, n)} "
             f"| {_pct(sum(o.any_fail_no_truth for o in clean), n)} |",
         ]
+        lines += ["", "| clean rooms with a fail (truth known) | by condition |", "|---|---|"]
+        for key in clean[0].conditions:
+            values = sorted({o.conditions[key] for o in clean})
+            cells = []
+            for v in values:
+                group = [o for o in clean if o.conditions[key] == v]
+                cells.append(f"{v} {sum(o.any_fail for o in group)}/{len(group)}")
+            lines.append(f"| {key} | {', '.join(cells)} |")
+        failing: dict[str, int] = {}
+        for o in clean:
+            for name in {p.split(":")[0] for p in o.problems if ":fail:" in p}:
+                failing[name] = failing.get(name, 0) + 1
+        ranked = sorted(failing.items(), key=lambda kv: -kv[1])
+        lines.append(
+            "| checks failing | " + ", ".join(f"{k} {v}" for k, v in ranked) + " |"
+            if ranked
+            else "| checks failing | none |"
+        )
     speeds = np.array([s for o in outcomes for s in o.speed_x])
     cpu = np.array([s for o in outcomes for s in o.speed_cpu_x])
     if speeds.size:
