@@ -136,22 +136,31 @@ def test_entities_are_the_ones_check_paths_spell(saved) -> None:
     for fig in CHANNEL_FIGURES:
         expected.add(p.channel_bars(fig.field, flagged=False))
     expected.add(p.channel_bars("level_rel_db", flagged=True))  # channel 3 is quiet
+    expected.add(p.confident_pairs)
     for label in GEOMETRY.pair_labels:
         expected |= {p.pair_histogram(label), p.pair_limit(label), p.pair_delays(label)}
     logged = {e for e in store if not e.startswith("/__")}
     assert logged == expected
-    # Everything is static but the delays over time, on replay's audio_time timeline.
+    # Everything is static but the delays and confident pairs over time (replay's audio_time).
     for chunk in RrdReader(path).stream().to_chunks():
         timelines = set(chunk.timeline_names)
-        assert (
-            timelines == ({"audio_time"} if chunk.entity_path.startswith(p.delays + "/") else set())
-            or not timelines
-        ), chunk.entity_path
+        temporal = chunk.entity_path.startswith(p.delays + "/") or (
+            chunk.entity_path == p.confident_pairs
+        )
+        assert timelines == ({"audio_time"} if temporal else set()) or not timelines
 
 
 def test_delays_over_time_are_the_confident_frames(saved) -> None:
     path, report = saved
     store = read_rrd(path)
+    counts = [
+        v[0]
+        for rb in store[CheckPaths().confident_pairs]
+        if "Scalars:scalars" in rb.schema.names
+        for v in rb.column("Scalars:scalars").to_pylist()
+    ]
+    assert len(counts) == report.delays.confident.shape[0]
+    assert sorted(counts) == sorted(report.delays.confident.sum(axis=1).tolist())
     for k, label in enumerate(GEOMETRY.pair_labels):
         ns, values = [], []
         for rb in store[CheckPaths().pair_delays(label)]:

@@ -10,6 +10,7 @@ on the ``audio_time`` timeline of replay. Entity layout, all below
     check/pairs/<i-j>/{histogram,limit}   BarChart: confident frames per delay bin (samples),
                                           and the physical limits +-d/c*fs as two thin bars
     check/delays/<i-j>                    confident delays over time (audio_time), samples
+    check/confident_pairs                 pairs confident in each analysed frame (audio_time)
     check/fit/{declared,best,others}      BarChart: RMS residual of the assignments tried
     check/array/top/{declared,fix,moves}  top view: declared mics labelled with their channel
                                           (and the fix's, where it differs), fix positions
@@ -98,6 +99,10 @@ class CheckPaths:
 
     def pair_delays(self, label: str) -> str:
         return f"{self.root}/delays/{label}"
+
+    @property
+    def confident_pairs(self) -> str:
+        return f"{self.root}/confident_pairs"
 
     @property
     def fit(self) -> str:
@@ -271,6 +276,19 @@ def log_delays_over_time(rec: rr.RecordingStream, paths: CheckPaths, report: Che
     if delays is None:
         return
     ns = np.round(np.asarray(delays.frame_time_s, dtype=np.float64) * 1e9).astype(np.int64)
+    # Every analysed frame: how many pairs were confident (0 everywhere explains empty
+    # histograms), and the recording gets its timeline even then.
+    rec.log(
+        paths.confident_pairs,
+        rr.SeriesLines(colors=[C_OTHERS], names=["confident pairs"], widths=[1.0]),
+        static=True,
+    )
+    if ns.size:
+        rec.send_columns(
+            paths.confident_pairs,
+            indexes=[rr.TimeColumn(AUDIO_TIMELINE, duration=ns.astype("m8[ns]"))],
+            columns=rr.Scalars.columns(scalars=delays.confident.sum(axis=1).astype(np.float64)),
+        )
     for p, label in enumerate(pair_labels(report)):
         color = PAIR_COLORS[p % len(PAIR_COLORS)]
         path = paths.pair_delays(label)
@@ -455,7 +473,12 @@ def check_blueprint(report: CheckReport, paths: CheckPaths | None = None) -> rrb
         name="delays over time (samples)",
         plot_legend=rrb.PlotLegend(corner="LeftTop"),
     )
-    right: list[rrb.View] = [*pair_views, fit_view, delay_view]
+    confident_view = rrb.TimeSeriesView(
+        origin=paths.confident_pairs,
+        name="confident pairs per frame",
+        plot_legend=rrb.PlotLegend(visible=False),
+    )
+    right: list[rrb.View] = [*pair_views, fit_view, delay_view, confident_view]
     return rrb.Blueprint(
         rrb.Horizontal(
             left,
