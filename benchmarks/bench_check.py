@@ -29,7 +29,8 @@ moving track, as a calibration recording would have it) and without. Figures:
 
 Rooms are cached on disk (``~/.cache/sslviz-bench/check`` or ``--cache``), keyed by every
 parameter and a hash of the simulator's sources; ``--quick`` runs a subset (one fault of each
-kind, 6 clean rooms).
+kind, 6 clean rooms). On the shared 2-core machine the full run took about 15 min cold (12 min
+simulating) and 3 min warm; ``--simulate-only`` fills the cache.
 """
 
 from __future__ import annotations
