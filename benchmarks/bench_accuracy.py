@@ -1,26 +1,33 @@
 """Accuracy benchmark on simulated rooms: sslviz stage by stage, and pyroomacoustics' own DOA.
 
-Run: ``python benchmarks/bench_accuracy.py [--quick] [--jobs 2] [--cache DIR] [--no-pra]``.
-The full run (144 rooms, 12 min of audio) took 10.5 min the first time on 2 cores (mostly
-pyroomacoustics' DOA, which runs frame by frame) and about a minute once the rooms and the DOA
-estimates are cached; ``--quick`` (52 rooms) takes about 4 min, then about 20 s.
+Run: ``python benchmarks/bench_accuracy.py [--quick] [--split tune|held-out|both] [--jobs 2]
+[--cache DIR] [--no-pra] [--rows main|all]``. Both splits (93 rooms each, 380 s of audio each)
+are simulated, cached and scored; every table cell reads ``tune / held-out``. Tuning looks at
+the ``tune`` split only; the ``held-out`` split (seeds 500 000 up) is for reporting.
 
-Rooms (listed in :mod:`scenarios`, simulated by :mod:`sslviz.simulate.scenarios`; all with
-espeak-ng speech, 14 dB SNR, RT60 0.3 and 0.6 s): the 20 cm triangle at 1, 2 and 3 m over the
-full circle (every 30 deg); the triangle at 2 m in diffuse noise from 4 point sources (2 babble,
-2 pink) plus sensor noise; the square-4mic-10cm and the respeaker-usb-v2 presets at 2 m; the
-triangle at 2 m with a source moving at 25..50 deg/s.
+Rooms (listed in :mod:`scenarios`, simulated by :mod:`sslviz.simulate.scenarios`): shoeboxes
+from 3.5 x 3 to 10 x 8 m; the array on the open floor, within 1 m of a wall or in a corner (>=
+0.3 m from every wall), at a random yaw; the talker 0.1-0.6 m above the array plane (one room in
+four within 0.8 m of a wall); RT60 0.2-0.8 s; SNR 5-20 dB; espeak-ng speech. Groups: the 20 cm
+triangle at 1, 2 and 3 m (white noise); at 2 m in diffuse noise (4 point sources, 2 babble and 2
+pink, plus sensor noise); at 2 m with one point source (a fan at 5-20 dB, or a TV playing speech
+0-10 dB below the talker); the square-4mic-10cm and respeaker-usb-v2 presets at 2 m; moving
+talkers (arcs at 20-60 deg/s, walks past with azimuth and distance changing together). The
+image-source order covers 0.4 s of each RIR (at most inverse Sabine's); the measured RT60 (20 dB
+decay, extrapolated) is printed per RT60 bin.
 Rooms and estimates are cached on disk (``~/.cache/sslviz-bench`` or ``--cache``), keyed by
 every parameter and a hash of the simulator, so re-runs for tuning only run the engine.
-``--seed-offset N`` gives a held-out set (other speech, rooms and noise).
 
 Score (:mod:`sslviz.analysis.evaluation`): the share of speech frames (clean-source activity,
 not the engine's gate) whose estimate lies within +-15 deg of the truth; a frame with no
-estimate is a miss. For the moving source the lag is the time shift of the truth track that
-best fits the estimates (positive: estimate late).
+estimate is a miss. The 1/2/3 m columns are rooms of RT60 <= 0.6 s; RT60 above that has its own
+column. For the moving talkers the lag is the time shift of the truth track that best fits the
+estimates (positive: estimate late). Breakdowns: by the array's distance to the nearest wall
+(triangle rooms at 1 and 2 m, RT60 <= 0.6 s), by RT60 bin (triangle, 1-3 m), by point-noise kind
+and by kind of movement.
 pyroomacoustics' SRP-PHAT and NormMUSIC get one 2048-sample (128 ms) Hann-windowed snapshot
 centred on each sslviz frame centre (300..3500 Hz, 1 deg grid); to keep the first run short they
-are evaluated on every ``--pra-stride``-th frame (2 by default).
+are evaluated on every ``--pra-stride``-th frame (3 by default).
 """
 
 from __future__ import annotations
@@ -29,6 +36,7 @@ import argparse
 import dataclasses
 import hashlib
 import json
+import math
 import multiprocessing
 import sys
 import time
@@ -44,7 +52,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from scenarios import DEFAULT_CACHE, scenarios
+from scenarios import DEFAULT_CACHE, RT60_BINS, SPLITS, rt60_bin, scenarios
 
 from sslviz.analysis.evaluation import TOLERANCE_DEG, GroupScore
 from sslviz.engine.config import EngineConfig
@@ -52,7 +60,10 @@ from sslviz.engine.engine import Engine
 from sslviz.engine.localization import wrap_deg
 from sslviz.simulate.scenarios import Room, Scenario, cache_key, load
 
-GROUPS = ("1m", "2m", "3m", "diffuse", "4mic", "respeaker", "moving")
+GROUPS = ("1m", "2m", "3m", "diffuse", "point", "4mic", "respeaker", "moving")
+RT60_HEADLINE_S = 0.6
+"""The 1/2/3 m columns (and the wall bins) are rooms up to this RT60."""
+WALL_BINS_M = ((0.0, 0.7), (0.7, 1.5), (1.5, math.inf))
 PRA_NFFT = 2048
 PRA_BAND_HZ = (300.0, 3500.0)
 PRA_METHODS = ("SRP", "NormMUSIC")
@@ -196,119 +207,255 @@ def run_pra(method: str, room: Room, stride: int, cache_dir: Path | None) -> Est
     return Estimates(centers, out, seconds)
 
 
-_ROOMS: dict[str, Room] = {}
+@dataclass
+class RoomResult:
+    """One room scored by every method: ``scores[m]`` holds that method's one-room GroupScore."""
+
+    scenario: Scenario
+    split: str
+    rt60_measured_s: float | None
+    scores: list[GroupScore]
 
 
-def _room(scenario: Scenario, cache_dir: Path | None) -> Room:
-    key = scenario.name
-    if key not in _ROOMS:
-        _ROOMS.clear()  # one room at a time per worker: bounded memory
-        _ROOMS[key] = load(scenario, cache_dir)
-    return _ROOMS[key]
-
-
-def _work(task: tuple[Scenario, list[Any], int, Path | None]) -> list[Estimates]:
-    scenario, methods, stride, cache_dir = task
-    room = _room(scenario, cache_dir)
-    out = []
+def _work(task: tuple[Scenario, str, list[Any], int, Path | None]) -> RoomResult:
+    scenario, split, methods, stride, cache_dir = task
+    room = load(scenario, cache_dir)
+    scores = []
     for method in methods:
-        if isinstance(method, str):
-            out.append(run_pra(method, room, stride, cache_dir))
-        else:
-            out.append(run_engine(method, room))
-    return out
+        est = (
+            run_pra(method, room, stride, cache_dir)
+            if isinstance(method, str)
+            else run_engine(method, room)
+        )
+        g = GroupScore()
+        g.add(est.center_sample, est.azimuth_deg, room.truth_deg, room.speech, scenario.moving)
+        g.seconds = est.seconds
+        g.audio_s = room.audio.shape[0] / 16000
+        scores.append(g)
+    return RoomResult(scenario, split, room.rt60_measured_s, scores)
 
 
 def evaluate(
     methods: Sequence[EngineConfig | str],
-    rooms: Sequence[Scenario],
+    rooms: Sequence[tuple[Scenario, str]],
     jobs: int = 2,
-    pra_stride: int = 2,
+    pra_stride: int = 3,
     cache_dir: Path | None = DEFAULT_CACHE,
-) -> list[dict[str, GroupScore]]:
-    """Score each method (an EngineConfig, or a pyroomacoustics method name) on ``rooms``.
-
-    Returns, per method, a dict group -> :class:`GroupScore`.
-    """
-    tasks = [(s, list(methods), pra_stride, cache_dir) for s in rooms]
+) -> list[RoomResult]:
+    """Score each method (an EngineConfig, or a pyroomacoustics method name) on each
+    ``(scenario, split)``; results in the order of ``rooms``."""
+    tasks = [(s, split, list(methods), pra_stride, cache_dir) for s, split in rooms]
+    # Moving rooms (a hundred RIRs each) first, so that the two workers finish together.
+    order = sorted(range(len(tasks)), key=lambda k: not tasks[k][0].moving)
     if jobs > 1:
         with multiprocessing.get_context("fork").Pool(jobs) as pool:
-            results = pool.map(_work, tasks, chunksize=1)
+            done = pool.map(_work, [tasks[k] for k in order], chunksize=1)
     else:
-        results = [_work(t) for t in tasks]
-    scores: list[dict[str, GroupScore]] = [{} for _ in methods]
-    for scenario, per_method in zip(rooms, results, strict=True):
-        room = None
-        for m, est in enumerate(per_method):
-            g = scores[m].setdefault(scenario.group, GroupScore())
-            if room is None:
-                room = load(scenario, cache_dir)
-            g.add(est.center_sample, est.azimuth_deg, room.truth_deg, room.speech, scenario.moving)
-            g.seconds += est.seconds
-            g.audio_s += room.audio.shape[0] / 16000
-    return scores
+        done = [_work(tasks[k]) for k in order]
+    results: list[RoomResult | None] = [None] * len(tasks)
+    for k, r in zip(order, done, strict=True):
+        results[k] = r
+    return [r for r in results if r is not None]
+
+
+# --------------------------------------------------------------------------------- cells
+
+
+def _is_static_triangle(s: Scenario) -> bool:
+    return s.group in ("1m", "2m", "3m")
+
+
+def main_cells(s: Scenario) -> list[str]:
+    """The main table's columns a room counts in."""
+    if _is_static_triangle(s):
+        return [s.group] if s.rt60_s <= RT60_HEADLINE_S + 1e-9 else ["rt>0.6"]
+    return [s.group]
+
+
+def wall_label(distance_m: float) -> str:
+    for lo, hi in WALL_BINS_M:
+        if distance_m < hi:
+            if lo == 0:
+                return f"wall < {hi:g} m"
+            return f"wall {lo:g}-{hi:g} m" if hi < math.inf else f"wall > {lo:g} m"
+    raise AssertionError(distance_m)  # pragma: no cover
+
+
+def breakdown_cells(s: Scenario) -> list[str]:
+    """The breakdown table's columns a room counts in."""
+    out = []
+    if s.group in ("1m", "2m") and s.rt60_s <= RT60_HEADLINE_S + 1e-9:
+        out.append(wall_label(s.wall_distance_m))
+    if _is_static_triangle(s):
+        out.append(f"RT60 {rt60_bin(s.rt60_s)}")
+        if "corner" in s.tags:
+            out.append("corner")
+        if "talker-near-wall" in s.tags:
+            out.append("talker near wall")
+    for tag in ("fan", "tv", "arc", "walk-past"):
+        if tag in s.tags:
+            out.append(tag)
+    return out
+
+
+MAIN_COLUMNS = ("1m", "2m", "3m", "rt>0.6", *GROUPS[3:])
+MAIN_HEAD = (
+    "1 m",
+    "2 m",
+    "3 m",
+    "1-3 m, RT60 > 0.6 s",
+    "diffuse",
+    "fan / TV",
+    "4-mic square",
+    "ReSpeaker 4-mic",
+    "moving (lag)",
+)
+BREAKDOWN_COLUMNS = (
+    *(wall_label(0.5 * (lo + min(hi, lo + 2))) for lo, hi in WALL_BINS_M),
+    *(f"RT60 {rt60_bin(0.5 * (lo + hi))}" for lo, hi in RT60_BINS),
+    "corner",
+    "talker near wall",
+    "fan",
+    "tv",
+    "arc",
+    "walk-past",
+)
+
+
+def pool_cells(
+    results: Sequence[RoomResult], n_methods: int, cells: Any
+) -> dict[tuple[str, str], list[GroupScore]]:
+    """(split, cell) -> per-method pooled GroupScore; ``cells(scenario)`` names a room's cells."""
+    out: dict[tuple[str, str], list[GroupScore]] = {}
+    for r in results:
+        for cell in [*cells(r.scenario), "all"]:
+            pooled = out.setdefault((r.split, cell), [GroupScore() for _ in range(n_methods)])
+            for g, one in zip(pooled, r.scores, strict=True):
+                g.errors += one.errors
+                g.tracks += one.tracks
+                g.seconds += one.seconds
+                g.audio_s += one.audio_s
+    return out
 
 
 # --------------------------------------------------------------------------------- report
 
 
-def table(labels: Sequence[str], scores: Sequence[dict[str, GroupScore]]) -> str:
-    head = (
-        "| method | 1 m | 2 m | 3 m | diffuse | 4-mic square | ReSpeaker 4-mic | moving (lag) "
-        "| median err |"
-    )
-    lines = [head, "|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
-    for label, per in zip(labels, scores, strict=True):
+def _cell(g: GroupScore | None, moving: bool = False) -> str:
+    if g is None or not g.all_errors().size:
+        return "–"
+    text = f"{100 * g.accuracy:.1f}"
+    if moving:
+        text += f" ({g.lag_ms():+.0f} ms)"
+    return text
+
+
+def table(
+    labels: Sequence[str],
+    pooled: dict[tuple[str, str], list[GroupScore]],
+    splits: Sequence[str],
+    columns: Sequence[str],
+    head: Sequence[str],
+    median: bool = True,
+) -> str:
+    """Markdown table: rows = methods, cells ``tune / held-out`` accuracy % (moving: with lag)."""
+    cols = [*head, "median err"] if median else list(head)
+    lines = ["| method | " + " | ".join(cols) + " |", "|---|" + "---:|" * len(cols)]
+    for m, label in enumerate(labels):
         cells = []
-        for g in GROUPS:
-            s = per.get(g)
-            if s is None:
-                cells.append("–")
-                continue
-            acc = f"{100 * s.accuracy:.1f} %"
-            if g == "moving":
-                acc += f" ({s.lag_ms():+.0f} ms)"
-            cells.append(acc)
-        pooled = np.concatenate([s.all_errors() for s in per.values()])
-        lines.append(f"| {label} | " + " | ".join(cells) + f" | {np.median(pooled):.1f}° |")
+        for c in columns:
+            parts = [
+                _cell(pooled.get((sp, c), [None] * len(labels))[m], c == "moving") for sp in splits
+            ]
+            cells.append(" / ".join(parts))
+        if median:
+            meds = [f"{pooled[(sp, 'all')][m].median_error_deg:.1f}°" for sp in splits]
+            cells.append(" / ".join(meds))
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def counts(
+    pooled: dict[tuple[str, str], list[GroupScore]], splits: Sequence[str], columns: Sequence[str]
+) -> str:
+    parts = []
+    for c in columns:
+        n = [pooled[(sp, c)][0].all_errors().size if (sp, c) in pooled else 0 for sp in splits]
+        rooms = [len(pooled[(sp, c)][0].errors) if (sp, c) in pooled else 0 for sp in splits]
+        parts.append(f"{c}: {'/'.join(map(str, rooms))} rooms, {'/'.join(map(str, n))} frames")
+    return "; ".join(parts)
+
+
+def rt60_report(results: Sequence[RoomResult]) -> str:
+    """Measured RT60 (min-median-max over rooms) per nominal bin and split."""
+    lines = []
+    for lo, hi in RT60_BINS:
+        label = rt60_bin(0.5 * (lo + hi))
+        meas = [
+            r.rt60_measured_s
+            for r in results
+            if r.rt60_measured_s is not None and rt60_bin(r.scenario.rt60_s) == label
+        ]
+        if meas:
+            lines.append(
+                f"  nominal {label}: measured {min(meas):.2f}-{float(np.median(meas)):.2f}-"
+                f"{max(meas):.2f} s (min-median-max, {len(meas)} rooms)"
+            )
     return "\n".join(lines)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="a subset of rooms (a few minutes)")
+    ap.add_argument("--split", choices=(*SPLITS, "both"), default="both", help="default both")
     ap.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
     ap.add_argument("--cache", type=Path, default=DEFAULT_CACHE, help="cache folder")
     ap.add_argument("--no-cache", action="store_true", help="simulate everything afresh")
     ap.add_argument("--no-pra", action="store_true", help="skip the pyroomacoustics rows")
     ap.add_argument(
-        "--seed-offset", type=int, default=0, help="held-out rooms: shift every seed by this"
+        "--rows", choices=("main", "all"), default="all", help="main: paper, best and pra only"
     )
-    ap.add_argument("--pra-stride", type=int, default=2, help="pyroomacoustics on every n-th frame")
+    ap.add_argument("--pra-stride", type=int, default=3, help="pyroomacoustics on every n-th frame")
     args = ap.parse_args(argv)
     cache = None if args.no_cache else args.cache
     t_start = time.perf_counter()
-    rooms = scenarios(quick=args.quick, seed_offset=args.seed_offset)
+    splits = list(SPLITS) if args.split == "both" else [args.split]
+    rooms = [(s, sp) for sp in splits for s in scenarios(args.quick, SPLITS[sp])]
     rows = engine_rows()
+    if args.rows == "main":
+        rows = [
+            r for r in rows if r[0] in ("+ post-filter (paper mode)", "**best (sslviz default)**")
+        ]
     labels = [label for label, _ in rows]
     methods: list[EngineConfig | str] = [config for _, config in rows]
     if not args.no_pra:
         labels += [f"pyroomacoustics {m} (128 ms)" for m in PRA_METHODS]
         methods += list(PRA_METHODS)
-    scores = evaluate(methods, rooms, args.jobs, args.pra_stride, cache)
-    audio_s = sum(s.duration_s for s in rooms)
-    counts = {g: sum(r.group == g for r in rooms) for g in GROUPS}
-    n_frames = {g: scores[0][g].all_errors().size for g in GROUPS if g in scores[0]}
+    results = evaluate(methods, rooms, args.jobs, args.pra_stride, cache)
+    main_pool = pool_cells(results, len(methods), main_cells)
+    side_pool = pool_cells(results, len(methods), breakdown_cells)
+    for sp in splits:
+        audio_s = sum(s.duration_s for s, p in rooms if p == sp)
+        print(f"split {sp}: {sum(p == sp for _, p in rooms)} rooms, {audio_s:.0f} s of audio")
+    print(f"splits: {' / '.join(splits)}; cells: % of speech frames within +-{TOLERANCE_DEG:g} deg")
+    print("(moving: lag of the estimate, ms); 1/2/3 m: RT60 <= 0.6 s\n")
+    print(table(labels, main_pool, splits, MAIN_COLUMNS, MAIN_HEAD))
+    print("\nrooms / frames per column (" + " / ".join(splits) + "): ")
+    print("  " + counts(main_pool, splits, MAIN_COLUMNS))
     print(
-        f"{len(rooms)} rooms, {audio_s:.0f} s of audio "
-        + ", ".join(f"{g}: {counts[g]} rooms / {n_frames.get(g, 0)} speech frames" for g in GROUPS)
+        "\nBreakdown: array's distance to the nearest wall (triangle at 1-2 m, RT60 <= 0.6 s), "
+        "RT60 (triangle, 1-3 m), corner and talker near a wall (triangle, 1-3 m), point-noise "
+        "kind, movement\n"
     )
-    print(f"speech frames within +-{TOLERANCE_DEG:g} deg (moving: lag of the estimate, ms)\n")
-    print(table(labels, scores))
+    print(table(labels, side_pool, splits, BREAKDOWN_COLUMNS, BREAKDOWN_COLUMNS, median=False))
+    print("\nrooms / frames per column (" + " / ".join(splits) + "): ")
+    print("  " + counts(side_pool, splits, BREAKDOWN_COLUMNS))
+    print("\nmeasured RT60 of the rooms (mic 0, the talker's first position):")
+    print(rt60_report(results))
     print("\nCPU time per method (engine only / DOA only), times real time:")
-    for label, per in zip(labels, scores, strict=True):
-        sec = sum(s.seconds for s in per.values())
-        dur = sum(s.audio_s for s in per.values())
+    for m, label in enumerate(labels):
+        sec = sum(main_pool[(sp, "all")][m].seconds for sp in splits)
+        dur = sum(main_pool[(sp, "all")][m].audio_s for sp in splits)
         print(f"  {label}: {sec:.1f} s, {dur / max(sec, 1e-9):.0f}x")
     print(f"\ntotal wall time {time.perf_counter() - t_start:.0f} s")
     return 0

@@ -7,10 +7,12 @@ y left, z up, azimuth 0 deg = +x, counter-clockwise positive; audio is
 ``(n_samples, n_channels)``.
 
 Modules, one step each: :mod:`.placement` (room, array, source and noise positions),
-:mod:`.rendering` (the shoebox, its RIRs, the speech image of a static or moving source),
-:mod:`.noise` (white, pink, babble, diffuse), :mod:`.snr` (scaling), :mod:`.phrases` (speech and
-its activity mask), :mod:`.room` (:func:`simulate`, their composition) and :mod:`.scenarios`
-(seeded, cached rooms for tests and benchmarks).
+:mod:`.layouts` (random rooms and array poses where robots stand: against a wall, in a corner,
+at a yaw; talker tracks that stay in the room), :mod:`.rendering` (the shoebox, its RIRs, the
+speech image of a static or moving source), :mod:`.noise` (white, pink, babble, fan, TV,
+diffuse), :mod:`.snr` (scaling), :mod:`.phrases` (speech and its activity mask), :mod:`.room`
+(:func:`simulate`, their composition) and :mod:`.scenarios` (seeded, cached rooms for tests and
+benchmarks).
 """
 
 from sslviz.simulate.noise import NOISE_KINDS, SENSOR_NOISE_DB, NoiseKind

@@ -57,6 +57,38 @@ def azimuth_function(
     return (lambda t: np.interp(t, track[:, 0], track[:, 1])), True, pairs
 
 
+def distance_function(track_m: Sequence[Sequence[float]]) -> AzimuthFunction:
+    """Vectorized horizontal distance (m) at emission times (s) of a track
+    ``[(t_s, distance_m), ...]``, linear in between and held constant outside."""
+    track = np.asarray(track_m, dtype=np.float64)
+    if track.ndim != 2 or track.shape[1] != 2 or track.shape[0] < 1:
+        raise SslvizError(
+            f"simulate: distance_track_m must be rows of [time_s, distance_m], got {track.shape}"
+        )
+    if not np.all(np.isfinite(track)) or np.any(np.diff(track[:, 0]) <= 0):
+        raise SslvizError("simulate: distance track times must be finite and strictly increasing")
+    if np.any(track[:, 1] <= 0):
+        raise SslvizError("simulate: distances in distance_track_m must be positive")
+    return lambda t: np.interp(t, track[:, 0], track[:, 1])
+
+
+def rotate_yaw(mics_rel: np.ndarray, yaw_deg: float) -> np.ndarray:
+    """``(n_mics, 3)`` positions turned by ``yaw_deg`` about z (counter-clockwise)."""
+    if yaw_deg == 0.0:
+        return mics_rel
+    c, s = math.cos(math.radians(yaw_deg)), math.sin(math.radians(yaw_deg))
+    rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    return mics_rel @ rot.T
+
+
+def wall_distance_m(
+    room_dim_m: Sequence[float] | np.ndarray, point_m: Sequence[float] | np.ndarray
+) -> float:
+    """Horizontal distance from ``point_m`` to the nearest wall (floor and ceiling left out), m."""
+    x, y = float(point_m[0]), float(point_m[1])
+    return min(x, y, float(room_dim_m[0]) - x, float(room_dim_m[1]) - y)
+
+
 def _inside(p: np.ndarray, room_dim: np.ndarray, margin: float) -> bool:
     return bool(np.all(p >= margin) and np.all(p <= room_dim - margin))
 
@@ -120,11 +152,17 @@ def place_source(
     ref: np.ndarray,
     distance_m: float,
     room_dim: np.ndarray,
+    height_m: float = 0.0,
+    distance_fn: AzimuthFunction | None = None,
+    yaw_deg: float = 0.0,
 ) -> SourceBlocks:
     """The source ``distance_m`` from ``ref`` horizontally, at its azimuth per block.
 
     A moving source gets a block every ``block_s`` (one before the start, one past the end);
-    every position keeps :data:`SOURCE_MARGIN_M` from the walls.
+    every position keeps :data:`SOURCE_MARGIN_M` from the walls. ``height_m``: the source stands
+    that far above ``ref``'s height; ``distance_fn``: its horizontal distance at emission times
+    (s -> m) instead of ``distance_m``; ``yaw_deg``: the array's yaw in the room, so that the
+    azimuths (array frame) point at ``azimuth + yaw_deg`` in the room.
     """
     if moving:
         hop = max(int(round(block_s * fs)), 1)
@@ -134,12 +172,19 @@ def place_source(
         hop = n_samples
         block_t = np.zeros(1)
     block_az = np.asarray(az_fn(block_t), dtype=np.float64)
-    rad = np.deg2rad(block_az)
-    src_pos = ref + distance_m * np.stack([np.cos(rad), np.sin(rad), np.zeros_like(rad)], axis=1)
+    # Only the new options take the new arithmetic: the default path stays bit-identical.
+    rad = np.deg2rad(block_az if yaw_deg == 0.0 else block_az + yaw_deg)
+    dist: float | np.ndarray = (
+        distance_m if distance_fn is None else np.asarray(distance_fn(block_t))[:, None]
+    )
+    src_pos = ref + dist * np.stack([np.cos(rad), np.sin(rad), np.zeros_like(rad)], axis=1)
+    if height_m != 0.0:
+        src_pos[:, 2] += height_m
     for p, a in zip(src_pos, block_az, strict=True):
         if not _inside(p, room_dim, SOURCE_MARGIN_M):
+            away = f"{distance_m} m away" if distance_fn is None else "on its distance track"
             raise SslvizError(
-                f"simulate: a source {distance_m} m away at {a:.1f} deg lands at "
+                f"simulate: a source {away} at {a:.1f} deg lands at "
                 f"{p.round(2).tolist()} m, outside the {room_dim.tolist()} m room "
                 f"(with a {SOURCE_MARGIN_M} m margin); use a bigger room or move the array"
             )
@@ -152,15 +197,17 @@ def _noise_positions(
     room_dim: np.ndarray,
     centre: np.ndarray,
     avoid: np.ndarray,
+    min_distance_m: float = NOISE_MIN_DISTANCE_M,
 ) -> np.ndarray:
     """``(k, 3)`` random noise-source positions, >= 0.5 m from the walls and the speech source.
 
-    They keep :data:`NOISE_MIN_DISTANCE_M` from the array centroid (1 m in rooms too small for
-    that), so that the noise reaches the array mostly as reverberation, not as a direct path.
+    They keep ``min_distance_m`` (:data:`NOISE_MIN_DISTANCE_M`) from the array centroid (1 m in
+    rooms too small for that), so that diffuse noise reaches the array mostly as reverberation,
+    not as a direct path.
     """
     lo = np.array([0.5, 0.5, 0.5])
     hi = np.array([room_dim[0] - 0.5, room_dim[1] - 0.5, max(min(2.0, room_dim[2] - 0.5), 0.5)])
-    for min_dist in (NOISE_MIN_DISTANCE_M, 1.0):
+    for min_dist in (min_distance_m, 1.0):
         out: list[np.ndarray] = []
         for _ in range(5000):
             p = rng.uniform(lo, hi)

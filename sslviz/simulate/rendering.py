@@ -7,7 +7,9 @@ sample emitted at 0 arrives at its propagation delay.
 
 from __future__ import annotations
 
+import math
 import warnings
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -19,6 +21,19 @@ from sslviz.simulate.placement import SourceBlocks
 
 MAX_ORDER_CAP = 17
 """Default cap on the image-source order when ``max_order`` is not given (speed)."""
+
+
+def order_covering(room_dim_m: Sequence[float], cover_s: float, c: float = 343.0) -> int:
+    """Image-source order whose images reach about ``c * cover_s`` metres in every direction.
+
+    The images of order <= N fill the octahedron ``sum |x_i| / L_i <= N``; it holds a sphere of
+    radius ``R`` once ``N >= R * |1/L| / sqrt(3)`` (here with 1.5 for sqrt(3), leaving the
+    farthest diagonal images a little short). Rooms of 3.5 x 3 m at ``cover_s`` 0.4 s take
+    order 55 (about 0.4 s per source on this machine), 10 x 8 m take 34; the energy a 0.8 s
+    RT60 has left after 0.4 s is -30 dB.
+    """
+    inv = math.sqrt(sum(1.0 / float(d) ** 2 for d in room_dim_m))
+    return max(int(math.ceil(c * cover_s * inv / 1.5)), 1)
 
 
 def _import_pra() -> Any:

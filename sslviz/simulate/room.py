@@ -25,9 +25,11 @@ from sslviz.simulate.placement import (
     AzimuthSpec,
     _noise_positions,
     azimuth_function,
+    distance_function,
     place_array,
     place_source,
     room_dimensions,
+    rotate_yaw,
 )
 from sslviz.simulate.rendering import _import_pra, render_room, speech_image
 from sslviz.simulate.snr import scale_to_snr
@@ -75,23 +77,35 @@ def _check_arguments(
         raise SslvizError(f"simulate: source must be a non-empty 1-D signal, got {src_sig.shape}")
     if fs <= 0 or distance_m <= 0 or block_s <= 0:
         raise SslvizError("simulate: fs, distance_m and block_s must be positive")
-    if noise not in ("white", "diffuse"):
-        raise SslvizError(f"simulate: noise must be 'white' or 'diffuse', got {noise!r}")
-    if noise == "diffuse" and n_noise_sources < 1:
-        raise SslvizError("simulate: diffuse noise needs at least one noise source")
-    if noise == "diffuse" and (not kinds or set(kinds) - {"babble", "pink", "white"}):
-        raise SslvizError(f"simulate: noise_kinds must be babble/pink/white, got {kinds}")
+    if noise not in ("white", "diffuse", "point"):
+        raise SslvizError(f"simulate: noise must be 'white', 'diffuse' or 'point', got {noise!r}")
+    if noise != "white" and n_noise_sources < 1:
+        raise SslvizError(f"simulate: {noise} noise needs at least one noise source")
+    if noise != "white" and (not kinds or set(kinds) - {"babble", "pink", "white", "fan", "tv"}):
+        raise SslvizError(f"simulate: noise_kinds must be babble/pink/white/fan/tv, got {kinds}")
 
 
 def _heard_at_mics(
-    src_mask: np.ndarray, az_fn: AzimuthFunction, static_az: float | None, delay: int, fs: int
+    src_mask: np.ndarray,
+    az_fn: AzimuthFunction,
+    static_az: float | None,
+    delay: int,
+    fs: int,
+    delay_fn: AzimuthFunction | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """(mask, truth azimuth) ``(n,)`` at the mics: emission time plus ``delay`` samples."""
+    """(mask, truth azimuth) ``(n,)`` at the mics: emission time plus ``delay`` samples.
+
+    ``delay_fn`` (a source whose distance changes): the truth's delay in samples at each mic
+    time (s) instead of ``delay``; the mask keeps ``delay``.
+    """
     n = src_mask.shape[0]
     mask = np.zeros(n, dtype=bool)
     mask[delay:] = src_mask[: max(n - delay, 0)]
     if static_az is not None:
         return mask, np.full(n, float(wrap_deg(static_az)))
+    if delay_fn is not None:
+        t_mic = np.arange(n) / fs
+        return mask, wrap_deg(az_fn(np.maximum(t_mic - delay_fn(t_mic) / fs, 0.0)))
     t_emit = np.maximum(np.arange(n) - delay, 0) / fs
     return mask, wrap_deg(az_fn(t_emit))
 
@@ -106,13 +120,16 @@ def simulate(
     snr_db: float,
     room_dim_m: Sequence[float] = (7.0, 6.0, 3.0),
     array_center_m: Sequence[float] | None = None,
-    noise: Literal["white", "diffuse"] = "white",
+    noise: Literal["white", "diffuse", "point"] = "white",
     n_noise_sources: int = 4,
     seed: int = 0,
     max_order: int | None = None,
     source_mask: np.ndarray | None = None,
     block_s: float = 0.05,
     noise_kinds: Sequence[NoiseKind] = NOISE_KINDS,
+    array_yaw_deg: float = 0.0,
+    source_height_m: float = 0.0,
+    distance_track_m: Sequence[Sequence[float]] | None = None,
 ) -> SimResult:
     """Simulate ``source`` played in a shoebox room and recorded by the array.
 
@@ -136,6 +153,16 @@ def simulate(
       ~4 kHz).
     - ``source_mask``: the speech activity of ``source`` (e.g. from :func:`speech_phrases`);
       computed with :func:`activity_mask` when None.
+    - ``noise="point"``: as ``"diffuse"`` but the sources only keep 1 m from the array (a fan, a
+      TV: ``noise_kinds=("fan",)`` or ``("tv",)``; a TV at 0..10 dB below the talker is
+      ``snr_db`` 0..10).
+    - ``array_yaw_deg``: the array turned by this about z in the room; ``mic_positions_m`` and
+      every azimuth (given and returned) stay in the array's own frame.
+    - ``source_height_m``: the source's mouth this far above the mics' centroid (the distance
+      stays horizontal; the truth is the azimuth).
+    - ``distance_track_m`` ``[(t_s, distance_m), ...]``: the source's horizontal distance over
+      time, linear in between (walking past: azimuth and distance change together); the truth
+      azimuth then follows each sample's own propagation delay.
 
     Deterministic for a given ``seed``. The output has ``len(source)`` samples (the reverberant
     tail past the end is dropped).
@@ -148,16 +175,37 @@ def simulate(
     _check_arguments(mics_rel, src_sig, fs, distance_m, block_s, noise, n_noise_sources, kinds)
     n, n_mics = src_sig.shape[0], mics_rel.shape[0]
     room_dim = room_dimensions(room_dim_m)
-    centre, mics = place_array(mics_rel, room_dim, array_center_m)
+    centre, mics = place_array(rotate_yaw(mics_rel, array_yaw_deg), room_dim, array_center_m)
     ref = mics.mean(axis=0)
     az_fn, moving, track = azimuth_function(azimuth_deg)
-    blocks = place_source(az_fn, moving, n, fs, block_s, ref, distance_m, room_dim)
+    dist_fn = None if distance_track_m is None else distance_function(distance_track_m)
+    moving = moving or dist_fn is not None
+    blocks = place_source(
+        az_fn,
+        moving,
+        n,
+        fs,
+        block_s,
+        ref,
+        distance_m,
+        room_dim,
+        height_m=source_height_m,
+        distance_fn=dist_fn,
+        yaw_deg=array_yaw_deg,
+    )
 
     # One generator for every random draw, in this order: noise positions, then noise signals.
     rng = np.random.default_rng(seed)
-    diffuse = noise == "diffuse" and math.isfinite(snr_db)
+    diffuse = noise != "white" and math.isfinite(snr_db)
     noise_pos = (
-        _noise_positions(rng, n_noise_sources, room_dim, ref, blocks.positions_m)
+        _noise_positions(
+            rng,
+            n_noise_sources,
+            room_dim,
+            ref,
+            blocks.positions_m,
+            **({"min_distance_m": 1.0} if noise == "point" else {}),
+        )
         if diffuse
         else np.zeros((0, 3))
     )
@@ -167,12 +215,23 @@ def simulate(
     speech_img = speech_image(room, src_sig, blocks)
 
     c = room.speed_of_sound_m_s
-    delay = int(round(distance_m / c * fs))
+    delay_fn: AzimuthFunction | None = None
+    if dist_fn is None and source_height_m == 0.0:
+        delay = int(round(distance_m / c * fs))
+    else:
+        d0 = distance_m if dist_fn is None else float(dist_fn(np.zeros(1))[0])
+        delay = int(round(math.hypot(d0, source_height_m) / c * fs))
+        if dist_fn is not None:
+            fn = dist_fn
+
+            def delay_fn(t: np.ndarray) -> np.ndarray:
+                return np.hypot(fn(t), source_height_m) / c * fs
+
     src_mask = activity_mask(src_sig) if source_mask is None else np.asarray(source_mask, bool)
     if src_mask.shape != (n,):
         raise SslvizError(f"simulate: source_mask must be ({n},), got {src_mask.shape}")
     static_az = None if moving else float(blocks.azimuth_deg[0])
-    mask, truth = _heard_at_mics(src_mask, az_fn, static_az, delay, fs)
+    mask, truth = _heard_at_mics(src_mask, az_fn, static_az, delay, fs, delay_fn)
 
     if not math.isfinite(snr_db):
         if snr_db < 0:
@@ -207,6 +266,12 @@ def simulate(
         "propagation_delay_samples": delay,
         "moving": moving,
     }
+    if array_yaw_deg != 0.0 or source_height_m != 0.0 or dist_fn is not None:
+        metadata["array_yaw_deg"] = float(array_yaw_deg)
+        metadata["source_height_m"] = float(source_height_m)
+        metadata["distance_track_m"] = (
+            None if distance_track_m is None else [list(map(float, r)) for r in distance_track_m]
+        )
     return SimResult(
         audio=speech_img + noise_sig,
         fs=fs,

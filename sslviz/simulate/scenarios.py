@@ -18,6 +18,7 @@ import json
 import math
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -25,6 +26,7 @@ from sslviz.analysis.evaluation import frame_truth
 from sslviz.engine.geometry import ArrayGeometry
 from sslviz.files.presets import load_array
 from sslviz.simulate.phrases import speech_phrases
+from sslviz.simulate.placement import wall_distance_m
 from sslviz.simulate.room import simulate
 
 FS = 16000
@@ -48,6 +50,15 @@ class Scenario:
     noise: str = "white"  # "white" (independent per mic) or "diffuse" (point sources in the room)
     n_noise_sources: int = 4
     duration_s: float = 5.0
+    # Where robots stand (:mod:`sslviz.simulate.layouts`); the defaults are the original rooms.
+    room_dim_m: tuple[float, float, float] | None = None  # None: drawn from the seed (room())
+    array_center_m: tuple[float, float, float] | None = None  # with room_dim_m
+    array_yaw_deg: float = 0.0
+    source_height_m: float = 0.0  # the talker's mouth above the array plane
+    distance_track: Track | None = None  # ((t_s, horizontal distance_m), ...): walking past
+    noise_kinds: tuple[str, ...] | None = None  # point-source kinds; None: simulate()'s default
+    max_order: int | None = None  # image-source order; None: simulate()'s capped default
+    tags: tuple[str, ...] = ()  # labels for breakdowns ("corner", "tv", "walk-past", ...)
 
     @property
     def name(self) -> str:
@@ -65,8 +76,11 @@ class Scenario:
     def room(self) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
         """(room dimensions, array centre), metres, drawn from the seed: rooms differ a little.
 
-        Sized so that a source 3 m away at any azimuth keeps >= 0.5 m from the walls.
+        Sized so that a source 3 m away at any azimuth keeps >= 0.5 m from the walls. A scenario
+        with its own ``room_dim_m`` and ``array_center_m`` returns those.
         """
+        if self.room_dim_m is not None and self.array_center_m is not None:
+            return self.room_dim_m, self.array_center_m
         rng = np.random.default_rng(10_000 + self.seed)
         dim = (rng.uniform(7.6, 9.0), rng.uniform(7.4, 8.2), rng.uniform(2.7, 3.3))
         centre = (
@@ -75,6 +89,12 @@ class Scenario:
             rng.uniform(1.0, 1.3),
         )
         return dim, centre
+
+    @property
+    def wall_distance_m(self) -> float:
+        """Horizontal distance from the array centre to the nearest wall, metres."""
+        dim, centre = self.room()
+        return wall_distance_m(dim, centre)
 
 
 @dataclass
@@ -116,6 +136,22 @@ def cache_key(scenario: Scenario) -> str:
     return hashlib.sha256(payload.encode()).hexdigest()[:20]
 
 
+def _world_arguments(scenario: Scenario) -> dict[str, Any]:
+    """simulate()'s keyword arguments for the fields a scenario sets (none for the defaults)."""
+    out: dict[str, Any] = {}
+    if scenario.array_yaw_deg != 0.0:
+        out["array_yaw_deg"] = scenario.array_yaw_deg
+    if scenario.source_height_m != 0.0:
+        out["source_height_m"] = scenario.source_height_m
+    if scenario.distance_track is not None:
+        out["distance_track_m"] = [list(p) for p in scenario.distance_track]
+    if scenario.noise_kinds is not None:
+        out["noise_kinds"] = scenario.noise_kinds
+    if scenario.max_order is not None:
+        out["max_order"] = scenario.max_order
+    return out
+
+
 def load(scenario: Scenario, cache_dir: Path | None = None) -> Room:
     """Simulate ``scenario`` (or read it from ``cache_dir``; None: no cache)."""
     geom = geometry(scenario.array)
@@ -148,6 +184,7 @@ def load(scenario: Scenario, cache_dir: Path | None = None) -> Room:
         n_noise_sources=scenario.n_noise_sources,
         seed=scenario.seed,
         source_mask=mask,
+        **_world_arguments(scenario),
     )
     # Stored as float32 (half the disk); always round-tripped, so cached and fresh runs agree.
     audio = sim.audio.astype(np.float32)
