@@ -27,7 +27,8 @@ estimates (positive: estimate late). Breakdowns: by the array's distance to the 
 and by kind of movement.
 pyroomacoustics' SRP-PHAT and NormMUSIC get one 2048-sample (128 ms) Hann-windowed snapshot
 centred on each sslviz frame centre (300..3500 Hz, 1 deg grid); to keep the first run short they
-are evaluated on every ``--pra-stride``-th frame (3 by default).
+are evaluated on every ``--pra-stride``-th frame (6 by default), on the held-out split only
+unless ``--pra-split`` says otherwise (it is never tuned; it is most of a cold run's time).
 """
 
 from __future__ import annotations
@@ -217,11 +218,14 @@ class RoomResult:
     scores: list[GroupScore]
 
 
-def _work(task: tuple[Scenario, str, list[Any], int, Path | None]) -> RoomResult:
-    scenario, split, methods, stride, cache_dir = task
+def _work(task: tuple[Scenario, str, list[Any], int, Path | None, tuple[str, ...]]) -> RoomResult:
+    scenario, split, methods, stride, cache_dir, pra_splits = task
     room = load(scenario, cache_dir)
     scores = []
     for method in methods:
+        if isinstance(method, str) and split not in pra_splits:
+            scores.append(GroupScore())  # not run on this split: a "–" cell
+            continue
         est = (
             run_pra(method, room, stride, cache_dir)
             if isinstance(method, str)
@@ -239,12 +243,14 @@ def evaluate(
     methods: Sequence[EngineConfig | str],
     rooms: Sequence[tuple[Scenario, str]],
     jobs: int = 2,
-    pra_stride: int = 3,
+    pra_stride: int = 6,
     cache_dir: Path | None = DEFAULT_CACHE,
+    pra_splits: tuple[str, ...] = tuple(SPLITS),
 ) -> list[RoomResult]:
     """Score each method (an EngineConfig, or a pyroomacoustics method name) on each
-    ``(scenario, split)``; results in the order of ``rooms``."""
-    tasks = [(s, split, list(methods), pra_stride, cache_dir) for s, split in rooms]
+    ``(scenario, split)``; results in the order of ``rooms``. pyroomacoustics runs on the
+    ``pra_splits`` only."""
+    tasks = [(s, split, list(methods), pra_stride, cache_dir, pra_splits) for s, split in rooms]
     # Moving rooms (a hundred RIRs each) first, so that the two workers finish together.
     order = sorted(range(len(tasks)), key=lambda k: not tasks[k][0].moving)
     if jobs > 1:
@@ -415,7 +421,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument(
         "--rows", choices=("main", "all"), default="all", help="main: paper, best and pra only"
     )
-    ap.add_argument("--pra-stride", type=int, default=3, help="pyroomacoustics on every n-th frame")
+    ap.add_argument("--pra-stride", type=int, default=6, help="pyroomacoustics on every n-th frame")
+    ap.add_argument(
+        "--pra-split",
+        choices=(*SPLITS, "both"),
+        default="held-out",
+        help="where pyroomacoustics runs (default held-out: it is never tuned, and it is most "
+        "of a cold run's time)",
+    )
     args = ap.parse_args(argv)
     cache = None if args.no_cache else args.cache
     t_start = time.perf_counter()
@@ -431,7 +444,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not args.no_pra:
         labels += [f"pyroomacoustics {m} (128 ms)" for m in PRA_METHODS]
         methods += list(PRA_METHODS)
-    results = evaluate(methods, rooms, args.jobs, args.pra_stride, cache)
+    seeds = [{s.seed for s, p in rooms if p == sp} for sp in splits]
+    if len(seeds) == 2 and seeds[0] & seeds[1]:
+        raise AssertionError(f"splits share seeds: {sorted(seeds[0] & seeds[1])[:5]}")
+    pra_splits = tuple(SPLITS) if args.pra_split == "both" else (args.pra_split,)
+    results = evaluate(methods, rooms, args.jobs, args.pra_stride, cache, pra_splits)
     main_pool = pool_cells(results, len(methods), main_cells)
     side_pool = pool_cells(results, len(methods), breakdown_cells)
     for sp in splits:
