@@ -414,6 +414,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="a subset of rooms (a few minutes)")
     ap.add_argument("--split", choices=(*SPLITS, "both"), default="both", help="default both")
+    ap.add_argument(
+        "--quick-held-out",
+        action="store_true",
+        help="the full tune split but the held-out split's --quick subset",
+    )
     ap.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
     ap.add_argument("--cache", type=Path, default=DEFAULT_CACHE, help="cache folder")
     ap.add_argument("--no-cache", action="store_true", help="simulate everything afresh")
@@ -433,7 +438,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     cache = None if args.no_cache else args.cache
     t_start = time.perf_counter()
     splits = list(SPLITS) if args.split == "both" else [args.split]
-    rooms = [(s, sp) for sp in splits for s in scenarios(args.quick, SPLITS[sp])]
+    rooms = [
+        (s, sp)
+        for sp in splits
+        for s in scenarios(args.quick or (args.quick_held_out and sp == "held-out"), SPLITS[sp])
+    ]
     rows = engine_rows()
     if args.rows == "main":
         rows = [
