@@ -1,7 +1,8 @@
 """Accuracy benchmark on simulated rooms: sslviz stage by stage, and pyroomacoustics' own DOA.
 
 Run: ``python benchmarks/bench_accuracy.py [--quick] [--split tune|held-out|both] [--jobs 2]
-[--cache DIR] [--no-pra] [--rows main|all]``. Both splits (93 rooms each, 380 s of audio each)
+[--cache DIR] [--no-pra] [--rows main|all] [--quick-held-out]`` (the last: full tune split,
+held-out --quick subset). Both splits (93 rooms each, 380 s of audio each)
 are simulated, cached and scored; every table cell reads ``tune / held-out``. Tuning looks at
 the ``tune`` split only; the ``held-out`` split (seeds 500 000 up) is for reporting.
 
