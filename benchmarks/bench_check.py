@@ -59,6 +59,7 @@ from sslviz.api import localize
 from sslviz.engine.geometry import ArrayGeometry
 from sslviz.engine.localization import wrap_deg
 from sslviz.simulate import faults as F
+from sslviz.simulate.cache import code_hash as sim_code_hash
 from sslviz.simulate.phrases import speech_phrases
 from sslviz.simulate.room import simulate
 from sslviz.simulate.scenarios import geometry as preset_geometry
@@ -77,8 +78,6 @@ DEFAULT_CACHE = (
 CACHE_VERSION = 1
 MOVING_BLOCK_S = 0.1  # a moving talker's RIR changes every 0.1 s (2-5 deg at 20-50 deg/s)
 # The simulator's modules: a change to any of them re-simulates (faults.py is applied after).
-SIM_MODULES = ("noise.py", "phrases.py", "placement.py", "rendering.py", "room.py", "snr.py")
-
 Track = tuple[tuple[float, float], ...]
 
 
@@ -198,16 +197,6 @@ class Recording:
     audio: np.ndarray
     truth_deg: np.ndarray
     speech: np.ndarray
-
-
-def _code_hash() -> str:
-    import pyroomacoustics
-
-    sim = Path(F.__file__).resolve().parent
-    digest = hashlib.sha256(pyroomacoustics.__version__.encode())
-    for name in SIM_MODULES:
-        digest.update(name.encode() + b"\0" + (sim / name).read_bytes())
-    return digest.hexdigest()[:12]
 
 
 def _rotation_z(deg: float) -> np.ndarray:
@@ -548,7 +537,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--simulate-only", action="store_true", help="only fill the cache")
     args = ap.parse_args(argv)
     cache = None if args.no_cache else args.cache
-    code_hash = _code_hash()
+    code_hash = sim_code_hash()
     faulty, clean = plan(args.quick)
     if args.simulate_only:
         rooms = [room for room, _, _ in faulty] + clean

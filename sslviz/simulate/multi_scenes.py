@@ -27,6 +27,7 @@ import numpy as np
 
 from sslviz.engine.geometry import ArrayGeometry
 from sslviz.engine.localization import wrap_deg
+from sslviz.simulate.cache import code_hash
 from sslviz.simulate.multi import (
     MultiResult,
     Source,
@@ -109,17 +110,11 @@ class MultiRoom:
     kinds: tuple[str, ...]
 
 
-def _code_hash() -> str:
-    import pyroomacoustics
-
-    digest = hashlib.sha256(pyroomacoustics.__version__.encode())
-    for path in sorted(Path(__file__).resolve().parent.glob("*.py")):
-        digest.update(path.name.encode() + b"\0" + path.read_bytes())
-    return digest.hexdigest()[:12]
-
-
 def cache_key(scene: Scene) -> str:
-    payload = json.dumps([CACHE_VERSION, _code_hash(), asdict(scene)], sort_keys=True)
+    payload = json.dumps(
+        [CACHE_VERSION, code_hash("scenarios.py", "multi.py", "multi_scenes.py"), asdict(scene)],
+        sort_keys=True,
+    )
     return "multi-" + hashlib.sha256(payload.encode()).hexdigest()[:20]
 
 

@@ -25,6 +25,7 @@ import numpy as np
 from sslviz.analysis.evaluation import frame_truth
 from sslviz.engine.geometry import ArrayGeometry
 from sslviz.files.presets import load_array
+from sslviz.simulate.cache import code_hash
 from sslviz.simulate.phrases import speech_phrases
 from sslviz.simulate.placement import wall_distance_m
 from sslviz.simulate.room import simulate
@@ -120,19 +121,11 @@ def geometry(array: str) -> ArrayGeometry:
     return load_array(array)
 
 
-def _code_hash() -> str:
-    import pyroomacoustics
-
-    package = Path(__file__).resolve().parent
-    digest = hashlib.sha256(pyroomacoustics.__version__.encode())
-    for path in sorted(package.glob("*.py")):
-        digest.update(path.name.encode() + b"\0" + path.read_bytes())
-    return digest.hexdigest()[:12]
-
-
 def cache_key(scenario: Scenario) -> str:
     """Name of ``scenario``'s cache file: every parameter, the simulator's code, its version."""
-    payload = json.dumps([CACHE_VERSION, _code_hash(), asdict(scenario)], sort_keys=True)
+    payload = json.dumps(
+        [CACHE_VERSION, code_hash("scenarios.py"), asdict(scenario)], sort_keys=True
+    )
     return hashlib.sha256(payload.encode()).hexdigest()[:20]
 
 
