@@ -10,7 +10,8 @@ from typing import Any
 
 import numpy as np
 
-from sslviz.analysis.evaluation import score
+from sslviz.analysis.evaluation import TOLERANCE_DEG, score
+from sslviz.analysis.multi_evaluation import score_tracks
 from sslviz.app.outputs import check_replay_outputs, quiet_on_closed_pipe
 from sslviz.app.progress import Progress
 from sslviz.app.setup import (
@@ -52,6 +53,7 @@ class ReplaySetup:
     outputs: Outputs
     compare_stages: bool = False
     quiet: bool = False
+    sources: tuple[Truth, ...] = ()  # every source of the sidecar's truth (truth is the first)
 
 
 def resolve_replay(request: ReplayRequest) -> ReplaySetup:
@@ -71,6 +73,7 @@ def resolve_replay(request: ReplayRequest) -> ReplaySetup:
         outputs=request.outputs,
         compare_stages=request.compare_stages,
         quiet=request.quiet,
+        sources=meta.sources if meta is not None else (),
     )
 
 
@@ -184,6 +187,33 @@ def _discard(discard: list[Callable[[], None]]) -> None:
         fn()
 
 
+def _track_lines(
+    setup: ReplaySetup, summary: SummarySink, time_s: np.ndarray, active: np.ndarray
+) -> list[str]:
+    """With K > 1: per source, the share of its speech frames a track covers (within 15 deg)."""
+    tracks = summary.track_columns()
+    if tracks is None or not setup.sources:
+        return []
+    track_azimuth, track_id = tracks
+    labels = [t.label or f"source {k + 1}" for k, t in enumerate(setup.sources)]
+    truth = np.stack([t.azimuth_at(time_s) for t in setup.sources])
+    speech = np.stack(
+        [s if (s := t.speech_at(time_s)) is not None else active for t in setup.sources]
+    )
+    frame_s = setup.config.hop_samples / setup.config.sample_rate_hz
+    result = score_tracks(track_azimuth, truth, speech, frame_s, labels, track_id)
+    lines = [
+        f"tracks: {label}: a track within +-{TOLERANCE_DEG:g} deg on "
+        f"{100 * result.detection(label):.1f} % of its {result.frames[label]} speech frames"
+        for label in labels
+    ]
+    lines.append(
+        f"tracks: {result.false_per_min:.1f} false tracks/min, "
+        f"{result.switches_per_min or 0.0:.1f} id switches/min"
+    )
+    return lines
+
+
 def _summary_lines(setup: ReplaySetup, summary: SummarySink, elapsed_s: float) -> list[str]:
     info, truth = setup.source, setup.truth
     time_s, azimuth, active = summary.columns()
@@ -201,6 +231,7 @@ def _summary_lines(setup: ReplaySetup, summary: SummarySink, elapsed_s: float) -
         result = score(azimuth, truth.azimuth_at(time_s), speech)
         lines.append(f"truth: {truth.describe()}; scored on {basis}")
         lines.append(result.describe())
+        lines += _track_lines(setup, summary, time_s, active)
     if setup.outputs.csv:
         lines.append(f"csv: {setup.outputs.csv}")
     if setup.outputs.tracks_csv:
