@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
-import itertools
 import math
 from collections.abc import Callable
 
@@ -12,6 +10,7 @@ import numpy as np
 from sslviz.analysis.check import order as order_mod
 from sslviz.analysis.check.channels import channel_checks, measure_channels
 from sslviz.analysis.check.delays import check_delay_limit, measure_delays
+from sslviz.analysis.check.offset import ORDER_MARGIN_SAMPLES, ORDER_RATIO, channel_offset
 from sslviz.analysis.check.orientation import (
     ORIENTATION_TOL_DEG,
     orientation_fit,
@@ -45,21 +44,10 @@ SCALE_SNAPS = (0.001, 0.01, 0.1, 0.5, 2.0, 10.0)
 SNAP = 0.15
 STANDARD_RATES_HZ = (8000, 11025, 16000, 22050, 24000, 32000, 44100, 48000, 96000)
 RATE_MATCH = 0.03
-# An assignment beats the declared one when it fits at least this much better (RMS samples):
-# the half-lag grid and reflections leave about half a sample in clean rooms.
-ORDER_MARGIN_SAMPLES = 0.5
-ORDER_RATIO = 0.6
 # Assignments within this of the best fit are the same fit (the array's symmetries).
 NEAR_SAMPLES = 0.25
 # With a known direction, an assignment fits when its residual there is within this.
 TRUTH_FIT_SAMPLES = 1.2
-# A channel offset of at least this (samples) that explains the residuals is a fault. In the
-# bundled 2-3 m recordings (RT60 0.3-0.6 s) reflections bias single pairs' medians by up to
-# 1.5 samples, so a 1-sample offset is not told from the room there.
-OFFSET_MIN_SAMPLES = 1.6
-OFFSET_EXPLAINED = 0.3
-# ... and that leaves clearly less than a rotation or mirror of the array would.
-OFFSET_WORSE_SAMPLES = 0.1  # the residual left after the offset, as a share of it
 
 
 def run_checks(
@@ -150,9 +138,12 @@ def _geometry_checks(
     # then at the measured one.
     # An offset must explain the delays better than a wrong scale (and a rotation) would.
     scaled = grid * scale_used
-    offset = _channel_offset(tau, mask, pairs, n, grid, scaled, truth, ch)
+    # A rotation that also needs the scale changed is only the likelier reading when the
+    # scale is clearly off anyway (a spacing fault).
+    scale_off = not SCALE_LOW_FAIL < scale_used < SCALE_HIGH_FAIL
+    offset = channel_offset(tau, mask, pairs, n, grid, scaled, truth, ch, scale_off)
     if not offset.result.is_problem and abs(scale_used - 1.0) > 0.05:
-        at_scale = _channel_offset(tau, mask, pairs, n, scaled, scaled, truth, ch)
+        at_scale = channel_offset(tau, mask, pairs, n, scaled, scaled, truth, ch, scale_off)
         if at_scale.result.is_problem:
             offset = at_scale
     results.append(offset.result)
@@ -234,124 +225,6 @@ def _geometry_checks(
     if chosen != identity or spacing_bad or oriented:
         fix = ArrayFix(channels=tuple(ch[chosen[m]] for m in range(n)), mics_m=positions)
     return results, fit, fix, n_conf
-
-
-@dataclasses.dataclass
-class _Offset:
-    result: CheckResult
-    shift: np.ndarray  # (P,) samples to take off each pair's delays
-
-
-def _channel_offset(
-    tau: np.ndarray, mask: np.ndarray, pairs: tuple[tuple[int, int], ...], n: int,
-    grid: np.ndarray, scaled: np.ndarray, truth: np.ndarray | None, ch: tuple[int, ...],
-) -> _Offset:  # fmt: skip
-    """``channel_offset`` at ``grid``; ``scaled``: the grid at the measured scale, the other
-    explanation the offset must beat."""
-    keep = order_mod.usable(mask)
-    t, m = tau[keep], mask[keep]
-    none = np.zeros(len(pairs))
-    if truth is not None:
-        idx = np.round(wrap_deg(truth[keep]) - order_mod.AZIMUTH_GRID_DEG[0]).astype(int) % 360
-        expected = grid[idx]
-    else:
-        _, best = order_mod.block_fit(t, m, grid)
-        expected = grid[best]
-    resid = np.array(
-        [np.median((t - expected)[m[:, p], p]) if m[:, p].any() else 0.0 for p in range(len(pairs))]
-    )  # fmt: skip
-    best_k, best_delta, best_left = -1, 0.0, math.inf
-    for k in range(n):
-        sign = np.array([1.0 if i == k else -1.0 if j == k else 0.0 for i, j in pairs])
-        on = sign != 0
-        delta = float(np.mean(resid[on] * sign[on]))
-        left = float(np.sqrt(np.mean((resid - delta * sign) ** 2)))
-        if left < best_left:
-            best_k, best_delta, best_left = k, delta, left
-    explained = abs(best_delta) >= OFFSET_MIN_SAMPLES and best_left <= OFFSET_EXPLAINED * abs(
-        best_delta
-    )
-    if explained:
-        # Without a direction a shifted block may still fit another direction: confirm that
-        # taking the offset off makes the delays fit the array clearly better. With one, a
-        # rotated or mirrored array leaves residuals too, but its delays fit some direction:
-        # taking an offset off those would make them fit worse.
-        sign = np.array([1.0 if i == best_k else -1.0 if j == best_k else 0.0 for i, j in pairs])
-        before = min(order_mod.fit_residual(t, m, grid), order_mod.fit_residual(t, m, scaled))
-        after = order_mod.fit_residual(t - best_delta * sign, m, grid)
-        if truth is None:
-            explained = after < ORDER_RATIO * before and before - after >= ORDER_MARGIN_SAMPLES
-        else:
-            # A rotation explains residuals by one angle, as an offset does by one delay; a
-            # rotation that also needs the scale changed, by two: it is only the likelier
-            # reading when the scale is clearly off anyway (a spacing fault).
-            other = _rotation_left(t, m, grid, truth[keep])
-            ratio = float(np.sqrt(np.sum(scaled**2) / max(np.sum(grid**2), 1e-12)))
-            if not SCALE_LOW_FAIL < ratio < SCALE_HIGH_FAIL:
-                other = min(other, _rotation_left(t, m, scaled, truth[keep]))
-            other = min(other, _permutation_left(t, m, pairs, n, grid, truth[keep]))
-            offset_left = _block_left(t, m, expected + best_delta * sign)
-            explained = offset_left < other - OFFSET_WORSE_SAMPLES
-    if not explained:
-        return _Offset(
-            CheckResult(
-                "channel_offset", "ok", (), float(np.max(np.abs(resid))), OFFSET_MIN_SAMPLES,
-                "samples", f"no mic's pairs share an offset (largest pair residual "
-                f"{float(np.max(np.abs(resid))):.2f} samples)",
-            ),
-            none,
-        )  # fmt: skip
-    sign = np.array([1.0 if i == best_k else -1.0 if j == best_k else 0.0 for i, j in pairs])
-    status: Status = "fail" if truth is not None else "warn"
-    late = "late" if best_delta > 0 else "early"
-    return _Offset(
-        CheckResult(
-            "channel_offset", status, (ch[best_k],), best_delta, OFFSET_MIN_SAMPLES, "samples",
-            f"mic {best_k} (channel {ch[best_k]}) is {abs(best_delta):.1f} samples {late} on "
-            "all its pairs: buffering in the driver; align the channel (or capture all mics on "
-            "one device clock)" + ("" if truth is not None else
-            "; without a known direction this is the likeliest reading, give --truth to confirm"),
-        ),
-        best_delta * sign,
-    )  # fmt: skip
-
-
-def _block_left(t: np.ndarray, m: np.ndarray, expected: np.ndarray) -> float:
-    """Median over blocks of the RMS residual ``t - expected`` over each block's confident
-    pairs, samples: how well an explanation fits block by block (a moving talker too)."""
-    err = np.where(m, t - expected, 0.0)
-    rms = np.sqrt((err**2).sum(axis=1) / np.maximum(m.sum(axis=1), 1))
-    return float(np.median(rms)) if rms.size else math.inf
-
-
-def _rotation_left(t: np.ndarray, m: np.ndarray, grid: np.ndarray, truth: np.ndarray) -> float:
-    """The block residual (:func:`_block_left`) left when the array is rotated (and mirrored)
-    to fit the known direction best: what an orientation fault leaves, samples."""
-    best = math.inf
-    base = np.round(wrap_deg(truth) - order_mod.AZIMUTH_GRID_DEG[0]).astype(int)
-    for phi in range(-180, 180, 3):
-        for idx in ((base - phi) % 360, (phi - base + 358) % 360):
-            best = min(best, _block_left(t, m, grid[idx]))
-    return best
-
-
-def _permutation_left(
-    t: np.ndarray, m: np.ndarray, pairs: tuple[tuple[int, int], ...], n: int,
-    grid: np.ndarray, truth: np.ndarray,
-) -> float:  # fmt: skip
-    """The same for the other channel orders (up to :data:`order.EXHAUSTIVE_MAX_MICS` mics):
-    what a swapped channel leaves."""
-    if n > order_mod.EXHAUSTIVE_MAX_MICS:
-        return math.inf
-    idx = np.round(wrap_deg(truth) - order_mod.AZIMUTH_GRID_DEG[0]).astype(int) % 360
-    expected = grid[idx]
-    best = math.inf
-    for perm in itertools.permutations(range(n)):
-        if perm == tuple(range(n)):
-            continue
-        d, mm = order_mod.permuted(t, m, pairs, perm)
-        best = min(best, _block_left(d, mm, expected))
-    return best
 
 
 def _snap(scale: float) -> float:

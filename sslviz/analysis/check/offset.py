@@ -1,0 +1,185 @@
+"""``channel_offset``: one mic whose pairs are all shifted by the same number of samples.
+
+An offset is one reading of the residuals among others: a swapped channel, a rotated or
+mirrored array, or the room. Each reading is scored by the same measure (:func:`block_left`,
+the median over blocks of the RMS residual), and each may take off a room-sized bias of one
+mic (up to :data:`OFFSET_MIN_SAMPLES`): reflections bias the pairs' medians that much in a
+clean room. The offset reading is the one with a free delay, so it must fit clearly better.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import math
+
+import numpy as np
+
+from sslviz.analysis.check import order as order_mod
+from sslviz.analysis.check.report import CheckResult, Status
+from sslviz.engine.localization import wrap_deg
+
+Pairs = tuple[tuple[int, int], ...]
+
+# A channel offset of at least this (samples) that explains the residuals is a fault. In the
+# bundled 2-3 m recordings (RT60 0.3-0.6 s) reflections bias single pairs' medians by up to
+# 1.5 samples, so a 1-sample offset is not told from the room there.
+OFFSET_MIN_SAMPLES = 1.6
+OFFSET_EXPLAINED = 0.3  # the residual left after the offset, as a share of it
+# An assignment beats the declared one when it fits at least this much better (RMS samples):
+# the half-lag grid and reflections leave about half a sample in clean rooms.
+ORDER_MARGIN_SAMPLES = 0.5
+ORDER_RATIO = 0.6
+# With a known direction the offset reading must leave this much less than the best other
+# reading (its free delay is one parameter more than a reordering has). Swapped channels of
+# the bundled 2-3 m recordings left the offset reading 0.0-0.5 samples below the swap when
+# the swap was allowed no room bias; delayed channels (2-5 samples) leave it 0.5-2 below.
+OFFSET_WORSE_SAMPLES = 0.2
+ROTATION_STEP_DEG = 3
+
+
+@dataclasses.dataclass
+class Offset:
+    result: CheckResult
+    shift: np.ndarray  # (P,) samples to take off each pair's delays
+
+
+def mic_signs(pairs: Pairs, k: int) -> np.ndarray:
+    """``(P,)`` how a delay of mic ``k`` enters each pair: +1 as its first mic, -1 second."""
+    return np.array([1.0 if i == k else -1.0 if j == k else 0.0 for i, j in pairs])
+
+
+def pair_residuals(t: np.ndarray, m: np.ndarray, expected: np.ndarray) -> np.ndarray:
+    """``(P,)`` median over confident blocks of ``t - expected`` per pair, samples."""
+    return np.array(
+        [np.median((t - expected)[m[:, p], p]) if m[:, p].any() else 0.0 for p in range(t.shape[1])]
+    )  # fmt: skip
+
+
+def best_mic_offset(resid: np.ndarray, pairs: Pairs, n: int) -> tuple[int, float, float]:
+    """The mic whose single delay best explains the ``(P,)`` pair residuals: ``(k, delta,
+    RMS left)``."""
+    best = (-1, 0.0, math.inf)
+    for k in range(n):
+        sign = mic_signs(pairs, k)
+        on = sign != 0
+        delta = float(np.mean(resid[on] * sign[on]))
+        left = float(np.sqrt(np.mean((resid - delta * sign) ** 2)))
+        if left < best[2]:
+            best = (k, delta, left)
+    return best
+
+
+def block_left(t: np.ndarray, m: np.ndarray, expected: np.ndarray) -> float:
+    """Median over blocks of the RMS residual ``t - expected`` over each block's confident
+    pairs, samples: how well an explanation fits block by block (a moving talker too)."""
+    err = np.where(m, t - expected, 0.0)
+    rms = np.sqrt((err**2).sum(axis=1) / np.maximum(m.sum(axis=1), 1))
+    return float(np.median(rms)) if rms.size else math.inf
+
+
+def biased_left(
+    t: np.ndarray, m: np.ndarray, expected: np.ndarray, pairs: Pairs, n: int, limit: float
+) -> float:
+    """:func:`block_left` after taking off the one-mic delay (at most ``limit`` samples) that
+    fits the pairs' median residuals best: a reading allowed a room-sized bias."""
+    resid = pair_residuals(t, m, expected)
+    best = block_left(t, m, expected)
+    for k in range(n):
+        sign = mic_signs(pairs, k)
+        on = sign != 0
+        delta = float(np.clip(np.mean(resid[on] * sign[on]), -limit, limit))
+        best = min(best, block_left(t, m, expected + delta * sign))
+    return best
+
+
+def truth_index(truth_deg: np.ndarray) -> np.ndarray:
+    """``(F,)`` grid index of each block's true azimuth."""
+    return np.round(wrap_deg(truth_deg) - order_mod.AZIMUTH_GRID_DEG[0]).astype(int) % 360
+
+
+def other_readings_left(
+    t: np.ndarray, m: np.ndarray, pairs: Pairs, n: int, grids: list[np.ndarray],
+    truth_deg: np.ndarray,
+) -> float:  # fmt: skip
+    """The least :func:`biased_left` of the readings other than an offset, at the known
+    direction: every channel order (up to :data:`order.EXHAUSTIVE_MAX_MICS` mics, the declared
+    one included) and every rotation and mirror of the array, on each of ``grids`` (the
+    declared scale, and the measured one when a spacing fault is the likelier reading)."""
+    best = math.inf
+    idx = truth_index(truth_deg)
+    base = np.round(wrap_deg(truth_deg) - order_mod.AZIMUTH_GRID_DEG[0]).astype(int)
+    for grid in grids:
+        if n <= order_mod.EXHAUSTIVE_MAX_MICS:
+            for perm in itertools.permutations(range(n)):
+                d, mm = order_mod.permuted(t, m, pairs, perm)
+                best = min(best, biased_left(d, mm, grid[idx], pairs, n, OFFSET_MIN_SAMPLES))
+        for phi in range(-180, 180, ROTATION_STEP_DEG):
+            for rot in ((base - phi) % 360, (phi - base + 358) % 360):
+                best = min(best, biased_left(t, m, grid[rot], pairs, n, OFFSET_MIN_SAMPLES))
+    return best
+
+
+def channel_offset(
+    tau: np.ndarray, mask: np.ndarray, pairs: Pairs, n: int, grid: np.ndarray,
+    scaled: np.ndarray, truth: np.ndarray | None, ch: tuple[int, ...], scale_is_off: bool,
+) -> Offset:  # fmt: skip
+    """``channel_offset`` at ``grid``; ``scaled``: the grid at the measured scale, the other
+    explanation the offset must beat (with a known direction only when ``scale_is_off``)."""
+    keep = order_mod.usable(mask)
+    t, m = tau[keep], mask[keep]
+    none = np.zeros(len(pairs))
+    if truth is not None:
+        expected = grid[truth_index(truth[keep])]
+    else:
+        _, best = order_mod.block_fit(t, m, grid)
+        expected = grid[best]
+    resid = pair_residuals(t, m, expected)
+    best_k, best_delta, best_left = best_mic_offset(resid, pairs, n)
+    size = abs(best_delta) >= OFFSET_MIN_SAMPLES
+    explained = size and best_left <= OFFSET_EXPLAINED * abs(best_delta)
+    sign = mic_signs(pairs, best_k)
+    why = f"below the {OFFSET_MIN_SAMPLES:g}-sample threshold"
+    if size and not explained:
+        why = "the pairs' residuals do not share it"
+    if explained:
+        if truth is None:
+            # Without a direction a shifted block may still fit another direction: confirm
+            # that taking the offset off makes the delays fit the array clearly better.
+            before = min(order_mod.fit_residual(t, m, grid), order_mod.fit_residual(t, m, scaled))
+            after = order_mod.fit_residual(t - best_delta * sign, m, grid)
+            explained = after < ORDER_RATIO * before and before - after >= ORDER_MARGIN_SAMPLES
+            why = "taking it off does not make the delays fit the array clearly better"
+        else:
+            # The same measure for every reading; a swap, rotation or mirror may also take
+            # off a room-sized bias, the offset a delay of any size.
+            grids = [grid, scaled] if scale_is_off else [grid]
+            other = other_readings_left(t, m, pairs, n, grids, truth[keep])
+            offset_left = block_left(t, m, expected + best_delta * sign)
+            explained = offset_left < other - OFFSET_WORSE_SAMPLES
+            why = (
+                f"a channel order or orientation reading fits as well ({other:.2f} samples "
+                f"RMS left against the offset's {offset_left:.2f})"
+            )
+    if not explained:
+        return Offset(
+            CheckResult(
+                "channel_offset", "ok", (), abs(best_delta), OFFSET_MIN_SAMPLES, "samples",
+                f"no mic's pairs share an offset (the likeliest, mic {best_k} (channel "
+                f"{ch[best_k]}) {best_delta:+.2f} samples: {why})",
+            ),
+            none,
+        )  # fmt: skip
+    status: Status = "fail" if truth is not None else "warn"
+    late = "late" if best_delta > 0 else "early"
+    return Offset(
+        CheckResult(
+            "channel_offset", status, (ch[best_k],), abs(best_delta), OFFSET_MIN_SAMPLES,
+            "samples",
+            f"mic {best_k} (channel {ch[best_k]}) is {abs(best_delta):.1f} samples {late} on "
+            "all its pairs: buffering in the driver; align the channel (or capture all mics on "
+            "one device clock)" + ("" if truth is not None else
+            "; without a known direction this is the likeliest reading, give --truth to confirm"),
+        ),
+        best_delta * sign,
+    )  # fmt: skip
