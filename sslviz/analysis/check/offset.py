@@ -31,9 +31,12 @@ OFFSET_EXPLAINED = 0.3  # the residual left after the offset, as a share of it
 ORDER_MARGIN_SAMPLES = 0.5
 ORDER_RATIO = 0.6
 # With a known direction the offset reading must leave this much less than the best other
-# reading (its free delay is one parameter more than a reordering has). Swapped channels of
-# the bundled 2-3 m recordings left the offset reading 0.0-0.5 samples below the swap when
-# the swap was allowed no room bias; delayed channels (2-5 samples) leave it 0.5-2 below.
+# reading: its delay is free, a reordering's bias is capped. Without the cap, swapped channels
+# of the bundled 2-3 m recordings left an offset reading (2.6-13 samples) 0.2-0.9 samples
+# below the true swap at the known direction (the room shortens their delays); with it none
+# does. The bundled recordings with one channel delayed 2-5 samples: 23
+# of 63 named as an offset (27 without the cap), the rest by delay_limit, spacing or
+# orientation; a cap of 1.0-1.2 samples would name 24, 0.8 lets a swap read as an offset.
 OFFSET_WORSE_SAMPLES = 0.2
 ROTATION_STEP_DEG = 3
 
@@ -112,11 +115,13 @@ def other_readings_left(
     for grid in grids:
         if n <= order_mod.EXHAUSTIVE_MAX_MICS:
             for perm in itertools.permutations(range(n)):
+                if perm == tuple(range(n)):
+                    continue  # the declared order's bias is what an offset is measured by
                 d, mm = order_mod.permuted(t, m, pairs, perm)
                 best = min(best, biased_left(d, mm, grid[idx], pairs, n, OFFSET_MIN_SAMPLES))
         for phi in range(-180, 180, ROTATION_STEP_DEG):
             for rot in ((base - phi) % 360, (phi - base + 358) % 360):
-                best = min(best, biased_left(t, m, grid[rot], pairs, n, OFFSET_MIN_SAMPLES))
+                best = min(best, block_left(t, m, grid[rot]))
     return best
 
 
@@ -165,8 +170,8 @@ def channel_offset(
         return Offset(
             CheckResult(
                 "channel_offset", "ok", (), abs(best_delta), OFFSET_MIN_SAMPLES, "samples",
-                f"no mic's pairs share an offset (the likeliest, mic {best_k} (channel "
-                f"{ch[best_k]}) {best_delta:+.2f} samples: {why})",
+                f"no channel offset: the likeliest, mic {best_k} (channel {ch[best_k]}) "
+                f"{best_delta:+.2f} samples, is not one ({why})",
             ),
             none,
         )  # fmt: skip
