@@ -97,7 +97,7 @@ def measure_delays(mics: np.ndarray, geometry: ArrayGeometry, c: float) -> Delay
     corr = _correlate_active(correlator, frames, starts[active], n_pairs, lags.size)
     total = np.concatenate([np.zeros((1, n_pairs, lags.size)), np.cumsum(corr, axis=0)])
     block_corr = (total[starts + GROUP_FRAMES] - total[starts]) / GROUP_FRAMES
-    delay, peak = _peaks(block_corr, lags, _pair_signs(block_corr, active))
+    delay, peak = _peaks(block_corr, lags)
     delay[~active] = np.nan
     n_frames = n_blocks
     at_edge = np.abs(delay) >= search - config.lag_step_samples
@@ -140,24 +140,10 @@ def _correlate_active(
     return corr
 
 
-def _pair_signs(corr: np.ndarray, active: np.ndarray) -> np.ndarray:
-    """``(P,)`` +1 where a pair's loud blocks peak higher positive than negative, else -1
-    (an inverted mic)."""
-    if not active.any():
-        return np.ones(corr.shape[1])
-    loud = corr[active]
-    positive = loud.max(axis=-1).sum(axis=0)
-    negative = (-loud).max(axis=-1).sum(axis=0)
-    return np.where(positive >= negative, 1.0, -1.0)
-
-
-def _peaks(corr: np.ndarray, lags: np.ndarray, signs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``(F, P, D)`` correlation -> ``(F, P)`` lag of the largest value of the pair's sign
-    (``(P,)`` +-1, :func:`_pair_signs`; parabola-refined, samples) and the signed value there.
-    Not the largest |value|: speech's band-limited correlation has negative side lobes 13-26
-    samples from its peak, and in the bundled 2 m room they were the largest |value| in a
-    quarter of one pair's confident blocks, all beyond the physical limit."""
-    mag = corr * signs[None, :, None]
+def _peaks(corr: np.ndarray, lags: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(F, P, D)`` correlation -> ``(F, P)`` lag of the largest |value| (parabola-refined,
+    samples) and the signed value there."""
+    mag = np.abs(corr)
     k = np.argmax(mag, axis=-1)
     k_in = np.clip(k, 1, lags.size - 2)
     y0 = np.take_along_axis(mag, (k_in - 1)[..., None], -1)[..., 0]
