@@ -31,12 +31,13 @@ OFFSET_EXPLAINED = 0.3  # the residual left after the offset, as a share of it
 ORDER_MARGIN_SAMPLES = 0.5
 ORDER_RATIO = 0.6
 # With a known direction the offset reading must leave this much less than the best other
-# reading: its delay is free, a reordering's bias is capped. Without the cap, swapped channels
-# of the bundled 2-3 m recordings left an offset reading (2.6-13 samples) 0.2-0.9 samples
-# below the true swap at the known direction (the room shortens their delays); with it none
-# does. The bundled recordings with one channel delayed 2-5 samples: 23
-# of 63 named as an offset (27 without the cap), the rest by delay_limit, spacing or
-# orientation; a cap of 1.0-1.2 samples would name 24, 0.8 lets a swap read as an offset.
+# reading: its delay is free, a reordering's room bias is capped at OFFSET_MIN_SAMPLES.
+# Measured on the bundled recordings: with no bias allowed, swapped channels of the 2-3 m
+# ones left an offset reading (2.6-13 samples) 0.2-0.9 samples below the true swap at the
+# known direction (the room shortens their delays); with the bias none did. With one channel
+# delayed 2-5 samples, 23 of 63 were named as an offset (27 with no bias), the rest by
+# delay_limit, spacing or orientation; a cap of 1.0-1.2 named 24, 0.8 let a swap read as an
+# offset.
 OFFSET_WORSE_SAMPLES = 0.2
 ROTATION_STEP_DEG = 3
 
