@@ -12,6 +12,7 @@ from __future__ import annotations
 import dataclasses
 import itertools
 import math
+from collections.abc import Collection
 
 import numpy as np
 
@@ -104,12 +105,16 @@ def truth_index(truth_deg: np.ndarray) -> np.ndarray:
 
 def other_readings_left(
     t: np.ndarray, m: np.ndarray, pairs: Pairs, n: int, grids: list[np.ndarray],
-    truth_deg: np.ndarray,
+    truth_deg: np.ndarray, symmetric: Collection[tuple[int, ...]],
 ) -> float:  # fmt: skip
-    """The least :func:`biased_left` of the readings other than an offset, at the known
-    direction: every channel order (up to :data:`order.EXHAUSTIVE_MAX_MICS` mics, the declared
-    one included) and every rotation and mirror of the array, on each of ``grids`` (the
-    declared scale, and the measured one when a spacing fault is the likelier reading)."""
+    """The least residual (:func:`block_left`) of the readings other than an offset, at the
+    known direction: every other channel order (up to :data:`order.EXHAUSTIVE_MAX_MICS` mics)
+    and every rotation and mirror of the array, on each of ``grids`` (the declared scale, and
+    the measured one when a spacing fault is the likelier reading). The orders in
+    ``symmetric`` (the array's rotations and mirror images, which fit as well as the declared
+    order) may take off a room-sized bias (:func:`biased_left`), as the declared order's own
+    residual does before an offset is called one; other orders may not (on a square, 16 of 24
+    orders, they could explain a delayed channel away)."""
     best = math.inf
     idx = truth_index(truth_deg)
     base = np.round(wrap_deg(truth_deg) - order_mod.AZIMUTH_GRID_DEG[0]).astype(int)
@@ -119,7 +124,8 @@ def other_readings_left(
                 if perm == tuple(range(n)):
                     continue  # the declared order's bias is what an offset is measured by
                 d, mm = order_mod.permuted(t, m, pairs, perm)
-                best = min(best, biased_left(d, mm, grid[idx], pairs, n, OFFSET_MIN_SAMPLES))
+                bias = OFFSET_MIN_SAMPLES if perm in symmetric else 0.0
+                best = min(best, biased_left(d, mm, grid[idx], pairs, n, bias))
         for phi in range(-180, 180, ROTATION_STEP_DEG):
             for rot in ((base - phi) % 360, (phi - base + 358) % 360):
                 best = min(best, block_left(t, m, grid[rot]))
@@ -129,6 +135,7 @@ def other_readings_left(
 def channel_offset(
     tau: np.ndarray, mask: np.ndarray, pairs: Pairs, n: int, grid: np.ndarray,
     scaled: np.ndarray, truth: np.ndarray | None, ch: tuple[int, ...], scale_is_off: bool,
+    symmetric: Collection[tuple[int, ...]],
 ) -> Offset:  # fmt: skip
     """``channel_offset`` at ``grid``; ``scaled``: the grid at the measured scale, the other
     explanation the offset must beat (with a known direction only when ``scale_is_off``)."""
@@ -160,7 +167,7 @@ def channel_offset(
             # The same measure for every reading; a swap, rotation or mirror may also take
             # off a room-sized bias, the offset a delay of any size.
             grids = [grid, scaled] if scale_is_off else [grid]
-            other = other_readings_left(t, m, pairs, n, grids, truth[keep])
+            other = other_readings_left(t, m, pairs, n, grids, truth[keep], symmetric)
             offset_left = block_left(t, m, expected + best_delta * sign)
             explained = offset_left < other - OFFSET_WORSE_SAMPLES
             why = (

@@ -141,9 +141,12 @@ def _geometry_checks(
     # A rotation that also needs the scale changed is only the likelier reading when the
     # scale is clearly off anyway (a spacing fault).
     scale_off = not SCALE_LOW_FAIL < scale_used < SCALE_HIGH_FAIL
-    offset = channel_offset(tau, mask, pairs, n, grid, scaled, truth, ch, scale_off)
+    symmetric = order_mod.symmetries(geometry)
+    offset = channel_offset(tau, mask, pairs, n, grid, scaled, truth, ch, scale_off, symmetric)
     if not offset.result.is_problem and abs(scale_used - 1.0) > 0.05:
-        at_scale = channel_offset(tau, mask, pairs, n, scaled, scaled, truth, ch, scale_off)
+        at_scale = channel_offset(
+            tau, mask, pairs, n, scaled, scaled, truth, ch, scale_off, symmetric
+        )
         if at_scale.result.is_problem:
             offset = at_scale
     results.append(offset.result)
@@ -170,7 +173,6 @@ def _geometry_checks(
     declared_cost = next(cost for perm, cost in costs if perm == identity)
     best_perm, best_cost = costs[0]
     near = [perm for perm, cost in costs if cost <= best_cost + NEAR_SAMPLES]
-    symmetric = order_mod.symmetries(geometry)
     keep = order_mod.usable(mask)
 
     chosen: tuple[int, ...] = identity
