@@ -10,7 +10,7 @@ from __future__ import annotations
 import contextlib
 import csv
 import io
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TextIO
 
@@ -52,6 +52,10 @@ class CsvSink:
         header += [f"xcorr_argmax_{label}_samples" for label in pair_labels]
         if truth_deg is not None:
             header += ["truth_deg", "error_deg"]
+        self._open(header)
+
+    def _open(self, header: Sequence[str]) -> None:
+        """Open the temporary file and write ``header`` (subclasses with other columns too)."""
         text = io.StringIO()
         csv.writer(text, lineterminator=LINE_END).writerow(header)
         self._target = ReplacedFile(self.path)

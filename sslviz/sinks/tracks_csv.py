@@ -10,15 +10,11 @@ onto the path at the end).
 
 from __future__ import annotations
 
-import csv
-import io
 from pathlib import Path
 
 import numpy as np
 
 from sslviz.engine.result import FrameBatch, state_labels
-from sslviz.errors import SslvizError
-from sslviz.sinks.atomic import ReplacedFile
 from sslviz.sinks.csv import LINE_END, CsvSink, _azimuth_column, _column
 
 HEADER = ("time_s", "frame", "track_id", "azimuth_deg", "confidence", "state")
@@ -30,16 +26,7 @@ class TracksCsvSink(CsvSink):
     def __init__(self, path: str | Path) -> None:
         self.path = Path(path)
         self._truth = None
-        text = io.StringIO()
-        csv.writer(text, lineterminator=LINE_END).writerow(HEADER)
-        self._target = ReplacedFile(self.path)
-        self._file = None
-        try:
-            self._file = self._target.open_text()
-        except OSError as exc:
-            self._target.discard()
-            raise SslvizError(f"{self.path}: cannot write CSV ({exc.strerror})") from None
-        self._put(text.getvalue(), flush=True)
+        self._open(HEADER)
 
     def write(self, batch: FrameBatch) -> None:
         if self._file is None or not len(batch):
