@@ -37,9 +37,7 @@ class RerunOptions:
     @property
     def any_flag(self) -> bool:
         """Some Rerun sink flag was given (else replay with --csv alone logs nothing to Rerun)."""
-        return bool(
-            self.save or self.connect or self.url or self.serve or self.headless or self.stdout
-        )
+        return self.has_sink or self.headless
 
 
 class ArgumentAdder(Protocol):
