@@ -36,10 +36,14 @@ def test_plane_wave_in_noise_is_localized(triangle, mode: str, azimuth: float) -
     x = bursts(x)
     config = EngineConfig.for_mode(mode)
     batch = Engine(triangle, config).process(x)
-    # Score frames that lie wholly inside a burst (paper mode has no activity gate).
+    # Score frames that lie wholly inside a burst (paper mode has no activity gate). In best
+    # mode not the first: a steady sound from the very first frame is not known to be more than
+    # noise until the level drops (the gate's warm-up), so it gives no estimate.
     start_s = batch.frame_index * 256 / 16000
     burst = np.floor(start_s / 0.5)
     inside = (burst == np.floor((start_s + 0.032) / 0.5)) & (burst % 2 == 0)
+    if mode == "best":
+        inside &= burst > 0
     est = batch.azimuth_deg[inside]
     assert est.size > 20
     err = angular_error_deg(est, azimuth)
@@ -51,7 +55,8 @@ def test_plane_wave_in_noise_is_localized(triangle, mode: str, azimuth: float) -
 
 def test_result_record_shapes(triangle) -> None:
     x = delayed_noise(far_field_arrivals(triangle, 45.0) + 30, 8000)
-    engine = Engine(triangle, EngineConfig.best())
+    # No gate: steady noise from the first frame would be gated out (an estimate is checked).
+    engine = Engine(triangle, EngineConfig.best(activity_gate_db=None))
     batch = engine.process(x)
     n_frames = (8000 - 512) // 256 + 1
     n_lags, n_az = engine.lags_samples.size, 360

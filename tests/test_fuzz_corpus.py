@@ -336,11 +336,6 @@ def test_live_checks_its_array_before_devices(capfd) -> None:
     assert "device" not in outcome.error_line
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="issue 10: noise-only and DC-only input pass the activity gate on ~99 % of frames "
-    "(sslviz/engine/activity.py; target <= 5 %)",
-)
 @pytest.mark.parametrize("kind", ["noise", "dc"])
 def test_noise_and_dc_alone_are_not_speech(tmp_path: Path, capfd, kind: str) -> None:
     rng = np.random.default_rng(0)

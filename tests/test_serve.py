@@ -69,6 +69,15 @@ def rec(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
     return tmp_path / "rec.wav"
 
 
+def _frames_with_an_estimate(wav: Path) -> int:
+    out = wav.with_name("estimates.csv")
+    assert main(["replay", str(wav), "--csv", str(out), "--quiet"]) == 0
+    rows = out.read_text().splitlines()[1:]
+    out.unlink()
+    assert len(rows) == FRAMES
+    return sum(row.split(",")[2] != "" for row in rows)
+
+
 class Lines:
     """The lines of a child's pipe, read by a thread, so that waiting on them can be bounded."""
 
@@ -199,7 +208,8 @@ def test_a_served_replay_is_read_back_over_grpc_until_stopped(
         assert has_footer(folder / "out.rrd")
         assert [p.name for p in folder.iterdir() if p.name.endswith(".tmp")] == []
         saved = rows_by_entity(folder / "out.rrd")
-        assert saved["/azimuth/estimate"] == FRAMES + 1  # and one static row
+        # One row per frame with an estimate (the CSV's non-blank azimuths), and a static.
+        assert saved["/azimuth/estimate"] == _frames_with_an_estimate(rec) + 1
         # A second process reads every row back over gRPC: what the file holds.
         with download(folder / "dl") as reader:
             served = read_back(folder / "dl" / "output.rrd", saved, reader)

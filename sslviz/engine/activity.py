@@ -8,6 +8,12 @@ SILENCE_DB = -200.0
 # Until a whole window has been seen, the floor is the lowest level so far minus this margin, so
 # a stream that starts with speech (and has no quieter frame yet) still gives estimates.
 WARMUP_MARGIN_DB = 1.0
+# A frame counts as active only when it clears floor + gate by more than this. The floor is the
+# minimum of the window's levels, and stationary noise's own frames sit above that minimum by
+# up to ~1.5 dB (3 mics x 512 samples of white noise: median 0.4 dB, 99th percentile 1.47 dB
+# with the warm-up margin), so without it noise alone passed on 99 % of frames and a DC-only
+# signal on all of them. The weight still ramps from floor + gate.
+NOISE_SPREAD_DB = 2.0
 
 
 def frame_level_db(frames: np.ndarray) -> np.ndarray:
@@ -24,12 +30,14 @@ class ActivityGate:
     statistics): it needs no look-ahead, so it runs the same live and in replay, and it follows a
     rising noise level within one window. Speech has pauses well within a window of 1.5 s, so
     speech itself does not lift the floor. During the first window the floor is the lowest level
-    so far, :data:`WARMUP_MARGIN_DB` lower (a stream may start with speech). ``gate_db=None``
-    passes every frame that is not digital silence (paper mode).
+    so far, :data:`WARMUP_MARGIN_DB` lower (a stream may start with speech). A frame passes when
+    it is louder than floor + ``gate_db`` by more than :data:`NOISE_SPREAD_DB` (how far
+    stationary noise rises above its own minimum). ``gate_db=None`` passes every frame that is
+    not digital silence (paper mode).
 
     Besides the pass/fail decision, :meth:`process` gives each frame a weight in [0, 1] that ramps
-    from 0 at ``floor + gate_db`` to 1 at ``floor + gate_db + ramp_db``: how much a frame's
-    evidence should count (``ramp_db=0``: the weight is the hard decision).
+    from 0 at ``floor + gate_db`` to 1 at ``floor + gate_db + ramp_db`` on active frames (0 on the
+    others): how much a frame's evidence should count (``ramp_db=0``: the hard decision).
     """
 
     def __init__(self, gate_db: float | None, window_frames: int = 94, ramp_db: float = 0.0):
@@ -63,7 +71,7 @@ class ActivityGate:
         self._seen += level_db.size
         self._history = buf[buf.size - (w - 1) :][np.isfinite(buf[buf.size - (w - 1) :])]
         margin = level_db - floor - self.gate_db
-        active = (margin > 0.0) & (level_db > SILENCE_DB)
+        active = (margin > NOISE_SPREAD_DB) & (level_db > SILENCE_DB)
         if self.ramp_db > 0:
             weight = np.where(active, np.clip(margin / self.ramp_db, 0.0, 1.0), 0.0)
         else:
