@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import scipy.signal
 import soundfile as sf
 from fuzz_contract import check_csv, run, summary_frames
 
@@ -336,18 +337,39 @@ def test_live_checks_its_array_before_devices(capfd) -> None:
     assert "device" not in outcome.error_line
 
 
-@pytest.mark.parametrize("kind", ["noise", "dc"])
-def test_noise_and_dc_alone_are_not_speech(tmp_path: Path, capfd, kind: str) -> None:
+# Low-frequency noise has few degrees of freedom in a 32-ms frame, so its level swings by 2-4 dB
+# around its own minimum, past the gate's fixed 2-dB margin (measured: 12-33 % of frames pass
+# for white noise low-passed at 300 Hz, 34-74 % for 80-200 Hz band noise, by array).
+RUMBLE = pytest.mark.xfail(
+    strict=True, reason="issue 10: low-frequency noise still passes the activity gate"
+)
+
+
+@pytest.mark.parametrize(
+    ("kind", "array", "n_channels"),
+    [
+        ("noise", "triangle-20cm", 3),
+        ("dc", "triangle-20cm", 3),
+        ("noise", "respeaker-usb-v2", 6),
+        ("noise", "minidsp-uma8", 8),
+        pytest.param("rumble", "triangle-20cm", 3, marks=RUMBLE),
+    ],
+)
+def test_noise_and_dc_alone_are_not_speech(
+    tmp_path: Path, capfd, kind: str, array: str, n_channels: int
+) -> None:
     rng = np.random.default_rng(0)
-    x = rng.standard_normal((5 * 16000, 3)) * 0.1
+    x = rng.standard_normal((5 * 16000, n_channels)) * 0.1
     if kind == "dc":
         x = 0.3 + x * 1e-4
+    if kind == "rumble":
+        x = scipy.signal.lfilter(*scipy.signal.butter(2, 300 / 8000), x, axis=0)
     sf.write(tmp_path / "rec.wav", x, 16000, subtype="FLOAT")
     argv = [
         "replay",
         str(tmp_path / "rec.wav"),
         "--array",
-        "triangle-20cm",
+        array,
         "--csv",
         str(tmp_path / "o.csv"),
         "--quiet",
