@@ -23,13 +23,9 @@ from sslviz.analysis.check.report import (
 )
 from sslviz.cli import main
 from sslviz.engine.geometry import ArrayGeometry
-from sslviz.sinks.rerun.check import (
-    CHANNEL_FIGURES,
-    HIST_BIN_SAMPLES,
-    CheckPaths,
-    report_markdown,
-    save_check,
-)
+from sslviz.sinks.rerun.check import save_check
+from sslviz.sinks.rerun.check_paths import CHANNEL_FIGURES, HIST_BIN_SAMPLES, CheckPaths
+from sslviz.sinks.rerun.check_report import report_markdown
 from sslviz.sinks.rerun.options import RerunOptions
 
 # ReSpeaker-like: 4 mics on WAV channels 1..4 of 6.

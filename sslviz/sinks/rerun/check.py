@@ -2,7 +2,7 @@
 
 Everything is static (a check looks at the whole recording at once) but the delays over time,
 on the ``audio_time`` timeline of replay. Entity layout, all below
-``check/`` (:class:`CheckPaths` spells every path)::
+``check/`` (:class:`~sslviz.sinks.rerun.check_paths.CheckPaths` spells every path)::
 
     check/report                          TextDocument: one row per check, the fix as TOML
     check/channels/<figure>/{ok,flagged}  BarChart per WAV channel (level, clipping, DC, hum,
@@ -20,177 +20,35 @@ on the ``audio_time`` timeline of replay. Entity layout, all below
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from sslviz.analysis.check.report import CheckReport, CheckResult
+from sslviz.analysis.check.report import CheckReport
 from sslviz.engine.geometry import ArrayGeometry
+from sslviz.sinks.rerun.check_paths import (
+    C_DECLARED,
+    C_FLAGGED,
+    C_HIST,
+    C_LIMIT,
+    C_OK,
+    C_OTHERS,
+    CHANNEL_FIGURES,
+    HIST_BIN_SAMPLES,
+    LEVEL_CHECKS,
+    CheckPaths,
+)
+from sslviz.sinks.rerun.check_report import report_markdown
 from sslviz.sinks.rerun.options import RerunOptions
 from sslviz.sinks.rerun.paths import AUDIO_TIMELINE
 from sslviz.sinks.rerun.session import SavedRrd, open_recording
 from sslviz.sinks.rerun.style import C_ESTIMATE, C_GRID, C_TRUTH, RGBA
 
-C_OK: RGBA = (110, 160, 230, 255)
-C_FLAGGED: RGBA = (240, 80, 70, 255)
-C_LIMIT: RGBA = (240, 80, 70, 255)
-C_HIST: RGBA = (110, 160, 230, 255)
-C_DECLARED: RGBA = (255, 160, 40, 255)
-C_OTHERS: RGBA = (130, 130, 140, 255)
-HIST_BIN_SAMPLES = 0.25
-
-
-@dataclass(frozen=True)
-class ChannelFigure:
-    """One per-channel bar chart: ``field`` of ChannelStats, its ``check``, title and unit."""
-
-    field: str
-    check: str
-    title: str
-
-
-CHANNEL_FIGURES: tuple[ChannelFigure, ...] = (
-    ChannelFigure("level_rel_db", "gain", "level vs median (dB)"),
-    ChannelFigure("clipping_pct", "clipping", "clipped samples (%)"),
-    ChannelFigure("dc_pct", "dc_offset", "DC (% full scale)"),
-    ChannelFigure("hum_db", "hum", "hum 50/60 Hz (dB)"),
-    ChannelFigure("negative_share", "polarity", "polarity: share negative"),
-    ChannelFigure("mix_r2", "duplicate", "duplicate: R² of a mix"),
-)
-# A dead channel is flagged on the level chart too.
-LEVEL_CHECKS = ("gain", "dead")
-
-
-@dataclass(frozen=True)
-class CheckPaths:
-    """Entity paths of a check recording (the only place they are spelled)."""
-
-    root: str = "/check"
-
-    @property
-    def report(self) -> str:
-        return f"{self.root}/report"
-
-    @property
-    def channels(self) -> str:
-        return f"{self.root}/channels"
-
-    def channel_figure(self, field: str) -> str:
-        return f"{self.root}/channels/{field}"
-
-    def channel_bars(self, field: str, flagged: bool) -> str:
-        return f"{self.root}/channels/{field}/{'flagged' if flagged else 'ok'}"
-
-    def pair(self, label: str) -> str:
-        return f"{self.root}/pairs/{label}"
-
-    def pair_histogram(self, label: str) -> str:
-        return f"{self.root}/pairs/{label}/histogram"
-
-    def pair_limit(self, label: str) -> str:
-        return f"{self.root}/pairs/{label}/limit"
-
-    @property
-    def delays(self) -> str:
-        return f"{self.root}/delays"
-
-    def pair_delays(self, label: str) -> str:
-        return f"{self.root}/delays/{label}"
-
-    @property
-    def confident_pairs(self) -> str:
-        return f"{self.root}/confident_pairs"
-
-    @property
-    def fit(self) -> str:
-        return f"{self.root}/fit"
-
-    def fit_bars(self, which: str) -> str:
-        return f"{self.root}/fit/{which}"
-
-    @property
-    def array(self) -> str:
-        return f"{self.root}/array"
-
-    @property
-    def array_top(self) -> str:
-        return f"{self.root}/array/top"
-
-    @property
-    def array_declared(self) -> str:
-        return f"{self.root}/array/top/declared"
-
-    @property
-    def array_fix(self) -> str:
-        return f"{self.root}/array/top/fix"
-
-    @property
-    def array_moves(self) -> str:
-        return f"{self.root}/array/top/moves"
-
-    @property
-    def array_forward(self) -> str:
-        return f"{self.root}/array/top/forward"
-
 
 def _flagged_channels(report: CheckReport, checks: Sequence[str]) -> set[int]:
     return {c for r in report.problems if r.check in checks for c in r.channels}
-
-
-def _fmt(value: float | None) -> str:
-    return "-" if value is None else f"{value:.3g}"
-
-
-def report_markdown(
-    report: CheckReport, geometry: ArrayGeometry, source_name: str | None = None
-) -> str:
-    """The report as a markdown document: verdict, the fix, one row per check, a legend."""
-    verdict = "nothing wrong found" if report.ok else f"{len(report.problems)} problem(s)"
-    lines = [
-        f"# sslviz check: {verdict}",
-        "",
-        f"- recording: `{source_name}`" if source_name else "- recording: (samples)",
-        f"- array: {geometry.describe()}, WAV channels {list(geometry.channels)}",
-        f"- {report.duration_s:.1f} s analysed, {report.n_confident_frames} confident frames",
-    ]
-    if report.fix is not None:
-        lines += ["", "## Fix (`--fix OUT.toml` writes it)", "", "```toml", "[array]"]
-        lines.append(f"channels = {list(report.fix.channels)}")
-        mics = ", ".join(
-            "[" + ", ".join(f"{v:.5f}" for v in row) + "]" for row in np.asarray(report.fix.mics_m)
-        )
-        lines += [f"mics = [{mics}]", "```"]
-    lines += [
-        "",
-        "## Checks",
-        "",
-        "| check | status | channels | value | threshold | unit | message |",
-        "|---|---|---|---|---|---|---|",
-    ]
-    order = {"fail": 0, "warn": 1, "ok": 2}
-    lines += [_result_row(r) for r in sorted(report.results, key=lambda r: order[r.status])]
-    lines += [
-        "",
-        "Charts: one bar per WAV channel, red where its check warns or fails; pair i-j "
-        "(mics i and j): histogram of the confident frames' delays, the physical limit "
-        "+-d/c in red; assignment fit: RMS residual of the declared channels (orange), the "
-        "best (green), the others tried (gray); top view: declared mics (orange), the fix "
-        "(green), where a channel moves (red).",
-    ]
-    return "\n".join(lines) + "\n"
-
-
-def _result_row(r: CheckResult) -> str:
-    status = {"fail": "**FAIL**", "warn": "*warn*", "ok": "ok"}[r.status]
-    chans = ", ".join(str(c) for c in r.channels) or "-"
-    message = r.message.replace("|", "\\|").replace("\n", " ")
-    return (
-        f"| {r.check} | {status} | {chans} | {_fmt(r.value)} | {_fmt(r.threshold)} "
-        f"| {r.unit} | {message} |"
-    )
 
 
 def _bars(
