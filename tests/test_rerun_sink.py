@@ -31,7 +31,7 @@ from sslviz.sinks.rerun.blueprint import default_blueprint
 from sslviz.sinks.rerun.options import RerunOptions, add_rerun_args, has_display
 from sslviz.sinks.rerun.paths import HeatmapPaths, Paths
 from sslviz.sinks.rerun.session import make_recording, open_recording, open_session
-from sslviz.sinks.rerun.sink import RerunSink
+from sslviz.sinks.rerun.sink import RerunSink, SourceTruth
 
 
 def triangle_geometry(side_m: float = 0.2) -> ArrayGeometry:
@@ -671,6 +671,28 @@ def with_two_tracks(batch: FrameBatch) -> FrameBatch:
     )
 
 
+def two_sources() -> list[SourceTruth]:
+    """The default truth, and a second source 40 deg from it: where the bad frames point."""
+    return [
+        SourceTruth("talker A", default_truth),
+        SourceTruth("source 2", lambda t: wrap_deg(default_truth(t) + 40.0)),
+    ]
+
+
+def with_reflection(batch: FrameBatch, geometry: ArrayGeometry, config: EngineConfig) -> FrameBatch:
+    """``batch`` (of :func:`make_batch`) with, in its bad frames, a second xcorr peak on pair
+    0-1 at the true delay, 0.9 of the one its posterior went to (4 lags off)."""
+    fs, c = config.sample_rate_hz, config.speed_of_sound_m_s
+    expected = geometry.delay_grid_samples(
+        default_truth(batch.center_time_s), fs, c, config.source_distance_m
+    )
+    bad = (batch.frame_index % 40) == 39
+    xcorr = batch.xcorr.copy()
+    bump = 0.9 * np.exp(-0.5 * ((batch.lags_samples - expected[:, :1]) / 0.8) ** 2)
+    xcorr[bad, 0] = np.maximum(xcorr[bad, 0], bump[bad])
+    return dataclasses.replace(batch, xcorr=xcorr)
+
+
 def _slice(batch: FrameBatch, a: int, b: int) -> FrameBatch:
     shared = ("lags_samples", "azimuth_grid_deg")
     return FrameBatch(
@@ -775,7 +797,7 @@ def test_every_entity_path_is_a_paths_member(tmp_path: Path) -> None:
         rec, geometry, config, truth=default_truth, live_heatmap_every=32, buffer_frames=0
     )
     sink.log_static()
-    full = with_two_tracks(make_batch(geometry, config, 120))
+    full = with_reflection(with_two_tracks(make_batch(geometry, config, 120)), geometry, config)
     sink.log_audio(0.1 * np.sin(np.arange(int(full.center_sample[-1])) * 0.05), 16_000)
     for k in range(0, 120, 8):
         sink.write(_slice(full, k, k + 8))
@@ -797,9 +819,16 @@ def test_every_entity_path_is_a_paths_member(tmp_path: Path) -> None:
     rec.flush()
     rec.disconnect()
 
+    # Several sources (their truths): their entities, in a second recording of the main sink
+    # (with them, the one truth's entities are not logged).
+    sources_rrd = tmp_path / "sources.rrd"
+    write_rrd(
+        sources_rrd, geometry, config, [make_batch(geometry, config, 60)], sources=two_sources()
+    )
+
     main = paths_vocabulary(Paths(), labels)
     vocabulary = main | paths_vocabulary(Paths(variant), labels)
-    found = set(read_rrd(path))
+    found = set(read_rrd(path)) | set(read_rrd(sources_rrd))
     shown = blueprint_paths(path)
     assert len(found) > 80 and len(shown) > 20  # the whole layout was logged and viewed
     assert not_from_paths(found, vocabulary) == set()

@@ -26,7 +26,7 @@ from sslviz.engine.config import EngineConfig
 from sslviz.engine.geometry import ArrayGeometry
 from sslviz.errors import SslvizError, one_line, printable
 from sslviz.files.sidecar import load_sidecar
-from sslviz.files.truth import Truth
+from sslviz.files.truth import Truth, source_labels
 from sslviz.pipeline import Pipeline, Sink
 from sslviz.sinks.rerun.options import RerunOptions
 from sslviz.sinks.summary import SummarySink
@@ -247,10 +247,14 @@ def _rerun_pipelines(
     """The recording stream, the main pipeline logging to it (and to ``sinks``), plus one per
     stage variant. ``options``: Rerun's flags (``save`` a temporary file)."""
     from sslviz.sinks.rerun.session import open_session, serve_hint, serves
-    from sslviz.sinks.rerun.sink import RerunSink
+    from sslviz.sinks.rerun.sink import RerunSink, SourceTruth
 
     info, geometry, config = setup.source, setup.geometry, setup.config
     variants = list(STAGE_VARIANTS) if setup.compare_stages else []
+    sources = [
+        SourceTruth(label, truth.azimuth_at)
+        for label, truth in zip(source_labels(setup.sources), setup.sources, strict=True)
+    ]
     rec, main_sink = open_session(
         options,
         geometry,
@@ -258,6 +262,7 @@ def _rerun_pipelines(
         recording_name=info.stem,
         source_path=info.name,
         truth=truth_fn,
+        sources=sources,
         stage_variants=variants,
         buffer_frames=REPLAY_BUFFER_FRAMES,
     )
@@ -273,6 +278,7 @@ def _rerun_pipelines(
             variant,
             prefix=prefix,
             truth=truth_fn,
+            sources=sources,
             buffer_frames=REPLAY_BUFFER_FRAMES,
         )
         sink.log_static()

@@ -243,3 +243,8 @@ def sources_table(sources: Sequence[Truth]) -> dict[str, Any]:
     if len(sources) == 1 and sources[0].label is None:
         return sources[0].to_table()
     return {"source": [truth.to_table() for truth in sources]}
+
+
+def source_labels(sources: Sequence[Truth]) -> list[str]:
+    """A name per source: its ``label``, else ``source N`` (N from 1, in the file's order)."""
+    return [truth.label or f"source {k}" for k, truth in enumerate(sources, start=1)]

@@ -7,6 +7,8 @@ tiles with the truth drawn over them; live sessions also log a rolling image eve
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 import rerun as rr
 
@@ -14,7 +16,8 @@ from sslviz.engine.localization import wrap_deg
 from sslviz.engine.result import FrameBatch
 from sslviz.sinks.rerun.arrow import row_columns, strips_column, time_columns
 from sslviz.sinks.rerun.paths import HeatmapPaths, Paths
-from sslviz.sinks.rerun.style import C_CURSOR, C_HEAT_TRUTH
+from sslviz.sinks.rerun.static import source_truth_color
+from sslviz.sinks.rerun.style import C_CURSOR, C_HEAT_TRUTH, RGBA, track_color
 
 HEATMAP_TILE_FRAMES = 4096  # image width limit per tile (GPU texture limits)
 HEAT_MERGE_EVERY = 64  # pieces of posterior heatmap kept before the older ones are merged
@@ -109,7 +112,9 @@ class Heatmaps:
     """The pair heatmaps (and the tracker's, with ``tracker``) of one sink, below ``paths``.
 
     ``live_every`` (frames) also logs a rolling image of the last ``live_window`` frames that
-    often.
+    often. ``source_labels`` (two or more: a sidecar with several sources) draws each
+    source's truth as its own labelled line, instead of the one truth line. ``tracks``
+    (``--sources`` > 1) draws each track's azimuth over the tracker heatmap, in its colour.
     """
 
     def __init__(
@@ -121,8 +126,12 @@ class Heatmaps:
         tracker: bool,
         live_every: int | None = None,
         live_window: int = 500,
+        source_labels: Sequence[str] = (),
+        tracks: bool = False,
     ) -> None:
         self.rec = recording
+        self.paths = paths
+        self.source_labels = list(source_labels) if len(source_labels) > 1 else []
         self.pair_maps = [paths.pair_heatmap(label) for label in pair_labels]
         self.tracker_map = paths.tracker_heatmap
         self.live_every = live_every
@@ -134,8 +143,14 @@ class Heatmaps:
         self._lags: np.ndarray | None = None
         self._first_frame: int | None = None
         self._last_live_tile = 0
-        self._truth_delay: list[np.ndarray] = []  # per batch (f, P) expected delays (NaN unknown)
-        self._truth_azimuth: list[np.ndarray] = []  # per batch (f,) truth, deg (NaN unknown)
+        # Per batch, per source (one without source_labels): (f, P, S) expected delays and
+        # (f, S) truth azimuths, deg (NaN unknown).
+        self._truth_delay: list[np.ndarray] = []
+        self._truth_azimuth: list[np.ndarray] = []
+        # Per batch (f, K) track ids and azimuths, deg: kept with ``tracks`` and the tracker.
+        self._tracks: list[tuple[np.ndarray, np.ndarray]] | None = (
+            [] if tracks and tracker else None
+        )
 
     @property
     def has_tracker(self) -> bool:
@@ -164,21 +179,27 @@ class Heatmaps:
         expected: np.ndarray | None,
         truth_az: np.ndarray | None,
     ) -> None:
-        """Keep uint8 copies of the posteriors ``post`` (F, P, D) (and the truth they are drawn
-        with), log the per-frame cursors (and live tiles)."""
+        """Keep uint8 copies of the posteriors ``post`` (F, P, D) (and the truths they are drawn
+        with: ``expected`` (F, P, S) samples, ``truth_az`` (F, S) deg, S sources or 1), log the
+        per-frame cursors (and live tiles)."""
         if self._lags is None:
             self._lags = np.asarray(batch.lags_samples, dtype=np.float64)
         if self._first_frame is None:
             self._first_frame = int(batch.frame_index[0])
         n, n_pairs, d = post.shape
+        n_sources = max(len(self.source_labels), 1)
         self._heat.append(to_u8(post)[:, :, ::-1].transpose(1, 2, 0))  # (P, D, F)
         self._truth_delay.append(
-            expected if expected is not None else np.full((n, n_pairs), np.nan)
+            expected if expected is not None else np.full((n, n_pairs, n_sources), np.nan)
         )
         maps = self.pair_maps[:n_pairs]
         self._log_cursor(batch, times, maps, d)
         if self._track_heat is not None:
-            self._truth_azimuth.append(truth_az if truth_az is not None else np.full(n, np.nan))
+            self._truth_azimuth.append(
+                truth_az if truth_az is not None else np.full((n, n_sources), np.nan)
+            )
+            if self._tracks is not None:
+                self._tracks.append((batch.track_id.copy(), batch.track_azimuth_deg.copy()))
             n_az = batch.azimuth_grid_deg.size
             self._log_cursor(batch, times, [self.tracker_map], n_az)
         every = self.live_every
@@ -196,15 +217,40 @@ class Heatmaps:
         if not self._heat.frames:
             return
         heat = self._heat.whole()
-        truth = np.concatenate(self._truth_delay, axis=0) if self._truth_delay else None
+        truth = np.concatenate(self._truth_delay, axis=0)  # (F, P, S)
         for p in range(heat.shape[0]):
-            rows = self._lag_to_row(truth[:, p]) if truth is not None else None
-            self._log_static_tiles(self.pair_maps[p], heat[p], self.aspect, rows)
+            rows = self._lag_to_row(truth[:, p])  # (F, S)
+            self._log_static_tiles(self.pair_maps[p], heat[p], self.aspect)
+            self._log_truths(self.pair_maps[p], rows)
         if self._track_heat is not None and self._track_heat.frames:
             track = self._track_heat.whole()[0]
-            truth_az = np.concatenate(self._truth_azimuth)
-            rows = azimuth_to_row(truth_az, track.shape[0])
-            self._log_static_tiles(self.tracker_map, track, TRACKER_HEATMAP_ASPECT, rows)
+            truth_az = np.concatenate(self._truth_azimuth)  # (F, S)
+            rows = np.stack(
+                [azimuth_to_row(truth_az[:, k], track.shape[0]) for k in range(truth_az.shape[1])],
+                axis=1,
+            )
+            self._log_static_tiles(self.tracker_map, track, TRACKER_HEATMAP_ASPECT)
+            self._log_truths(self.tracker_map, rows)
+            self._log_track_lines(track.shape[0])
+
+    def _log_track_lines(self, n_rows: int) -> None:
+        """Each track's azimuth as a line in its colour over the tracker heatmap (``n_rows``
+        azimuths), labelled ``track N``."""
+        if not self._tracks:
+            return
+        ids = np.concatenate([i for i, _ in self._tracks], axis=0)  # (F, K)
+        az = np.concatenate([a for _, a in self._tracks], axis=0)
+        for tid in np.unique(ids[ids >= 0]).tolist():
+            mine = ids == tid
+            # NaN where the track is absent (an id holds at most one slot a frame).
+            track_az = np.where(mine.any(axis=1), np.where(mine, az, 0.0).sum(axis=1), np.nan)
+            self._log_line(
+                self.paths.tracker_track(tid),
+                azimuth_to_row(track_az, n_rows),
+                track_color(tid),
+                f"track {tid}",
+                width=1.2,
+            )
 
     def _lag_to_row(self, lag: np.ndarray) -> np.ndarray:
         """Heatmap y coordinate (row units, 0 = top = largest lag) of delays in samples."""
@@ -251,10 +297,46 @@ class Heatmaps:
             )
             self.rec.send_columns(hm.live_pixels, times, row_columns(heat_pixels(image)))
 
-    def _log_static_tiles(
-        self, hm: HeatmapPaths, image: np.ndarray, aspect: float, truth_rows: np.ndarray | None
+    def _log_truths(self, hm: HeatmapPaths, truth_rows: np.ndarray) -> None:
+        """The truth line of ``hm`` (``truth_rows`` (F, 1)), or one labelled line per source
+        (``truth_rows`` (F, S), with ``source_labels``)."""
+        if not self.source_labels:
+            self._log_line(hm.truth, truth_rows[:, 0], C_HEAT_TRUTH)
+            return
+        for k, label in enumerate(self.source_labels):
+            color = source_truth_color(k)
+            self._log_line(
+                hm.source_truth(k), truth_rows[:, k], (*color[:3], C_HEAT_TRUTH[3]), label
+            )
+
+    def _log_line(
+        self,
+        entity: str,
+        rows: np.ndarray,
+        color: RGBA,
+        label: str | None = None,
+        width: float = 0.7,
     ) -> None:
-        """``(rows, frames)`` uint8 as static image tiles of ``hm``, with the truth line."""
+        """``(F,)`` heatmap rows (NaN: no line there) as a static line over the image."""
+        if not np.isfinite(rows).any():
+            return
+        strips = finite_runs(np.stack([np.arange(rows.size) + 0.5, rows], axis=1))
+        if strips:
+            self.rec.log(
+                entity,
+                rr.LineStrips2D(
+                    strips,
+                    colors=[color],
+                    radii=rr.Radius.ui_points(width),
+                    draw_order=30.0,
+                    labels=None if label is None else [label],
+                    show_labels=None if label is None else True,
+                ),
+                static=True,
+            )
+
+    def _log_static_tiles(self, hm: HeatmapPaths, image: np.ndarray, aspect: float) -> None:
+        """``(rows, frames)`` uint8 as static image tiles of ``hm``."""
         d, n = image.shape
         scale = rr.Transform3D(scale=[1.0, max(n, 1) / (aspect * d), 1.0])
         self.rec.log(hm.plot, scale, static=True)
@@ -266,17 +348,3 @@ class Heatmaps:
                 hm.image(i), rr.Transform3D(translation=[float(x0), 0.0, 0.0]), static=True
             )
             self.rec.log(hm.pixels(i), heat_pixels(tile), static=True)
-        if truth_rows is None or not np.isfinite(truth_rows).any():
-            return
-        strips = finite_runs(np.stack([np.arange(n) + 0.5, truth_rows], axis=1))
-        if strips:
-            self.rec.log(
-                hm.truth,
-                rr.LineStrips2D(
-                    strips,
-                    colors=[C_HEAT_TRUTH],
-                    radii=rr.Radius.ui_points(0.7),
-                    draw_order=30.0,
-                ),
-                static=True,
-            )

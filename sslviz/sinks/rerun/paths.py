@@ -43,6 +43,10 @@ class HeatmapPaths:
     def truth(self) -> str:
         return f"{self.plot}/truth"
 
+    def source_truth(self, source: int) -> str:
+        """Source ``source``'s truth line (its index in the sidecar, from 0; several sources)."""
+        return f"{self.plot}/truths/{source}"
+
     def image(self, tile: int) -> str:
         """Static image tile ``tile`` (its translation; the pixels below it)."""
         return f"{self.plot}/image/{tile}"
@@ -132,6 +136,10 @@ class Paths:
     def polar_truth(self) -> str:
         return self._p("polar/top/truth")
 
+    def polar_source_truth(self, source: int) -> str:
+        """Source ``source``'s truth arrow (its index in the sidecar, from 0; several sources)."""
+        return self._p(f"polar/top/truths/{source}")
+
     def polar_track(self, track_id: int) -> str:
         """Track ``track_id``'s arrow (``--sources`` > 1)."""
         return self._p(f"polar/top/tracks/{track_id}")
@@ -148,6 +156,15 @@ class Paths:
     @property
     def azimuth_truth(self) -> str:
         return self._p("azimuth/truth")
+
+    def azimuth_source_truth(self, source: int) -> str:
+        """Source ``source``'s true azimuth over time (its index in the sidecar, from 0)."""
+        return self._p(f"azimuth/truths/{source}")
+
+    @property
+    def azimuth_reflection(self) -> str:
+        """Mislocalized frames where a reflection likely won (a competing xcorr peak)."""
+        return self._p("azimuth/reflection")
 
     def azimuth_track(self, track_id: int) -> str:
         """Track ``track_id``'s azimuth over time (``--sources`` > 1)."""
@@ -199,6 +216,10 @@ class Paths:
         """The azimuth tracker's posterior over time."""
         return HeatmapPaths(self._p("tracker/heatmap"))
 
+    def tracker_track(self, track_id: int) -> str:
+        """Track ``track_id``'s azimuth as a line over the tracker heatmap (``--sources`` > 1)."""
+        return f"{self.tracker_heatmap.plot}/tracks/{track_id}"
+
     # Per pair (``label`` as ArrayGeometry.pair_labels, e.g. "0-1").
     def pair_curves(self, label: str) -> str:
         return self._p(f"pairs/{label}/curves")
@@ -211,6 +232,10 @@ class Paths:
 
     def pair_delay(self, label: str, delay: Delay) -> str:
         return self._p(f"pairs/{label}/delay/{delay}")
+
+    def pair_delay_source_truth(self, label: str, source: int) -> str:
+        """Source ``source``'s true delay on the pair (its index in the sidecar, from 0)."""
+        return self._p(f"pairs/{label}/delay/truths/{source}")
 
     def pair_decision(self, label: str) -> str:
         return self._p(f"pairs/{label}/decision")

@@ -15,7 +15,7 @@ from sslviz.errors import SslvizError, one_line
 from sslviz.sinks.atomic import ReplacedFile
 from sslviz.sinks.rerun.blueprint import default_blueprint
 from sslviz.sinks.rerun.options import RerunOptions, has_display
-from sslviz.sinks.rerun.sink import RerunSink, TruthFn
+from sslviz.sinks.rerun.sink import RerunSink, SourceTruth, TruthFn
 
 # Rerun's default ports, passed explicitly so that the address printed is the one served.
 GRPC_PORT = 9876
@@ -178,6 +178,7 @@ def open_session(
     recording_name: str,
     source_path: str | None = None,
     truth: TruthFn | None = None,
+    sources: Sequence[SourceTruth] = (),
     stage_variants: Sequence[str] = (),
     live: bool = False,
     live_heatmap_every: int | None = None,
@@ -192,6 +193,7 @@ def open_session(
     (a temporary file, renamed at the end); live writes the target in place, readable while
     the session runs.
     ``stage_variants``: prefixes of the variant sinks the caller adds (the comparison tab).
+    ``sources``: every source of a sidecar with several (:class:`RerunSink`).
     """
     blueprint = default_blueprint(
         geometry,
@@ -206,6 +208,7 @@ def open_session(
         geometry,
         config,
         truth=truth,
+        sources=sources,
         source_path=source_path,
         live_heatmap_every=live_heatmap_every,
         buffer_frames=buffer_frames,

@@ -22,11 +22,12 @@ Entity layout (below ``prefix``, see :class:`sslviz.sinks.rerun.paths.Paths`)::
     info/config, info/recording       TextDocument (static)
     array3d/mics, array3d/forward     Points3D / Arrows3D (static)
     polar/top/...                     top view: mics, +x arrow, L(theta), estimate/truth arrows
-    azimuth/{estimate,truth,error,mislocalized}, confidence     time series (deg, [0, 1])
+    azimuth/{estimate,truth,error,mislocalized,reflection}, confidence   time series
     polar/top/tracks/<id>, azimuth/tracks/<id>, events/tracks   --sources > 1: per track
+    polar/top/truths/<k>, azimuth/truths/<k>, .../truths/<k>    several sources: per source
     pairs/<i-j>/curves/{xcorr,prior,posterior}                 BarChart over lags (samples)
     pairs/<i-j>/heatmap/plot/{image/*,cursor,truth}            posterior over time
-    tracker/heatmap/plot/{image/*,cursor,truth}     azimuth tracker's posterior over time
+    tracker/heatmap/plot/{image/*,cursor,truth,tracks/<id>}     tracker's posterior over time
     pairs/<i-j>/delay/{selected,xcorr_argmax,posterior_argmax,truth}   samples
     pairs/<i-j>/decision, postfilter/decision                  StateChange
     postfilter/{closure_residual,grid_residual}                 samples
@@ -38,19 +39,23 @@ Entity layout (below ``prefix``, see :class:`sslviz.sinks.rerun.paths.Paths`)::
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 import numpy as np
 import rerun as rr
 
+from sslviz.analysis import explain
 from sslviz.analysis.evaluation import TOLERANCE_DEG
 from sslviz.analysis.explain import (
     REJECTED,
     PreviousFrame,
+    delay_tolerance,
     explain_frames,
     last_frame,
     mislocalized,
     pair_state,
+    reflection_peaks,
+    swapped_source,
 )
 from sslviz.engine import result as res
 from sslviz.engine.config import EngineConfig
@@ -65,7 +70,18 @@ from sslviz.sinks.rerun.paths import Paths
 from sslviz.sinks.rerun.static import array_radius_m, log_lag_statics, log_static, polar_radii
 from sslviz.sinks.rerun.tracks import TrackLogger
 
+C_REFLECTION = (255, 140, 0, 255)  # the marks of frames a reflection likely explains
+
 TruthFn = Callable[[np.ndarray], np.ndarray]  # time_s (F,) -> azimuth deg (F,), NaN = unknown
+
+
+@dataclasses.dataclass(frozen=True)
+class SourceTruth:
+    """One source of a sidecar with several: its label (``talker A``, ``source 2``) and its
+    true azimuth over time."""
+
+    label: str
+    azimuth_at: TruthFn
 
 
 def _as_logged(batch: FrameBatch) -> FrameBatch:
@@ -102,9 +118,12 @@ class RerunSink:
     """Logs :class:`FrameBatch` es of one engine run to a Rerun recording, below ``prefix``.
 
     ``truth(time_s) -> azimuth_deg`` (NaN where unknown) enables truth arrows/series, the azimuth
-    error and mislocalization markers (``|error| > mislocalized_deg``). ``live_heatmap_every``
-    (frames) also logs a rolling heatmap image of the last ``live_heatmap_window`` frames that
-    often, for live sessions; :meth:`close` always logs the whole posterior heatmap (static).
+    error and mislocalization markers (``|error| > mislocalized_deg``). ``sources`` (two or
+    more, the first the one ``truth`` gives, which stays the one scored): every truth is drawn
+    per source, labelled, and a mislocalization that points at another source says so.
+    ``live_heatmap_every`` (frames) also logs a rolling heatmap image of the last
+    ``live_heatmap_window`` frames that often, for live sessions; :meth:`close` always logs
+    the whole posterior heatmap (static).
     ``buffer_frames`` > 0 collects batches until that many frames before sending (fewer, larger
     columns: faster and a smaller file; for replay, e.g. 1000). Leave 0 for live display.
     """
@@ -117,6 +136,7 @@ class RerunSink:
         *,
         prefix: str = "",
         truth: TruthFn | None = None,
+        sources: Sequence[SourceTruth] = (),
         source_path: str | None = None,
         mislocalized_deg: float = TOLERANCE_DEG,
         delay_tolerance_samples: float = 1.0,
@@ -129,7 +149,8 @@ class RerunSink:
         self.config = config
         self.prefix = prefix.strip("/")
         self.paths = Paths(self.prefix)
-        self.truth = truth
+        self.sources = tuple(sources) if len(sources) > 1 else ()
+        self.truth = truth if truth is not None or not self.sources else sources[0].azimuth_at
         self.source_path = source_path
         self.mislocalized_deg = float(mislocalized_deg)
         self.delay_tolerance = float(delay_tolerance_samples)
@@ -146,6 +167,8 @@ class RerunSink:
             tracker=config.tracker,
             live_every=live_heatmap_every,
             live_window=live_heatmap_window,
+            source_labels=[s.label for s in self.sources],
+            tracks=config.max_sources > 1,
         )
         # --sources > 1: the tracks, each its own arrow and series (a K = 1 run logs none).
         self._tracks: TrackLogger | None = None
@@ -158,6 +181,7 @@ class RerunSink:
             )
         self._static_done = False
         self._n_mislocalized = 0
+        self._reflection_styled = False
         self._n_frames = 0
         recording.set_log_time_enabled(False)
         recording.set_log_tick_enabled(False)
@@ -175,6 +199,7 @@ class RerunSink:
             source_path=self.source_path,
             with_truth=self.truth is not None,
             mislocalized_deg=self.mislocalized_deg,
+            source_labels=[s.label for s in self.sources],
         )
         self._heatmaps.log_cursor_styles()
         self._static_done = True
@@ -222,17 +247,22 @@ class RerunSink:
         times = time_columns(batch.frame_index, ns)
         n_pairs = batch.selected_delay_samples.shape[1]
 
-        truth_az = self._truth_at(batch)
-        expected = (
-            self.geometry.delay_grid_samples(
-                truth_az,
-                fs,
-                self.config.speed_of_sound_m_s,
-                self.config.source_distance_m,
-            )
-            if truth_az is not None
-            else None
-        )  # (F, P) or None
+        truth_az = self._truth_at(batch, self.truth)
+        expected = self._expected(truth_az)  # (F, P) or None
+        sources_az, sources_expected = self._sources_at(batch, truth_az, expected)
+        # The truth lines of the pair delay plots, (entity per pair, (F, P) delays): the one
+        # truth's, or one per source.
+        delay_truths: list[tuple[list[str], np.ndarray]] = []
+        if sources_expected is not None:
+            delay_truths = [
+                (
+                    [paths.pair_delay_source_truth(label, k) for label in self.labels],
+                    sources_expected[..., k],
+                )
+                for k in range(sources_expected.shape[2])
+            ]
+        elif expected is not None:
+            delay_truths = [([paths.pair_delay(label, "truth") for label in self.labels], expected)]
 
         # Per pair: curves, delays, decisions.
         post = np.asarray(batch.posterior, dtype=np.float32)
@@ -265,32 +295,75 @@ class RerunSink:
                 times,
                 rr.Scalars.columns(scalars=batch.xcorr_argmax_samples[:, p]),
             )
-            if expected is not None:
-                ok = np.isfinite(expected[:, p])
+            for entity, delays in delay_truths:
+                ok = np.isfinite(delays[:, p])
                 if ok.any():
                     rec.send_columns(
-                        paths.pair_delay(label, "truth"),
+                        entity[p],
                         _sub_times(batch, ns, ok),
-                        rr.Scalars.columns(scalars=expected[ok, p]),
+                        rr.Scalars.columns(scalars=delays[ok, p]),
                     )
         self._log_decisions(batch, times, ns)
-        self._heatmaps.log_batch(batch, post, times, int(ns[-1]), expected, truth_az)
-        self._log_localization(batch, times, ns, truth_az)
+        if sources_expected is not None:
+            self._heatmaps.log_batch(batch, post, times, int(ns[-1]), sources_expected, sources_az)
+        else:
+            self._heatmaps.log_batch(
+                batch,
+                post,
+                times,
+                int(ns[-1]),
+                None if expected is None else expected[:, :, None],
+                None if truth_az is None else truth_az[:, None],
+            )
+        self._log_localization(batch, times, ns, truth_az, sources_az)
         if self._tracks is not None:
             self._tracks.log(batch, times, ns)
-        self._log_events(batch, ns, truth_az, expected)
+        self._log_events(batch, ns, truth_az, expected, sources_az, sources_expected)
 
         self._prev.frame = last_frame(batch)
         self._n_frames += n
 
-    def _truth_at(self, batch: FrameBatch) -> np.ndarray | None:
-        if self.truth is None:
+    def _truth_at(self, batch: FrameBatch, truth: TruthFn | None) -> np.ndarray | None:
+        if truth is None:
             return None
         t = np.asarray(batch.center_time_s, dtype=np.float64)
-        az = np.asarray(self.truth(t), dtype=np.float64).reshape(-1)
+        az = np.asarray(truth(t), dtype=np.float64).reshape(-1)
         if az.shape != t.shape:
             raise SslvizError(f"truth: expected {t.shape[0]} azimuths, got {az.shape[0]}")
         return az
+
+    def _sources_at(
+        self, batch: FrameBatch, truth_az: np.ndarray | None, expected: np.ndarray | None
+    ) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """With several sources, ``(F, S)`` true azimuths (deg) and ``(F, P, S)`` delays
+        (samples), the first source's ``truth_az`` and ``expected``; else ``(None, None)``."""
+        if not self.sources or truth_az is None or expected is None:
+            return None, None
+        azimuths, delays = [truth_az], [expected]
+        for source in self.sources[1:]:
+            az = self._truth_at(batch, source.azimuth_at)
+            assert az is not None
+            azimuths.append(az)
+            delays.append(
+                self.geometry.delay_grid_samples(
+                    az,
+                    self.config.sample_rate_hz,
+                    self.config.speed_of_sound_m_s,
+                    self.config.source_distance_m,
+                )
+            )
+        return np.stack(azimuths, axis=1), np.stack(delays, axis=2)
+
+    def _expected(self, truth_az: np.ndarray | None) -> np.ndarray | None:
+        """``(F, P)`` delays expected at ``truth_az`` (F,) deg, samples (None without)."""
+        if truth_az is None:
+            return None
+        return self.geometry.delay_grid_samples(
+            truth_az,
+            self.config.sample_rate_hz,
+            self.config.speed_of_sound_m_s,
+            self.config.source_distance_m,
+        )
 
     def _log_decisions(self, batch: FrameBatch, times: list[rr.TimeColumn], ns: np.ndarray) -> None:
         """Post-filter decision per frame as StateChange, only where the state changes."""
@@ -390,6 +463,7 @@ class RerunSink:
         times: list[rr.TimeColumn],
         ns: np.ndarray,
         truth_az: np.ndarray | None,
+        sources_az: np.ndarray | None,
     ) -> None:
         rec, paths = self.rec, self.paths
         r0, r1 = polar_radii(self.geometry)
@@ -417,9 +491,22 @@ class RerunSink:
         rec.send_columns(paths.confidence, times, rr.Scalars.columns(scalars=batch.confidence))
         if truth_az is None:
             return
-        known = self._log_direction(
-            batch, times, ns, paths.polar_truth, paths.azimuth_truth, truth_az, r1 * 0.95
-        )
+        if sources_az is None:
+            known = self._log_direction(
+                batch, times, ns, paths.polar_truth, paths.azimuth_truth, truth_az, r1 * 0.95
+            )
+        else:
+            for k in range(sources_az.shape[1]):
+                self._log_direction(
+                    batch,
+                    times,
+                    ns,
+                    paths.polar_source_truth(k),
+                    paths.azimuth_source_truth(k),
+                    sources_az[:, k],
+                    r1 * 0.95,
+                )
+            known = np.isfinite(truth_az)
         both = known & has
         if both.any():
             err = wrap_deg(az[both] - truth_az[both])
@@ -437,6 +524,8 @@ class RerunSink:
         ns: np.ndarray,
         truth_az: np.ndarray | None,
         expected: np.ndarray | None,
+        sources_az: np.ndarray | None,
+        sources_expected: np.ndarray | None,
     ) -> None:
         """A WARN line (sslviz.analysis.explain) and a mark per mislocalized frame."""
         if truth_az is None or expected is None:
@@ -445,6 +534,7 @@ class RerunSink:
         if not bad.any():
             return
         idx = np.flatnonzero(bad)
+        peaks = reflection_peaks(batch, idx, expected, self.delay_tolerance)
         texts = explain_frames(
             batch,
             idx,
@@ -455,6 +545,10 @@ class RerunSink:
             previous=self._prev.frame,
             delay_tolerance_samples=self.delay_tolerance,
             tolerance_deg=self.mislocalized_deg,
+            sources_deg=sources_az,
+            source_labels=[s.label for s in self.sources],
+            sources_delay_samples=sources_expected,
+            peaks=peaks,
         )
         self._n_mislocalized += idx.size
         self.rec.send_columns(
@@ -467,6 +561,33 @@ class RerunSink:
             _sub_times(batch, ns, bad),
             rr.Scalars.columns(scalars=err[bad]),
         )
+        # The frames a reflection likely explains, marked beside their error on the azimuth
+        # plots (Overview and Tracker tabs).
+        reflected = np.zeros(len(batch), dtype=bool)
+        tol = delay_tolerance(batch, self.delay_tolerance)
+        reflected[idx] = explain.reflected(
+            peaks, None if sources_expected is None else sources_expected[idx], tol
+        )
+        if sources_az is not None:
+            reflected &= swapped_source(batch.azimuth_deg, sources_az, 0, self.mislocalized_deg) < 0
+        if reflected.any():
+            if not self._reflection_styled:
+                self._reflection_styled = True
+                self.rec.log(
+                    self.paths.azimuth_reflection,
+                    rr.SeriesPoints(
+                        colors=[C_REFLECTION],
+                        names=["reflection likely (competing xcorr peak)"],
+                        markers=["Diamond"],
+                        marker_sizes=[3.0],
+                    ),
+                    static=True,
+                )
+            self.rec.send_columns(
+                self.paths.azimuth_reflection,
+                _sub_times(batch, ns, reflected),
+                rr.Scalars.columns(scalars=err[reflected]),
+            )
 
     # ---------------------------------------------------------------- audio, live series
 

@@ -6,6 +6,8 @@ the lag states are known.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 import rerun as rr
 
@@ -36,6 +38,20 @@ from sslviz.sinks.rerun.style import (
     variant_color,
 )
 
+# Truth colours of a sidecar with several sources, by source in turn: greens, as the one truth
+# is, told apart by shade and by their labels.
+SOURCE_TRUTH_COLORS: tuple[RGBA, ...] = (
+    (80, 220, 120, 255),
+    (20, 150, 60, 255),
+    (190, 255, 120, 255),
+    (60, 200, 170, 255),
+)
+
+
+def source_truth_color(source: int) -> RGBA:
+    """Colour of the truth of source ``source`` (index from 0; cycles)."""
+    return SOURCE_TRUTH_COLORS[source % len(SOURCE_TRUTH_COLORS)]
+
 
 def array_radius_m(geometry: ArrayGeometry) -> float:
     """Largest horizontal distance of a mic from the centroid, m (at least 1 mm)."""
@@ -59,8 +75,14 @@ def log_static(
     source_path: str | None,
     with_truth: bool,
     mislocalized_deg: float,
+    source_labels: Sequence[str] = (),
 ) -> None:
-    """Geometry, pair list, engine config, source path and truth flag, and series styles."""
+    """Geometry, pair list, engine config, source path and truth flag, and series styles.
+
+    ``source_labels`` (two or more: a sidecar with several sources) styles one truth arrow and
+    series per source, labelled, instead of the one truth's.
+    """
+    per_source = len(source_labels) > 1
     g = geometry
     pos = g.positions_m - g.centroid_m
     mic_labels = [f"mic {m}" for m in range(g.n_mics)]
@@ -114,10 +136,26 @@ def log_static(
         rr.Arrows2D.from_fields(colors=[C_ESTIMATE], radii=0.05 * r),
         static=True,
     )
-    if with_truth:
+    if with_truth and not per_source:
         rec.log(
             paths.polar_truth,
             rr.Arrows2D.from_fields(colors=[C_TRUTH], radii=0.035 * r),
+            static=True,
+        )
+    for k, name in enumerate(source_labels if per_source else ()):
+        rec.log(
+            paths.polar_source_truth(k),
+            rr.Arrows2D.from_fields(
+                colors=[source_truth_color(k)],
+                radii=0.035 * r,
+                labels=[f"truth: {name}"],
+                show_labels=True,
+            ),
+            static=True,
+        )
+        rec.log(
+            paths.azimuth_source_truth(k),
+            rr.SeriesLines(colors=[source_truth_color(k)], names=[f"truth: {name}"], widths=[2.0]),
             static=True,
         )
 
@@ -184,11 +222,12 @@ def log_static(
         static=True,
     )
     if with_truth:
-        rec.log(
-            paths.azimuth_truth,
-            rr.SeriesLines(colors=[C_TRUTH], names=["truth"], widths=[2.0]),
-            static=True,
-        )
+        if not per_source:
+            rec.log(
+                paths.azimuth_truth,
+                rr.SeriesLines(colors=[C_TRUTH], names=["truth"], widths=[2.0]),
+                static=True,
+            )
         rec.log(
             paths.azimuth_error,
             rr.SeriesLines(
@@ -265,10 +304,18 @@ def log_static(
                 ),
                 static=True,
             )
-        if with_truth:
+        if with_truth and not per_source:
             rec.log(
                 paths.pair_delay(label, "truth"),
                 rr.SeriesLines(colors=[C_TRUTH], names=["truth"], widths=[1.5]),
+                static=True,
+            )
+        for k, name in enumerate(source_labels if per_source else ()):
+            rec.log(
+                paths.pair_delay_source_truth(label, k),
+                rr.SeriesLines(
+                    colors=[source_truth_color(k)], names=[f"truth: {name}"], widths=[1.5]
+                ),
                 static=True,
             )
 
