@@ -182,5 +182,7 @@ def test_tracks_in_the_rrd(two_talker_wav: Path, tmp_path: Path, capsys) -> None
         assert f"/azimuth/tracks/{tid}" in entities
         assert any(t.startswith(f"track {tid} born at") for t in texts), texts
     logged = {e for e in entities if "/tracks/" in e}
-    assert logged == {f"/{v}/tracks/{tid}" for v in ("polar/top", "azimuth") for tid in ids}
+    # Each track: its arrow, its series and its line over the tracker heatmap (best mode).
+    views = ("polar/top", "azimuth", "tracker/heatmap/plot")
+    assert logged == {f"/{v}/tracks/{tid}" for v in views for tid in ids}
     assert "/events/tracks" in entities
