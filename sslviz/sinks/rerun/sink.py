@@ -67,10 +67,14 @@ from sslviz.sinks.rerun import audio, live
 from sslviz.sinks.rerun.arrow import bar_values_column, sample_to_ns, strips_column, time_columns
 from sslviz.sinks.rerun.heatmap import Heatmaps
 from sslviz.sinks.rerun.paths import Paths
-from sslviz.sinks.rerun.static import array_radius_m, log_lag_statics, log_static, polar_radii
+from sslviz.sinks.rerun.static import (
+    array_radius_m,
+    log_lag_statics,
+    log_reflection_style,
+    log_static,
+    polar_radii,
+)
 from sslviz.sinks.rerun.tracks import TrackLogger
-
-C_REFLECTION = (255, 140, 0, 255)  # the marks of frames a reflection likely explains
 
 TruthFn = Callable[[np.ndarray], np.ndarray]  # time_s (F,) -> azimuth deg (F,), NaN = unknown
 
@@ -342,16 +346,10 @@ class RerunSink:
         azimuths, delays = [truth_az], [expected]
         for source in self.sources[1:]:
             az = self._truth_at(batch, source.azimuth_at)
-            assert az is not None
+            delay = self._expected(az)
+            assert az is not None and delay is not None
             azimuths.append(az)
-            delays.append(
-                self.geometry.delay_grid_samples(
-                    az,
-                    self.config.sample_rate_hz,
-                    self.config.speed_of_sound_m_s,
-                    self.config.source_distance_m,
-                )
-            )
+            delays.append(delay)
         return np.stack(azimuths, axis=1), np.stack(delays, axis=2)
 
     def _expected(self, truth_az: np.ndarray | None) -> np.ndarray | None:
@@ -571,18 +569,9 @@ class RerunSink:
         if sources_az is not None:
             reflected &= swapped_source(batch.azimuth_deg, sources_az, 0, self.mislocalized_deg) < 0
         if reflected.any():
-            if not self._reflection_styled:
+            if not self._reflection_styled:  # styled on first use: most runs have none
                 self._reflection_styled = True
-                self.rec.log(
-                    self.paths.azimuth_reflection,
-                    rr.SeriesPoints(
-                        colors=[C_REFLECTION],
-                        names=["reflection likely (competing xcorr peak)"],
-                        markers=["Diamond"],
-                        marker_sizes=[3.0],
-                    ),
-                    static=True,
-                )
+                log_reflection_style(self.rec, self.paths)
             self.rec.send_columns(
                 self.paths.azimuth_reflection,
                 _sub_times(batch, ns, reflected),

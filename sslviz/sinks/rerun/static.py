@@ -48,6 +48,9 @@ SOURCE_TRUTH_COLORS: tuple[RGBA, ...] = (
 )
 
 
+C_REFLECTION: RGBA = (255, 140, 0, 255)  # the marks of frames a reflection likely explains
+
+
 def source_truth_color(source: int) -> RGBA:
     """Colour of the truth of source ``source`` (index from 0; cycles)."""
     return SOURCE_TRUTH_COLORS[source % len(SOURCE_TRUTH_COLORS)]
@@ -318,6 +321,20 @@ def log_static(
                 ),
                 static=True,
             )
+
+
+def log_reflection_style(rec: rr.RecordingStream, paths: Paths) -> None:
+    """The style of the marks of mislocalized frames a reflection likely explains (static)."""
+    rec.log(
+        paths.azimuth_reflection,
+        rr.SeriesPoints(
+            colors=[C_REFLECTION],
+            names=["reflection likely (competing xcorr peak)"],
+            markers=["Diamond"],
+            marker_sizes=[3.0],
+        ),
+        static=True,
+    )
 
 
 def log_lag_statics(
