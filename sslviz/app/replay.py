@@ -247,7 +247,8 @@ def _rerun_pipelines(
     """The recording stream, the main pipeline logging to it (and to ``sinks``), plus one per
     stage variant. ``options``: Rerun's flags (``save`` a temporary file)."""
     from sslviz.sinks.rerun.session import open_session, serve_hint, serves
-    from sslviz.sinks.rerun.sink import RerunSink, SourceTruth
+    from sslviz.sinks.rerun.sink import RerunSink
+    from sslviz.sinks.rerun.truths import SourceTruth
 
     info, geometry, config = setup.source, setup.geometry, setup.config
     variants = list(STAGE_VARIANTS) if setup.compare_stages else []

@@ -74,6 +74,13 @@ def time_columns(frame_index: np.ndarray, ns: np.ndarray) -> list[rr.TimeColumn]
     ]
 
 
+def masked_time_columns(
+    frame_index: np.ndarray, ns: np.ndarray, mask: np.ndarray
+) -> list[rr.TimeColumn]:
+    """:func:`time_columns` of the ``(F,)`` rows where ``mask`` is set."""
+    return time_columns(frame_index[mask], ns[mask])
+
+
 def audio_start_columns() -> list[rr.TimeColumn]:
     """One row at ``audio_time`` 0 (the first input sample), no frame."""
     return [rr.TimeColumn(AUDIO_TIMELINE, duration=np.array([0], dtype="m8[ns]"))]

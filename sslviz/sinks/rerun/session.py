@@ -15,7 +15,8 @@ from sslviz.errors import SslvizError, one_line
 from sslviz.sinks.atomic import ReplacedFile
 from sslviz.sinks.rerun.blueprint import default_blueprint
 from sslviz.sinks.rerun.options import RerunOptions, has_display
-from sslviz.sinks.rerun.sink import RerunSink, SourceTruth, TruthFn
+from sslviz.sinks.rerun.sink import RerunSink
+from sslviz.sinks.rerun.truths import SourceTruth, TruthFn
 
 # Rerun's default ports, passed explicitly so that the address printed is the one served.
 GRPC_PORT = 9876

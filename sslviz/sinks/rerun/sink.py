@@ -39,53 +39,40 @@ Entity layout (below ``prefix``, see :class:`sslviz.sinks.rerun.paths.Paths`)::
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 
 import numpy as np
 import rerun as rr
 
-from sslviz.analysis import explain
 from sslviz.analysis.evaluation import TOLERANCE_DEG
 from sslviz.analysis.explain import (
-    REJECTED,
     PreviousFrame,
-    delay_tolerance,
-    explain_frames,
     last_frame,
-    mislocalized,
-    pair_state,
-    reflection_peaks,
-    swapped_source,
 )
-from sslviz.engine import result as res
 from sslviz.engine.config import EngineConfig
 from sslviz.engine.geometry import ArrayGeometry
 from sslviz.engine.localization import wrap_deg
 from sslviz.engine.result import FrameBatch
-from sslviz.errors import SslvizError
 from sslviz.sinks.rerun import audio, live
-from sslviz.sinks.rerun.arrow import bar_values_column, sample_to_ns, strips_column, time_columns
+from sslviz.sinks.rerun.arrow import (
+    bar_values_column,
+    masked_time_columns,
+    sample_to_ns,
+    strips_column,
+    time_columns,
+)
+from sslviz.sinks.rerun.decisions import DecisionLogger
 from sslviz.sinks.rerun.heatmap import Heatmaps
+from sslviz.sinks.rerun.mislocalized import MislocalizationLogger
 from sslviz.sinks.rerun.paths import Paths
 from sslviz.sinks.rerun.static import (
     array_radius_m,
     log_lag_statics,
-    log_reflection_style,
     log_static,
     polar_radii,
 )
 from sslviz.sinks.rerun.tracks import TrackLogger
-
-TruthFn = Callable[[np.ndarray], np.ndarray]  # time_s (F,) -> azimuth deg (F,), NaN = unknown
-
-
-@dataclasses.dataclass(frozen=True)
-class SourceTruth:
-    """One source of a sidecar with several: its label (``talker A``, ``source 2``) and its
-    true azimuth over time."""
-
-    label: str
-    azimuth_at: TruthFn
+from sslviz.sinks.rerun.truths import SourceTruth, TruthDelays, TruthFn
 
 
 def _as_logged(batch: FrameBatch) -> FrameBatch:
@@ -103,19 +90,6 @@ def _as_logged(batch: FrameBatch) -> FrameBatch:
         likelihood=np.zeros((n, 0), dtype=np.float32),
         tracker_posterior=np.zeros((n, 0), dtype=np.float32),
     )
-
-
-def _sub_times(batch: FrameBatch, ns: np.ndarray, mask: np.ndarray) -> list[rr.TimeColumn]:
-    return time_columns(batch.frame_index[mask], ns[mask])
-
-
-@dataclasses.dataclass
-class _Previous:
-    """What the sink remembers of the last frame it logged (for change detection over batches)."""
-
-    frame: PreviousFrame | None = None  # its xcorr and posterior argmax
-    pair_state: list[str] | None = None
-    global_state: str | None = None
 
 
 class RerunSink:
@@ -155,6 +129,9 @@ class RerunSink:
         self.paths = Paths(self.prefix)
         self.sources = tuple(sources) if len(sources) > 1 else ()
         self.truth = truth if truth is not None or not self.sources else sources[0].azimuth_at
+        self._truths = TruthDelays(
+            geometry, config, self.truth, [s.azimuth_at for s in self.sources]
+        )
         self.source_path = source_path
         self.mislocalized_deg = float(mislocalized_deg)
         self.delay_tolerance = float(delay_tolerance_samples)
@@ -162,7 +139,7 @@ class RerunSink:
         self.buffer_frames = int(buffer_frames)
         self._pending: list[FrameBatch] = []
         self._pending_frames = 0
-        self._prev = _Previous()
+        self._previous: PreviousFrame | None = None  # the last frame logged, for the texts
         self._lags: np.ndarray | None = None
         self._heatmaps = Heatmaps(
             recording,
@@ -183,10 +160,17 @@ class RerunSink:
                 polar_radii(geometry)[1],
                 array_radius_m(geometry),
             )
+        self._decisions = DecisionLogger(recording, self.paths, self.labels)
+        self._mislocalized = MislocalizationLogger(
+            recording,
+            self.paths,
+            self.labels,
+            tracker=config.tracker,
+            mislocalized_deg=self.mislocalized_deg,
+            delay_tolerance_samples=self.delay_tolerance,
+            source_labels=[s.label for s in self.sources],
+        )
         self._static_done = False
-        self._n_mislocalized = 0
-        self._reflection_styled = False
-        self._n_frames = 0
         recording.set_log_time_enabled(False)
         recording.set_log_tick_enabled(False)
 
@@ -238,7 +222,6 @@ class RerunSink:
         self._heatmaps.finish()
 
     def _log_now(self, batch: FrameBatch) -> None:
-        n = len(batch)
         if not self._static_done:
             self.log_static()
         lags = np.asarray(batch.lags_samples, dtype=np.float64)
@@ -251,9 +234,7 @@ class RerunSink:
         times = time_columns(batch.frame_index, ns)
         n_pairs = batch.selected_delay_samples.shape[1]
 
-        truth_az = self._truth_at(batch, self.truth)
-        expected = self._expected(truth_az)  # (F, P) or None
-        sources_az, sources_expected = self._sources_at(batch, truth_az, expected)
+        truth_az, expected, sources_az, sources_expected = self._truths.at(batch)
         # The truth lines of the pair delay plots, (entity per pair, (F, P) delays): the one
         # truth's, or one per source.
         delay_truths: list[tuple[list[str], np.ndarray]] = []
@@ -304,10 +285,10 @@ class RerunSink:
                 if ok.any():
                     rec.send_columns(
                         entity[p],
-                        _sub_times(batch, ns, ok),
+                        masked_time_columns(batch.frame_index, ns, ok),
                         rr.Scalars.columns(scalars=delays[ok, p]),
                     )
-        self._log_decisions(batch, times, ns)
+        self._decisions.log(batch, times, ns)
         if sources_expected is not None:
             self._heatmaps.log_batch(batch, post, times, int(ns[-1]), sources_expected, sources_az)
         else:
@@ -322,108 +303,11 @@ class RerunSink:
         self._log_localization(batch, times, ns, truth_az, sources_az)
         if self._tracks is not None:
             self._tracks.log(batch, times, ns)
-        self._log_events(batch, ns, truth_az, expected, sources_az, sources_expected)
-
-        self._prev.frame = last_frame(batch)
-        self._n_frames += n
-
-    def _truth_at(self, batch: FrameBatch, truth: TruthFn | None) -> np.ndarray | None:
-        if truth is None:
-            return None
-        t = np.asarray(batch.center_time_s, dtype=np.float64)
-        az = np.asarray(truth(t), dtype=np.float64).reshape(-1)
-        if az.shape != t.shape:
-            raise SslvizError(f"truth: expected {t.shape[0]} azimuths, got {az.shape[0]}")
-        return az
-
-    def _sources_at(
-        self, batch: FrameBatch, truth_az: np.ndarray | None, expected: np.ndarray | None
-    ) -> tuple[np.ndarray | None, np.ndarray | None]:
-        """With several sources, ``(F, S)`` true azimuths (deg) and ``(F, P, S)`` delays
-        (samples), the first source's ``truth_az`` and ``expected``; else ``(None, None)``."""
-        if not self.sources or truth_az is None or expected is None:
-            return None, None
-        azimuths, delays = [truth_az], [expected]
-        for source in self.sources[1:]:
-            az = self._truth_at(batch, source.azimuth_at)
-            delay = self._expected(az)
-            assert az is not None and delay is not None
-            azimuths.append(az)
-            delays.append(delay)
-        return np.stack(azimuths, axis=1), np.stack(delays, axis=2)
-
-    def _expected(self, truth_az: np.ndarray | None) -> np.ndarray | None:
-        """``(F, P)`` delays expected at ``truth_az`` (F,) deg, samples (None without)."""
-        if truth_az is None:
-            return None
-        return self.geometry.delay_grid_samples(
-            truth_az,
-            self.config.sample_rate_hz,
-            self.config.speed_of_sound_m_s,
-            self.config.source_distance_m,
-        )
-
-    def _log_decisions(self, batch: FrameBatch, times: list[rr.TimeColumn], ns: np.ndarray) -> None:
-        """Post-filter decision per frame as StateChange, only where the state changes."""
-        reason = res.reason_labels(batch.reason)
-        n_pairs = batch.pair_rejected.shape[1]
-        rec = self.rec
-        # Global decision.
-        changed = np.ones(len(reason), dtype=bool)
-        changed[1:] = reason[1:] != reason[:-1]
-        if self._prev.global_state is not None:
-            changed[0] = reason[0] != self._prev.global_state
-        if changed.any():
-            rec.send_columns(
-                self.paths.postfilter_decision,
-                _sub_times(batch, ns, changed),
-                rr.StateChange.columns(state=list(reason[changed])),
+        if truth_az is not None and expected is not None:
+            self._mislocalized.log(
+                batch, ns, truth_az, expected, sources_az, sources_expected, self._previous
             )
-        self._prev.global_state = str(reason[-1])
-        # Per pair. The states are compared as integer keys (reason, blamed) and spelled out
-        # only where they change: string arrays cost several us a frame.
-        codes, inverse = np.unique(batch.reason, return_inverse=True)
-        is_reject = np.isin(codes, REJECTED)[inverse]
-        # Every (reason, blamed) key spelled out once: key = 2 * reason index + blamed.
-        spelled = np.array(
-            [
-                pair_state(res.PostFilterReason(code), blamed)
-                for code in codes.tolist()
-                for blamed in (False, True)
-            ],
-            dtype=object,
-        )
-        prev_states: list[str | None] = [None] * n_pairs
-        if self._prev.pair_state:
-            prev_states = list(self._prev.pair_state)
-        new_prev = []
-        for p in range(n_pairs):
-            blamed = batch.pair_rejected[:, p] & is_reject
-            key = 2 * inverse + blamed
-            ch = np.ones(len(key), dtype=bool)
-            ch[1:] = key[1:] != key[:-1]
-            at = np.flatnonzero(ch)
-            states = spelled[key[at]].tolist()
-            if prev_states[p] is not None and states[0] == prev_states[p]:
-                at, states = at[1:], states[1:]
-            if at.size:
-                ch = np.zeros(len(key), dtype=bool)
-                ch[at] = True
-                rec.send_columns(
-                    self.paths.pair_decision(self.labels[p]),
-                    _sub_times(batch, ns, ch),
-                    rr.StateChange.columns(state=states),
-                )
-            new_prev.append(spelled[key[-1]])
-        self._prev.pair_state = new_prev
-        rec.send_columns(
-            self.paths.closure_residual,
-            times,
-            rr.Scalars.columns(scalars=batch.closure_residual_samples),
-        )
-        rec.send_columns(
-            self.paths.grid_residual, times, rr.Scalars.columns(scalars=batch.grid_residual_samples)
-        )
+        self._previous = last_frame(batch)
 
     # ---------------------------------------------------------------- localization
 
@@ -450,7 +334,7 @@ class RerunSink:
         if defined.any():
             self.rec.send_columns(
                 series_path,
-                _sub_times(batch, ns, defined),
+                masked_time_columns(batch.frame_index, ns, defined),
                 rr.Scalars.columns(scalars=azimuth_deg[defined]),
             )
         return defined
@@ -510,72 +394,8 @@ class RerunSink:
             err = wrap_deg(az[both] - truth_az[both])
             rec.send_columns(
                 paths.azimuth_error,
-                _sub_times(batch, ns, both),
+                masked_time_columns(batch.frame_index, ns, both),
                 rr.Scalars.columns(scalars=err),
-            )
-
-    # ---------------------------------------------------------------- mislocalizations
-
-    def _log_events(
-        self,
-        batch: FrameBatch,
-        ns: np.ndarray,
-        truth_az: np.ndarray | None,
-        expected: np.ndarray | None,
-        sources_az: np.ndarray | None,
-        sources_expected: np.ndarray | None,
-    ) -> None:
-        """A WARN line (sslviz.analysis.explain) and a mark per mislocalized frame."""
-        if truth_az is None or expected is None:
-            return
-        err, bad = mislocalized(batch.azimuth_deg, truth_az, self.mislocalized_deg)
-        if not bad.any():
-            return
-        idx = np.flatnonzero(bad)
-        peaks = reflection_peaks(batch, idx, expected, self.delay_tolerance)
-        texts = explain_frames(
-            batch,
-            idx,
-            truth_az,
-            expected,
-            pair_labels=self.labels,
-            tracker=self.config.tracker,
-            previous=self._prev.frame,
-            delay_tolerance_samples=self.delay_tolerance,
-            tolerance_deg=self.mislocalized_deg,
-            sources_deg=sources_az,
-            source_labels=[s.label for s in self.sources],
-            sources_delay_samples=sources_expected,
-            peaks=peaks,
-        )
-        self._n_mislocalized += idx.size
-        self.rec.send_columns(
-            self.paths.events,
-            _sub_times(batch, ns, bad),
-            rr.TextLog.columns(text=texts, level=["WARN"] * idx.size),
-        )
-        self.rec.send_columns(
-            self.paths.azimuth_mislocalized,
-            _sub_times(batch, ns, bad),
-            rr.Scalars.columns(scalars=err[bad]),
-        )
-        # The frames a reflection likely explains, marked beside their error on the azimuth
-        # plots (Overview and Tracker tabs).
-        reflected = np.zeros(len(batch), dtype=bool)
-        tol = delay_tolerance(batch, self.delay_tolerance)
-        reflected[idx] = explain.reflected(
-            peaks, None if sources_expected is None else sources_expected[idx], tol
-        )
-        if sources_az is not None:
-            reflected &= swapped_source(batch.azimuth_deg, sources_az, 0, self.mislocalized_deg) < 0
-        if reflected.any():
-            if not self._reflection_styled:  # styled on first use: most runs have none
-                self._reflection_styled = True
-                log_reflection_style(self.rec, self.paths)
-            self.rec.send_columns(
-                self.paths.azimuth_reflection,
-                _sub_times(batch, ns, reflected),
-                rr.Scalars.columns(scalars=err[reflected]),
             )
 
     # ---------------------------------------------------------------- audio, live series
