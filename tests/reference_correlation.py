@@ -18,6 +18,12 @@ pair (i, j), with ``X`` the spectrum of a sub-window zero padded to ``nfft`` poi
 - onset weights: ``w = clip(1 - alpha * recent / power, 0, 1)`` per bin, ``power`` the mean over
   mics and sub-windows of ``|X|^2`` in this frame, ``recent`` the power smoothed over the past
   frames, ``recent <- decay * recent + (1 - decay) * power``, starting from 0.
+- SNR weights (``snr_weighting``): ``P`` the same mean power, ``smoothed <- 0.7 * smoothed +
+  0.3 * P`` (from ``P`` at the first frame), ``N`` 1.55 times the lowest ``smoothed`` of the
+  last ``round(noise_window_s * fs / hop)`` frames (this one included), ``S = max(P - N, 0)``;
+  ``"wiener"``: ``S / (S + N)``, ``"mask"``: 1 where ``S / N > 10^(snr_mask_db / 10)``, else 0.
+  They multiply the onset weights; in PHAT with ``snr_rescale = false`` they are left out of the
+  peak's sum.
 - fractional lag states (``lag_step = 1/R``): the values at whole lags ``-H..H``,
   ``H = ceil(max |lag|) + 8``, interpolated by a windowed sinc: a state tau gets
   ``sum_n r(n) sinc(tau - n) taper(tau - n)``, taper the Kaiser window (17 points, beta 8)
@@ -97,7 +103,10 @@ def reference_correlation(
         twin[-1] = 1.0
     average = config.subwindow_combine == "average"
     onset_on = config.onset_alpha > 0
-    direct = config.weighting == "none" and config.band_hz is None and not onset_on
+    snr_on = config.snr_weighting != "off"
+    window = max(round(config.noise_window_s * config.sample_rate_hz / hop), 1)
+    past: list[np.ndarray] = []  # smoothed power of every frame so far
+    direct = config.weighting == "none" and config.band_hz is None and not onset_on and not snr_on
 
     def at_whole_lags(spectrum: np.ndarray) -> np.ndarray:
         return np.fft.irfft(spectrum, n=nfft)[whole % nfft]
@@ -120,6 +129,18 @@ def reference_correlation(
             onset = np.clip(1.0 - config.onset_alpha * recent / np.maximum(power, 1e-30), 0, 1)
             weight *= onset
             recent = config.onset_decay * recent + (1.0 - config.onset_decay) * power
+        snr = np.ones(n_bins)
+        if snr_on:
+            power = np.mean([np.abs(s) ** 2 for s in spectra], axis=(0, 1))
+            past.append(power if not past else 0.7 * past[-1] + 0.3 * power)
+            noise = 1.55 * np.min(past[-window:], axis=0)
+            signal = np.maximum(power - noise, 0.0)
+            if config.snr_weighting == "wiener":
+                snr = np.where(power > 0, signal / np.where(power > 0, power, 1.0), 0.0)
+            else:
+                snr = ((signal > noise * 10 ** (config.snr_mask_db / 10)) & (power > 0)) * 1.0
+        in_peak = weight * snr if config.snr_rescale or config.weighting == "none" else weight
+        weight = weight * snr
         for p, (i, j) in enumerate(pairs):
             if config.weighting == "none":
                 per_k = []
@@ -142,8 +163,8 @@ def reference_correlation(
                     magnitude = np.sqrt(np.where(live, power, 1.0))
                     whitened = np.where(live, cross / magnitude**config.phat_beta, 0.0)
                     left = np.where(live, magnitude ** (1.0 - config.phat_beta), 0.0)
-                    peak = np.sum(twin * left * weight)
-                    if config.phat_beta == 1.0 and not onset_on:
+                    peak = np.sum(twin * left * in_peak)
+                    if config.phat_beta == 1.0 and not onset_on and not snr_on:
                         # As the engine has it: with full whitening and no onset weights it
                         # counts the band's bins as 2 * sum - first - last, whatever nfft's
                         # parity (odd nfft has no Nyquist bin) and whether they hold energy.

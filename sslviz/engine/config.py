@@ -11,6 +11,7 @@ from sslviz.errors import SslvizError
 
 STAGES: tuple[str, ...] = ("xcorr", "bayes", "full")
 MODES: tuple[str, ...] = ("paper", "best")
+SNR_WEIGHTINGS: tuple[str, ...] = ("off", "wiener", "mask")
 MAX_SOURCES = 4  # track slots the multi-source tracker can fill (--sources 1..4)
 
 _P = Rule("float", low=0.0, high=1.0)  # a probability or weight in [0, 1]
@@ -36,6 +37,9 @@ RULES: dict[str, Rule] = {
     "subwindow_combine": Rule("choice", choices=("product", "average")),
     "onset_alpha": _P,
     "onset_decay": Rule("float", "", 0.0, 1.0, open_high=True),
+    "snr_weighting": Rule("choice", choices=SNR_WEIGHTINGS),
+    "snr_mask_db": Rule("float", "dB"),
+    "snr_rescale": Rule("bool"),
     "likelihood": Rule("choice", choices=("clip", "exp")),
     "likelihood_temperature": _positive(""),
     "likelihood_floor": Rule("float", "", 0.0, 1.0, open_low=True),
@@ -66,6 +70,10 @@ RULES: dict[str, Rule] = {
 }
 
 
+# Fields that to_dict leaves out when they hold their default.
+_LATER_FIELDS: tuple[str, ...] = ("max_sources", "snr_weighting", "snr_mask_db", "snr_rescale")
+
+
 @dataclass(frozen=True)
 class EngineConfig:
     """Every knob of the engine. Times are in samples at ``sample_rate_hz`` unless named ``_s``.
@@ -94,6 +102,13 @@ class EngineConfig:
     # by onset_decay per frame.
     onset_alpha: float = 0.0
     onset_decay: float = 0.7
+    # SNR weighting (:mod:`sslviz.engine.correlation.snr`; not in either mode): each bin weighted
+    # by S / (S + N) ("wiener") or by S / N > snr_mask_db ("mask") against its noise floor N
+    # (minimum statistics over noise_window_s). snr_rescale: PHAT's pure-delay peak is scaled back
+    # to 1 after it (false: the peak is the mean weight, so noisy frames correlate less).
+    snr_weighting: Literal["off", "wiener", "mask"] = "off"
+    snr_mask_db: float = 3.0
+    snr_rescale: bool = True
     likelihood: Literal["clip", "exp"] = "clip"
     likelihood_temperature: float = 1.0
     likelihood_floor: float = 1e-3
@@ -234,12 +249,14 @@ class EngineConfig:
         return self
 
     def to_dict(self) -> dict[str, Any]:
-        """Every field, except ``max_sources`` when it is 1 (the default): a single-source
-        run's written config (sidecar, the .rrd's config text) stays as it was before the
-        field existed, and reads back the same."""
+        """Every field, except those added later when they hold their default (``max_sources``
+        1, the ``snr_*`` fields): a run that does not use them writes its config (sidecar, the
+        .rrd's config text) as before they existed, and it reads back the same."""
         values = dataclasses.asdict(self)
-        if self.max_sources == 1:
-            del values["max_sources"]
+        defaults = {f.name: f.default for f in dataclasses.fields(self)}
+        for name in _LATER_FIELDS:
+            if values[name] == defaults[name]:
+                del values[name]
         return values
 
     @classmethod

@@ -4,12 +4,14 @@ from __future__ import annotations
 
 import numpy as np
 
+from sslviz.engine.budget import noise_window_frames
 from sslviz.engine.config import EngineConfig
 from sslviz.engine.correlation.interpolation import INTERP_TAPS, LagReadout
 from sslviz.engine.correlation.onset import OnsetWeights, mean_power
 from sslviz.engine.correlation.phat import PhatCorrelation
 from sslviz.engine.correlation.plain import plain_average, plain_product
 from sslviz.engine.correlation.plan import LagGrid, PlanCache
+from sslviz.engine.correlation.snr import SnrWeights
 from sslviz.engine.correlation.spectra import PairProducts, SubwindowSpectra
 
 
@@ -47,6 +49,12 @@ class SubwindowCorrelator:
         self.onset = (
             OnsetWeights(config.onset_alpha, config.onset_decay) if config.onset_alpha else None
         )
+        self.snr = (
+            SnrWeights(config.snr_weighting, config.snr_mask_db, noise_window_frames(config))
+            if config.snr_weighting != "off"
+            else None
+        )
+        self.snr_rescale = config.snr_rescale
         self.phat = (
             PhatCorrelation(config.phat_beta, self.average, self.spectra, self.pairs, self.readout)
             if config.weighting == "phat"
@@ -54,9 +62,11 @@ class SubwindowCorrelator:
         )
 
     def reset(self) -> None:
-        """Forget the recent power (the onset weighting's only state)."""
+        """Forget the recent power (the onset and SNR weightings' state)."""
         if self.onset is not None:
             self.onset.reset()
+        if self.snr is not None:
+            self.snr.reset()
 
     def correlate(self, frames: np.ndarray) -> np.ndarray:
         """``(F, mics, frame)`` frames -> ``(F, P, K, D)`` normalized correlation in [-1, 1].
@@ -68,7 +78,9 @@ class SubwindowCorrelator:
         whitens the cross-spectrum first (GCC-PHAT, or partly with ``phat_beta < 1``); its peak
         is then 1 for a pure delay. With ``onset_alpha > 0`` each bin is also weighted by its
         onset weight (:mod:`.onset`): after whitening in PHAT mode (the peak stays 1), as is
-        in plain mode (frames of reverberant tail give less evidence).
+        in plain mode (frames of reverberant tail give less evidence). SNR weights
+        (:mod:`.snr`) multiply the onset weights; in PHAT mode they count in the peak's scale
+        unless ``snr_rescale`` is false.
         """
         n_frames, n_k = frames.shape[0], self.spectra.offsets.size
         if n_frames == 0:
@@ -77,12 +89,27 @@ class SubwindowCorrelator:
         plan = self.plans(frames)
         padded = self.spectra.load(frames, plan)  # (mics, U, nfft)
         spectra = self.spectra.transform(padded)  # (mics, U, bins)
-        if self.phat is not None and self.onset is None:
+        if self.phat is not None and self.onset is None and self.snr is None:
             return self.phat(spectra, plan, None)
         band, conj = self.spectra.in_band(spectra)  # (mics, U, hi - lo)
-        onset = self.onset(mean_power(band, plan)) if self.onset is not None else None
+        if self.snr is None:
+            onset = self.onset(mean_power(band, plan)) if self.onset is not None else None
+            unscaled = None
+        else:
+            onset, unscaled = self._with_snr(mean_power(band, plan))
         if self.phat is not None:
-            return self.phat(spectra, plan, onset)
+            return self.phat(spectra, plan, onset, unscaled)
+        if unscaled is not None:
+            onset = unscaled if onset is None else onset * unscaled
         cross = self.pairs.cross(band, conj)  # (P, U, hi - lo)
         combine = plain_average if self.average else plain_product
         return combine(padded, cross, plan, onset, self.spectra, self.pairs, self.readout)
+
+    def _with_snr(self, power: np.ndarray) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """``(F, b)`` power -> (weights in PHAT's peak scale, weights outside it), ``(F, b)``."""
+        assert self.snr is not None
+        snr = self.snr(power)
+        onset = self.onset(power) if self.onset is not None else None
+        if not self.snr_rescale:
+            return onset, snr
+        return (snr if onset is None else onset * snr), None

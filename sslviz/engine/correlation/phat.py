@@ -43,9 +43,15 @@ class PhatCorrelation:
         self._twin_band = twin * spectra.band
 
     def __call__(
-        self, spectra: np.ndarray, plan: SharePlan, onset_in_band: np.ndarray | None
+        self,
+        spectra: np.ndarray,
+        plan: SharePlan,
+        onset_in_band: np.ndarray | None,
+        unscaled_in_band: np.ndarray | None = None,
     ) -> np.ndarray:
-        """``spectra`` ``(mics, U, bins)``, ``onset_in_band`` ``(F, band bins)`` or None."""
+        """``spectra`` ``(mics, U, bins)``, ``onset_in_band`` ``(F, band bins)`` or None: bin
+        weights the pure-delay peak is scaled back to 1 after; ``unscaled_in_band`` likewise,
+        bin weights that scale the peak down (a peak of their mean over the bins)."""
         n_frames, n_k = plan.rows.shape
         shared = self.pairs.cross(spectra, None)  # (P, U, bins)
         cross = np.stack(
@@ -58,8 +64,12 @@ class PhatCorrelation:
         if onset_in_band is not None:
             onset = np.zeros((n_frames, spectra.shape[-1]), dtype=np.float32)
             onset[:, self.spectra.lo : self.spectra.hi] = onset_in_band
+        unscaled = None
+        if unscaled_in_band is not None:
+            unscaled = np.zeros((n_frames, spectra.shape[-1]), dtype=np.float32)
+            unscaled[:, self.spectra.lo : self.spectra.hi] = unscaled_in_band
         scale: float | np.ndarray = self._scale
-        if self.beta == 1.0 and onset is None:
+        if self.beta == 1.0 and onset is None and unscaled is None:
             power = cross.real * cross.real + cross.imag * cross.imag
             # Bins with no energy carry no phase information: weight them zero, not 1/eps.
             cross *= np.where(power > 1e-30, 1.0 / np.sqrt(np.maximum(power, 1e-30)), 0.0)
@@ -70,6 +80,8 @@ class PhatCorrelation:
             power = np.maximum(power, 1e-30)
             # Whiten (wholly or partly), then weight the bins by band (and onset).
             weight = band if onset is None else onset[:, None, None, :] * band
+            if unscaled is not None:
+                weight = weight * unscaled[:, None, None, :]
             cross *= np.where(live, power ** (-0.5 * self.beta), 0.0) * weight
             # What is left of each bin's magnitude, |cross|^(1 - beta), times its onset weight:
             # their sum over the whole spectrum is the peak of a pure delay, so dividing by it

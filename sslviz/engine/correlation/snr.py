@@ -1,0 +1,103 @@
+"""SNR weighting: a bin counts by how far its power stands above that bin's noise floor.
+
+PHAT gives every bin the same weight, so in diffuse noise the bins where noise dominates steer
+the correlation as much as those where the talker does. Here each bin of each frame gets a weight
+from its SNR: ``S / (S + N)`` (``"wiener"``) or ``S / N > threshold`` (``"mask"``), with ``P`` the
+frame's mean power in the bin (over mics and sub-windows), ``N`` the bin's noise floor and
+``S = max(P - N, 0)``. ``N`` is minimum statistics per bin, as the activity gate's level floor
+is per frame: the lowest smoothed power over the past ``window_frames`` frames, times
+:data:`FLOOR_BIAS` (the minimum of a noisy power lies below its mean). The smoothing state and
+the window's history are carried across calls: any block split gives the same weights.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+# Recursive smoothing of each bin's power before its minimum is taken, per frame (about 6
+# frames, 100 ms: speech pauses are longer, so the minimum still reaches the noise).
+SMOOTHING = 0.7
+# Mean over min of the smoothed power of stationary noise, over a 94-frame window (1.5 s), in
+# the default framing (3 mics, 4 sub-windows of 256 samples, hop 256): 1.49-1.66 for white
+# noise independent across mics, 1.9-2.2 for noise 90 % coherent across them (30 s of each).
+# The lower one: a floor too low only lets some noise through, as PHAT does anyway.
+FLOOR_BIAS = 1.55
+
+
+def sliding_min(history: np.ndarray, values: np.ndarray, window: int) -> np.ndarray:
+    """``(H, b)`` past rows and ``(F, b)`` new ones -> ``(F, b)``: row f is the minimum of the
+    ``window`` rows ending at new row f (fewer at the start, when H < window - 1).
+
+    van Herk / Gil-Werman: block prefix and suffix minima, two passes whatever the window.
+    A minimum involves no rounding, so this is exactly the direct minimum.
+    """
+    n_new, n_bins = values.shape
+    rows = np.concatenate([history, values])  # (n, b), its last F rows the new ones
+    pad = (-rows.shape[0]) % window
+    if pad:  # +inf never wins a minimum
+        rows = np.concatenate([rows, np.full((pad, n_bins), np.inf)])
+    blocks = rows.reshape(-1, window, n_bins)
+    prefix = np.minimum.accumulate(blocks, axis=1).reshape(-1, n_bins)
+    suffix = np.minimum.accumulate(blocks[:, ::-1], axis=1)[:, ::-1].reshape(-1, n_bins)
+    end = np.arange(history.shape[0], history.shape[0] + n_new)  # each window's last row
+    start = end - window + 1
+    # A whole window [start, end] is the end of start's block and the start of end's (or, when
+    # it starts a block, that whole block: both minima are then the block's). A window cut short
+    # by the stream's start begins at row 0, a block's start: end's prefix minimum alone.
+    whole = start >= 0
+    out = prefix[end]
+    if np.any(whole):
+        out[whole] = np.minimum(suffix[start[whole]], out[whole])
+    return out
+
+
+class SnrWeights:
+    """``(F, b)`` power per frame -> ``(F, b)`` SNR weights in [0, 1], frame after frame."""
+
+    def __init__(self, kind: str, mask_db: float, window_frames: int) -> None:
+        if kind not in ("wiener", "mask"):
+            raise ValueError(f"SNR weighting {kind!r}")
+        self.kind = kind
+        self.mask_ratio = 10.0 ** (mask_db / 10.0)  # S / N above this: weight 1
+        self.window = max(int(window_frames), 1)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the smoothed power and the window's history."""
+        self._smoothed: np.ndarray | None = None  # (b,) after the last frame
+        self._history = np.zeros((0, 0))  # (<= window - 1, b) smoothed power of the last frames
+
+    def floor(self, power: np.ndarray) -> np.ndarray:
+        """``(F, b)`` float64 power -> ``(F, b)`` noise floor ``N``; advances the state."""
+        n, n_bins = power.shape
+        smoothed = np.empty_like(power)
+        if n:
+            # smoothed[f] = a * smoothed[f - 1] + (1 - a) * power[f], from power[0] at the
+            # stream's first frame (not from 0, which would hold the floor at 0 a whole window).
+            prev = power[0] if self._smoothed is None else self._smoothed
+            a = SMOOTHING
+            for f in range(n):
+                np.multiply(prev, a, out=smoothed[f])
+                smoothed[f] += (1.0 - a) * power[f]
+                prev = smoothed[f]
+            self._smoothed = smoothed[n - 1].copy()
+        history = self._history if self._history.shape[1] == n_bins else np.zeros((0, n_bins))
+        low = sliding_min(history, smoothed, self.window)
+        keep = self.window - 1
+        self._history = np.concatenate([history, smoothed])[max(history.shape[0] + n - keep, 0) :]
+        return low * FLOOR_BIAS
+
+    def __call__(self, power: np.ndarray) -> np.ndarray:
+        """``(F, b)`` float64 mean power -> ``(F, b)`` float32 weights (0 where P is 0)."""
+        if not power.shape[1]:
+            return np.zeros(power.shape, dtype=np.float32)
+        noise = self.floor(power)
+        if self.kind == "wiener":
+            # S / (S + N) = (P - N) / P where P > N, else 0.
+            weight = 1.0 - noise / np.maximum(power, 1e-30)
+            np.clip(weight, 0.0, 1.0, out=weight)
+            weight[power <= 0] = 0.0  # no power, no signal (never 0 / 0)
+        else:
+            # S / N > ratio, i.e. P > N (1 + ratio); silence (P = 0) never passes.
+            weight = (power > noise * (1.0 + self.mask_ratio)) & (power > 0)
+        return weight.astype(np.float32)
