@@ -1,7 +1,7 @@
 """Accuracy benchmark on simulated rooms: sslviz stage by stage, and pyroomacoustics' own DOA.
 
 Run: ``python benchmarks/bench_accuracy.py [--quick] [--split tune|held-out|both] [--jobs 2]
-[--cache DIR] [--no-pra] [--rows main|all] [--quick-held-out]`` (the last: full tune split,
+[--cache DIR] [--no-pra] [--rows main|all|snr] [--quick-held-out]`` (the last: full tune split,
 held-out --quick subset). Both splits (93 rooms each, 380 s of audio each)
 are simulated, cached and scored; every table cell reads ``tune / held-out``. Tuning looks at
 the ``tune`` split only; the ``held-out`` split (seeds 500 000 up) is for reporting.
@@ -112,6 +112,56 @@ VARIANTS: tuple[tuple[str, dict[str, Any]], ...] = (
     ("best, tracker predicting every 8 frames", {"tracker_predict_every": 8}),
 )
 
+# SNR-weighted PHAT (issue 12): PHAT's whitening kept only in bins that stand above their noise
+# floor. Run with --rows snr (best, the PHAT variants above and these).
+SNR_VARIANTS: tuple[tuple[str, dict[str, Any]], ...] = (
+    ("best with PHAT, Wiener SNR weights", {"weighting": "phat", "snr_weighting": "wiener"}),
+    (
+        "best with PHAT, SNR mask 3 dB",
+        {"weighting": "phat", "snr_weighting": "mask", "snr_mask_db": 3.0},
+    ),
+    (
+        "best with PHAT, Wiener SNR weights, peak not rescaled",
+        {"weighting": "phat", "snr_weighting": "wiener", "snr_rescale": False},
+    ),
+    *(
+        (
+            f"best with PHAT, Wiener SNR weights, peak not rescaled, floor +{db:g} dB",
+            {
+                "weighting": "phat",
+                "snr_weighting": "wiener",
+                "snr_rescale": False,
+                "snr_floor_db": db,
+            },
+        )
+        for db in (3.0, 6.0)
+    ),
+    (
+        "best with PHAT, SNR mask 0 dB, peak not rescaled, floor +3 dB",
+        {
+            "weighting": "phat",
+            "snr_weighting": "mask",
+            "snr_mask_db": 0.0,
+            "snr_rescale": False,
+            "snr_floor_db": 3.0,
+        },
+    ),
+    (
+        "best with PHAT-beta 0.7, Wiener SNR weights",
+        {"weighting": "phat", "phat_beta": 0.7, "snr_weighting": "wiener"},
+    ),
+    (
+        "best with PHAT-beta 0.7, Wiener SNR weights, peak not rescaled, floor +3 dB",
+        {
+            "weighting": "phat",
+            "phat_beta": 0.7,
+            "snr_weighting": "wiener",
+            "snr_rescale": False,
+            "snr_floor_db": 3.0,
+        },
+    ),
+)
+
 
 def engine_rows(variants: bool = True) -> list[tuple[str, EngineConfig]]:
     """The sslviz rows of the table: paper stages, the cumulative ablation, best(), variants."""
@@ -137,6 +187,12 @@ def engine_rows(variants: bool = True) -> list[tuple[str, EngineConfig]]:
     if variants:
         rows += [(label, EngineConfig.best(**step)) for label, step in VARIANTS]
     return rows
+
+
+def snr_rows() -> list[tuple[str, EngineConfig]]:
+    """best(), its PHAT variants and the SNR-weighted ones (``--rows snr``)."""
+    rows = [r for r in engine_rows() if r[0] == "**best (sslviz default)**" or "PHAT" in r[0]]
+    return rows + [(label, EngineConfig.best(**step)) for label, step in SNR_VARIANTS]
 
 
 # ------------------------------------------------------------------------------ evaluation
@@ -425,7 +481,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--no-cache", action="store_true", help="simulate everything afresh")
     ap.add_argument("--no-pra", action="store_true", help="skip the pyroomacoustics rows")
     ap.add_argument(
-        "--rows", choices=("main", "all"), default="all", help="main: paper, best and pra only"
+        "--rows",
+        choices=("main", "all", "snr"),
+        default="all",
+        help="main: paper, best and pra only; snr: best, its PHAT variants and the SNR-weighted "
+        "ones",
     )
     ap.add_argument("--pra-stride", type=int, default=6, help="pyroomacoustics on every n-th frame")
     ap.add_argument(
@@ -444,7 +504,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         for sp in splits
         for s in scenarios(args.quick or (args.quick_held_out and sp == "held-out"), SPLITS[sp])
     ]
-    rows = engine_rows()
+    rows = snr_rows() if args.rows == "snr" else engine_rows()
     if args.rows == "main":
         rows = [
             r for r in rows if r[0] in ("+ post-filter (paper mode)", "**best (sslviz default)**")

@@ -20,7 +20,8 @@ pair (i, j), with ``X`` the spectrum of a sub-window zero padded to ``nfft`` poi
   frames, ``recent <- decay * recent + (1 - decay) * power``, starting from 0.
 - SNR weights (``snr_weighting``): ``P`` the same mean power, ``smoothed <- 0.7 * smoothed +
   0.3 * P`` (from ``P`` at the first frame), ``N`` 1.55 times the lowest ``smoothed`` of the
-  last ``round(noise_window_s * fs / hop)`` frames (this one included), ``S = max(P - N, 0)``;
+  last ``round(noise_window_s * fs / hop)`` frames (this one included), raised by
+  ``snr_floor_db``, ``S = max(P - N, 0)``;
   ``"wiener"``: ``S / (S + N)``, ``"mask"``: 1 where ``S / N > 10^(snr_mask_db / 10)``, else 0.
   They multiply the onset weights; in PHAT with ``snr_rescale = false`` they are left out of the
   peak's sum.
@@ -133,7 +134,7 @@ def reference_correlation(
         if snr_on:
             power = np.mean([np.abs(s) ** 2 for s in spectra], axis=(0, 1))
             past.append(power if not past else 0.7 * past[-1] + 0.3 * power)
-            noise = 1.55 * np.min(past[-window:], axis=0)
+            noise = 1.55 * 10 ** (config.snr_floor_db / 10) * np.min(past[-window:], axis=0)
             signal = np.maximum(power - noise, 0.0)
             if config.snr_weighting == "wiener":
                 snr = np.where(power > 0, signal / np.where(power > 0, power, 1.0), 0.0)

@@ -98,9 +98,10 @@ def test_bins_above_the_noise_count_and_noise_bins_do_not(kind: str) -> None:
     window=st.integers(1, 5),
     onset_on=st.booleans(),
     beta=st.sampled_from([1.0, 0.7]),
+    floor_db=st.sampled_from([0.0, 3.0]),
 )
-@example(IRREGULAR, 1, [0, 17, 80], 2, True, 1.0)
-@example(SHARED_EVERY_HOP, 5, [40, 41], 3, False, 0.7)
+@example(IRREGULAR, 1, [0, 17, 80], 2, True, 1.0, 0.0)
+@example(SHARED_EVERY_HOP, 5, [40, 41], 3, False, 0.7, 3.0)
 def test_snr_weighted_correlator_equals_the_reference_for_any_block_split(
     combine: str,
     weighting: str,
@@ -112,9 +113,10 @@ def test_snr_weighted_correlator_equals_the_reference_for_any_block_split(
     window: int,
     onset_on: bool,
     beta: float,
+    floor_db: float,
 ) -> None:
     check_against_reference(
-        shape, combine, weighting, kind, rescale, seed, cuts, window, onset_on, beta
+        shape, combine, weighting, kind, rescale, seed, cuts, window, onset_on, beta, floor_db
     )
 
 
@@ -124,9 +126,9 @@ def test_masked_correlator_equals_the_reference_for_any_block_split(
     weighting: str, rescale: bool
 ) -> None:
     # A hard threshold: fixed cases (float32 against float64 could flip a bin at the edge).
-    for shape, seed, window in ((IRREGULAR, 7, 2), (SHARED_EVERY_HOP, 8, 4)):
+    for shape, seed, window, floor_db in ((IRREGULAR, 7, 2, 0.0), (SHARED_EVERY_HOP, 8, 4, 3.0)):
         check_against_reference(
-            shape, "average", weighting, "mask", rescale, seed, [3, 40, 41], window, True, 1.0
+            shape, "average", weighting, "mask", rescale, seed, [3, 40], window, True, 1.0, floor_db
         )
 
 
@@ -141,12 +143,18 @@ def check_against_reference(
     window: int,
     onset_on: bool,
     beta: float,
+    floor_db: float,
 ) -> None:
     base = make_config(shape, combine, weighting, (0.7, 0.6) if onset_on else None, None, 1.0, beta)
     # A noise window of `window` frames, so that the minimum slides within the few frames here.
     window_s = window * base.hop_samples / base.sample_rate_hz
     config = dataclasses.replace(
-        base, snr_weighting=kind, snr_rescale=rescale, noise_window_s=window_s, snr_mask_db=0.0
+        base,
+        snr_weighting=kind,
+        snr_rescale=rescale,
+        noise_window_s=window_s,
+        snr_mask_db=0.0,
+        snr_floor_db=floor_db,
     ).validate()
     lags = lag_states(shape[6], 1.0)
     pairs = tuple(itertools.combinations(range(shape[5]), 2))

@@ -39,6 +39,7 @@ RULES: dict[str, Rule] = {
     "onset_decay": Rule("float", "", 0.0, 1.0, open_high=True),
     "snr_weighting": Rule("choice", choices=SNR_WEIGHTINGS),
     "snr_mask_db": Rule("float", "dB"),
+    "snr_floor_db": Rule("float", "dB", 0.0),
     "snr_rescale": Rule("bool"),
     "likelihood": Rule("choice", choices=("clip", "exp")),
     "likelihood_temperature": _positive(""),
@@ -71,7 +72,13 @@ RULES: dict[str, Rule] = {
 
 
 # Fields that to_dict leaves out when they hold their default.
-_LATER_FIELDS: tuple[str, ...] = ("max_sources", "snr_weighting", "snr_mask_db", "snr_rescale")
+_LATER_FIELDS: tuple[str, ...] = (
+    "max_sources",
+    "snr_weighting",
+    "snr_mask_db",
+    "snr_floor_db",
+    "snr_rescale",
+)
 
 
 @dataclass(frozen=True)
@@ -108,6 +115,7 @@ class EngineConfig:
     # to 1 after it (false: the peak is the mean weight, so noisy frames correlate less).
     snr_weighting: Literal["off", "wiener", "mask"] = "off"
     snr_mask_db: float = 3.0
+    snr_floor_db: float = 0.0  # the floor raised by this much first (over-subtraction)
     snr_rescale: bool = True
     likelihood: Literal["clip", "exp"] = "clip"
     likelihood_temperature: float = 1.0

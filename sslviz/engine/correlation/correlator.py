@@ -50,7 +50,12 @@ class SubwindowCorrelator:
             OnsetWeights(config.onset_alpha, config.onset_decay) if config.onset_alpha else None
         )
         self.snr = (
-            SnrWeights(config.snr_weighting, config.snr_mask_db, noise_window_frames(config))
+            SnrWeights(
+                config.snr_weighting,
+                config.snr_mask_db,
+                noise_window_frames(config),
+                config.snr_floor_db,
+            )
             if config.snr_weighting != "off"
             else None
         )

@@ -6,8 +6,9 @@ from its SNR: ``S / (S + N)`` (``"wiener"``) or ``S / N > threshold`` (``"mask"`
 frame's mean power in the bin (over mics and sub-windows), ``N`` the bin's noise floor and
 ``S = max(P - N, 0)``. ``N`` is minimum statistics per bin, as the activity gate's level floor
 is per frame: the lowest smoothed power over the past ``window_frames`` frames, times
-:data:`FLOOR_BIAS` (the minimum of a noisy power lies below its mean). The smoothing state and
-the window's history are carried across calls: any block split gives the same weights.
+:data:`FLOOR_BIAS` (the minimum of a noisy power lies below its mean), raised by ``floor_db``.
+The smoothing state and the window's history are carried across calls: any block split gives
+the same weights.
 """
 
 from __future__ import annotations
@@ -54,12 +55,17 @@ def sliding_min(history: np.ndarray, values: np.ndarray, window: int) -> np.ndar
 class SnrWeights:
     """``(F, b)`` power per frame -> ``(F, b)`` SNR weights in [0, 1], frame after frame."""
 
-    def __init__(self, kind: str, mask_db: float, window_frames: int) -> None:
+    def __init__(
+        self, kind: str, mask_db: float, window_frames: int, floor_db: float = 0.0
+    ) -> None:
         if kind not in ("wiener", "mask"):
             raise ValueError(f"SNR weighting {kind!r}")
         self.kind = kind
         self.mask_ratio = 10.0 ** (mask_db / 10.0)  # S / N above this: weight 1
         self.window = max(int(window_frames), 1)
+        # Over-subtraction: the floor raised by floor_db, so that noise a little above its
+        # mean (babble, a TV) still weighs little.
+        self.bias = FLOOR_BIAS * 10.0 ** (floor_db / 10.0)
         self.reset()
 
     def reset(self) -> None:
@@ -85,7 +91,7 @@ class SnrWeights:
         low = sliding_min(history, smoothed, self.window)
         keep = self.window - 1
         self._history = np.concatenate([history, smoothed])[max(history.shape[0] + n - keep, 0) :]
-        return low * FLOOR_BIAS
+        return low * self.bias
 
     def __call__(self, power: np.ndarray) -> np.ndarray:
         """``(F, b)`` float64 mean power -> ``(F, b)`` float32 weights (0 where P is 0)."""
