@@ -103,6 +103,16 @@ ABLATION: tuple[tuple[str, dict[str, Any]], ...] = (
 VARIANTS: tuple[tuple[str, dict[str, Any]], ...] = (
     ("best with PHAT", {"weighting": "phat"}),
     ("best with PHAT-beta 0.7", {"weighting": "phat", "phat_beta": 0.7}),
+    # PHAT weighted by each bin's SNR against its noise floor (sslviz.engine.correlation.snr),
+    # the correlation's peak left at the mean weight; the floor as estimated, or 6 dB higher.
+    (
+        "best with SNR-weighted PHAT",
+        {"weighting": "phat", "snr_weighting": "wiener", "snr_rescale": False},
+    ),
+    (
+        "best with SNR-weighted PHAT, floor +6 dB",
+        {"weighting": "phat", "snr_weighting": "wiener", "snr_rescale": False, "snr_floor_db": 6.0},
+    ),
     ("best without onset weighting", {"onset_alpha": 0.0}),
     ("best, tracker without speed states", {"tracker_max_speed_dps": 0.0}),
     ("best, speed drift without the pull to 0", {"tracker_drift_away": 1.0}),
@@ -112,8 +122,8 @@ VARIANTS: tuple[tuple[str, dict[str, Any]], ...] = (
     ("best, tracker predicting every 8 frames", {"tracker_predict_every": 8}),
 )
 
-# SNR-weighted PHAT (issue 12): PHAT's whitening kept only in bins that stand above their noise
-# floor. Run with --rows snr (best, the PHAT variants above and these).
+# More SNR-weighted PHAT (issue 12), tried and not kept: the peak rescaled to 1, a hard mask,
+# PHAT-beta. Run with --rows snr (best, the PHAT variants above and these).
 SNR_VARIANTS: tuple[tuple[str, dict[str, Any]], ...] = (
     ("best with PHAT, Wiener SNR weights", {"weighting": "phat", "snr_weighting": "wiener"}),
     (
@@ -121,20 +131,8 @@ SNR_VARIANTS: tuple[tuple[str, dict[str, Any]], ...] = (
         {"weighting": "phat", "snr_weighting": "mask", "snr_mask_db": 3.0},
     ),
     (
-        "best with PHAT, Wiener SNR weights, peak not rescaled",
-        {"weighting": "phat", "snr_weighting": "wiener", "snr_rescale": False},
-    ),
-    *(
-        (
-            f"best with PHAT, Wiener SNR weights, peak not rescaled, floor +{db:g} dB",
-            {
-                "weighting": "phat",
-                "snr_weighting": "wiener",
-                "snr_rescale": False,
-                "snr_floor_db": db,
-            },
-        )
-        for db in (3.0, 6.0)
+        "best with PHAT, Wiener SNR weights, peak not rescaled, floor +3 dB",
+        {"weighting": "phat", "snr_weighting": "wiener", "snr_rescale": False, "snr_floor_db": 3.0},
     ),
     (
         "best with PHAT, SNR mask 0 dB, peak not rescaled, floor +3 dB",

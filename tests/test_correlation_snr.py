@@ -28,6 +28,7 @@ from sslviz.engine.correlation import SubwindowCorrelator, lag_states
 from sslviz.engine.correlation.snr import FLOOR_BIAS, SnrWeights, sliding_min
 from sslviz.engine.engine import Engine
 from sslviz.engine.geometry import ArrayGeometry
+from sslviz.errors import SslvizError
 
 
 @settings(max_examples=60, deadline=None, database=None)
@@ -219,3 +220,12 @@ def test_snr_weighting_is_off_in_both_modes_and_left_out_of_written_configs() ->
         written = on.to_dict()
         assert written["snr_weighting"] == "mask" and written["snr_mask_db"] == 6.0
         assert EngineConfig.from_dict(written, EngineConfig.for_mode(mode)) == on
+
+
+def test_the_budget_counts_the_per_bin_noise_window(triangle: ArrayGeometry) -> None:
+    # 50 min of floor per bin is about 1 GB: refused in one line before anything is built; the
+    # gate's own window of that length (a few MB) is not.
+    long = EngineConfig.best(noise_window_s=3000.0)
+    Engine(triangle, long)
+    with pytest.raises(SslvizError, match="noise window .* bins"):
+        Engine(triangle, dataclasses.replace(long, snr_weighting="wiener"))

@@ -70,6 +70,7 @@ def sizes_bytes(geometry: ArrayGeometry, config: EngineConfig) -> dict[str, tupl
     whole_lags = 2.0 * (max_lag + _LAG_READ_MARGIN) + 1
     n_az = float(round(360.0 / config.azimuth_step_deg))  # finite: validate() checked it
     speeds = n_speeds(config)
+    snr_bins = 0.0 if config.snr_weighting == "off" else 5.0 * (nfft // 2 + 1)
     d = f"{_count(n_lags)} delay states"
     return {
         "delay states": (
@@ -96,8 +97,10 @@ def sizes_bytes(geometry: ArrayGeometry, config: EngineConfig) -> dict[str, tupl
             8.0 * speeds * (4 * n_az + 2 * speeds),
         ),
         "noise window": (
-            f"{_count(noise_window_frames(config))} frames of {config.hop_samples} samples",
-            3 * 8.0 * noise_window_frames(config),
+            f"{_count(noise_window_frames(config))} frames of {config.hop_samples} samples"
+            + ("" if config.snr_weighting == "off" else f" x {_count(nfft // 2 + 1)} bins"),
+            # The SNR weighting's floor keeps each bin's window (and a few copies while it runs).
+            8.0 * noise_window_frames(config) * (3 + snr_bins),
         ),
     }
 
