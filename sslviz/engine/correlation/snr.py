@@ -29,27 +29,21 @@ def sliding_min(history: np.ndarray, values: np.ndarray, window: int) -> np.ndar
     """``(H, b)`` past rows and ``(F, b)`` new ones -> ``(F, b)``: row f is the minimum of the
     ``window`` rows ending at new row f (fewer at the start, when H < window - 1).
 
-    van Herk / Gil-Werman: block prefix and suffix minima, two passes whatever the window.
-    A minimum involves no rounding, so this is exactly the direct minimum.
+    By doubling: after k steps ``m[i]`` is the minimum of the 2^k rows from i, and a window is
+    two such runs that overlap. A minimum involves no rounding, so this is exactly the direct
+    minimum, in about log2(window) passes over the rows.
     """
     n_new, n_bins = values.shape
-    rows = np.concatenate([history, values])  # (n, b), its last F rows the new ones
-    pad = (-rows.shape[0]) % window
-    if pad:  # +inf never wins a minimum
-        rows = np.concatenate([rows, np.full((pad, n_bins), np.inf)])
-    blocks = rows.reshape(-1, window, n_bins)
-    prefix = np.minimum.accumulate(blocks, axis=1).reshape(-1, n_bins)
-    suffix = np.minimum.accumulate(blocks[:, ::-1], axis=1)[:, ::-1].reshape(-1, n_bins)
-    end = np.arange(history.shape[0], history.shape[0] + n_new)  # each window's last row
-    start = end - window + 1
-    # A whole window [start, end] is the end of start's block and the start of end's (or, when
-    # it starts a block, that whole block: both minima are then the block's). A window cut short
-    # by the stream's start begins at row 0, a block's start: end's prefix minimum alone.
-    whole = start >= 0
-    out = prefix[end]
-    if np.any(whole):
-        out[whole] = np.minimum(suffix[start[whole]], out[whole])
-    return out
+    # +inf rows (which never win a minimum) where the stream's first windows reach before it.
+    pad = max(window - 1 - history.shape[0], 0)
+    m = np.concatenate([np.full((pad, n_bins), np.inf), history, values])
+    span = 1
+    while 2 * span <= window:
+        m = np.minimum(m[:-span], m[span:])
+        span *= 2
+    start = m.shape[0] + span - 1 - n_new - window + 1  # the first new row's window starts here
+    tail = start + window - span
+    return np.minimum(m[start : start + n_new], m[tail : tail + n_new])
 
 
 class SnrWeights:
@@ -82,9 +76,10 @@ class SnrWeights:
             # stream's first frame (not from 0, which would hold the floor at 0 a whole window).
             prev = power[0] if self._smoothed is None else self._smoothed
             a = SMOOTHING
+            fresh = power * (1.0 - a)
             for f in range(n):
                 np.multiply(prev, a, out=smoothed[f])
-                smoothed[f] += (1.0 - a) * power[f]
+                smoothed[f] += fresh[f]
                 prev = smoothed[f]
             self._smoothed = smoothed[n - 1].copy()
         history = self._history if self._history.shape[1] == n_bins else np.zeros((0, n_bins))
