@@ -61,6 +61,11 @@ def build_parser() -> argparse.ArgumentParser:
     _add_tracks_csv_arg(live)
     live.add_argument("--block", type=int, default=256, help="capture block, samples")
     live.add_argument(
+        "--no-check",
+        action="store_true",
+        help="do not run the per-channel checks and delay_limit as it captures",
+    )
+    live.add_argument(
         "--latency",
         default="high",
         metavar="low|high|SECONDS",
@@ -256,6 +261,7 @@ def live_request(args: argparse.Namespace) -> LiveRequest:
         record_dir=None if args.no_record else args.record_dir,
         block_samples=args.block,
         latency=args.latency,
+        check=not args.no_check,
     )
 
 

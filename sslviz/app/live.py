@@ -50,6 +50,7 @@ from sslviz.pipeline import Pipeline, Sink
 from sslviz.sinks.summary import SummarySink
 
 if TYPE_CHECKING:
+    from sslviz.app.live_checks import LiveChecks
     from sslviz.sinks.rerun.sink import RerunSink
     from sslviz.sources.capture import DeviceCapture
     from sslviz.sources.recorder import WavRecorder
@@ -108,6 +109,7 @@ class LiveSession:
         self.rerun_sink: RerunSink | None = None
         self.summary = SummarySink(keep_columns=False)
         self.pipeline: Pipeline | None = None
+        self.checks: LiveChecks | None = None  # --no-check: None
         self.capture: DeviceCapture | None = None
         self.status = StatusLine()
         self.end_reason = ""
@@ -224,6 +226,12 @@ class LiveSession:
             try:
                 self._open_recorder()
                 self.pipeline = Pipeline(g, self.setup.config, self.rate, sinks)
+                if self.request.check:
+                    from sslviz.app.live_checks import LiveChecks
+
+                    self.checks = LiveChecks(
+                        g, self.setup.config, self.rate, self.status, self.rerun_sink
+                    )
             except BaseException:
                 # Nothing ran: the CSV's temporary file goes (found by test_fuzz_live.py with
                 # a --record-dir that is a file).
@@ -334,11 +342,13 @@ class LiveSession:
             self.level_dbfs = 10.0 * np.log10(power)
         batch = self.pipeline.feed(x)
         sunk = time.monotonic()
-        self._fill = 0
         if len(batch):
             latency = self.arrivals.latency_ms(batch.center_sample, sunk)
             self.latency_ms.append(latency)
             self._log_live(batch, latency)
+        if self.checks is not None:  # after the latency stamp: the checks are not in it
+            self.checks.feed(x, batch)
+        self._fill = 0
 
     def _log_live(self, batch: FrameBatch, latency_ms: np.ndarray) -> None:
         """Latency, overflows, drops and levels on the Rerun timeline (if Rerun is on)."""
@@ -487,6 +497,8 @@ class LiveSession:
             )
         else:
             lines.append("latency: no frames")
+        if self.checks is not None:
+            lines.append(self.checks.summary())
         if self.wav_path is not None:
             lines.append(f"wav: {self.wav_path}")
             lines.append(f"sidecar: {self.wav_path.with_suffix('.toml')}")

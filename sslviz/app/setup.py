@@ -74,6 +74,7 @@ class LiveRequest:
     record_dir: Path | None = Path("recordings")  # None: do not record the session
     block_samples: int = 256
     latency: str = "high"
+    check: bool = True  # run the per-channel checks and delay_limit as it captures
 
 
 def check_recording(info: WavInfo, geometry: ArrayGeometry, config: EngineConfig) -> WavInfo:

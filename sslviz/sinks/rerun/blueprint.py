@@ -11,6 +11,7 @@ import numpy as np
 import rerun.blueprint as rrb
 
 from sslviz.engine.geometry import ArrayGeometry
+from sslviz.sinks.rerun.live_checks import checks_path
 from sslviz.sinks.rerun.paths import AUDIO_TIMELINE, Paths, subtree
 
 
@@ -68,8 +69,8 @@ def default_blueprint(
     mode) adds a "Tracker" tab: the azimuth tracker's posterior over time, which picks the
     reported azimuth, above the azimuth plot. ``active_tab``: 0 overview, then tracker (if any),
     then stage comparison (if any), then array & config. ``live`` adds a "Live" tab last:
-    processing latency, input overflows / dropped blocks and input level per channel
-    (``live/...`` entities of ``sslviz live``).
+    processing latency, input overflows / dropped blocks, input level per channel and the
+    array checks' problems (``live/...`` entities of ``sslviz live``).
     """
     variants = [v.strip("/") for v in stage_variants]
     centered = geometry.positions_m - geometry.centroid_m
@@ -199,7 +200,8 @@ def default_blueprint(
                     origin=main.live_level_dbfs, name="input level per channel (dBFS)"
                 ),
                 rrb.TextLogView(origin=main.events, name="events"),
-                row_shares=[2.0, 1.5, 2.0, 1.0],
+                rrb.TextLogView(origin=checks_path(main), name="array checks"),
+                row_shares=[2.0, 1.5, 2.0, 1.0, 1.0],
                 name="Live",
             )
         )

@@ -1,0 +1,71 @@
+"""``sslviz live``'s array checks as it captures: one warning line on stderr per problem the
+:class:`~sslviz.analysis.check.streaming.StreamingChecker` finds (and one when it clears),
+the same lines on the Live tab, and a line for the session summary."""
+
+from __future__ import annotations
+
+import sys
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from sslviz.analysis.check.streaming import LiveProblem, StreamingChecker
+from sslviz.app.progress import StatusLine
+from sslviz.engine.config import EngineConfig
+from sslviz.engine.geometry import ArrayGeometry
+from sslviz.engine.result import FrameBatch
+from sslviz.errors import printable
+
+if TYPE_CHECKING:
+    from sslviz.sinks.rerun.sink import RerunSink
+
+
+class LiveChecks:
+    """Feeds the checker from live's engine calls and reports what it finds."""
+
+    def __init__(
+        self,
+        geometry: ArrayGeometry,
+        config: EngineConfig,
+        input_rate_hz: int,
+        status: StatusLine,
+        rerun_sink: RerunSink | None,
+    ) -> None:
+        self.checker = StreamingChecker(geometry, config, input_rate_hz)
+        self.status = status
+        self.sink = rerun_sink
+
+    def feed(self, audio: np.ndarray, batch: FrameBatch) -> None:
+        """``audio`` ``(n, n_input_channels)`` float (full scale 1) that made ``batch``."""
+        self.checker.push_audio(audio)
+        for problem in self.checker.push_frames(batch):
+            self._report(problem)
+
+    def _report(self, p: LiveProblem) -> None:
+        line = p.line()
+        # Off the status line first, so the warning is a line of its own; the status line is
+        # redrawn below it at the next tick.
+        self.status.end()
+        prefix = "sslviz: " if p.cleared else "sslviz: warning: "
+        print(printable(prefix + line), file=sys.stderr, flush=True)
+        if self.sink is not None:
+            from sslviz.sinks.rerun.live_checks import log_check
+
+            log_check(
+                self.sink.rec,
+                self.sink.paths,
+                self.sink.config.sample_rate_hz,
+                p.frame_index,
+                p.center_sample,
+                line,
+                cleared=p.cleared,
+            )
+
+    def summary(self) -> str:
+        """``checks: ...`` for the session summary: the problems still open at the end."""
+        seen = sum(not p.cleared for p in self.checker.history)
+        open_now = list(self.checker.reported.values())
+        if not seen:
+            return "checks: no problem found (per-channel checks and delay_limit)"
+        text = "; ".join(f"{p.check}: {p.message}" for p in open_now) or "none still open"
+        return f"checks: {seen} problem(s) found; at the end: {text}"
