@@ -11,8 +11,9 @@ x0.5), each from the start of the recording, so the first report can come after 
 (4.1 s). Figures:
 
 - detected: some problem reported; named: a reported problem of a check the fault expects,
-  on exactly its WAV channels (as ``bench_check``: a copy, a subset of the two); reported at:
-  the audio time of the first naming report (range);
+  on exactly its WAV channels (as ``bench_check``: a copy, a subset of the two), or for a
+  delayed channel a ``delay_limit`` report on one of its pairs (for spacing x0.5, on any
+  pair); reported at: the audio time of the first naming report (range);
 - false alarms: clean rooms with any report, and the checks that fired;
 - CPU: the checker's process time (push_audio + push_frames) against the audio's duration,
   beside the engine's, per recording (range).
@@ -51,6 +52,17 @@ LIVE_KINDS = (
     "spacing_x0.5",
 )
 BLOCK = 2048
+
+
+def live_names(kind: str, expected: F.Expected, p: LiveProblem) -> bool:
+    """``p`` names the fault: as ``bench_check`` counts it, or, for the delay faults, which
+    ``sslviz check`` names with ``channel_offset`` and ``spacing`` (not live checks), a
+    ``delay_limit`` report on a pair of the delayed channel (any pair, for a spacing)."""
+    if expected.names(p.check, p.channels):
+        return True
+    if p.check != "delay_limit":
+        return False
+    return kind == "spacing_x0.5" or set(expected.channels) <= set(p.channels)
 
 
 def stream(audio: np.ndarray, geometry: ArrayGeometry) -> tuple[list[LiveProblem], float, float]:
@@ -93,7 +105,7 @@ def main() -> int:
         reports, t_check, t_engine = stream(fault.audio, fault.declared)
         duration = fault.audio.shape[0] / bc.FS
         cpu.append((t_check / duration, t_engine / duration))
-        named = [p for p in reports if fault.expected.names(p.check, p.channels)]
+        named = [p for p in reports if live_names(kind, fault.expected, p)]
         rows[kind].append((bool(reports), bool(named), named[0].time_s if named else np.nan))
         if not named:
             got = ", ".join(f"{p.check} {list(p.channels)}" for p in reports) or "nothing"

@@ -154,6 +154,18 @@ def test_state_is_bounded_by_the_window() -> None:
 # Live, through PortAudio
 
 
+def rrd_texts(path: Path, entity: str) -> list[str]:
+    """The ``TextLog`` lines logged on ``entity`` in ``path``."""
+    from rerun.chunk import RrdReader
+
+    texts: list[str] = []
+    for chunk in RrdReader(path).stream().to_chunks():
+        rb = chunk.to_record_batch()
+        if chunk.entity_path == entity and "TextLog:text" in rb.schema.names:
+            texts += [t for row in rb.column("TextLog:text").to_pylist() for t in row]
+    return texts
+
+
 @pytest.mark.live
 def test_live_warns_of_a_dead_channel_and_its_recording_checks(
     vmic: VirtualMic,  # noqa: F811
@@ -180,8 +192,9 @@ def test_live_warns_of_a_dead_channel_and_its_recording_checks(
     assert float(rest.split(" s:")[0]) <= 10.0
     assert "checks: 1 problem(s) found; at the end: dead: mic 2 (channel 3)" in r.stdout
     # The Live tab's line, on the timeline.
-    frames = rrd_frames(rrd, "/live/checks")
+    frames = rrd_frames(rrd, "/live")
     assert frames.size == 1 and (frames[0] + 1) % EVAL_FRAMES == 0
+    assert rrd_texts(rrd, "/live") == [warnings[0].removeprefix("sslviz: warning: ")]
     # The recording it wrote checks afterwards, and names the same channel.
     report = tmp_path / "report.json"
     assert main(["check", str(the_wav(rec)), "--json", str(report)]) == 1

@@ -1,22 +1,24 @@
 """The checks of ``sslviz check`` on a stream: :class:`StreamingChecker`, for ``sslviz live``.
 
-Every :data:`EVAL_FRAMES` engine frames the per-channel checks (:mod:`.channels`: dead,
-clipping, dc_offset, hum, gain, polarity, duplicate) and ``delay_limit`` (:mod:`.delays`) run,
-with their own thresholds, on the last :data:`WINDOW_S` seconds: the mic audio at the input
-rate (a ring) and the per-pair peaks of the engine's own correlation (one per 4-frame block,
-as the offline check measures them). State is bounded by the window. A problem is reported
-once, when :data:`CONFIRM` evaluations in a row find it, and cleared after :data:`CLEAR` in a
-row do not. Evaluations fall on frame indices, so any split of the stream into blocks and
-batches gives the same problems at the same frames.
+Every :data:`EVAL_FRAMES` engine frames (2.048 s) the per-channel checks (:mod:`.channels`:
+dead, clipping, dc_offset, hum, gain, polarity, duplicate) and ``delay_limit`` (:mod:`.delays`)
+run, with their thresholds, on those frames: the mic audio at the input rate (kept in a ring)
+and the per-pair peaks of the engine's own correlation (one per 4-frame block, as the offline
+check measures them). State is bounded by one window. A problem is reported once, when
+:data:`CONFIRM` windows in a row find it, and cleared after :data:`CLEAR` in a row do not.
+Windows end on frame indices, so any split of the stream into blocks and batches gives the
+same problems at the same frames.
 
 Problems are keyed by check and WAV channel (``delay_limit``: by pair; a copied channel: by
 its two channels), with the names and the mic/channel numbering of ``sslviz check``'s report.
-A sustained problem is reported about ``WINDOW_S + CONFIRM * EVAL_FRAMES`` hops (5 s) after it
-starts: a mic that dies mid-window keeps a share of its level until the window has passed.
+A problem present from the start is reported after two windows (4.1 s); one that starts
+mid-stream within three (6.1 s), since the window it starts in is partly clean.
 
-Only peaks within the engine's lag range are seen (its array-wide limit + ``lag_margin_samples``);
-a peak at the range's edge counts as beyond the limit (the offline check, which searches 2.5
-times wider, leaves edge peaks out instead).
+Only peaks within the engine's lag range are seen (the array's largest limit +
+``lag_margin_samples``, whole samples), so ``delay_limit`` catches a delay that puts a pair
+just beyond its limit, not one far beyond it (a spacing half the true one, a long buffering
+delay), which the offline check, searching 2.5 times wider, does. A peak at the range's edge
+counts as beyond the limit (the offline check leaves edge peaks out instead).
 """
 
 from __future__ import annotations

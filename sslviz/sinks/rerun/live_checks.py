@@ -1,5 +1,6 @@
 """``sslviz live``'s array checks on the timeline: one ``TextLog`` line per problem found or
-cleared, at ``live/checks``, shown on the Live tab (:mod:`.blueprint`)."""
+cleared, at ``live`` (its other entities, below it, are scalars), shown on the Live tab
+(:mod:`.blueprint`)."""
 
 from __future__ import annotations
 
@@ -11,8 +12,8 @@ from sslviz.sinks.rerun.paths import Paths
 
 
 def checks_path(paths: Paths) -> str:
-    """The entity of the live check lines: ``live/checks`` below the sink's prefix."""
-    return f"{paths.live}/checks"
+    """The entity of the live check lines (a :class:`Paths` member, as every entity is)."""
+    return paths.live
 
 
 def log_check(
