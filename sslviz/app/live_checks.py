@@ -65,7 +65,10 @@ class LiveChecks:
         """``checks: ...`` for the session summary: the problems still open at the end."""
         seen = sum(not p.cleared for p in self.checker.history)
         open_now = list(self.checker.reported.values())
+        checked = self.checker.checked_s
+        if not checked:
+            return "checks: none ran (the session was shorter than a window)"
         if not seen:
-            return "checks: no problem found (per-channel checks and delay_limit)"
+            return f"checks: no problem found in {checked:.1f} s checked (per channel, delay_limit)"
         text = "; ".join(f"{p.check}: {p.message}" for p in open_now) or "none still open"
         return f"checks: {seen} problem(s) found; at the end: {text}"

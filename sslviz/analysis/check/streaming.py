@@ -121,6 +121,7 @@ class StreamingChecker:
         self._absent: dict[Key, int] = {}
         self.reported: dict[Key, LiveProblem] = {}  # open problems
         self.history: list[LiveProblem] = []  # every report and clearance, in order
+        self.checked_s = 0.0  # audio the windows checked so far, seconds
 
     # ---------------------------------------------------------------- input
 
@@ -236,6 +237,7 @@ class StreamingChecker:
         if mics.shape[0] < self.min_in:
             return []
         found = self.find(mics, self._window_delays(frame))
+        self.checked_s += mics.shape[0] / self.rate
         return self._update(found, frame, center_sample, end_16k / self.fs)
 
     def find(self, mics: np.ndarray, delays: DelayStats | None) -> dict[Key, tuple[Status, str]]:
