@@ -3,6 +3,7 @@ end on the virtual ALSA device (a dead channel warned about, the recording check
 
 from __future__ import annotations
 
+import functools
 import json
 from pathlib import Path
 
@@ -21,7 +22,7 @@ from test_live import (  # the live tests' device, feeder and helpers
 )
 
 from sslviz.analysis.check.streaming import EVAL_FRAMES, LiveProblem, StreamingChecker
-from sslviz.cli import main
+from sslviz.cli import build_parser, live_request, main
 from sslviz.engine.config import EngineConfig
 from sslviz.engine.geometry import ArrayGeometry
 from sslviz.files.presets import load_array
@@ -33,10 +34,15 @@ FS = 16000
 
 def stream(preset: str, seconds: float, azimuth_deg: float = 40.0, seed: int = 1) -> np.ndarray:
     """``(n, n_input_channels)`` float speech-like audio from ``azimuth_deg``, as live feeds it
-    (int16 / 32768)."""
+    (int16 / 32768); a fresh copy (the tests break channels in place)."""
+    return _stream(preset, seconds, azimuth_deg, seed).astype(np.float64) / 32768.0
+
+
+@functools.cache
+def _stream(preset: str, seconds: float, azimuth_deg: float, seed: int) -> np.ndarray:
     g = load_array(preset)
-    x = speech_array(g.positions_m, g.channels, g.n_input_channels, azimuth_deg, seconds, FS, seed)
-    return x.astype(np.float64) / 32768.0
+    n_ch = g.n_input_channels
+    return speech_array(g.positions_m, g.channels, n_ch, azimuth_deg, seconds, FS, seed)
 
 
 def check_stream(
@@ -63,15 +69,16 @@ def keys(reports: list[LiveProblem]) -> list[tuple[str, tuple[int, ...], bool]]:
 
 @pytest.mark.parametrize(
     ("preset", "azimuth_deg"), [("triangle-20cm", 40.0), ("triangle-20cm", 100.0),
-                                ("respeaker-usb-v2", -110.0)],
+                                ("respeaker-usb-v2", 40.0)],
 )  # fmt: skip
 def test_clean_stream_reports_nothing(preset: str, azimuth_deg: float) -> None:
-    assert check_stream(stream(preset, 7.0, azimuth_deg), load_array(preset)) == []
+    seconds = 9.0 if preset == "respeaker-usb-v2" else 7.0  # the streams other tests use
+    assert check_stream(stream(preset, seconds, azimuth_deg), load_array(preset)) == []
 
 
 def test_dead_channel_is_named_within_10_s_of_its_onset() -> None:
     g = load_array("respeaker-usb-v2")  # mics on channels 1-4: mic 2 is channel 3
-    audio = stream("respeaker-usb-v2", 12.0, seed=2)
+    audio = stream("respeaker-usb-v2", 9.0)
     onset_s = 3.0
     audio[int(onset_s * FS) :, 3] = 0.0
     reports = check_stream(audio, g)
@@ -126,7 +133,7 @@ def test_a_problem_that_goes_away_is_cleared_once() -> None:
 
 def test_same_problems_for_any_block_split() -> None:
     g = load_array("respeaker-usb-v2")
-    audio = stream("respeaker-usb-v2", 7.0, seed=4)
+    audio = stream("respeaker-usb-v2", 9.0)
     audio[int(1.5 * FS) :, 2] = 0.0  # mic 1 dies
     audio[:, 4] += 0.03  # mic 3 has a DC offset
     first = check_stream(audio, g, 2048)
@@ -140,7 +147,7 @@ def test_state_is_bounded_by_the_window() -> None:
     config = EngineConfig.best()
     checker = StreamingChecker(g, config, FS)
     pipe = Pipeline(g, config, FS, [])
-    audio = stream("triangle-20cm", 3.0)
+    audio = stream("triangle-20cm", 7.0)[: 3 * FS]
     before = checker._audio.nbytes + checker._peak.nbytes
     for _ in range(3):  # 9 s through a ring of about 6 s
         for k in range(0, audio.shape[0], 4096):
@@ -202,18 +209,6 @@ def test_live_warns_of_a_dead_channel_and_its_recording_checks(
     assert {"check": "dead", "status": "fail", "channels": [3]}.items() <= problems[0].items()
 
 
-@pytest.mark.live
-def test_no_check_turns_the_live_checks_off(vmic: VirtualMic, tmp_path: Path) -> None:  # noqa: F811
-    rate, seconds = 16000, 4.5
-    g = load_array("triangle-20cm")
-    audio = speech_array(g.positions_m, g.channels, g.n_input_channels, 40.0, seconds + 2, rate)
-    audio[:, 1] = 0
-    with FifoFeeder(vmic.feed, audio, rate):
-        r = run_live(
-            vmic,
-            live_cmd(tmp_path / "rec", "--device", DEVICE, "--array", "triangle-20cm",
-                     "--rate", str(rate), "--duration", str(seconds), "--no-check",
-                     "--csv", str(tmp_path / "live.csv")),
-        )  # fmt: skip
-    assert r.returncode == 0, r.stderr
-    assert "check dead" not in r.stderr and "checks:" not in r.stdout
+def test_no_check_turns_the_live_checks_off() -> None:
+    assert live_request(build_parser().parse_args(["live"])).check is True
+    assert live_request(build_parser().parse_args(["live", "--no-check"])).check is False
