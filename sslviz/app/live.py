@@ -449,6 +449,8 @@ class LiveSession:
             if self.pipeline is not None:
                 self._feed()
                 self.pipeline.finish()  # the resampler's tail; not counted in latency
+            if self.checks is not None:
+                self.checks.close()  # the last windows' problems, before the summary
         finally:
             self.status.end()
             if self.pipeline is not None:

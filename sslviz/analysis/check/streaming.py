@@ -48,6 +48,20 @@ CLEAR = 2  # ... and that must not find it before it is cleared
 CLIP_MIN_PEAK = 100.0 / 32768.0
 
 Key = tuple[str, tuple[int, ...]]
+Found = dict[Key, tuple[Status, str]]  # the problems in one window: status and message
+
+
+@dataclass(frozen=True)
+class Window:
+    """One window to check: it ends at engine frame ``frame_index`` (``center_sample`` at the
+    engine rate), ``time_s`` seconds into the stream; ``mics`` ``(n, n_mics)`` its audio at
+    the input rate, ``delays`` its correlation peaks (None: too few blocks)."""
+
+    frame_index: int
+    center_sample: int
+    time_s: float
+    mics: np.ndarray
+    delays: DelayStats | None
 
 
 @dataclass(frozen=True)
@@ -139,8 +153,14 @@ class StreamingChecker:
         self._n_audio += n
 
     def push_frames(self, batch: FrameBatch) -> list[LiveProblem]:
-        """The engine's frames: their correlation peaks are kept; every ``eval_frames`` frames
-        the checks run. Returns the problems reported or cleared by this batch, in order."""
+        """The engine's frames: every ``eval_frames`` frames the checks run on the window they
+        close. Returns the problems reported or cleared by this batch, in order."""
+        return [p for w in self.take_windows(batch) for p in self.update(w, self.find(w))]
+
+    def take_windows(self, batch: FrameBatch) -> list[Window]:
+        """The engine's frames: their correlation peaks are kept, and the windows they close
+        are cut out (copies), for :meth:`find` (which may run on another thread) and then
+        :meth:`update`, window by window in order."""
         if not len(batch):
             return []
         if self._lags is None:
@@ -148,8 +168,8 @@ class StreamingChecker:
         frames = np.asarray(batch.frame_index)
         xcorr = np.asarray(batch.xcorr, dtype=np.float64)
         level = np.asarray(batch.level_db, dtype=np.float64)
-        out: list[LiveProblem] = []
-        # Split the batch after each frame that closes an evaluation period.
+        out: list[Window] = []
+        # Split the batch after each frame that closes a window.
         closes = np.flatnonzero((frames + 1) % self.eval_frames == 0)
         lo = 0
         for k in [*closes.tolist(), len(frames) - 1]:
@@ -158,7 +178,9 @@ class StreamingChecker:
             self._add_frames(int(frames[lo]), xcorr[lo : k + 1], level[lo : k + 1])
             lo = k + 1
             if (int(frames[k]) + 1) % self.eval_frames == 0:
-                out.extend(self._evaluate(int(frames[k]), int(batch.center_sample[k])))
+                window = self._window(int(frames[k]), int(batch.center_sample[k]))
+                if window is not None:
+                    out.append(window)
         return out
 
     def _add_frames(self, first: int, xcorr: np.ndarray, level: np.ndarray) -> None:
@@ -230,18 +252,18 @@ class StreamingChecker:
             search_samples=float(np.abs(self._lags).max()),
         )
 
-    def _evaluate(self, frame: int, center_sample: int) -> list[LiveProblem]:
+    def _window(self, frame: int, center_sample: int) -> Window | None:
         end_16k = frame * self.hop + self.frame
-        end_in = end_16k * self.rate // self.fs
-        mics = self._window_audio(end_in)
+        mics = self._window_audio(end_16k * self.rate // self.fs)
         if mics.shape[0] < self.min_in:
-            return []
-        found = self.find(mics, self._window_delays(frame))
-        self.checked_s += mics.shape[0] / self.rate
-        return self._update(found, frame, center_sample, end_16k / self.fs)
+            return None
+        delays = self._window_delays(frame)
+        return Window(frame, center_sample, end_16k / self.fs, mics.copy(), delays)
 
-    def find(self, mics: np.ndarray, delays: DelayStats | None) -> dict[Key, tuple[Status, str]]:
-        """The problems in ``(n, n_mics)`` window audio (at the input rate) and its delays."""
+    def find(self, window: Window) -> Found:
+        """The problems in one window. Reads only the checker's settings: safe on another
+        thread while the stream goes on."""
+        mics, delays = window.mics, window.delays
         fs = float(self.rate)
         stats = measure_channels(mics, fs, self.channels, delays)
         peak = np.abs(mics).max(axis=0)
@@ -249,7 +271,7 @@ class StreamingChecker:
             stats, clipping_pct=np.where(peak >= CLIP_MIN_PEAK / CLIP_LEVEL, stats.clipping_pct, 0)
         )
         results, _ = channel_checks(mics, fs, stats, delays)
-        found: dict[Key, tuple[Status, str]] = {}
+        found: Found = {}
         for r in results:
             if r.is_problem:
                 found.update(self._per_channel(r, stats, mics))
@@ -260,9 +282,7 @@ class StreamingChecker:
     def _mic(self, channel: int) -> str:
         return f"mic {self.channels.index(channel)} (channel {channel})"
 
-    def _per_channel(
-        self, r: CheckResult, s: ChannelStats, mics: np.ndarray
-    ) -> dict[Key, tuple[Status, str]]:
+    def _per_channel(self, r: CheckResult, s: ChannelStats, mics: np.ndarray) -> Found:
         """One problem per WAV channel of ``r`` (a pair of copies stays one)."""
         ch = self.channels
         if r.check == "duplicate" and len(r.channels) == 2:
@@ -274,15 +294,15 @@ class StreamingChecker:
                     f"{ch.index(b)})",
                 )
             }
-        out: dict[Key, tuple[Status, str]] = {}
+        out: Found = {}
         for c in r.channels:
             m = ch.index(c)
             out[(r.check, (c,))] = (r.status, f"{self._mic(c)} {_what(r.check, s, m, mics)}")
         return out
 
-    def _delay_limit(self, delays: DelayStats) -> dict[Key, tuple[Status, str]]:
+    def _delay_limit(self, delays: DelayStats) -> Found:
         share = dl.beyond_limit_share(delays)
-        out: dict[Key, tuple[Status, str]] = {}
+        out: Found = {}
         for p, (i, j) in enumerate(delays.pairs):
             if not share[p] >= dl.LIMIT_WARN_SHARE:
                 continue
@@ -296,9 +316,11 @@ class StreamingChecker:
             )
         return out
 
-    def _update(
-        self, found: dict[Key, tuple[Status, str]], frame: int, center: int, time_s: float
-    ) -> list[LiveProblem]:
+    def update(self, window: Window, found: Found) -> list[LiveProblem]:
+        """What :meth:`find` found in ``window`` (windows in order): the problems reported
+        (found in CONFIRM windows in a row) and cleared (absent from CLEAR in a row)."""
+        frame, center, time_s = window.frame_index, window.center_sample, window.time_s
+        self.checked_s += window.mics.shape[0] / self.rate
         out: list[LiveProblem] = []
         for key, (status, message) in found.items():
             self._seen[key] = self._seen.get(key, 0) + 1
