@@ -22,6 +22,8 @@ from test_live import (  # the live tests' device, feeder and helpers
 )
 
 from sslviz.analysis.check.streaming import EVAL_FRAMES, LiveProblem, StreamingChecker
+from sslviz.app.live_checks import LiveChecks
+from sslviz.app.progress import StatusLine
 from sslviz.cli import build_parser, live_request, main
 from sslviz.engine.config import EngineConfig
 from sslviz.engine.geometry import ArrayGeometry
@@ -140,6 +142,26 @@ def test_same_problems_for_any_block_split() -> None:
     assert {(p.check, p.channels) for p in first} == {("dead", (2,)), ("dc_offset", (4,))}
     for block in (320, [1, 999, 5000, 256]):
         assert check_stream(audio, g, block) == first, block
+
+
+def test_live_reporter_checks_on_a_worker_and_reports_as_the_checker(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    g = load_array("respeaker-usb-v2")
+    audio = stream("respeaker-usb-v2", 9.0)
+    audio[int(1.5 * FS) :, 2] = 0.0
+    audio[:, 4] += 0.03
+    expected = check_stream(audio, g)
+    config = EngineConfig.best()
+    checks = LiveChecks(g, config, FS, StatusLine(enabled=False), None)
+    pipe = Pipeline(g, config, FS, [])
+    for k in range(0, audio.shape[0], 2048):
+        checks.feed(audio[k : k + 2048], pipe.feed(audio[k : k + 2048]))
+    checks.close()
+    lines = capsys.readouterr().err.splitlines()
+    assert lines == [f"sslviz: warning: {p.line()}" for p in expected]
+    assert checks.checker.history == expected
+    assert checks.summary().startswith("checks: 2 problem(s) found; at the end: ")
 
 
 def test_state_is_bounded_by_the_window() -> None:
