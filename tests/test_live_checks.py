@@ -221,9 +221,9 @@ def test_live_warns_of_a_dead_channel_and_its_recording_checks(
     assert float(rest.split(" s:")[0]) <= 10.0
     assert "checks: 1 problem(s) found; at the end: dead: mic 2 (channel 3)" in r.stdout
     # The Live tab's line, on the timeline.
-    frames = rrd_frames(rrd, "/live")
+    frames = rrd_frames(rrd, "/live/checks")
     assert frames.size == 1 and (frames[0] + 1) % EVAL_FRAMES == 0
-    assert rrd_texts(rrd, "/live") == [warnings[0].removeprefix("sslviz: warning: ")]
+    assert rrd_texts(rrd, "/live/checks") == [warnings[0].removeprefix("sslviz: warning: ")]
     # The recording it wrote checks afterwards, and names the same channel.
     report = tmp_path / "report.json"
     assert main(["check", str(the_wav(rec)), "--json", str(report)]) == 1

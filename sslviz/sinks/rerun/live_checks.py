@@ -1,5 +1,5 @@
 """``sslviz live``'s array checks on the timeline: one ``TextLog`` line per problem found or
-cleared, at ``live`` (its other entities, below it, are scalars), shown on the Live tab
+cleared, at ``live/checks``, shown on the Live tab
 (:mod:`.blueprint`)."""
 
 from __future__ import annotations
@@ -12,8 +12,8 @@ from sslviz.sinks.rerun.paths import Paths
 
 
 def checks_path(paths: Paths) -> str:
-    """The entity of the live check lines (a :class:`Paths` member, as every entity is)."""
-    return paths.live
+    """The entity of the live check lines."""
+    return paths.live_checks
 
 
 def log_check(

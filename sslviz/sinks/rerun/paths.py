@@ -250,6 +250,11 @@ class Paths:
         return self._p("live")
 
     @property
+    def live_checks(self) -> str:
+        """The array checks' lines (``sslviz live``: a problem found or cleared)."""
+        return self._p("live/checks")
+
+    @property
     def live_latency_ms(self) -> str:
         return self._p("live/latency_ms")
 
