@@ -71,6 +71,25 @@ CLEAN_SEED0 = 900_000
 FAULT_SEED0 = 910_000
 FAULTS_PER_KIND = 12  # 16 kinds x 12 = 192 faulty rooms, 4 per kind and array
 N_CLEAN = 60
+
+
+@dataclass(frozen=True)
+class Split:
+    """Seeds of one split: clean rooms from ``clean_seed0``, faulty ones from
+    ``fault_seed0`` (their faults' own seeds 50000 above)."""
+
+    clean_seed0: int
+    fault_seed0: int
+    faults_per_kind: int
+    n_clean: int
+
+
+# The held-out split is what the README reports; the tuning split (same world, disjoint seeds
+# 700000-769999, below bench_multi's 800000+) is the one thresholds are chosen on.
+SPLITS = {
+    "held-out": Split(CLEAN_SEED0, FAULT_SEED0, FAULTS_PER_KIND, N_CLEAN),
+    "tune": Split(700_000, 710_000, 6, 90),
+}
 FIX_MARGIN = 0.03  # the fix's replay accuracy must be within 3 points of the true array's
 DEFAULT_CACHE = (
     Path(os.environ.get("SSLVIZ_BENCH_CACHE", "~/.cache/sslviz-bench")).expanduser() / "check"
@@ -418,17 +437,19 @@ def evaluate_clean(rec: Recording) -> Outcome:
     )
 
 
-def plan(quick: bool) -> tuple[list[tuple[BenchRoom, str, int]], list[BenchRoom]]:
+def plan(
+    quick: bool, split: Split = SPLITS["held-out"]
+) -> tuple[list[tuple[BenchRoom, str, int]], list[BenchRoom]]:
     """(faulty rooms with their kind and fault seed, clean rooms), arrays in turn."""
-    per_kind = 1 if quick else FAULTS_PER_KIND
+    per_kind = 1 if quick else split.faults_per_kind
     faulty = []
     for k, kind in enumerate(F.FAULT_KINDS):
         for r in range(per_kind):
-            seed = FAULT_SEED0 + 100 * k + r
+            seed = split.fault_seed0 + 100 * k + r
             array = ARRAYS[(k + r) % len(ARRAYS)]
             faulty.append((draw_room(seed, array), kind, seed + 50_000))
-    n_clean = 6 if quick else N_CLEAN
-    clean = [draw_room(CLEAN_SEED0 + i, ARRAYS[i % len(ARRAYS)]) for i in range(n_clean)]
+    n_clean = 6 if quick else split.n_clean
+    clean = [draw_room(split.clean_seed0 + i, ARRAYS[i % len(ARRAYS)]) for i in range(n_clean)]
     return faulty, clean
 
 
@@ -535,10 +556,21 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--json", type=Path, help="write every recording's outcome here")
     ap.add_argument("--misses", type=int, default=40, help="list at most this many misses")
     ap.add_argument("--simulate-only", action="store_true", help="only fill the cache")
+    ap.add_argument(
+        "--split",
+        choices=sorted(SPLITS),
+        default="held-out",
+        help="held-out (seeds >= 900000, what the README reports) or tune (seeds 700000+, "
+        "for choosing thresholds)",
+    )
+    ap.add_argument("--clean-only", action="store_true", help="only the clean rooms")
     args = ap.parse_args(argv)
     cache = None if args.no_cache else args.cache
     code_hash = sim_code_hash()
-    faulty, clean = plan(args.quick)
+    split = SPLITS[args.split]
+    faulty, clean = plan(args.quick, split)
+    if args.clean_only:
+        faulty = []
     if args.simulate_only:
         rooms = [room for room, _, _ in faulty] + clean
         t0 = time.perf_counter()
@@ -561,8 +593,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     load = os.getloadavg()
     print(
         f"sslviz check benchmark: {len(faulty)} faulty + {len(clean)} clean simulated rooms "
-        f"(seeds >= {CLEAN_SEED0}), {elapsed:.0f} s; load average at the end "
-        f"{load[0]:.1f} / {load[1]:.1f} / {load[2]:.1f} on {os.cpu_count()} cores\n"
+        f"({args.split} split, seeds >= {split.clean_seed0}), {elapsed:.0f} s; load average at "
+        f"the end {load[0]:.1f} / {load[1]:.1f} / {load[2]:.1f} on {os.cpu_count()} cores\n"
     )
     print("\n".join(table(outcomes)))
     missed = misses(outcomes, args.misses)

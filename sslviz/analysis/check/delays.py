@@ -64,9 +64,11 @@ BEST_PERCENTILE = 90.0
 LIMIT_TOLERANCE_SAMPLES = 1.5
 # Share of a pair's confident frames beyond the limit. In clean rooms at 3 m, RT60 0.6 s, up
 # to 44 % of one pair's peaks were reflections beyond it (the bundled recordings and own
-# simulated rooms); a spacing half the true one puts nearly all of them there.
+# simulated rooms); a spacing half the true one puts nearly all of them there. Against a wall
+# or in a corner, clean tuning rooms put up to 80 % of a pair's there (the cross terms of the
+# direct path with the wall's reflection); a x0.5 spacing or a delayed channel 93-100 %.
 LIMIT_WARN_SHARE = 0.5
-LIMIT_FAIL_SHARE = 0.6
+LIMIT_FAIL_SHARE = 0.85
 MIN_CONFIDENT = 8  # blocks; fewer say nothing about a pair
 
 
@@ -113,6 +115,8 @@ def measure_delays(mics: np.ndarray, geometry: ArrayGeometry, c: float) -> Delay
         confident=confident,
         limit_samples=geometry.max_delay_samples(fs, c),
         search_samples=search,
+        correlation=np.where(active[:, None, None], block_corr, 0.0),
+        lags_samples=np.asarray(lags, dtype=np.float64),
     )
 
 

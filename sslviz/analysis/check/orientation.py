@@ -16,6 +16,10 @@ from sslviz.engine.localization import wrap_deg
 
 # An offset below this is the talker not standing exactly where the truth says.
 ORIENTATION_TOL_DEG = 10.0
+# ... and up to this, a warning: near a wall or in a corner the blocks' directions of clean
+# tuning rooms came out up to 27 deg off (the early reflection turns them), where the faults
+# this check is for turn the array by 60-180 deg or mirror it.
+ORIENTATION_FAIL_DEG = 30.0
 # A hypothesis fits when its blocks scatter less than this around it (median |error|).
 SPREAD_FIT_DEG = 12.0
 
@@ -43,7 +47,7 @@ def orientation_fit(est_deg: np.ndarray, truth_deg: np.ndarray) -> tuple[float, 
         return rot, False, rot_spread, True
     # One direction: a plain mirror (phi ~ 0) is the likelier fault than a rotation by an odd
     # angle; otherwise take the rotation.
-    if abs(mir) <= ORIENTATION_TOL_DEG < abs(rot):
+    if abs(mir) <= ORIENTATION_TOL_DEG and abs(rot) > ORIENTATION_FAIL_DEG:
         return mir, True, mir_spread, False
     return rot, False, rot_spread, False
 

@@ -98,7 +98,9 @@ class DelayStats:
     signed (normalized, in [-1, 1]); ``confident`` ``(F, P)`` the frames used for the
     statistics (active, sharp peak): ``delay_samples[confident[:, p], p]`` is pair p's
     histogram; ``limit_samples`` ``(P,)`` the physical limit +-d/c*fs of the declared array;
-    ``search_samples``: the largest |lag| searched.
+    ``search_samples``: the largest |lag| searched; ``correlation`` ``(F, P, D)`` each frame's
+    normalized correlation at the ``(D,)`` lags ``lags_samples`` (zeros where not measured;
+    None when not kept), which the steered fits read.
     """
 
     sample_rate_hz: float
@@ -109,6 +111,8 @@ class DelayStats:
     confident: np.ndarray
     limit_samples: np.ndarray
     search_samples: float
+    correlation: np.ndarray | None = None
+    lags_samples: np.ndarray | None = None
 
     def pair_delays(self, p: int) -> np.ndarray:
         """``(n,)`` delays of pair ``p`` over its confident frames, samples."""

@@ -12,6 +12,7 @@ from sslviz.analysis.check.channels import channel_checks, measure_channels
 from sslviz.analysis.check.delays import check_delay_limit, measure_delays
 from sslviz.analysis.check.offset import ORDER_MARGIN_SAMPLES, ORDER_RATIO, channel_offset
 from sslviz.analysis.check.orientation import (
+    ORIENTATION_FAIL_DEG,
     ORIENTATION_TOL_DEG,
     orientation_fit,
     oriented_positions,
@@ -24,6 +25,7 @@ from sslviz.analysis.check.report import (
     OrderFit,
     Status,
 )
+from sslviz.analysis.check.steered import block_azimuths, permuted_correlation, scale_profile
 from sslviz.engine.config import EngineConfig
 from sslviz.engine.geometry import ArrayGeometry
 from sslviz.engine.localization import wrap_deg
@@ -41,6 +43,19 @@ SCALE_LOW_WARN, SCALE_LOW_FAIL = 0.62, 0.58
 # Common mistakes, snapped to when the measured scale is within SNAP of one (the fix is then
 # exact): radius for diameter, cm for m, mm for m.
 SCALE_SNAPS = (0.001, 0.01, 0.1, 0.5, 2.0, 10.0)
+# The peaks' scale is trusted alone only this far out (units: mm or cm written as m), where no
+# room comes near; between, near a wall the peaks' scale measured x0.14 to x2.2 on clean
+# tuning rooms (reflections' cross terms beyond the limit, and a small array's delays shrunk
+# towards 0 by the reverberant field), as far out as a x2 or x0.5 fault.
+UNITS_LOW, UNITS_HIGH = 0.05, 20.0
+# Between, the scale is the one whose steered power (summed over the pairs at one direction's
+# delays, as the engine localizes) is highest, and it names a fault only when it is a fault's
+# size (x2 or x0.5 give 1.0 octave; a quarter octave of the scale grid below that) and beats
+# the declared scale's power by GAIN: on the 90 clean tuning rooms the best scale beat it by
+# up to 1.34 (a triangle against a wall); x2 faults of the 4-mic arrays by 1.23-1.50.
+STEERED_SCALES = 2.0 ** (np.arange(-16, 9) / 4)
+FAULT_OCTAVES = 0.75
+GAIN_WARN, GAIN_FAIL = 1.25, 1.4
 SNAP = 0.15
 STANDARD_RATES_HZ = (8000, 11025, 16000, 22050, 24000, 32000, 44100, 48000, 96000)
 RATE_MATCH = 0.03
@@ -164,16 +179,17 @@ def _geometry_checks(
             costs2 = order_mod.assignment_costs(tau, mask, pairs, grid * rescaled, n)
             if costs2[0][1] < costs[0][1]:
                 costs, scale, scale_used = costs2, rescaled, rescaled
-    spacing = _spacing(scale, geometry)
+    keep = order_mod.usable(mask)
+    verdict_scale, gain = _steered_scale(delays, keep, grid, scale)
+    spacing = _spacing(verdict_scale, gain)
     results.append(spacing)
-    results.append(
-        _rate(scale if spacing.status == "fail" else 1.0, sample_rate_hz, expected_rate_hz)
-    )
+    if spacing.is_problem:
+        scale = verdict_scale
+    results.append(_rate(scale if spacing.is_problem else 1.0, sample_rate_hz, expected_rate_hz))
     grid_s = grid * scale_used
     declared_cost = next(cost for perm, cost in costs if perm == identity)
     best_perm, best_cost = costs[0]
     near = [perm for perm, cost in costs if cost <= best_cost + NEAR_SAMPLES]
-    keep = order_mod.usable(mask)
 
     chosen: tuple[int, ...] = identity
     orient = None
@@ -196,7 +212,14 @@ def _geometry_checks(
         else:
             chosen = identity if declared_cost <= best_cost + ORDER_MARGIN_SAMPLES else best_perm
             d, m = order_mod.permuted(tau[keep], mask[keep], pairs, chosen)
-            _, az_idx = order_mod.block_fit(d, m, grid_s)
+            if delays.correlation is not None and delays.lags_samples is not None:
+                # The direction from all pairs at once: one pair's reflection peak does not
+                # turn it (near a wall the peaks' best fit was 13-47 deg off on clean rooms).
+                corr = permuted_correlation(delays.correlation[keep], pairs, chosen)
+                at = grid * (scale if spacing.status == "fail" else 1.0)
+                az_idx = block_azimuths(corr, delays.lags_samples, at)
+            else:
+                _, az_idx = order_mod.block_fit(d, m, grid_s)
             orient = orientation_fit(order_mod.AZIMUTH_GRID_DEG[az_idx], truth_k)
     elif _beats(best_cost, declared_cost):
         # The near-best closest to the declared order (fewest channels moved).
@@ -217,10 +240,12 @@ def _geometry_checks(
     results.append(_orientation_result(chosen, orient, symmetric, geometry, truth is not None))
 
     positions = geometry.positions_m
-    spacing_bad = next(r for r in results if r.check == "spacing").status == "fail"
+    # A warning's scale is a fault's size too (x2, x0.5): the fix applies it.
+    spacing_bad = spacing.is_problem
     if spacing_bad:
         positions = (positions - geometry.centroid_m) * _snap(scale) + geometry.centroid_m
-    oriented = orient is not None and (abs(orient[0]) > ORIENTATION_TOL_DEG or orient[1])
+    # A grey-zone turn (a warning) is not fixed: it may be the room's.
+    oriented = orient is not None and (abs(orient[0]) > ORIENTATION_FAIL_DEG or orient[1])
     if oriented and orient is not None:
         positions = oriented_positions(positions, orient[0], orient[1])
     fix = None
@@ -236,20 +261,51 @@ def _snap(scale: float) -> float:
     return scale
 
 
-def _spacing(scale: float, geometry: ArrayGeometry) -> CheckResult:
+def _steered_scale(
+    delays: DelayStats, keep: np.ndarray, grid: np.ndarray, peak_scale: float
+) -> tuple[float, float]:
+    """The array scale the delays imply and how much better it explains them than the declared
+    one (1: no better). Out at the units' scale the peaks' own estimate; else the scale of
+    :data:`STEERED_SCALES` with the most steered power over the confident blocks, and its power
+    against the declared scale's."""
+    if math.isfinite(peak_scale) and not UNITS_LOW < peak_scale < UNITS_HIGH:
+        return peak_scale, math.inf
+    if delays.correlation is None or delays.lags_samples is None or not keep.any():
+        return peak_scale, 1.0
+    power, _ = scale_profile(delays.correlation[keep], delays.lags_samples, grid, STEERED_SCALES)
+    total = power.sum(axis=1)
+    k = int(np.argmax(total))
+    one = total[int(np.argmin(np.abs(STEERED_SCALES - 1.0)))]
+    gain = float(total[k] / one) if one > 0 else 1.0
+    if peak_scale >= 2.0**FAULT_OCTAVES and STEERED_SCALES[k] > 1.0:
+        # An array declared too small puts the true delays beyond the declared ones' reach,
+        # where the steered power of a clean room's reflections lies too: the two readings
+        # agreeing on a larger array is a warning, no more.
+        return max(float(STEERED_SCALES[k]), peak_scale), max(gain, GAIN_WARN)
+    return float(STEERED_SCALES[k]), gain
+
+
+def _spacing(scale: float, gain: float) -> CheckResult:
     if not math.isfinite(scale):
         return CheckResult("spacing", "ok", (), None, None, "x", "too few frames to measure")
+    fault_sized = abs(math.log2(scale)) >= FAULT_OCTAVES if scale > 0 else True
     status: Status = (
-        "fail" if scale >= SCALE_HIGH_FAIL or scale <= SCALE_LOW_FAIL
-        else "warn" if scale >= SCALE_HIGH_WARN or scale <= SCALE_LOW_WARN
+        "ok" if not fault_sized
+        else "fail" if gain >= GAIN_FAIL
+        else "warn" if gain >= GAIN_WARN
         else "ok"
     )  # fmt: skip
-    threshold = SCALE_HIGH_FAIL if scale >= 1 else SCALE_LOW_FAIL
+    threshold = 2.0**FAULT_OCTAVES if scale >= 1 else 2.0**-FAULT_OCTAVES
+    units = math.isinf(gain)
+    explains = "" if units else f" ({gain:.2f} times the declared scale's steered power)"
     if status == "ok":
-        return CheckResult(
-            "spacing", "ok", (), scale, threshold, "x",
-            f"the delays fit the declared spacing x{scale:.2f}",
-        )  # fmt: skip
+        why = (
+            "the delays fit the declared spacing"
+            if not fault_sized
+            else "no scale explains the delays clearly better than the declared one "
+            f"(best x{scale:.2f}{explains})"
+        )
+        return CheckResult("spacing", "ok", (), scale, threshold, "x", f"{why}")
     snapped = _snap(scale)
     hint = {
         0.001: "the positions look like millimetres written as metres",
@@ -262,8 +318,8 @@ def _spacing(scale: float, geometry: ArrayGeometry) -> CheckResult:
     above = " (a source above the array also shortens the delays)" if scale < 1 else ""
     return CheckResult(
         "spacing", status, (), scale, threshold, "x",
-        f"the delays imply the array is x{scale:.3g} the declared size{above}: {hint}; "
-        f"multiply the mic positions by {snapped:g}",
+        f"the delays imply the array is x{scale:.3g} the declared size{explains}{above}: "
+        f"{hint}; multiply the mic positions by {snapped:g}",
     )  # fmt: skip
 
 
@@ -377,8 +433,15 @@ def _orientation_result(
     )  # fmt: skip
     turned = f", then rotated by {phi:.0f} deg" if abs(phi) > ORIENTATION_TOL_DEG else ""
     what = "mirrored (numbered clockwise)" + turned if mirror else f"rotated by {phi:.0f} deg"
+    status: Status = "fail" if mirror or abs(phi) > ORIENTATION_FAIL_DEG else "warn"
+    if status == "warn":
+        caveat += (
+            f"; up to {ORIENTATION_FAIL_DEG:.0f} deg a reflection near the array turns the "
+            "measured direction too: check where the talker stood"
+        )
     return CheckResult(
-        "orientation", "fail", (), phi, ORIENTATION_TOL_DEG, "deg",
+        "orientation", status, (), phi,
+        ORIENTATION_FAIL_DEG if status == "fail" else ORIENTATION_TOL_DEG, "deg",
         f"against the known direction the array is {what} (median spread {spread:.0f} deg)"
         f"{caveat}; use the corrected mic positions (--fix)",
     )  # fmt: skip
