@@ -9,7 +9,12 @@ import numpy as np
 
 from sslviz.analysis.check import order as order_mod
 from sslviz.analysis.check.channels import channel_checks, measure_channels
-from sslviz.analysis.check.delays import check_delay_limit, measure_delays
+from sslviz.analysis.check.delays import (
+    LIMIT_WARN_SHARE,
+    beyond_limit_share,
+    check_delay_limit,
+    measure_delays,
+)
 from sslviz.analysis.check.offset import ORDER_MARGIN_SAMPLES, ORDER_RATIO, channel_offset
 from sslviz.analysis.check.orientation import (
     ORIENTATION_FAIL_DEG,
@@ -25,7 +30,11 @@ from sslviz.analysis.check.report import (
     OrderFit,
     Status,
 )
-from sslviz.analysis.check.steered import block_azimuths, permuted_correlation, scale_profile
+from sslviz.analysis.check.steered import (
+    block_azimuths,
+    permuted_correlation,
+    scale_profile,
+)
 from sslviz.engine.config import EngineConfig
 from sslviz.engine.geometry import ArrayGeometry
 from sslviz.engine.localization import wrap_deg
@@ -53,7 +62,7 @@ UNITS_LOW, UNITS_HIGH = 0.05, 20.0
 # size (x2 or x0.5 give 1.0 octave; a quarter octave of the scale grid below that) and beats
 # the declared scale's power by GAIN: on the 90 clean tuning rooms the best scale beat it by
 # up to 1.34 (a triangle against a wall); x2 faults of the 4-mic arrays by 1.23-1.50.
-STEERED_SCALES = 2.0 ** (np.arange(-16, 9) / 4)
+STEERED_SCALES = 2.0 ** (np.arange(-8, 9) / 4)
 FAULT_OCTAVES = 0.75
 GAIN_WARN, GAIN_FAIL = 1.25, 1.4
 SNAP = 0.15
@@ -277,10 +286,14 @@ def _steered_scale(
     k = int(np.argmax(total))
     one = total[int(np.argmin(np.abs(STEERED_SCALES - 1.0)))]
     gain = float(total[k] / one) if one > 0 else 1.0
-    if peak_scale >= 2.0**FAULT_OCTAVES and STEERED_SCALES[k] > 1.0:
+    share = beyond_limit_share(delays)
+    beyond = bool(np.all(share >= LIMIT_WARN_SHARE)) if np.isfinite(share).all() else False
+    larger = peak_scale >= 2.0 ** (FAULT_OCTAVES - 1e-9) and STEERED_SCALES[k] > 1.0
+    if larger or (beyond and peak_scale >= 2.0**0.5):
         # An array declared too small puts the true delays beyond the declared ones' reach,
-        # where the steered power of a clean room's reflections lies too: the two readings
-        # agreeing on a larger array is a warning, no more.
+        # where the steered power of a clean room's reflections lies too: the readings
+        # agreeing on a larger array (or every pair's delays beyond the limit, which one
+        # delayed channel does not do) is a warning, no more.
         return max(float(STEERED_SCALES[k]), peak_scale), max(gain, GAIN_WARN)
     return float(STEERED_SCALES[k]), gain
 
@@ -288,7 +301,8 @@ def _steered_scale(
 def _spacing(scale: float, gain: float) -> CheckResult:
     if not math.isfinite(scale):
         return CheckResult("spacing", "ok", (), None, None, "x", "too few frames to measure")
-    fault_sized = abs(math.log2(scale)) >= FAULT_OCTAVES if scale > 0 else True
+    # (the grid's own 2**0.75 must count: a rounding error is no evidence)
+    fault_sized = abs(math.log2(scale)) >= FAULT_OCTAVES - 1e-9 if scale > 0 else True
     status: Status = (
         "ok" if not fault_sized
         else "fail" if gain >= GAIN_FAIL
