@@ -99,7 +99,7 @@ DEFAULT_CACHE = (
 )
 CACHE_VERSION = 1
 MOVING_BLOCK_S = 0.1  # a moving talker's RIR changes every 0.1 s (2-5 deg at 20-50 deg/s)
-# The simulator's modules: a change to any of them re-simulates (faults.py is applied after).
+# The simulator's modules: a change to any of them re-simulates (faults/ is applied after).
 Track = tuple[tuple[float, float], ...]
 
 
