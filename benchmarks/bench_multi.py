@@ -1,11 +1,15 @@
-"""Several sources on held-out simulated rooms: sslviz K = 2 and K = 1, pyroomacoustics num_src = 2.
+"""Several sources on simulated rooms: sslviz K = 2 and K = 1, pyroomacoustics num_src = 2.
 
-Run: ``nice -n 10 python benchmarks/bench_multi.py [--quick] [--jobs 2] [--cache DIR] [--no-pra]``.
+Run: ``nice -n 10 python benchmarks/bench_multi.py [--split tune] [--quick] [--kinds walk,single]
+[--jobs 2] [--cache DIR] [--no-pra]``.
 
-Rooms (all seeds >= 800000: a held-out set no tuning looks at; :mod:`sslviz.simulate.multi_scenes`
-renders them, one :func:`sslviz.simulate.simulate` call per source in the same room), 6 s each,
-the 20 cm triangle, white noise at 14 dB SNR against talker A, RT60 0.3 and 0.6 s (quick: 0.3),
-azimuth of A drawn from the seed, B on a random side:
+Two splits of the same rooms on disjoint seeds: ``held-out`` (the default, seeds >= 800000, which
+no tuning looks at) and ``tune`` (seeds 700000-751203, the only one tuning may look at;
+``benchmarks/multi_diagnose.py`` classifies its false tracks and id switches).
+Rooms (:mod:`sslviz.simulate.multi_scenes` renders them, one :func:`sslviz.simulate.simulate`
+call per source in the same room), 6 s each, the 20 cm triangle, white noise at 14 dB SNR
+against talker A, RT60 0.3 and 0.6 s (quick: 0.3), azimuth of A drawn from the seed, B on a
+random side:
 
 - ``overlap``: two static talkers (own voices) talking at once most of the time, 30/60/120 deg
   apart, both at 1, 2 or 3 m (quick: 1 and 2 m), equal level at the array;
@@ -60,7 +64,8 @@ from sslviz.simulate.scenarios import Scenario
 
 FS = 16000
 HOP = 256
-SEED0 = 800_000
+SEED0 = 800_000  # held out: no tuning looks at these rooms
+SPLITS = {"tune": 700_000, "held-out": SEED0}
 PRA_METHODS = ("SRP", "NormMUSIC")
 PRA_NFFT = 512
 PRA_SNAPSHOTS = 7
@@ -72,18 +77,18 @@ METHODS = ("sslviz K=2", "sslviz K=1", "SRP-PHAT num_src=2", "NormMUSIC num_src=
 # ------------------------------------------------------------------------------------ rooms
 
 
-def scenes(quick: bool) -> list[Scene]:
-    """The multi-source rooms (see the module docstring), seeds from :data:`SEED0`."""
+def scenes(quick: bool, seed0: int = SEED0) -> list[Scene]:
+    """The multi-source rooms (see the module docstring), seeds from ``seed0``."""
     rt60s = (0.3,) if quick else (0.3, 0.6)
     dists = (1.0, 2.0) if quick else (1.0, 2.0, 3.0)
     out: list[Scene] = []
-    seed = SEED0
+    seed = seed0
     for r, rt60 in enumerate(rt60s):
         for kind in ("overlap", "alternate"):
             for sep in (30.0, 60.0, 120.0):
                 for dist in dists:
                     seed = (
-                        SEED0
+                        seed0
                         + 1000 * r
                         + 100 * (kind == "alternate")
                         + int(sep) // 10
@@ -97,12 +102,12 @@ def scenes(quick: bool) -> list[Scene]:
                     )
         walks = 1 if quick else 2
         for k in range(walks):
-            seed = SEED0 + 1000 * r + 300 + k
+            seed = seed0 + 1000 * r + 300 + k
             az = float(np.random.default_rng(seed).uniform(-180, 180))
             out.append(Scene("walk", "walk", az, 60.0 if k == 0 else -60.0, 1.5, rt60, seed, 2.5))
         for kind in ("fan", "tv"):
             for k in range(1 if quick else 2):
-                seed = SEED0 + 1000 * r + 400 + 10 * (kind == "tv") + k
+                seed = seed0 + 1000 * r + 400 + 10 * (kind == "tv") + k
                 rng = np.random.default_rng(seed)
                 az = float(rng.uniform(-180, 180))
                 sep = float(rng.uniform(60, 120)) * (1.0 if rng.random() < 0.5 else -1.0)
@@ -110,14 +115,14 @@ def scenes(quick: bool) -> list[Scene]:
     return out
 
 
-def singles(quick: bool) -> list[Scenario]:
-    """Single-talker rooms for K = 2 against K = 1 (seeds from ``SEED0 + 50000``)."""
+def singles(quick: bool, seed0: int = SEED0) -> list[Scenario]:
+    """Single-talker rooms for K = 2 against K = 1 (seeds from ``seed0 + 50000``)."""
     rt60s = (0.3,) if quick else (0.3, 0.6)
     out = []
     for r, rt60 in enumerate(rt60s):
         for d, dist in enumerate((1.0, 2.0, 3.0)):
             for k in range(2 if quick else 4):
-                seed = SEED0 + 50_000 + 1000 * r + 100 * d + k
+                seed = seed0 + 50_000 + 1000 * r + 100 * d + k
                 az = float(np.random.default_rng(seed).uniform(-180, 180))
                 out.append(Scenario("single", "triangle", dist, round(az, 1), rt60, seed))
     return out
@@ -272,10 +277,25 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--cache", type=Path, default=DEFAULT_CACHE, help="cache folder")
     ap.add_argument("--no-cache", action="store_true", help="simulate everything afresh")
     ap.add_argument("--no-pra", action="store_true", help="skip pyroomacoustics")
+    ap.add_argument(
+        "--split",
+        choices=sorted(SPLITS),
+        default="held-out",
+        help="rooms: tune (seeds 700000+, for tuning) or held-out (800000+, default)",
+    )
+    ap.add_argument(
+        "--kinds",
+        default="overlap,alternate,walk,fan,tv,single",
+        help="comma-separated room kinds to run (default all)",
+    )
     args = ap.parse_args(argv)
     cache = None if args.no_cache else args.cache
     t_start = time.perf_counter()
-    rooms: list[Any] = [*scenes(args.quick), *singles(args.quick)]
+    seed0 = SPLITS[args.split]
+    kinds = set(args.kinds.split(","))
+    rooms: list[Any] = [s for s in scenes(args.quick, seed0) if s.kind in kinds]
+    if "single" in kinds:
+        rooms += singles(args.quick, seed0)
     tasks = [(r, not args.no_pra, cache) for r in rooms]
     if args.jobs > 1:
         with multiprocessing.get_context("fork").Pool(args.jobs) as pool:
@@ -302,7 +322,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     methods = [m for m in METHODS if any(m in per for per in groups.values())]
     order = [g for g in GROUP_ORDER if g in groups]
     total = sum(r.duration_s for r in rooms)
-    print(f"{len(rooms)} rooms, {total:.0f} s of audio, seeds >= {SEED0} (held out)")
+    print(f"{len(rooms)} rooms, {total:.0f} s of audio, {args.split} split (seeds >= {seed0})")
     print(
         f"per source: share of its active frames with a track within +-{TOLERANCE_DEG:g} deg "
         "(A / B; talker / noise source); false tracks / id switches per minute\n"
