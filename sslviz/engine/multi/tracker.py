@@ -7,7 +7,8 @@ azimuth with a variance (a random-walk Kalman filter on the circle), an evidence
 
 - association: candidates and tracks are paired greedily by angular distance within
   ``gate_deg`` (``tentative_gate_deg`` for a tentative track), nearest first, one candidate
-  per track;
+  per track. The gate is 2.5 sigma of a frame's measurement: a wider one let a track sit
+  between two talkers 30 deg apart and take both;
 - evidence: an observed track moves h towards the candidate's value at rate ``w / tau_hit``,
   the value being 1 for the frame's strongest candidate and ``secondary_gain * strength``
   for the others; an unobserved one decays at rate ``w / tau_miss`` (``tau_miss_tentative``
@@ -25,6 +26,13 @@ azimuth with a variance (a random-walk Kalman filter on the circle), an evidence
   a handful of frames in which it was the strongest direction — and dropped unseen when it
   decays below ``drop``. Ids are given at confirmation so that a candidate that never
   confirms costs no id; at most ``max_tracks`` tracks are confirmed at a time;
+- beside a confirmed track, a tentative one needs ``beside_confirm`` (a few frames more), unless
+  the single-source estimate pointed at it in the last ``lead_memory_s``: a tracked talker's
+  early reflections and sidelobes are the strongest direction for 100-150 ms at a phrase's
+  onset or tail, and most false tracks on the tune split were born so;
+- with every slot taken, a tentative track ``replace_margin`` surer than the weakest confirmed
+  one takes its slot (the weaker dies): else a track born on a reflection before the second
+  talker spoke would keep that talker out for seconds;
 - death: h below ``drop``, or ``max_idle_s`` without an observation; of two confirmed
   tracks closer than ``merge_deg`` the younger dies (one source, two tracks);
 - "no source": no confirmed track. There is no per-device energy threshold: the weight comes
@@ -38,6 +46,7 @@ about 15 us a frame, small beside the engine.
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -49,9 +58,10 @@ ACTIVE, COASTING = int(TrackState.ACTIVE), int(TrackState.COASTING)
 
 @dataclass(frozen=True)
 class MultiTrackerParams:
-    """The tracker's knobs (tuned on seeds 500000+, see tests/test_multi_tracks.py)."""
+    """The tracker's knobs (tuned on seeds 500000+, then on bench_multi's tune split, seeds
+    700000+; ``benchmarks/multi_diagnose.py`` lists what makes its false tracks and switches)."""
 
-    gate_deg: float = 20.0
+    gate_deg: float = 15.0
     tentative_gate_deg: float = 10.0  # a candidate must repeat its direction to confirm
     measurement_sigma_deg: float = 6.0
     walk_sigma_deg: float = 1.0  # azimuth random walk per frame
@@ -70,6 +80,17 @@ class MultiTrackerParams:
     merge_deg: float = 12.0
     max_idle_s: float = 3.0
     active_s: float = 0.3
+    # With every slot taken, a tentative track this much surer than the weakest confirmed one
+    # takes its place (inf: never).
+    replace_margin: float = 0.2
+    # Beside a confirmed track, a tentative one confirms only at this evidence (a few more
+    # frames as the strongest direction): an early reflection or a sidelobe of a tracked
+    # talker can be the strongest direction for 100-150 ms at a phrase's onset or tail, a
+    # second talker for longer. Unless the single-source estimate pointed at it (within
+    # ``gate_deg``) in the last ``lead_memory_s``: that estimate is smoothed over time, so a
+    # reflection's brief lead rarely moves it, where a second talker's turns do.
+    beside_confirm: float = 0.4
+    lead_memory_s: float = 2.0
 
 
 @dataclass(eq=False)  # compared by identity: two tracks may hold equal values
@@ -107,10 +128,12 @@ class MultiTracker:
         self._q = p.walk_sigma_deg**2
         self._max_idle = int(round(p.max_idle_s / frame_dt_s))
         self._active = int(round(p.active_s / frame_dt_s))
+        self._lead_memory = int(round(p.lead_memory_s / frame_dt_s))
         self.reset()
 
     def reset(self) -> None:
         self.tracks: list[_Track] = []
+        self._leads: deque[tuple[int, float]] = deque()  # (frame, single-source azimuth)
         self.next_id = 0
         self.frame = 0
 
@@ -142,7 +165,7 @@ class MultiTracker:
         for f in range(n_frames):
             w = w_rows[f]
             if w > 0:
-                self._step(az_rows[f], st_rows[f], w, events)
+                self._step(az_rows[f], st_rows[f], w, lead_rows[f], events)
             else:
                 # Silence: the tracks coast (only their variance grows); only the idle limit
                 # can end one.
@@ -159,13 +182,24 @@ class MultiTracker:
         return ids, az_out, conf, state, events
 
     def _step(
-        self, azimuths: list[float], strengths: list[float], w: float, events: TrackEvents
+        self,
+        azimuths: list[float],
+        strengths: list[float],
+        w: float,
+        lead: float,
+        events: TrackEvents,
     ) -> None:
         """One frame of evidence (``w > 0``): association, evidence, birth, confirmation."""
         p, tracks, now = self.params, self.tracks, self.frame
         q = self._q
         for t in tracks:
             t.variance += q
+        if self._lead_memory:
+            leads = self._leads
+            if lead == lead:
+                leads.append((now, lead))
+            while leads and leads[0][0] < now - self._lead_memory:
+                leads.popleft()
         # (azimuth, strength, is the frame's strongest); NaN: dropped as too weak.
         cands = [(a, strengths[c], c == 0) for c, a in enumerate(azimuths) if a == a]
         taken: set[int] = set()
@@ -251,14 +285,30 @@ class MultiTracker:
                 confirmed = [t for t in confirmed if t.track_id not in gone]
         n_confirmed = len(confirmed)
         candidates = [t for t in alive if t.track_id < 0 and t.evidence >= p.confirm]
+        if candidates and confirmed and p.beside_confirm > p.confirm:
+            candidates = [t for t in candidates if self._may_confirm_beside(t)]
         for t in sorted(candidates, key=lambda t: -t.evidence):
             if n_confirmed >= self.max_tracks:
-                break
+                weakest = min(confirmed, key=lambda c: c.evidence)
+                if t.evidence < weakest.evidence + p.replace_margin:
+                    break
+                events.deaths.append((now, weakest.track_id))
+                alive = [c for c in alive if c is not weakest]
+                confirmed = [c for c in confirmed if c is not weakest]
+                n_confirmed -= 1
+            confirmed.append(t)
             t.track_id = self.next_id
             self.next_id += 1
             n_confirmed += 1
             events.births.append((now, t.track_id))
         self.tracks = alive
+
+    def _may_confirm_beside(self, t: _Track) -> bool:
+        """Whether tentative ``t`` may confirm beside a confirmed track (see the params)."""
+        if t.evidence >= self.params.beside_confirm:
+            return True
+        gate, az = self.params.gate_deg, t.azimuth_deg
+        return any(abs((a - az + 180.0) % 360.0 - 180.0) <= gate for _, a in self._leads)
 
     def _emit(
         self, lead: float, empty: tuple[list[int], list[float], list[float], list[int]]
