@@ -26,6 +26,7 @@ azimuth with a variance (a random-walk Kalman filter on the circle), an evidence
   a handful of frames in which it was the strongest direction — and dropped unseen when it
   decays below ``drop``. Ids are given at confirmation so that a candidate that never
   confirms costs no id; at most ``max_tracks`` tracks are confirmed at a time;
+- a tentative track the single-source estimate points at confirms sooner (``lead_confirm``);
 - beside a confirmed track, a tentative one needs ``beside_confirm`` (a few frames more), unless
   the single-source estimate pointed at it in the last ``lead_memory_s``: a tracked talker's
   early reflections and sidelobes are the strongest direction for 100-150 ms at a phrase's
@@ -91,6 +92,9 @@ class MultiTrackerParams:
     # reflection's brief lead rarely moves it, where a second talker's turns do.
     beside_confirm: float = 0.4
     lead_memory_s: float = 2.0
+    # A tentative track the single-source estimate points at (within ``tentative_gate_deg``)
+    # confirms at this evidence (2-3 frames): that path has already weighed the direction.
+    lead_confirm: float = 0.15
 
 
 @dataclass(eq=False)  # compared by identity: two tracks may hold equal values
@@ -136,6 +140,7 @@ class MultiTracker:
         self._leads: deque[tuple[int, float]] = deque()  # (frame, single-source azimuth)
         self.next_id = 0
         self.frame = 0
+        self._lead = math.nan
 
     def run(
         self,
@@ -194,6 +199,7 @@ class MultiTracker:
         q = self._q
         for t in tracks:
             t.variance += q
+        self._lead = lead
         if self._lead_memory:
             leads = self._leads
             if lead == lead:
@@ -260,7 +266,7 @@ class MultiTracker:
                 dying = True
             if t.track_id >= 0:
                 n_confirmed += 1
-            elif t.evidence >= p.confirm:
+            elif t.evidence >= min(p.confirm, p.lead_confirm):
                 ready = True
         if not (dying or ready or n_confirmed > 1):
             return
@@ -284,7 +290,20 @@ class MultiTracker:
                 alive = [t for t in alive if t.track_id not in gone]
                 confirmed = [t for t in confirmed if t.track_id not in gone]
         n_confirmed = len(confirmed)
-        candidates = [t for t in alive if t.track_id < 0 and t.evidence >= p.confirm]
+        lead = self._lead
+        candidates = [
+            t
+            for t in alive
+            if t.track_id < 0
+            and (
+                t.evidence >= p.confirm
+                or (
+                    t.evidence >= p.lead_confirm
+                    and lead == lead
+                    and abs((lead - t.azimuth_deg + 180.0) % 360.0 - 180.0) <= p.tentative_gate_deg
+                )
+            )
+        ]
         if candidates and confirmed and p.beside_confirm > p.confirm:
             candidates = [t for t in candidates if self._may_confirm_beside(t)]
         for t in sorted(candidates, key=lambda t: -t.evidence):
