@@ -15,7 +15,7 @@ from multi_rooms import TwoTalkerRoom, TwoTalkers, load
 from sslviz.engine.config import EngineConfig
 from sslviz.engine.engine import Engine
 from sslviz.engine.localization import angular_error_deg
-from sslviz.engine.multi import MultiTracker
+from sslviz.engine.multi import MultiTracker, MultiTrackerParams
 from sslviz.engine.result import FrameBatch, TrackState, single_source_tracks
 
 pytest.importorskip("pyroomacoustics")
@@ -249,3 +249,46 @@ def test_max_sources_in_the_written_config() -> None:
     assert engine_from_table(tomllib.loads(text)["engine"], None, None).max_sources == 2
     with pytest.raises(SslvizError, match="max_sources"):
         EngineConfig.best(max_sources=5).validate()
+
+
+def feed_lead(tracker: MultiTracker, azimuths: list[float], n: int, lead: float):
+    """As :func:`feed`, with the single-source estimate at ``lead`` (NaN: none)."""
+    az = np.array([azimuths] * n, dtype=np.float64)
+    strength = np.broadcast_to(np.linspace(1.0, 0.8, len(azimuths)), az.shape)
+    return tracker.run(az, strength, np.ones(n), np.full(n, lead))
+
+
+def test_a_brief_strongest_direction_beside_a_track_is_no_second_source() -> None:
+    """A reflection that leads for ~100 ms beside a tracked talker confirms no track, unless
+    the single-source estimate points at it (then it is a second talker taking a turn)."""
+    for lead_on_it, born in ((False, False), (True, True)):
+        tracker = MultiTracker(2, FRAME_S)
+        feed_lead(tracker, [30.0], 60, 30.0)
+        _, _, _, _, events = feed_lead(tracker, [-60.0, 30.0], 7, -60.0 if lead_on_it else 30.0)
+        feed_lead(tracker, [30.0], 30, 30.0)
+        assert bool(events.births) == born, lead_on_it
+    # The same burst with no extra evidence asked beside a track confirms one.
+    loose = MultiTracker(2, FRAME_S, dataclasses.replace(MultiTrackerParams(), beside_confirm=0.0))
+    feed_lead(loose, [30.0], 60, 30.0)
+    _, _, _, _, events = feed_lead(loose, [-60.0, 30.0], 7, 30.0)
+    assert events.births
+
+
+def test_a_surer_newcomer_takes_the_slot_of_a_fading_track() -> None:
+    """Both slots taken, a third direction that keeps leading replaces the weaker track long
+    before that one would fade out on its own."""
+    tracker = MultiTracker(2, FRAME_S)
+    feed_alternating(tracker)  # ids 0 (at -100) and 1 (at 30)
+    ids, az, _, _, events = feed(tracker, [150.0, 30.0], 80)
+    assert [b[1] for b in events.births] == [2]
+    gone = {d[1] for d in events.deaths}
+    assert len(gone) == 1
+    kept = ({0, 1} - gone).pop()
+    assert set(ids[-1].tolist()) == {2, kept}
+    # Without replacement the slot stays with the fading track.
+    fixed = MultiTracker(
+        2, FRAME_S, dataclasses.replace(MultiTrackerParams(), replace_margin=float("inf"))
+    )
+    feed_alternating(fixed)
+    _, _, _, _, events = feed(fixed, [150.0, 30.0], 80)
+    assert not events.births
