@@ -292,6 +292,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     cache = None if args.no_cache else args.cache
     t_start = time.perf_counter()
     seed0 = SPLITS[args.split]
+    split_seeds = [
+        {r.seed for r in (*scenes(False, s0), *singles(False, s0))} for s0 in SPLITS.values()
+    ]
+    if split_seeds[0] & split_seeds[1]:
+        raise SystemExit("bench_multi: the tune and held-out splits share seeds")
     kinds = set(args.kinds.split(","))
     rooms: list[Any] = [s for s in scenes(args.quick, seed0) if s.kind in kinds]
     if "single" in kinds:
