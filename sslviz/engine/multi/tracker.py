@@ -47,7 +47,6 @@ about 15 us a frame, small beside the engine.
 from __future__ import annotations
 
 import math
-from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -137,7 +136,7 @@ class MultiTracker:
 
     def reset(self) -> None:
         self.tracks: list[_Track] = []
-        self._leads: deque[tuple[int, float]] = deque()  # (frame, single-source azimuth)
+        self._leads: list[tuple[int, float]] = []  # (frame, single-source azimuth), oldest first
         self.next_id = 0
         self.frame = 0
         self._lead = math.nan
@@ -205,7 +204,7 @@ class MultiTracker:
             if lead == lead:
                 leads.append((now, lead))
             while leads and leads[0][0] < now - self._lead_memory:
-                leads.popleft()
+                del leads[0]  # at most one a frame, of ~125 entries
         # (azimuth, strength, is the frame's strongest); NaN: dropped as too weak.
         cands = [(a, strengths[c], c == 0) for c, a in enumerate(azimuths) if a == a]
         taken: set[int] = set()
