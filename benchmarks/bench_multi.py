@@ -361,10 +361,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             pooled.setdefault(name, MultiScore()).add(s)
             cells.append(rates(s))
         print(f"| {g} | " + " | ".join(cells) + " |")
-    cells = []
-    for name in methods:
-        cells.append(rates(pooled[name]))
-    print("| all multi-source rooms | " + " | ".join(cells) + " |")
+    if pooled:
+        cells = [rates(pooled[name]) for name in methods if name in pooled]
+        print("| all multi-source rooms | " + " | ".join(cells) + " |")
 
     if "single" in groups:
         print(f"\nsingle talker ({counts['single']} rooms, 1-3 m): K=2 against K=1")
