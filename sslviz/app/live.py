@@ -38,6 +38,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from sslviz.app.latency import ArrivalLog
+from sslviz.app.live_report import LiveReport, summary_lines
 from sslviz.app.live_setup import LiveSetup, resolve_live
 from sslviz.app.outputs import quiet_on_closed_pipe
 from sslviz.app.progress import Status, StatusLine
@@ -477,54 +478,32 @@ class LiveSession:
 
     def _summary(self) -> None:
         cap = self.capture
-        c = self.setup.choice
-        audio_s = self.samples_in / self.rate
-        wall_s = time.monotonic() - self._wall0
-        lat = np.concatenate(self.latency_ms) if self.latency_ms else np.zeros(0)
-        lines = [
-            f"live: {self.end_reason or 'stopped'}",
-            f"duration: {audio_s:.2f} s of audio in {wall_s:.2f} s from {c.device.describe()} "
-            f"at {self.rate} Hz",
-            f"frames: {self.summary.n_frames}",
-            f"overflows: {cap.overflows if cap else 0} input overflow(s), "
-            f"{cap.dropped_blocks if cap else 0} dropped block(s) "
-            f"({self.gap_samples} samples zero-filled)",
-        ]
-        if lat.size:
-            p50, p99 = np.percentile(lat, [50, 99])
-            lines.append(
-                f"latency: p50 {p50:.1f} ms, p99 {p99:.1f} ms, max {lat.max():.1f} ms "
-                f"(block arrival -> sinks; includes batching of {BATCH_FRAMES} hops = "
-                f"{BATCH_FRAMES * self.hop / self.fs * 1000:.0f} ms)"
-            )
-        else:
-            lines.append("latency: no frames")
-        if self.checks is not None:
-            lines.append(self.checks.summary())
-        if self.wav_path is not None:
-            lines.append(f"wav: {self.wav_path}")
-            lines.append(f"sidecar: {self.wav_path.with_suffix('.toml')}")
-        if self.outputs.csv:
-            lines.append(f"csv: {self.outputs.csv}")
-        if self.outputs.tracks_csv:
-            lines.append(f"tracks csv: {self.outputs.tracks_csv}")
-        if self.outputs.rerun.save:
-            lines.append(
-                f"rrd: {self.outputs.rerun.save} (no Rerun footer, so memory stayed flat; "
-                "`rerun rrd optimize` adds one)"
-            )
+        served = False
         if self.rec is not None:
             from sslviz.sinks.rerun.session import serves
 
-            if serves(self.outputs.rerun):  # live serves while it captures, not after
-                again = ""
-                if self.wav_path is not None:
-                    again = f"; `sslviz replay {self.wav_path} --serve` serves it again"
-                lines.append(
-                    "serve: the server stops with the session (a connected viewer keeps what "
-                    f"it received{again})"
-                )
-        print("\n".join(printable(line) for line in lines), flush=True)
+            served = serves(self.outputs.rerun)
+        report = LiveReport(
+            end_reason=self.end_reason,
+            audio_s=self.samples_in / self.rate,
+            wall_s=time.monotonic() - self._wall0,
+            device=self.setup.choice.device.describe(),
+            rate_hz=self.rate,
+            n_frames=self.summary.n_frames,
+            overflows=cap.overflows if cap else 0,
+            dropped_blocks=cap.dropped_blocks if cap else 0,
+            gap_samples=self.gap_samples,
+            latency_ms=np.concatenate(self.latency_ms) if self.latency_ms else np.zeros(0),
+            batch_hops=BATCH_FRAMES,
+            batch_ms=BATCH_FRAMES * self.hop / self.fs * 1000,
+            checks=self.checks.summary() if self.checks is not None else None,
+            wav_path=self.wav_path,
+            csv=self.outputs.csv,
+            tracks_csv=self.outputs.tracks_csv,
+            rrd=self.outputs.rerun.save,
+            served=served,
+        )
+        print("\n".join(printable(line) for line in summary_lines(report)), flush=True)
 
 
 def run_live(request: LiveRequest) -> int:
