@@ -11,7 +11,6 @@ import numpy as np
 import rerun.blueprint as rrb
 
 from sslviz.engine.geometry import ArrayGeometry
-from sslviz.sinks.rerun.live_checks import checks_path
 from sslviz.sinks.rerun.paths import AUDIO_TIMELINE, Paths, subtree
 
 
@@ -200,7 +199,7 @@ def default_blueprint(
                     origin=main.live_level_dbfs, name="input level per channel (dBFS)"
                 ),
                 rrb.TextLogView(origin=main.events, name="events"),
-                rrb.TextLogView(origin=checks_path(main), name="array checks"),
+                rrb.TextLogView(origin=main.live_checks, name="array checks"),
                 row_shares=[2.0, 1.5, 2.0, 1.0, 1.0],
                 name="Live",
             )

@@ -57,11 +57,24 @@ def log_event(
     text: str,
     level: str = "INFO",
 ) -> None:
-    """One ``TextLog`` line at ``paths.events`` at that frame (``center_sample`` at
+    """One ``TextLog`` line at ``paths.events`` at that frame (:func:`log_line`)."""
+    log_line(rec, paths.events, sample_rate_hz, frame_index, center_sample, text, level)
+
+
+def log_line(
+    rec: rr.RecordingStream,
+    entity: str,
+    sample_rate_hz: int,
+    frame_index: int,
+    center_sample: int,
+    text: str,
+    level: str,
+) -> None:
+    """One ``TextLog`` line at ``entity`` at that frame (``center_sample`` at
     ``sample_rate_hz``)."""
     ns = sample_to_ns(np.array([center_sample]), sample_rate_hz)
     rec.send_columns(
-        paths.events,
+        entity,
         time_columns(np.array([frame_index]), ns),
         rr.TextLog.columns(text=[text], level=[level]),
     )

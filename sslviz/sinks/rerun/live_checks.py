@@ -1,19 +1,12 @@
 """``sslviz live``'s array checks on the timeline: one ``TextLog`` line per problem found or
-cleared, at ``live/checks``, shown on the Live tab
-(:mod:`.blueprint`)."""
+cleared, at ``live/checks``, shown on the Live tab (:mod:`.blueprint`)."""
 
 from __future__ import annotations
 
-import numpy as np
 import rerun as rr
 
-from sslviz.sinks.rerun.arrow import sample_to_ns, time_columns
+from sslviz.sinks.rerun.live import log_line
 from sslviz.sinks.rerun.paths import Paths
-
-
-def checks_path(paths: Paths) -> str:
-    """The entity of the live check lines."""
-    return paths.live_checks
 
 
 def log_check(
@@ -28,9 +21,5 @@ def log_check(
 ) -> None:
     """One line at that frame (``center_sample`` at ``sample_rate_hz``): WARN for a problem,
     INFO when it cleared."""
-    ns = sample_to_ns(np.array([center_sample]), sample_rate_hz)
-    rec.send_columns(
-        checks_path(paths),
-        time_columns(np.array([frame_index]), ns),
-        rr.TextLog.columns(text=[text], level=["INFO" if cleared else "WARN"]),
-    )
+    level = "INFO" if cleared else "WARN"
+    log_line(rec, paths.live_checks, sample_rate_hz, frame_index, center_sample, text, level)
