@@ -36,10 +36,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_multi import FS, SPLITS, group_of, run_sslviz, scenes, singles
 from scenarios import DEFAULT_CACHE
 
-from sslviz.analysis.evaluation import TOLERANCE_DEG
 from sslviz.analysis.multi_evaluation import (
     FALSE_MIN_S,
     assign,
+    explained,
+    false_track_starts,
     frame_sources,
     present,
 )
@@ -119,40 +120,28 @@ def diagnose(spec: Any, cache: Path | None) -> list[tuple[str, str, str, str]]:
                 )
             out.append((group, "switch", cls, detail))
     # false tracks, as score_tracks finds them
-    assigned = np.zeros(az.shape, dtype=bool)
-    fi, si = np.nonzero(slot >= 0)
-    assigned[fi, slot[fi, si]] = True
+    assigned, unexplained = explained(az, slot, ftruth, factive, frame_s)
     pres = present(factive, frame_s).T  # (F, S)
-    near = angular_error_deg(az[:, None, :], ftruth.T[:, :, None]) <= TOLERANCE_DEG
-    near &= pres[:, :, None]
-    unexplained = has & ~assigned & ~near.any(axis=1)
     min_frames = max(int(round(FALSE_MIN_S / frame_s)), 1)
-    run: dict[int, int] = {}
-    for f in range(ids.shape[0]):
-        now: dict[int, int] = {}
-        for k in range(ids.shape[1]):
-            tid = int(ids[f, k])
-            if tid >= 0 and unexplained[f, k]:
-                now[tid] = run.get(tid, 0) + 1
-                if now[tid] == min_frames:
-                    f0 = f - min_frames + 1
-                    before = slice(spans[tid][0], f0)
-                    k_rows = ids[before] == tid
-                    was_on = bool(np.any(assigned[before] & k_rows))
-                    err_all = angular_error_deg(az[f, k], ftruth[:, f])
-                    err_all = np.where(np.isnan(err_all), np.inf, err_all)
-                    dmin = float(np.min(err_all))
-                    age = (f0 - spans[tid][0]) * frame_s
-                    anyp = bool(pres[f].any())
-                    cls = "drift" if was_on else "born-off"
-                    if not anyp:
-                        cls += " (no source present)"
-                    detail = (
-                        f"t={f0 * frame_s:.2f}s id={tid} age={age:.2f}s "
-                        f"nearest source {dmin:.0f}deg away, az={az[f, k]:.0f}"
-                    )
-                    out.append((group, "false", cls, detail))
-        run = now
+    for f, k in false_track_starts(ids, unexplained, min_frames):
+        tid = int(ids[f, k])
+        f0 = f - min_frames + 1
+        before = slice(spans[tid][0], f0)
+        k_rows = ids[before] == tid
+        was_on = bool(np.any(assigned[before] & k_rows))
+        err_all = angular_error_deg(az[f, k], ftruth[:, f])
+        err_all = np.where(np.isnan(err_all), np.inf, err_all)
+        dmin = float(np.min(err_all))
+        age = (f0 - spans[tid][0]) * frame_s
+        anyp = bool(pres[f].any())
+        cls = "drift" if was_on else "born-off"
+        if not anyp:
+            cls += " (no source present)"
+        detail = (
+            f"t={f0 * frame_s:.2f}s id={tid} age={age:.2f}s "
+            f"nearest source {dmin:.0f}deg away, az={az[f, k]:.0f}"
+        )
+        out.append((group, "false", cls, detail))
     return out
 
 

@@ -143,9 +143,12 @@ class MultiScore:
         return 60.0 * self.id_switches / self.duration_s if self.duration_s else float("nan")
 
 
-def _false_runs(ids: np.ndarray, unexplained: np.ndarray, min_frames: int) -> int:
-    """Runs of >= ``min_frames`` frames in which one id is unexplained. ``(F, K)`` inputs."""
-    count = 0
+def false_track_starts(
+    ids: np.ndarray, unexplained: np.ndarray, min_frames: int
+) -> list[tuple[int, int]]:
+    """``(frame, slot)`` where a run of ``min_frames`` frames in which one id is unexplained
+    completes: one per false track. ``(F, K)`` inputs."""
+    starts: list[tuple[int, int]] = []
     run: dict[int, int] = {}
     for f in range(ids.shape[0]):
         now: dict[int, int] = {}
@@ -154,9 +157,28 @@ def _false_runs(ids: np.ndarray, unexplained: np.ndarray, min_frames: int) -> in
             if tid >= 0 and unexplained[f, k]:
                 now[tid] = run.get(tid, 0) + 1
                 if now[tid] == min_frames:
-                    count += 1
+                    starts.append((f, k))
         run = now
-    return count
+    return starts
+
+
+def explained(
+    az: np.ndarray,
+    slot: np.ndarray,
+    truth: np.ndarray,
+    active: np.ndarray,
+    frame_s: float,
+    hold_s: float = HOLD_S,
+) -> tuple[np.ndarray, np.ndarray]:
+    """``(assigned, unexplained)``, each ``(F, K)`` bool: the reports of ``az`` ``(F, K)``
+    assigned to a source (``slot`` from :func:`assign`), and those assigned to none and within
+    +-15 deg of no present source; ``truth`` and ``active`` ``(S, F)``."""
+    assigned = np.zeros(az.shape, dtype=bool)
+    f_idx, s_idx = np.nonzero(slot >= 0)
+    assigned[f_idx, slot[f_idx, s_idx]] = True
+    near = angular_error_deg(az[:, None, :], truth.T[:, :, None]) <= TOLERANCE_DEG  # (F, S, K)
+    near &= present(active, frame_s, hold_s).T[:, :, None]
+    return assigned, ~np.isnan(az) & ~assigned & ~near.any(axis=1)
 
 
 def score_tracks(
@@ -195,15 +217,11 @@ def score_tracks(
         score.frames[label] = int(act[s].sum())
         score.hits[label] = int((slot[:, s] >= 0).sum())
 
-    assigned = np.zeros(az.shape, dtype=bool)
-    f_idx, s_idx = np.nonzero(slot >= 0)
-    assigned[f_idx, slot[f_idx, s_idx]] = True
-    near = angular_error_deg(az[:, None, :], truth.T[:, :, None]) <= TOLERANCE_DEG  # (F, S, K)
-    near &= present(act, frame_s, hold_s).T[:, :, None]
-    unexplained = has & ~assigned & ~near.any(axis=1)
+    _, unexplained = explained(az, slot, truth, act, frame_s, hold_s)
     score.reports = int(has.sum())
     score.unmatched = int(unexplained.sum())
-    score.false_tracks = _false_runs(ids, unexplained, max(int(round(false_min_s / frame_s)), 1))
+    min_frames = max(int(round(false_min_s / frame_s)), 1)
+    score.false_tracks = len(false_track_starts(ids, unexplained, min_frames))
 
     if track_id is None:
         score.id_switches = None
