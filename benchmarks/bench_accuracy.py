@@ -60,6 +60,7 @@ from sslviz.analysis.evaluation import TOLERANCE_DEG, GroupScore
 from sslviz.engine.config import EngineConfig
 from sslviz.engine.engine import Engine
 from sslviz.engine.localization import wrap_deg
+from sslviz.simulate.cache import save_npz
 from sslviz.simulate.scenarios import Room, Scenario, cache_key, load
 
 GROUPS = ("1m", "2m", "3m", "diffuse", "point", "4mic", "respeaker", "moving")
@@ -256,10 +257,7 @@ def run_pra(method: str, room: Room, stride: int, cache_dir: Path | None) -> Est
     seconds = time.process_time() - t0
     out = wrap_deg(out)
     if path is not None:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_suffix(".tmp.npz")
-        np.savez(tmp, center=centers, azimuth=out, seconds=np.float64(seconds))
-        tmp.replace(path)
+        save_npz(path, compressed=False, center=centers, azimuth=out, seconds=np.float64(seconds))
     return Estimates(centers, out, seconds)
 
 

@@ -63,6 +63,7 @@ from sslviz.engine.geometry import ArrayGeometry
 from sslviz.engine.localization import wrap_deg
 from sslviz.simulate import faults as F
 from sslviz.simulate.cache import code_hash as sim_code_hash
+from sslviz.simulate.cache import save_npz
 from sslviz.simulate.phrases import speech_phrases
 from sslviz.simulate.room import simulate
 from sslviz.simulate.scenarios import geometry as preset_geometry
@@ -264,10 +265,7 @@ def load_recording(room: BenchRoom, cache: Path | None, code_hash: str) -> Recor
     audio = F.device_layout(mic_audio, geom).astype(np.float32)
     truth = wrap_deg(sim.truth_azimuth_deg - room.yaw_deg).astype(np.float32)
     if path is not None:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_suffix(f".{os.getpid()}.tmp.npz")
-        np.savez_compressed(tmp, audio=audio, truth=truth, speech=sim.mask)
-        tmp.replace(path)
+        save_npz(path, audio=audio, truth=truth, speech=sim.mask)
     return Recording(room, geom, audio, truth, sim.mask)
 
 

@@ -59,6 +59,7 @@ from sslviz.engine.engine import Engine
 from sslviz.engine.localization import wrap_deg
 from sslviz.simulate import multi_scenes
 from sslviz.simulate import scenarios as single_scenarios
+from sslviz.simulate.cache import save_npz
 from sslviz.simulate.multi_scenes import Scene
 from sslviz.simulate.scenarios import Scenario
 
@@ -189,10 +190,7 @@ def run_pra(
     seconds = time.process_time() - t0
     out = wrap_deg(out)
     if path is not None:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_suffix(".tmp.npz")
-        np.savez(tmp, center=centers, azimuth=out, seconds=np.float64(seconds))
-        tmp.replace(path)
+        save_npz(path, compressed=False, center=centers, azimuth=out, seconds=np.float64(seconds))
     return Tracks(centers, out, None, None, seconds)
 
 
