@@ -12,6 +12,7 @@ import pyarrow as pa
 import pytest
 import soundfile as sf
 from rerun.chunk import RrdReader
+from test_rerun_sink import blueprint_view_names
 
 from sslviz.analysis.check.report import (
     ArrayFix,
@@ -246,12 +247,7 @@ def test_a_report_without_delays_or_fix_still_saves(tmp_path: Path) -> None:
 
 def test_blueprint_is_saved_with_the_recording(saved) -> None:
     path, _ = saved
-    reader = RrdReader(path)
-    names: list[str] = []
-    for chunk in reader.stream(store=reader.blueprints()[0]).to_chunks():
-        rb = chunk.to_record_batch()
-        if "ViewBlueprint:display_name" in rb.schema.names:
-            names += [n[0] for n in rb.column("ViewBlueprint:display_name").to_pylist() if n]
+    names = blueprint_view_names(path)
     assert "report" in names
     assert sum(n.startswith("pair ") for n in names) == GEOMETRY.n_pairs
     assert "pair 0-1 (ch 1, 2): delay" in names
