@@ -38,6 +38,16 @@ def mean_power(band: np.ndarray, plan: SharePlan) -> np.ndarray:
     return total
 
 
+def smooth_recursive(fresh: np.ndarray, decay: float, prev: np.ndarray, out: np.ndarray) -> None:
+    """``out[f] = decay * out[f - 1] + fresh[f]`` over the ``(F, b)`` rows, ``out[-1]`` being
+    ``prev`` ``(b,)``. A loop over frames, each a vector over bins: the same products and sums
+    as scipy.signal.lfilter([1], [1, -decay], ...), without importing scipy.signal (half a
+    second at every start)."""
+    for f in range(fresh.shape[0]):
+        np.multiply(out[f - 1] if f else prev, decay, out=out[f])
+        out[f] += fresh[f]
+
+
 class OnsetWeights:
     """``(F, b)`` power per frame -> ``(F, b)`` onset weights in [0, 1], frame after frame."""
 
@@ -58,17 +68,13 @@ class OnsetWeights:
         prev = np.zeros(power.shape[1]) if self._recent is None else self._recent
         # smoothed[f] = a * smoothed[f - 1] + (1 - a) * power[f], its state carried over between
         # calls (the same arithmetic whatever the split); recent[f] is smoothed[f - 1], the
-        # power before frame f. A loop over frames, each a vector over bins: the same products
-        # and sums as scipy.signal.lfilter([1 - a], [1, -a], ...), without importing
-        # scipy.signal (half a second at every start).
+        # power before frame f.
         fresh = power * (1.0 - a)
         n = power.shape[0]
         recent = np.empty_like(power)
         if n:
             recent[0] = prev
-            for f in range(1, n):
-                np.multiply(recent[f - 1], a, out=recent[f])
-                recent[f] += fresh[f - 1]
+            smooth_recursive(fresh[: n - 1], a, prev, recent[1:])
             self._recent = recent[n - 1] * a + fresh[n - 1]
         # A bin with no power now has no onset (weight 0, never 0/0).
         # 1 - alpha * recent / max(power, 1e-30), in that order, in place.

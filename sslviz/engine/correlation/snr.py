@@ -15,6 +15,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from sslviz.engine.correlation.onset import smooth_recursive
+
 # Recursive smoothing of each bin's power before its minimum is taken, per frame (about 6
 # frames, 100 ms: speech pauses are longer, so the minimum still reaches the noise).
 SMOOTHING = 0.7
@@ -75,12 +77,7 @@ class SnrWeights:
             # smoothed[f] = a * smoothed[f - 1] + (1 - a) * power[f], from power[0] at the
             # stream's first frame (not from 0, which would hold the floor at 0 a whole window).
             prev = power[0] if self._smoothed is None else self._smoothed
-            a = SMOOTHING
-            fresh = power * (1.0 - a)
-            for f in range(n):
-                np.multiply(prev, a, out=smoothed[f])
-                smoothed[f] += fresh[f]
-                prev = smoothed[f]
+            smooth_recursive(power * (1.0 - SMOOTHING), SMOOTHING, prev, smoothed)
             self._smoothed = smoothed[n - 1].copy()
         history = self._history if self._history.shape[1] == n_bins else np.zeros((0, n_bins))
         low = sliding_min(history, smoothed, self.window)
