@@ -9,7 +9,7 @@ counts as an error of 180 deg: a miss.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -17,6 +17,8 @@ import numpy as np
 from sslviz.engine.localization import angular_error_deg
 
 TOLERANCE_DEG = 15.0
+# A truth as a function of time: ``time_s (F,) -> azimuth_deg (F,)``, NaN where unknown.
+TruthFn = Callable[[np.ndarray], np.ndarray]
 """An estimate within this many degrees of the truth is a hit."""
 
 SPEECH_SHARE = 0.5

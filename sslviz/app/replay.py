@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from sslviz.analysis.evaluation import TOLERANCE_DEG, score
+from sslviz.analysis.evaluation import TOLERANCE_DEG, TruthFn, score
 from sslviz.analysis.multi_evaluation import score_tracks
 from sslviz.app.outputs import check_replay_outputs, quiet_on_closed_pipe
 from sslviz.app.progress import Progress
@@ -38,8 +38,6 @@ REPLAY_BLOCK_S = 2.0
 # float32, take ~10 MB.
 REPLAY_BUFFER_FRAMES = 3000
 STAGE_VARIANTS = ("stages/xcorr", "stages/bayes", "stages/full")
-
-TruthFn = Callable[[np.ndarray], np.ndarray]
 
 
 @dataclass(frozen=True)

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 
 import numpy as np
 
@@ -35,12 +34,11 @@ from sslviz.analysis.check.steered import (
     permuted_correlation,
     scale_profile,
 )
+from sslviz.analysis.evaluation import TruthFn
 from sslviz.engine.config import EngineConfig
 from sslviz.engine.geometry import ArrayGeometry
 from sslviz.engine.localization import wrap_deg
 from sslviz.engine.resample import StreamingResampler
-
-TruthFn = Callable[[np.ndarray], np.ndarray]
 
 # Spacing: the scale the delays imply. A source above or below the array's plane shortens
 # the delays by cos(elevation) (0.87 at 30 deg), so a small scale is less sure than a large

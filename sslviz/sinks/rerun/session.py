@@ -9,6 +9,7 @@ from collections.abc import Sequence
 import rerun as rr
 import rerun.blueprint as rrb
 
+from sslviz.analysis.evaluation import TruthFn
 from sslviz.engine.config import EngineConfig
 from sslviz.engine.geometry import ArrayGeometry
 from sslviz.errors import SslvizError, one_line
@@ -16,7 +17,7 @@ from sslviz.sinks.atomic import ReplacedFile
 from sslviz.sinks.rerun.blueprint import default_blueprint
 from sslviz.sinks.rerun.options import RerunOptions, has_display
 from sslviz.sinks.rerun.sink import RerunSink
-from sslviz.sinks.rerun.truths import SourceTruth, TruthFn
+from sslviz.sinks.rerun.truths import SourceTruth
 
 # Rerun's default ports, passed explicitly so that the address printed is the one served.
 GRPC_PORT = 9876

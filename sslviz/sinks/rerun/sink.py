@@ -44,7 +44,7 @@ from collections.abc import Sequence
 import numpy as np
 import rerun as rr
 
-from sslviz.analysis.evaluation import TOLERANCE_DEG
+from sslviz.analysis.evaluation import TOLERANCE_DEG, TruthFn
 from sslviz.analysis.explain import (
     PreviousFrame,
     last_frame,
@@ -72,7 +72,7 @@ from sslviz.sinks.rerun.static import (
     polar_radii,
 )
 from sslviz.sinks.rerun.tracks import TrackLogger
-from sslviz.sinks.rerun.truths import SourceTruth, TruthDelays, TruthFn
+from sslviz.sinks.rerun.truths import SourceTruth, TruthDelays
 
 
 def _as_logged(batch: FrameBatch) -> FrameBatch:

@@ -3,16 +3,15 @@
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
+from sslviz.analysis.evaluation import TruthFn
 from sslviz.engine.config import EngineConfig
 from sslviz.engine.geometry import ArrayGeometry
 from sslviz.engine.result import FrameBatch
 from sslviz.errors import SslvizError
-
-TruthFn = Callable[[np.ndarray], np.ndarray]  # time_s (F,) -> azimuth deg (F,), NaN = unknown
 
 
 @dataclasses.dataclass(frozen=True)
