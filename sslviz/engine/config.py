@@ -41,6 +41,9 @@ RULES: dict[str, Rule] = {
     "snr_mask_db": Rule("float", "dB"),
     "snr_floor_db": Rule("float", "dB", 0.0),
     "snr_rescale": Rule("bool"),
+    "snr_knee_db": Rule("float", "dB", -20.0, 40.0),
+    "snr_noise_quantile": Rule("float", "", 0.0, 1.0, open_high=True),
+    "snr_quantile_step_db": _positive("dB"),
     "likelihood": Rule("choice", choices=("clip", "exp")),
     "likelihood_temperature": _positive(""),
     "likelihood_floor": Rule("float", "", 0.0, 1.0, open_low=True),
@@ -78,6 +81,9 @@ _LATER_FIELDS: tuple[str, ...] = (
     "snr_mask_db",
     "snr_floor_db",
     "snr_rescale",
+    "snr_knee_db",
+    "snr_noise_quantile",
+    "snr_quantile_step_db",
 )
 
 
@@ -117,6 +123,13 @@ class EngineConfig:
     snr_mask_db: float = 3.0
     snr_floor_db: float = 0.0  # the floor raised by this much first (over-subtraction)
     snr_rescale: bool = True
+    # Wiener weights S / (S + knee N), knee = 10^(snr_knee_db / 10): 0 dB is S / (S + N); higher,
+    # the weight keeps growing with the SNR up to the knee (towards the ML weighting's ~SNR).
+    snr_knee_db: float = 0.0
+    # The noise floor N: 0 is minimum statistics; q in (0, 1) a running q-quantile of each bin's
+    # smoothed level (moving by snr_quantile_step_db a frame), where a TV or babble counts as noise.
+    snr_noise_quantile: float = 0.0
+    snr_quantile_step_db: float = 0.5
     likelihood: Literal["clip", "exp"] = "clip"
     likelihood_temperature: float = 1.0
     likelihood_floor: float = 1e-3

@@ -55,6 +55,9 @@ class SubwindowCorrelator:
                 config.snr_mask_db,
                 noise_window_frames(config),
                 config.snr_floor_db,
+                config.snr_knee_db,
+                config.snr_noise_quantile,
+                config.snr_quantile_step_db,
             )
             if config.snr_weighting != "off"
             else None

@@ -48,26 +48,55 @@ def sliding_min(history: np.ndarray, values: np.ndarray, window: int) -> np.ndar
     return np.minimum(m[start : start + n_new], m[tail : tail + n_new])
 
 
+def track_quantile(
+    level_db: np.ndarray, quantile: float, step_db: float, prev: np.ndarray, out: np.ndarray
+) -> None:
+    """``(F, b)`` levels, dB -> ``out`` ``(F, b)``: each bin's running ``quantile``, from ``prev``
+    ``(b,)``. Each frame the estimate rises by ``quantile * step_db`` where the level is above
+    it and falls by ``(1 - quantile) * step_db`` where it is not, so it settles where a share
+    ``quantile`` of the levels lies below it (stochastic approximation of the quantile)."""
+    up, down = quantile * step_db, (1.0 - quantile) * step_db
+    for f in range(level_db.shape[0]):
+        last = out[f - 1] if f else prev
+        np.add(last, np.where(level_db[f] > last, up, -down), out=out[f])
+
+
 class SnrWeights:
     """``(F, b)`` power per frame -> ``(F, b)`` SNR weights in [0, 1], frame after frame."""
 
     def __init__(
-        self, kind: str, mask_db: float, window_frames: int, floor_db: float = 0.0
+        self,
+        kind: str,
+        mask_db: float,
+        window_frames: int,
+        floor_db: float = 0.0,
+        knee_db: float = 0.0,
+        quantile: float = 0.0,
+        quantile_step_db: float = 0.5,
     ) -> None:
         if kind not in ("wiener", "mask"):
             raise ValueError(f"SNR weighting {kind!r}")
         self.kind = kind
         self.mask_ratio = 10.0 ** (mask_db / 10.0)  # S / N above this: weight 1
+        # Wiener weight S / (S + knee N): the SNR at which a bin weighs 1/2 (0 dB: S / (S + N)).
+        self.knee = 10.0 ** (knee_db / 10.0)
         self.window = max(int(window_frames), 1)
         # Over-subtraction: the floor raised by floor_db, so that noise a little above its
         # mean (babble, a TV) still weighs little.
         self.bias = FLOOR_BIAS * 10.0 ** (floor_db / 10.0)
+        # quantile > 0: the floor is that running quantile of each bin's smoothed level
+        # instead of the window's minimum (a TV or babble, loud most of the time, is then
+        # noise), raised by floor_db; no bias, the quantile of a steady noise is near its mean.
+        self.quantile = float(quantile)
+        self.quantile_step_db = float(quantile_step_db)
+        self.raise_db = float(floor_db)
         self.reset()
 
     def reset(self) -> None:
         """Forget the smoothed power and the window's history."""
         self._smoothed: np.ndarray | None = None  # (b,) after the last frame
         self._history = np.zeros((0, 0))  # (<= window - 1, b) smoothed power of the last frames
+        self._level_db: np.ndarray | None = None  # (b,) running quantile after the last frame
 
     def floor(self, power: np.ndarray) -> np.ndarray:
         """``(F, b)`` float64 power -> ``(F, b)`` noise floor ``N``; advances the state."""
@@ -79,18 +108,36 @@ class SnrWeights:
             prev = power[0] if self._smoothed is None else self._smoothed
             smooth_recursive(power * (1.0 - SMOOTHING), SMOOTHING, prev, smoothed)
             self._smoothed = smoothed[n - 1].copy()
+        if self.quantile > 0:
+            return self._quantile_floor(smoothed)
         history = self._history if self._history.shape[1] == n_bins else np.zeros((0, n_bins))
         low = sliding_min(history, smoothed, self.window)
         keep = self.window - 1
         self._history = np.concatenate([history, smoothed])[max(history.shape[0] + n - keep, 0) :]
         return low * self.bias
 
+    def _quantile_floor(self, smoothed: np.ndarray) -> np.ndarray:
+        """``(F, b)`` smoothed power -> ``(F, b)`` floor: the running quantile, raised."""
+        level_db = 10.0 * np.log10(np.maximum(smoothed, 1e-30))
+        out = np.empty_like(level_db)
+        if level_db.shape[0]:
+            prev = level_db[0] if self._level_db is None else self._level_db
+            track_quantile(level_db, self.quantile, self.quantile_step_db, prev, out)
+            self._level_db = out[-1].copy()
+        return 10.0 ** ((out + self.raise_db) / 10.0)
+
     def __call__(self, power: np.ndarray) -> np.ndarray:
         """``(F, b)`` float64 mean power -> ``(F, b)`` float32 weights (0 where P is 0)."""
         if not power.shape[1]:
             return np.zeros(power.shape, dtype=np.float32)
         noise = self.floor(power)
-        if self.kind == "wiener":
+        if self.kind == "wiener" and self.knee != 1.0:
+            # S / (S + knee N) with S = max(P - N, 0): above the knee a bin's weight grows
+            # slowly, below it in proportion to its SNR.
+            signal = np.maximum(power - noise, 0.0)
+            weight = signal / np.maximum(signal + self.knee * noise, 1e-30)
+            weight[power <= 0] = 0.0
+        elif self.kind == "wiener":
             # S / (S + N) = (P - N) / P where P > N, else 0.
             weight = 1.0 - noise / np.maximum(power, 1e-30)
             np.clip(weight, 0.0, 1.0, out=weight)
