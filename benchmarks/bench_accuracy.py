@@ -114,6 +114,18 @@ VARIANTS: tuple[tuple[str, dict[str, Any]], ...] = (
         "best with SNR-weighted PHAT, floor +6 dB",
         {"weighting": "phat", "snr_weighting": "wiener", "snr_rescale": False, "snr_floor_db": 6.0},
     ),
+    # ... with the noise floor a running median of each bin's level (1 dB steps a frame) instead
+    # of the window's minimum: a TV or babble, above its minimum most of the time, is noise.
+    (
+        "best with SNR-weighted PHAT, running-median floor",
+        {
+            "weighting": "phat",
+            "snr_weighting": "wiener",
+            "snr_rescale": False,
+            "snr_noise_quantile": 0.5,
+            "snr_quantile_step_db": 1.0,
+        },
+    ),
     ("best without onset weighting", {"onset_alpha": 0.0}),
     ("best, tracker without speed states", {"tracker_max_speed_dps": 0.0}),
     ("best, speed drift without the pull to 0", {"tracker_drift_away": 1.0}),

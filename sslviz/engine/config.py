@@ -44,6 +44,8 @@ RULES: dict[str, Rule] = {
     "snr_knee_db": Rule("float", "dB", -20.0, 40.0),
     "snr_noise_quantile": Rule("float", "", 0.0, 1.0, open_high=True),
     "snr_quantile_step_db": _positive("dB"),
+    "coherence_weighting": Rule("bool"),
+    "coherence_decay": Rule("float", "", 0.0, 1.0, open_high=True),
     "likelihood": Rule("choice", choices=("clip", "exp")),
     "likelihood_temperature": _positive(""),
     "likelihood_floor": Rule("float", "", 0.0, 1.0, open_low=True),
@@ -84,6 +86,8 @@ _LATER_FIELDS: tuple[str, ...] = (
     "snr_knee_db",
     "snr_noise_quantile",
     "snr_quantile_step_db",
+    "coherence_weighting",
+    "coherence_decay",
 )
 
 
@@ -130,6 +134,12 @@ class EngineConfig:
     # smoothed level (moving by snr_quantile_step_db a frame), where a TV or babble counts as noise.
     snr_noise_quantile: float = 0.0
     snr_quantile_step_db: float = 0.5
+    # Coherence weighting (PHAT only; :mod:`sslviz.engine.correlation.coherence`): each bin of
+    # each pair weighted by its magnitude-squared coherence, from spectra averaged over frames
+    # (decay coherence_decay a frame): a diffuse field (babble far away, reverberation) weighs
+    # little, a point source fully. The correlation's peak becomes the mean weight.
+    coherence_weighting: bool = False
+    coherence_decay: float = 0.65
     likelihood: Literal["clip", "exp"] = "clip"
     likelihood_temperature: float = 1.0
     likelihood_floor: float = 1e-3
@@ -265,6 +275,8 @@ class EngineConfig:
                 f"lag_step_samples = {show(lag_step)} must be 1/n samples for a whole n "
                 "(1, 0.5, 0.25, ...)"
             )
+        if self.coherence_weighting is True and self.weighting != "phat":
+            problems.append('coherence_weighting = true needs weighting = "phat"')
         if problems:
             raise SslvizError("engine config: " + "; ".join(problems))
         return self

@@ -6,6 +6,7 @@ import numpy as np
 
 from sslviz.engine.budget import noise_window_frames
 from sslviz.engine.config import EngineConfig
+from sslviz.engine.correlation.coherence import CoherenceWeights
 from sslviz.engine.correlation.interpolation import INTERP_TAPS, LagReadout
 from sslviz.engine.correlation.onset import OnsetWeights, mean_power
 from sslviz.engine.correlation.phat import PhatCorrelation
@@ -63,18 +64,27 @@ class SubwindowCorrelator:
             else None
         )
         self.snr_rescale = config.snr_rescale
+        coherence = (
+            CoherenceWeights(config.coherence_decay, self.pairs.first, self.pairs.second)
+            if config.coherence_weighting
+            else None
+        )
         self.phat = (
-            PhatCorrelation(config.phat_beta, self.average, self.spectra, self.pairs, self.readout)
+            PhatCorrelation(
+                config.phat_beta, self.average, self.spectra, self.pairs, self.readout, coherence
+            )
             if config.weighting == "phat"
             else None
         )
 
     def reset(self) -> None:
-        """Forget the recent power (the onset and SNR weightings' state)."""
+        """Forget the recent power (the onset, SNR and coherence weightings' state)."""
         if self.onset is not None:
             self.onset.reset()
         if self.snr is not None:
             self.snr.reset()
+        if self.phat is not None and self.phat.coherence is not None:
+            self.phat.coherence.reset()
 
     def correlate(self, frames: np.ndarray) -> np.ndarray:
         """``(F, mics, frame)`` frames -> ``(F, P, K, D)`` normalized correlation in [-1, 1].
@@ -88,7 +98,8 @@ class SubwindowCorrelator:
         onset weight (:mod:`.onset`): after whitening in PHAT mode (the peak stays 1), as is
         in plain mode (frames of reverberant tail give less evidence). SNR weights
         (:mod:`.snr`) multiply the onset weights; in PHAT mode they count in the peak's scale
-        unless ``snr_rescale`` is false.
+        unless ``snr_rescale`` is false. Coherence weights (:mod:`.coherence`, PHAT mode only)
+        multiply them too, outside the peak's scale.
         """
         n_frames, n_k = frames.shape[0], self.spectra.offsets.size
         if n_frames == 0:

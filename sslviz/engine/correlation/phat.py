@@ -2,7 +2,8 @@
 
 ``beta < 1`` (PHAT-beta) whitens only partly, so strong bins (where the speech is) still count
 more than weak ones (where the noise is). The result is scaled so that a pure delay peaks at 1;
-onset weights apply after whitening (the peak stays 1).
+onset weights apply after whitening (the peak stays 1). Coherence weights (:mod:`.coherence`),
+when on, apply after whitening too and scale the peak down to their mean.
 """
 
 from __future__ import annotations
@@ -10,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.fft
 
+from sslviz.engine.correlation.coherence import CoherenceWeights, mic_power
 from sslviz.engine.correlation.interpolation import LagReadout
 from sslviz.engine.correlation.plan import SharePlan
 from sslviz.engine.correlation.spectra import PairProducts, SubwindowSpectra
@@ -25,8 +27,10 @@ class PhatCorrelation:
         spectra: SubwindowSpectra,
         pairs: PairProducts,
         readout: LagReadout,
+        coherence: CoherenceWeights | None = None,
     ) -> None:
         self.beta = float(beta)
+        self.coherence = coherence
         self.average = average
         self.spectra = spectra
         self.pairs = pairs
@@ -68,8 +72,9 @@ class PhatCorrelation:
         if unscaled_in_band is not None:
             unscaled = np.zeros((n_frames, spectra.shape[-1]), dtype=np.float32)
             unscaled[:, self.spectra.lo : self.spectra.hi] = unscaled_in_band
+        coherent = self._coherence(spectra, plan, cross)  # (F, P, 1, bins) or None
         scale: float | np.ndarray = self._scale
-        if self.beta == 1.0 and onset is None and unscaled is None:
+        if self.beta == 1.0 and onset is None and unscaled is None and coherent is None:
             power = cross.real * cross.real + cross.imag * cross.imag
             # Bins with no energy carry no phase information: weight them zero, not 1/eps.
             cross *= np.where(power > 1e-30, 1.0 / np.sqrt(np.maximum(power, 1e-30)), 0.0)
@@ -82,6 +87,8 @@ class PhatCorrelation:
             weight = band if onset is None else onset[:, None, None, :] * band
             if unscaled is not None:
                 weight = weight * unscaled[:, None, None, :]
+            if coherent is not None:
+                weight = weight * coherent
             cross *= np.where(live, power ** (-0.5 * self.beta), 0.0) * weight
             # What is left of each bin's magnitude, |cross|^(1 - beta), times its onset weight:
             # their sum over the whole spectrum is the peak of a pure delay, so dividing by it
@@ -93,3 +100,17 @@ class PhatCorrelation:
             scale = self.readout.nfft / np.maximum(total, 1e-30)[..., None].astype(np.float64)
         inverse = scipy.fft.irfft(cross, axis=-1, n=self.readout.nfft)
         return self.readout.finish(inverse.reshape(-1, self.readout.nfft), cross.shape[:3], scale)
+
+    def _coherence(
+        self, spectra: np.ndarray, plan: SharePlan, cross: np.ndarray
+    ) -> np.ndarray | None:
+        """``(F, P, 1, bins)`` coherence of each pair's bins (0 outside the band), or None."""
+        if self.coherence is None:
+            return None
+        lo, hi = self.spectra.lo, self.spectra.hi
+        band_cross = cross[..., lo:hi]
+        mean_cross = band_cross[:, :, 0] if self.average else band_cross.mean(axis=2)
+        weights = self.coherence(mean_cross, mic_power(spectra[..., lo:hi], plan))
+        out = np.zeros((*cross.shape[:2], 1, cross.shape[-1]), dtype=np.float32)
+        out[:, :, 0, lo:hi] = weights
+        return out

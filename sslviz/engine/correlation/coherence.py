@@ -1,0 +1,65 @@
+"""Coherence weighting: a bin of a mic pair counts by how coherent the two mics are there.
+
+A point source (the talker's direct sound) is coherent across a pair: ``|E[X_i X_j*]|^2 =
+E|X_i|^2 E|X_j|^2``. A diffuse field (babble and fans far away, the reverberant tail) is not:
+across a 20 cm pair its coherence falls below 1/2 above about 400 Hz, to 0 at 860 Hz. So each
+in-band bin of each pair is weighted by its magnitude-squared coherence, estimated from cross-
+and auto-spectra averaged recursively over frames (decay ``a`` per frame; a single frame's four
+overlapping sub-windows are too few looks, the coherence of two spectra from one look is 1).
+The averages are carried across calls: any block split gives the same weights.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from sslviz.engine.correlation.onset import smooth_recursive
+from sslviz.engine.correlation.plan import SharePlan
+
+
+def mic_power(band: np.ndarray, plan: SharePlan) -> np.ndarray:
+    """``(mics, U, b)`` spectra -> ``(F, mics, b)`` float32 power, mean over each frame's K
+    sub-windows."""
+    power = band.real * band.real + band.imag * band.imag  # (mics, U, b)
+    n_k = plan.rows.shape[1]
+    total = plan.take(power, 0, 1).copy()
+    for k in range(1, n_k):
+        total += plan.take(power, k, 1)
+    total /= n_k
+    return np.ascontiguousarray(total.transpose(1, 0, 2))
+
+
+class CoherenceWeights:
+    """``(F, P, b)`` cross-spectra and ``(F, mics, b)`` power -> ``(F, P, b)`` coherence in
+    [0, 1], frame after frame."""
+
+    def __init__(self, decay: float, first: np.ndarray, second: np.ndarray) -> None:
+        self.decay = float(decay)
+        self.first = first  # (P,) mic i of each pair
+        self.second = second  # (P,) mic j
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the averaged spectra."""
+        self._cross: np.ndarray | None = None  # (P, b) after the last frame
+        self._power: np.ndarray | None = None  # (mics, b)
+
+    def __call__(self, cross: np.ndarray, power: np.ndarray) -> np.ndarray:
+        a = self.decay
+        n = cross.shape[0]
+        if n == 0:
+            return np.zeros(cross.shape, dtype=np.float32)
+        # avg[f] = a * avg[f - 1] + (1 - a) * value[f], from the stream's first frame's value.
+        mean_cross = np.empty_like(cross)
+        prev_cross = cross[0] if self._cross is None else self._cross
+        smooth_recursive(cross * np.float32(1.0 - a), a, prev_cross, mean_cross)
+        mean_power = np.empty_like(power)
+        prev_power = power[0] if self._power is None else self._power
+        smooth_recursive(power * np.float32(1.0 - a), a, prev_power, mean_power)
+        self._cross = mean_cross[n - 1].copy()
+        self._power = mean_power[n - 1].copy()
+        both = mean_power[:, self.first] * mean_power[:, self.second]  # (F, P, b)
+        coherent = mean_cross.real * mean_cross.real + mean_cross.imag * mean_cross.imag
+        live = both > 1e-30
+        msc = np.where(live, coherent / np.where(live, both, 1.0), 0.0)
+        return np.clip(msc, 0.0, 1.0).astype(np.float32)
