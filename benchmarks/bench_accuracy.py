@@ -98,34 +98,62 @@ ABLATION: tuple[tuple[str, dict[str, Any]], ...] = (
     ("+ onset weighting (direct-path emphasis)", {"onset_alpha": 0.7}),
     ("+ speed drift in the tracker", {"tracker_drift_prob": 0.05, "tracker_drift_away": 0.8}),
     ("+ frames failing the closure test count 1/5", {"tracker_reject_weight": 0.2}),
-)
-
-# Variants of best(): what was tried and not kept, or what one step is worth in the final system.
-VARIANTS: tuple[tuple[str, dict[str, Any]], ...] = (
-    ("best with PHAT", {"weighting": "phat"}),
-    ("best with PHAT-beta 0.7", {"weighting": "phat", "phat_beta": 0.7}),
-    # PHAT weighted by each bin's SNR against its noise floor (sslviz.engine.correlation.snr),
-    # the correlation's peak left at the mean weight; the floor as estimated, or 6 dB higher.
     (
-        "best with SNR-weighted PHAT",
-        {"weighting": "phat", "snr_weighting": "wiener", "snr_rescale": False},
-    ),
-    (
-        "best with SNR-weighted PHAT, floor +6 dB",
-        {"weighting": "phat", "snr_weighting": "wiener", "snr_rescale": False, "snr_floor_db": 6.0},
-    ),
-    # ... with the noise floor a running median of each bin's level (1 dB steps a frame) instead
-    # of the window's minimum: a TV or babble, above its minimum most of the time, is noise.
-    (
-        "best with SNR-weighted PHAT, running-median floor",
+        "+ PHAT weighted by SNR (median floor) and coherence",
         {
             "weighting": "phat",
             "snr_weighting": "wiener",
             "snr_rescale": False,
             "snr_noise_quantile": 0.5,
-            "snr_quantile_step_db": 1.0,
+            "coherence_weighting": True,
         },
     ),
+)
+
+# best() before its PHAT weighting (plain correlation, no SNR or coherence weights): the
+# variants that were measured against it are overlaid on this.
+PREVIOUS_BEST: dict[str, Any] = {
+    "weighting": "none",
+    "snr_weighting": "off",
+    "snr_rescale": True,
+    "snr_noise_quantile": 0.0,
+    "coherence_weighting": False,
+}
+
+# Variants of best(): what was tried and not kept, or what one step is worth in the final system.
+VARIANTS: tuple[tuple[str, dict[str, Any]], ...] = (
+    ("best with plain correlation (best before PHAT)", PREVIOUS_BEST),
+    ("best before PHAT, with PHAT", PREVIOUS_BEST | {"weighting": "phat"}),
+    (
+        "best before PHAT, with PHAT-beta 0.7",
+        PREVIOUS_BEST | {"weighting": "phat", "phat_beta": 0.7},
+    ),
+    # PHAT weighted by each bin's SNR against its noise floor (sslviz.engine.correlation.snr),
+    # the correlation's peak left at the mean weight; the floor by minimum statistics, or 6 dB
+    # higher, or (best) a running median.
+    (
+        "best before PHAT, with SNR-weighted PHAT (minimum floor)",
+        PREVIOUS_BEST | {"weighting": "phat", "snr_weighting": "wiener", "snr_rescale": False},
+    ),
+    (
+        "best before PHAT, with SNR-weighted PHAT (minimum floor +6 dB)",
+        PREVIOUS_BEST
+        | {
+            "weighting": "phat",
+            "snr_weighting": "wiener",
+            "snr_rescale": False,
+            "snr_floor_db": 6.0,
+        },
+    ),
+    (
+        "best without coherence weighting (SNR-weighted PHAT, median floor)",
+        {"coherence_weighting": False},
+    ),
+    (
+        "best with PHAT weighted by coherence only",
+        {"snr_weighting": "off", "snr_noise_quantile": 0.0},
+    ),
+    ("best, SNR floor by minimum statistics", {"snr_noise_quantile": 0.0}),
     ("best without onset weighting", {"onset_alpha": 0.0}),
     ("best, tracker without speed states", {"tracker_max_speed_dps": 0.0}),
     ("best, speed drift without the pull to 0", {"tracker_drift_away": 1.0}),
@@ -137,7 +165,7 @@ VARIANTS: tuple[tuple[str, dict[str, Any]], ...] = (
 
 # More SNR-weighted PHAT (issue 12), tried and not kept: the peak rescaled to 1, a hard mask,
 # PHAT-beta. Run with --rows snr (best, the PHAT variants above and these).
-SNR_VARIANTS: tuple[tuple[str, dict[str, Any]], ...] = (
+SNR_VARIANTS_BEFORE: tuple[tuple[str, dict[str, Any]], ...] = (
     ("best with PHAT, Wiener SNR weights", {"weighting": "phat", "snr_weighting": "wiener"}),
     (
         "best with PHAT, SNR mask 3 dB",
@@ -171,6 +199,12 @@ SNR_VARIANTS: tuple[tuple[str, dict[str, Any]], ...] = (
             "snr_floor_db": 3.0,
         },
     ),
+)
+
+
+SNR_VARIANTS = tuple(
+    (label.replace("best with", "best before PHAT, with"), PREVIOUS_BEST | step)
+    for label, step in SNR_VARIANTS_BEFORE
 )
 
 

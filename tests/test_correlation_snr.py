@@ -211,11 +211,18 @@ def test_the_engine_gives_the_same_frames_for_any_block_split(
     assert np.array_equal(corr, whole.xcorr)
 
 
-def test_snr_weighting_is_off_in_both_modes_and_left_out_of_written_configs() -> None:
+def test_snr_weighting_is_off_in_paper_mode_and_left_out_of_its_written_config() -> None:
+    paper = EngineConfig.paper()
+    assert paper.snr_weighting == "off" and not paper.coherence_weighting
+    assert not any(name.startswith(("snr_", "coherence_")) for name in paper.to_dict())
+    best = EngineConfig.best()
+    assert (best.weighting, best.snr_weighting, best.snr_noise_quantile) == ("phat", "wiener", 0.5)
+    assert best.coherence_weighting and not best.snr_rescale
+    written = best.to_dict()
+    assert written["snr_weighting"] == "wiener" and written["coherence_weighting"] is True
+    assert EngineConfig.from_dict(written) == best
     for mode in ("paper", "best"):
         config = EngineConfig.for_mode(mode)
-        assert config.snr_weighting == "off"
-        assert not any(name.startswith("snr_") for name in config.to_dict())
         on = dataclasses.replace(config, snr_weighting="mask", snr_mask_db=6.0)
         written = on.to_dict()
         assert written["snr_weighting"] == "mask" and written["snr_mask_db"] == 6.0

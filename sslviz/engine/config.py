@@ -133,7 +133,7 @@ class EngineConfig:
     # The noise floor N: 0 is minimum statistics; q in (0, 1) a running q-quantile of each bin's
     # smoothed level (moving by snr_quantile_step_db a frame), where a TV or babble counts as noise.
     snr_noise_quantile: float = 0.0
-    snr_quantile_step_db: float = 0.5
+    snr_quantile_step_db: float = 1.0
     # Coherence weighting (PHAT only; :mod:`sslviz.engine.correlation.coherence`): each bin of
     # each pair weighted by its magnitude-squared coherence, from spectra averaged over frames
     # (decay coherence_decay a frame): a diffuse field (babble far away, reverberation) weighs
@@ -192,8 +192,10 @@ class EngineConfig:
         likelihood, a sliding-minimum noise floor with a soft evidence weight, and the azimuth
         tracker (:mod:`sslviz.engine.tracker`) on L(theta) read from each frame's correlations,
         which gives the reported azimuth; frames whose raw correlation peaks fail the post-filter's
-        closure test count a fifth. No PHAT: with the tracker integrating over time, whitening
-        cost accuracy at 3 m (see the variants in the benchmark).
+        closure test count a fifth; and PHAT weighting (a reflection wins less often) with each
+        bin weighted by its SNR against a running median of its level (a TV or babble counts as
+        noise) and by the pair's coherence there (a diffuse field counts little), the peak left
+        at the mean weight so that noisy frames count less.
         """
         base = cls(
             lag_step_samples=0.5,
@@ -210,6 +212,11 @@ class EngineConfig:
             tracker_drift_prob=0.05,
             tracker_drift_away=0.8,
             tracker_reject_weight=0.2,
+            weighting="phat",
+            snr_weighting="wiener",
+            snr_rescale=False,
+            snr_noise_quantile=0.5,
+            coherence_weighting=True,
             activity_gate_db=0.0,
             activity_ramp_db=12.0,
             source_distance_m=None,

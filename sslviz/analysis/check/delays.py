@@ -28,7 +28,17 @@ from sslviz.engine.geometry import ArrayGeometry
 # confident blocks (plain with onset weighting: 11 %), and their medians up to 9 samples off.
 # Whole-lag states: the peak is refined by a parabola, and the half-lag interpolation cost a
 # fifth of the check's time.
-CHECK_CONFIG = EngineConfig.best(lag_margin_samples=0, tracker=False, lag_step_samples=1.0)
+# Plain (not best mode's SNR- and coherence-weighted PHAT, measured on the rooms above, not here).
+CHECK_CONFIG = EngineConfig.best(
+    lag_margin_samples=0,
+    tracker=False,
+    lag_step_samples=1.0,
+    weighting="none",
+    snr_weighting="off",
+    snr_rescale=True,
+    snr_noise_quantile=0.0,
+    coherence_weighting=False,
+)
 # Lags searched: this many times the declared limit, plus a driver's buffering offset, so that
 # a spacing half the true one (true delays twice the limit) and a 5-sample delay still show
 # as peaks, not as the edge of the search.
