@@ -230,9 +230,11 @@ def test_snr_weighting_is_off_in_paper_mode_and_left_out_of_its_written_config()
 
 
 def test_the_budget_counts_the_per_bin_noise_window(triangle: ArrayGeometry) -> None:
-    # 50 min of floor per bin is about 1 GB: refused in one line before anything is built; the
-    # gate's own window of that length (a few MB) is not.
+    # 50 min of minimum-statistics floor per bin is about 1 GB: refused in one line before
+    # anything is built; the gate's own window of that length (a few MB) is not, nor best
+    # mode's running-median floor (one row per bin).
     long = EngineConfig.best(noise_window_s=3000.0)
     Engine(triangle, long)
+    Engine(triangle, dataclasses.replace(long, snr_weighting="off"))
     with pytest.raises(SslvizError, match="noise window .* bins"):
-        Engine(triangle, dataclasses.replace(long, snr_weighting="wiener"))
+        Engine(triangle, dataclasses.replace(long, snr_noise_quantile=0.0))

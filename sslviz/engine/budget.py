@@ -70,7 +70,10 @@ def sizes_bytes(geometry: ArrayGeometry, config: EngineConfig) -> dict[str, tupl
     whole_lags = 2.0 * (max_lag + _LAG_READ_MARGIN) + 1
     n_az = float(round(360.0 / config.azimuth_step_deg))  # finite: validate() checked it
     speeds = n_speeds(config)
-    snr_bins = 0.0 if config.snr_weighting == "off" else 5.0 * (nfft // 2 + 1)
+    # The SNR weighting's minimum-statistics floor keeps each bin's window; its running
+    # quantile keeps one row.
+    per_bin_window = config.snr_weighting != "off" and config.snr_noise_quantile == 0.0
+    snr_bins = 5.0 * (nfft // 2 + 1) if per_bin_window else 0.0
     d = f"{_count(n_lags)} delay states"
     return {
         "delay states": (
@@ -98,7 +101,7 @@ def sizes_bytes(geometry: ArrayGeometry, config: EngineConfig) -> dict[str, tupl
         ),
         "noise window": (
             f"{_count(noise_window_frames(config))} frames of {config.hop_samples} samples"
-            + ("" if config.snr_weighting == "off" else f" x {_count(nfft // 2 + 1)} bins"),
+            + (f" x {_count(nfft // 2 + 1)} bins" if per_bin_window else ""),
             # The SNR weighting's floor keeps each bin's window (and a few copies while it runs).
             8.0 * noise_window_frames(config) * (3 + snr_bins),
         ),

@@ -289,13 +289,16 @@ class EngineConfig:
         return self
 
     def to_dict(self) -> dict[str, Any]:
-        """Every field, except those added later when they hold their default (``max_sources``
-        1, the ``snr_*`` fields): a run that does not use them writes its config (sidecar, the
-        .rrd's config text) as before they existed, and it reads back the same."""
+        """Every field, except those added later (``max_sources``, the ``snr_*`` and
+        ``coherence_*`` fields) that hold their default, when their mode's config holds it too:
+        a run that does not use them writes its config (sidecar, the .rrd's config text) as
+        before they existed, and it reads back the same over its mode (a best-mode config with
+        the SNR weighting off writes ``snr_weighting = "off"``, since best's is on)."""
         values = dataclasses.asdict(self)
         defaults = {f.name: f.default for f in dataclasses.fields(self)}
+        own = dataclasses.asdict(EngineConfig.best()) if self.mode == "best" else defaults
         for name in _LATER_FIELDS:
-            if values[name] == defaults[name]:
+            if values[name] == defaults[name] == own[name]:
                 del values[name]
         return values
 
