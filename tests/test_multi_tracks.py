@@ -75,7 +75,9 @@ def test_strongest_track_is_slot_zero(two_talkers) -> None:
     err = np.where(
         has, angular_error_deg(batch.track_azimuth_deg, batch.azimuth_deg[:, None]), np.inf
     )
-    agrees = (err <= 20.0).any(axis=1)
+    # "Agrees": within the tracker's gate, as the slot order reads it (a lead 15-20 deg from
+    # the nearest track reorders nothing).
+    agrees = (err <= MultiTrackerParams().gate_deg).any(axis=1)
     assert agrees.mean() > 0.5
     assert np.all(np.argmin(err[agrees], axis=1) == 0)
     # Slots fill from 0: an empty slot is never followed by a track.

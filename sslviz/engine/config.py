@@ -119,10 +119,11 @@ class EngineConfig:
     # by onset_decay per frame.
     onset_alpha: float = 0.0
     onset_decay: float = 0.7
-    # SNR weighting (:mod:`sslviz.engine.correlation.snr`; not in either mode): each bin weighted
-    # by S / (S + N) ("wiener") or by S / N > snr_mask_db ("mask") against its noise floor N
-    # (minimum statistics over noise_window_s). snr_rescale: PHAT's pure-delay peak is scaled back
-    # to 1 after it (false: the peak is the mean weight, so noisy frames correlate less).
+    # SNR weighting (:mod:`sslviz.engine.correlation.snr`; best mode: "wiener", the median floor,
+    # no rescale): each bin weighted by S / (S + N) ("wiener") or by S / N > snr_mask_db ("mask")
+    # against its noise floor N (minimum statistics over noise_window_s, or a running quantile).
+    # snr_rescale: PHAT's pure-delay peak is scaled back to 1 after it (false: the peak is the
+    # mean weight, so noisy frames correlate less).
     snr_weighting: Literal["off", "wiener", "mask"] = "off"
     snr_mask_db: float = 3.0
     snr_floor_db: float = 0.0  # the floor raised by this much first (over-subtraction)
