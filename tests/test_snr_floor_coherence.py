@@ -158,3 +158,23 @@ def test_the_new_settings_are_checked_and_left_out_of_written_configs_at_their_d
     on = dataclasses.replace(paper, weighting="phat", coherence_weighting=True)
     assert on.to_dict()["coherence_weighting"] is True
     assert EngineConfig.from_dict(on.to_dict(), paper) == on
+
+
+def test_a_best_mode_config_written_before_the_snr_fields_reads_back_as_it_ran() -> None:
+    # A live session's sidecar of best mode from before best weighted by SNR and coherence:
+    # every field but the later ones, weighting "none". It replays as it ran, not as an error.
+    old = EngineConfig.best(
+        weighting="none",
+        snr_weighting="off",
+        snr_rescale=True,
+        snr_noise_quantile=0.0,
+        coherence_weighting=False,
+    )
+    later = ("snr_", "coherence_", "max_sources")
+    table = {k: v for k, v in old.to_dict().items() if not k.startswith(later)}
+    assert table["mode"] == "best" and table["weighting"] == "none"
+    for base in (EngineConfig.best(), EngineConfig.paper()):
+        assert EngineConfig.from_dict(table, base) == old
+    # A hand-written table with a few keys still overlays best mode's values.
+    few = EngineConfig.from_dict({"mode": "best", "hop_samples": 128})
+    assert few.snr_weighting == "wiener" and few.coherence_weighting

@@ -311,7 +311,8 @@ class EngineConfig:
         table's other keys overlay it. Unknown keys are errors (with a "did you mean");
         values are checked by :meth:`validate`. None values keep the base's; ``false`` in a
         field that may be None (``band_hz``, ``source_distance_m``, ``activity_gate_db``) sets
-        it to None, since TOML has no null.
+        it to None, since TOML has no null. A table holding every field but the later ones (a
+        written config) reads its missing later fields as their defaults, as they were written.
         """
         names = [f.name for f in dataclasses.fields(cls)]
         unknown = sorted(set(table) - set(names))
@@ -326,6 +327,12 @@ class EngineConfig:
             base = cls.for_mode(mode)
         base = base or cls.best()
         values: dict[str, Any] = {}
+        if set(names) - set(_LATER_FIELDS) <= set(table):
+            # A whole written config (to_dict): a later field it lacks was at its default
+            # when written (a best-mode file from before best weighted by SNR has no snr_*
+            # fields, and meant them off), not at the base's value.
+            defaults = {f.name: f.default for f in dataclasses.fields(cls)}
+            values.update({name: defaults[name] for name in _LATER_FIELDS if name not in table})
         for name in names:
             value = table.get(name)
             if value is None:
