@@ -15,17 +15,16 @@ from pathlib import Path
 
 import numpy as np
 
-from sslviz.app.replay import REPLAY_BLOCK_S
 from sslviz.app.setup import EngineRequest, check_recording, resolve_config
 from sslviz.engine.config import EngineConfig
-from sslviz.engine.engine import delay_states
 from sslviz.engine.geometry import ArrayGeometry
 from sslviz.engine.result import FrameBatch
 from sslviz.errors import SslvizError
 from sslviz.files.presets import load_array
 from sslviz.files.sidecar import RecordingMeta, load_sidecar
-from sslviz.pipeline import Pipeline
 
+# The engine (sslviz.engine.engine, with scipy.fft: 0.6-0.8 s) is imported by the functions
+# that run it, so ``import sslviz.api`` stays cheap (numpy, soundfile and the file readers).
 ArrayLike = ArrayGeometry | str | Path
 ConfigLike = EngineConfig | str
 
@@ -57,6 +56,7 @@ def localize(
         samples = _checked_samples(source, geometry, cfg, rate)
         return _run(geometry, cfg, rate, [samples])
 
+    from sslviz.app.replay import REPLAY_BLOCK_S
     from sslviz.sources.wav import open_wav, read_blocks
 
     info = open_wav(source)
@@ -167,6 +167,8 @@ def _checked_samples(
 
 def _check_frames_fit(frames: FrameBatch, geometry: ArrayGeometry, config: EngineConfig) -> None:
     """``frames`` have the pairs, delay states and azimuth grid this array and config give."""
+    from sslviz.engine.engine import delay_states
+
     lags = delay_states(geometry, config)
     n_azimuths = round(360.0 / config.azimuth_step_deg)
     fits = (
@@ -186,6 +188,8 @@ def _check_frames_fit(frames: FrameBatch, geometry: ArrayGeometry, config: Engin
 def _run(
     geometry: ArrayGeometry, config: EngineConfig, fs: int, blocks: Iterable[np.ndarray]
 ) -> FrameBatch:
+    from sslviz.pipeline import Pipeline
+
     pipeline = Pipeline(geometry, config, fs)
     batches = [pipeline.feed(block) for block in blocks]
     batches.append(pipeline.finish())

@@ -9,15 +9,20 @@ import sys
 import warnings
 from collections.abc import Sequence
 from pathlib import Path
-from typing import NoReturn, TextIO
+from typing import TYPE_CHECKING, NoReturn, TextIO
 
 from sslviz import __version__
-from sslviz.app.check import CheckRequest
-from sslviz.app.setup import EngineRequest, LiveRequest, Outputs, ReplayRequest
 from sslviz.engine.config import MODES, STAGES
 from sslviz.errors import SslvizError, printable
 from sslviz.files.presets import DEFAULT_PRESET
 from sslviz.sinks.rerun.options import RerunOptions, add_rerun_args
+
+# The parser needs only the constants above. Each command imports what it runs in _dispatch,
+# and the request records below are built there: app.check alone brought the whole engine and
+# scipy.fft (0.6-0.8 s) into ``sslviz --help``, ``presets`` and ``view``.
+if TYPE_CHECKING:
+    from sslviz.app.check import CheckRequest
+    from sslviz.app.setup import EngineRequest, LiveRequest, Outputs, ReplayRequest
 
 
 class OneLineParser(argparse.ArgumentParser):
@@ -208,6 +213,8 @@ def _show_warning(
 
 
 def engine_request(args: argparse.Namespace) -> EngineRequest:
+    from sslviz.app.setup import EngineRequest
+
     return EngineRequest(
         array=args.array,
         mode=args.mode,
@@ -218,6 +225,8 @@ def engine_request(args: argparse.Namespace) -> EngineRequest:
 
 
 def outputs(args: argparse.Namespace) -> Outputs:
+    from sslviz.app.setup import Outputs
+
     rerun = RerunOptions(
         save=Path(args.save) if args.save else None,
         connect=args.connect,
@@ -230,6 +239,8 @@ def outputs(args: argparse.Namespace) -> Outputs:
 
 
 def replay_request(args: argparse.Namespace) -> ReplayRequest:
+    from sslviz.app.setup import ReplayRequest
+
     return ReplayRequest(
         recording=args.recording,
         engine=engine_request(args),
@@ -240,6 +251,8 @@ def replay_request(args: argparse.Namespace) -> ReplayRequest:
 
 
 def check_request(args: argparse.Namespace) -> CheckRequest:
+    from sslviz.app.check import CheckRequest
+
     return CheckRequest(
         recording=args.recording,
         array=args.array,
@@ -252,6 +265,8 @@ def check_request(args: argparse.Namespace) -> CheckRequest:
 
 
 def live_request(args: argparse.Namespace) -> LiveRequest:
+    from sslviz.app.setup import LiveRequest
+
     return LiveRequest(
         device=None if args.device is None else str(args.device),
         engine=engine_request(args),

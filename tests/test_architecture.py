@@ -83,6 +83,61 @@ def test_replay_needs_neither_portaudio_nor_rerun_for_csv(tmp_path: Path) -> Non
     assert result.returncode == 0, result.stderr
 
 
+def _modules_loaded_by(argv: list[str], tmp_path: Path) -> set[str]:
+    """The modules a fresh interpreter has loaded after ``sslviz ARGV`` (exit status ignored)."""
+    out = tmp_path / "modules.txt"
+    code = (
+        "import sys\n"
+        "from sslviz.cli import main\n"
+        "try:\n"
+        f"    main({argv!r})\n"
+        "except SystemExit:\n"
+        "    pass\n"
+        f"open({str(out)!r}, 'w').write('\\n'.join(sys.modules))\n"
+    )
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert out.exists(), result.stderr
+    return set(out.read_text().split("\n"))
+
+
+@pytest.mark.parametrize("argv", [["--help"], ["replay", "--help"], ["check", "--help"]])
+def test_help_loads_no_numpy_scipy_or_rerun(argv: list[str], tmp_path: Path) -> None:
+    # The parser needs a few constants: numpy, scipy.fft (with the engine) and rerun were
+    # 1.0-1.4 s of a 1.2-1.45 s ``sslviz --help`` when the command modules loaded eagerly.
+    loaded = _modules_loaded_by(argv, tmp_path)
+    heavy = {"numpy", "scipy", "rerun", "soundfile", "sslviz.engine.engine", "sslviz.app.setup"}
+    assert not heavy & loaded, sorted(heavy & loaded)
+
+
+def test_check_loads_neither_rerun_nor_the_engine_it_does_not_run(tmp_path: Path) -> None:
+    wav = REPO / "recordings" / "tirot-2m-az075.wav"
+    loaded = _modules_loaded_by(["check", str(wav), "--quiet"], tmp_path)
+    assert "sslviz.analysis.check.run" in loaded  # it did run
+    unused = {"rerun", "sounddevice", "sslviz.engine.engine", "sslviz.engine.multi"}
+    assert not unused & loaded, sorted(unused & loaded)
+
+
+def test_importing_the_api_does_not_load_the_engine(tmp_path: Path) -> None:
+    code = (
+        "import sys, sslviz.api, sslviz\n"
+        "assert sslviz.load_array('triangle-20cm').n_mics == 3\n"
+        "bad = {'scipy', 'rerun', 'sslviz.engine.engine'} & set(sys.modules)\n"
+        "assert not bad, bad\n"
+    )
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
+
+
+def test_engine_package_names_load_on_first_use() -> None:
+    import sslviz.engine as engine
+    from sslviz.engine.engine import Engine
+
+    assert engine.Engine is Engine
+    assert set(engine.__all__) <= set(dir(engine))
+    with pytest.raises(AttributeError):
+        _ = engine.NoSuchName  # type: ignore[attr-defined]
+
+
 # The layers, lowest first: a module may import its own layer's package and the layers below.
 # files (the TOML formats) sit under the edges, which write them too; sources and sinks are
 # independent edges: neither imports the other.

@@ -10,7 +10,8 @@ from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, Literal
 
-import numpy as np
+# numpy is imported in the three functions that need it: ``sslviz --help`` reads the modes
+# and stages from engine.config through this module, and numpy was 0.1-0.5 s of its 1 s.
 
 # Tolerance of "a whole number" for values that come out of a division (360 / step, 1 / step).
 WHOLE_TOLERANCE = 1e-9
@@ -29,6 +30,8 @@ def show(value: Any) -> str:
         return "true" if value else "false"
     if isinstance(value, str):
         return '"' + value.encode("unicode_escape").decode("ascii").replace('"', '\\"') + '"'
+    import numpy as np
+
     if isinstance(value, int | float | np.integer | np.floating):
         return repr(float(value)) if isinstance(value, float) else str(value)
     if isinstance(value, list | tuple):
@@ -38,11 +41,15 @@ def show(value: Any) -> str:
 
 def is_int(value: Any) -> bool:
     """A whole number given as one: ``256``, not ``256.0`` or ``True``."""
+    import numpy as np
+
     return isinstance(value, int | np.integer) and not isinstance(value, bool)
 
 
 def is_finite(value: Any) -> bool:
     """A finite int or float (booleans are not numbers)."""
+    import numpy as np
+
     return (
         isinstance(value, int | float | np.integer | np.floating)
         and not isinstance(value, bool)

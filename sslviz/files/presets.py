@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from sslviz.engine.geometry import ArrayGeometry
 from sslviz.errors import SslvizError
-from sslviz.files.sidecar import read_toml
 from sslviz.files.toml import fail
+
+if TYPE_CHECKING:
+    from sslviz.engine.geometry import ArrayGeometry
 
 PRESETS_DIR: Path = Path(__file__).resolve().parents[1] / "presets"
 DEFAULT_PRESET = "triangle-20cm"
@@ -47,6 +49,10 @@ def load_array(spec: str | Path) -> ArrayGeometry:
         path = Path(spec)
         if not path.is_file():
             raise fail(path, f"no such array file; {_presets_hint()}")
+    # here: the sidecar reader brings the [truth] and [engine] parsers, which ``sslviz --help``
+    # (for DEFAULT_PRESET) does not need
+    from sslviz.files.sidecar import read_toml
+
     meta = read_toml(path)
     if meta.array is None:
         raise fail(path, "missing [array] table (with mics = [[x, y, z], ...] in metres)")

@@ -9,7 +9,6 @@ from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import tomli_w
 
 from sslviz.engine.rules import did_you_mean
@@ -72,6 +71,8 @@ def write_file(path: Path, text: str) -> None:
 def _plain(value: Any, where: str) -> Any:
     """``value`` in the types tomli-w writes: numpy values, tuples and paths converted; None
     (which TOML cannot hold) dropped from tables and an error elsewhere."""
+    import numpy as np  # here: ``sslviz --help`` reads presets.DEFAULT_PRESET via this module
+
     if isinstance(value, np.generic):
         value = value.item()
     if isinstance(value, np.ndarray):
