@@ -221,9 +221,15 @@ def reflection_peaks(
     )
 
 
-def swap_text(label: str, source_deg: float, estimate_deg: float) -> str:
-    """The sentence of a frame whose estimate points at another real source."""
-    off = float(angular_error_deg(np.array(estimate_deg), np.array(source_deg)))
+def swap_text(
+    label: str, source_deg: float, estimate_deg: float, off_deg: float | None = None
+) -> str:
+    """The sentence of a frame whose estimate points at another real source. ``off_deg``:
+    their angular error, when the caller has it (:func:`explain_frames` computes all at once:
+    one numpy call a frame was a third of its time on a two-talker recording)."""
+    off = off_deg
+    if off is None:
+        off = float(angular_error_deg(np.array(estimate_deg), np.array(source_deg)))
     return (
         f"the estimate points at {label} (truth {source_deg:.0f}°, {off:.0f}° off), another "
         "real source: a swap, not a failure of the filter"
@@ -317,10 +323,15 @@ def explain_frames(
         ).tolist()
     swap_list: list[int] = [-1] * len(f_list)
     sources_list: list[list[float]] = []
+    swap_off_list: list[float] = []
     if sources_deg is not None:
         sources = np.asarray(sources_deg, dtype=np.float64)[frames]
-        swap_list = swapped_source(az_arr, sources, 0, tolerance_deg).tolist()
+        swap = swapped_source(az_arr, sources, 0, tolerance_deg)
+        swap_list = swap.tolist()
         sources_list = sources.tolist()
+        # The estimate's error against the source it swapped to (frames without a swap: unused).
+        swapped_to = sources[np.arange(swap.size), np.maximum(swap, 0)]
+        swap_off_list = angular_error_deg(az_arr, swapped_to).tolist()
     peak_list: list[float] = []
     peak_near_list: list[bool] = []
     if tracker:
@@ -344,7 +355,8 @@ def explain_frames(
         if swap_list[i] >= 0:
             other = swap_list[i]
             texts.append(
-                f"{head} [swap]: " + swap_text(source_labels[other], sources_list[i][other], az)
+                f"{head} [swap]: "
+                + swap_text(source_labels[other], sources_list[i][other], az, swap_off_list[i])
             )
             continue
         parts: list[str] = []
