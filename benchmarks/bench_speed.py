@@ -108,19 +108,19 @@ import sys, time
 import sslviz.sinks.rerun.session, sslviz.sources.wav
 from sslviz.cli import main
 c0, w0 = time.process_time(), time.perf_counter()
-code = main(["replay", sys.argv[1], "--save", sys.argv[2], "--quiet"])
+code = main(["replay", sys.argv[1], "--save", sys.argv[2], "--sources", sys.argv[3], "--quiet"])
 print(time.process_time() - c0, time.perf_counter() - w0, code)
 """
 
 
-def fresh_replay(wav: Path, rrd: Path, repeat: int) -> tuple[float, float]:
-    """Best (CPU s, wall s) of ``repeat`` replays of ``wav`` to a new ``rrd``, each in a fresh
-    process. CPU time counts Rerun's encoder threads too."""
+def fresh_replay(wav: Path, rrd: Path, repeat: int, sources: int = 1) -> tuple[float, float]:
+    """Best (CPU s, wall s) of ``repeat`` replays of ``wav`` to a new ``rrd`` (``--sources``),
+    each in a fresh process. CPU time counts Rerun's encoder threads too."""
     best_cpu = best_wall = float("inf")
     for _ in range(repeat):
         rrd.unlink(missing_ok=True)  # a first save: truncating an old file costs ~10 ms more
         out = subprocess.run(
-            [sys.executable, "-c", _REPLAY_SNIPPET, str(wav), str(rrd)],
+            [sys.executable, "-c", _REPLAY_SNIPPET, str(wav), str(rrd), str(sources)],
             capture_output=True,
             text=True,
             check=True,
@@ -189,6 +189,9 @@ def main() -> int:
         size_mb = rrd.stat().st_size / 1e6
         add("sslviz replay --save (every stage to .rrd), 3 mics", seconds, cpu, wall,
             f"fresh process, all cores; .rrd {size_mb:.1f} MB for {seconds:.0f} s")  # fmt: skip
+        # Issue 13's row: two sources tracked (one talker here; bench_replay.py has two).
+        cpu, wall = fresh_replay(wav, rrd, args.repeat, sources=2)
+        add("the same with --sources 2", seconds, cpu, wall, "fresh process, all cores")
         # The same audio 10 times over: the fixed costs (opening the .rrd, the static entities,
         # the final heatmap) spread over 10 min, as on a long session.
         long_wav = Path(tmp) / "bench-long.wav"
