@@ -187,13 +187,15 @@ def _dispatch(args: argparse.Namespace) -> int:
 
         return run_check(check_request(args))
     if args.command == "devices":
+        from sslviz.app.outputs import quiet_on_closed_pipe
         from sslviz.sources.device import print_devices
 
-        return print_devices()
+        return quiet_on_closed_pipe(print_devices)
     if args.command == "presets":
+        from sslviz.app.outputs import quiet_on_closed_pipe
         from sslviz.app.presets import print_presets
 
-        return print_presets()
+        return quiet_on_closed_pipe(print_presets)
     if args.command == "view":
         from sslviz.app.view import view
 

@@ -474,3 +474,23 @@ def test_live_csv_to_a_closed_pipe_ends_quietly_and_keeps_the_recording(tmp_path
     wav = the_wav(rec_dir)
     assert sf.info(str(wav)).frames >= 16000  # the session's recording is kept, and readable
     assert wav.with_suffix(".toml").exists()
+
+
+@pytest.mark.parametrize("command", [["presets"], ["devices"]])
+def test_a_listing_to_a_closed_pipe_ends_quietly(command: list[str]) -> None:
+    # `sslviz presets | head -1` ended in a BrokenPipeError traceback when head had gone.
+    read_end, write_end = os.pipe()
+    os.close(read_end)  # the reader is gone before sslviz writes a byte
+    try:
+        proc = subprocess.run(
+            [sys.executable, "-m", "sslviz", *command],
+            stdout=write_end,
+            stderr=subprocess.PIPE,
+            env={**os.environ, "PYTHONPATH": str(ROOT)},
+            timeout=60,
+        )
+    finally:
+        os.close(write_end)
+    err = proc.stderr.decode()
+    assert "Traceback" not in err and "Error" not in err
+    assert proc.returncode in (141, 2)  # closed pipe; `devices` without PortAudio: one line
