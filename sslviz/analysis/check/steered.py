@@ -10,24 +10,43 @@ direction of a block are read here from that sum, not from the peaks.
 from __future__ import annotations
 
 import numpy as np
+import scipy.sparse
+
+
+def _steered_t(corr: np.ndarray, lags: np.ndarray, grid: np.ndarray) -> np.ndarray:
+    """``(F, P, D)`` correlations at ``(D,)`` evenly spaced lags, ``(A, P)`` delays (samples)
+    -> ``(A, F)`` mean over pairs of |correlation| at those delays (linear interpolation; 0
+    beyond the lags searched).
+
+    One sparse product: each direction's row holds the two interpolation weights of every
+    pair, so the work is 2 P values per direction and block, not a dense (A, P D) product.
+    """
+    n_blocks, n_pairs, n_lags = corr.shape
+    mag = np.ascontiguousarray(np.abs(corr).transpose(1, 2, 0)).reshape(n_pairs * n_lags, -1)
+    step = float(lags[1] - lags[0])
+    pos = (grid - lags[0]) / step
+    inside = (pos >= 0) & (pos <= n_lags - 1)
+    lo = np.clip(np.floor(pos).astype(np.int64), 0, n_lags - 2)
+    frac = np.clip(pos - lo, 0.0, 1.0)
+    first = np.arange(n_pairs) * n_lags  # pair p's lags start here in ``mag``
+    cols = np.stack([lo + first, lo + 1 + first], axis=2).reshape(grid.shape[0], -1)
+    weights = np.stack(
+        [np.where(inside, 1.0 - frac, 0.0), np.where(inside, frac, 0.0)], axis=2
+    ).reshape(grid.shape[0], -1)
+    matrix = scipy.sparse.csr_matrix(
+        (weights.ravel(), cols.ravel(), np.arange(0, weights.size + 1, cols.shape[1])),
+        shape=(grid.shape[0], n_pairs * n_lags),
+    )
+    if n_blocks == 0:
+        return np.zeros((grid.shape[0], 0))
+    return np.asarray(matrix @ mag) / n_pairs
 
 
 def steered_power(corr: np.ndarray, lags: np.ndarray, grid: np.ndarray) -> np.ndarray:
     """``(F, P, D)`` correlations at ``(D,)`` evenly spaced lags, ``(A, P)`` delays (samples)
     -> ``(F, A)`` mean over pairs of |correlation| at those delays (linear interpolation; 0
     beyond the lags searched)."""
-    step = float(lags[1] - lags[0])
-    pos = (grid - lags[0]) / step
-    inside = (pos >= 0) & (pos <= lags.size - 1)
-    lo = np.clip(np.floor(pos).astype(np.int64), 0, lags.size - 2)
-    frac = np.clip(pos - lo, 0.0, 1.0)
-    mag = np.abs(corr)
-    out = np.zeros((corr.shape[0], grid.shape[0]))
-    for p in range(grid.shape[1]):
-        c = mag[:, p, :]
-        v = c[:, lo[:, p]] * (1.0 - frac[:, p]) + c[:, lo[:, p] + 1] * frac[:, p]
-        out += np.where(inside[:, p], v, 0.0)
-    return out / grid.shape[1]
+    return _steered_t(corr, lags, grid).T
 
 
 def scale_profile(
@@ -35,12 +54,11 @@ def scale_profile(
 ) -> tuple[np.ndarray, np.ndarray]:
     """``(S, F)`` each block's best steered power with the array scaled by each of ``(S,)``
     ``scales``, and ``(S, F)`` the grid index of that direction."""
-    power = np.empty((scales.size, corr.shape[0]))
-    where = np.empty((scales.size, corr.shape[0]), dtype=np.int64)
-    for k, s in enumerate(scales):
-        srp = steered_power(corr, lags, grid * s)
-        where[k] = np.argmax(srp, axis=1)
-        power[k] = srp[np.arange(srp.shape[0]), where[k]]
+    # Every scale's grid in one product.
+    srp = _steered_t(corr, lags, np.concatenate([grid * s for s in scales]))
+    srp = srp.reshape(scales.size, grid.shape[0], -1)
+    where = np.argmax(srp, axis=1)
+    power = np.take_along_axis(srp, where[:, None, :], axis=1)[:, 0, :]
     return power, where
 
 
@@ -61,4 +79,4 @@ def permuted_correlation(
 
 def block_azimuths(corr: np.ndarray, lags: np.ndarray, grid: np.ndarray) -> np.ndarray:
     """``(F,)`` grid index of each block's steered-power maximum."""
-    return np.argmax(steered_power(corr, lags, grid), axis=1)
+    return np.argmax(_steered_t(corr, lags, grid), axis=0)
