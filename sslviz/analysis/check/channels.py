@@ -7,6 +7,7 @@ since the mics of one array hear one talker at nearly one level.
 
 from __future__ import annotations
 
+import functools
 import itertools
 import math
 
@@ -49,74 +50,144 @@ DUPLICATE_R2 = 0.995
 DUPLICATE_WARN_R2 = 0.98
 
 
-def loud_frames(mics: np.ndarray, fs: float) -> tuple[np.ndarray, int]:
-    """``(n_frames,)`` bool: the loudest frames of the mean power over mics, and frame size."""
+class ChannelSignal:
+    """One recording's mic channels, measured once for every per-channel check.
+
+    ``rows`` ``(n_mics, n)``: the channels as contiguous rows (every statistic here runs along
+    a channel; on ``(n, n_mics)`` numpy's inner loops would be n_mics long); the loud frames
+    and the first differences of their samples (and their products) are computed on first use
+    and shared by ``mix_r2`` and ``duplicate``.
+    """
+
+    def __init__(self, mics: np.ndarray, fs: float) -> None:
+        self.rows = np.ascontiguousarray(np.asarray(mics, dtype=np.float64).T)
+        self.fs = fs
+        self._loud: tuple[np.ndarray, int] | None = None
+        self._cov: np.ndarray | None = None
+
+    @property
+    def n_mics(self) -> int:
+        return int(self.rows.shape[0])
+
+    def loud(self) -> tuple[np.ndarray, int]:
+        """:func:`loud_frames` of the recording."""
+        if self._loud is None:
+            self._loud = _loud_frames_rows(self.rows, self.fs)
+        return self._loud
+
+    def difference_products(self) -> np.ndarray:
+        """``(n_mics, n_mics)`` ``X^T X`` of the loud frames' first differences."""
+        if self._cov is None:
+            d = _loud_differences_rows(self.rows, *self.loud())
+            self._cov = d @ d.T
+        return self._cov
+
+
+def _frames(rows: np.ndarray, n_frames: int, size: int) -> np.ndarray:
+    """``(n_mics, n)`` -> ``(n_mics, n_frames, size)``."""
+    return rows[:, : n_frames * size].reshape(rows.shape[0], n_frames, size)
+
+
+def _loud_frames_rows(rows: np.ndarray, fs: float) -> tuple[np.ndarray, int]:
     size = max(1, int(LEVEL_FRAME_S * fs))
-    n_frames = mics.shape[0] // size
+    n_frames = rows.shape[1] // size
     if n_frames == 0:
-        return np.ones(1, dtype=bool), mics.shape[0]
-    power = (mics[: n_frames * size] ** 2).reshape(n_frames, size, -1).mean(axis=(1, 2))
+        return np.ones(1, dtype=bool), rows.shape[1]
+    power = np.einsum("mfs,mfs->f", *(2 * [_frames(rows, n_frames, size)])) / (size * rows.shape[0])
     cut = np.quantile(power, 1.0 - LOUD_SHARE)
     return power >= cut, size
 
 
-def channel_levels(mics: np.ndarray, fs: float) -> np.ndarray:
-    """``(n_mics,)`` RMS over the loud frames (DC removed), dBFS (-inf for silence)."""
-    loud, size = loud_frames(mics, fs)
-    n = loud.size * size
-    frames = mics[:n].reshape(loud.size, size, -1)[loud]
-    ac = frames - mics.mean(axis=0)
-    rms = np.sqrt(np.mean(ac**2, axis=(0, 1)))
+def loud_frames(mics: np.ndarray, fs: float) -> tuple[np.ndarray, int]:
+    """``(n_frames,)`` bool: the loudest frames of the mean power over mics, and frame size."""
+    return ChannelSignal(mics, fs).loud()
+
+
+def _level_rows(signal: ChannelSignal) -> np.ndarray:
+    loud, size = signal.loud()
+    rows = signal.rows
+    frames = _frames(rows, loud.size, size)[:, loud]
+    ac = frames - rows.mean(axis=1)[:, None, None]
+    rms = np.sqrt(np.mean(ac**2, axis=(1, 2)))
     with np.errstate(divide="ignore"):
         return 20.0 * np.log10(rms)
 
 
+def channel_levels(mics: np.ndarray, fs: float) -> np.ndarray:
+    """``(n_mics,)`` RMS over the loud frames (DC removed), dBFS (-inf for silence)."""
+    return _level_rows(ChannelSignal(mics, fs))
+
+
+def _clipping_rows(rows: np.ndarray) -> np.ndarray:
+    mag = np.abs(rows)
+    peak = mag.max(axis=1)
+    at_peak = (mag >= (CLIP_LEVEL * peak)[:, None]) & (peak > 0)[:, None]
+    return 100.0 * (np.count_nonzero(at_peak, axis=1) / max(rows.shape[1], 1))
+
+
 def clipping_pct(mics: np.ndarray) -> np.ndarray:
     """``(n_mics,)`` percent of samples within 0.1 % of the channel's peak."""
-    peak = np.abs(mics).max(axis=0)
-    at_peak = (np.abs(mics) >= CLIP_LEVEL * peak) & (peak > 0)
-    return 100.0 * at_peak.mean(axis=0)
+    return _clipping_rows(np.ascontiguousarray(np.asarray(mics, dtype=np.float64).T))
 
 
-def hum_db(mics: np.ndarray, fs: float) -> np.ndarray:
-    """``(n_mics,)`` power at the mains lines (either 50 or 60 Hz, the worse) against all,
-    dB: the mean periodogram of 1-s segments (1 Hz bins)."""
-    seg = int(min(mics.shape[0], fs))
-    n_seg = mics.shape[0] // seg
-    x = mics[: n_seg * seg].reshape(n_seg, seg, -1)
-    spectrum = (np.abs(scipy.fft.rfft(x - x.mean(axis=1, keepdims=True), axis=1)) ** 2).mean(0)
-    freqs = np.fft.rfftfreq(seg, 1.0 / fs)
-    total = spectrum[freqs > 20].sum(axis=0)
-    worst = np.full(mics.shape[1], -np.inf)
-    for base in HUM_BASES_HZ:
-        excess = np.zeros(mics.shape[1])
-        for k in range(1, HUM_HARMONICS + 1):
-            f0 = k * base
-            line = np.abs(freqs - f0) <= 1.0
+def _hum_rows(rows: np.ndarray, fs: float) -> np.ndarray:
+    n_mics, n = rows.shape
+    seg = int(min(n, fs))
+    n_seg = n // seg
+    x = rows[:, : n_seg * seg].reshape(n_mics, n_seg, seg)
+    spectrum = (np.abs(scipy.fft.rfft(x - x.mean(axis=2, keepdims=True), axis=2)) ** 2).mean(1)
+    above, lines = _hum_bins(seg, fs)
+    # (bins-major copies, as a boolean index gives them: the same sums to the last bit)
+    total = np.asfortranarray(spectrum[:, above:]).sum(axis=1)
+    worst = np.full(n_mics, -np.inf)
+    for harmonics in lines:
+        excess = np.zeros(n_mics)
+        for line, near in harmonics:
             # The smooth spectrum around the line (speech, noise) is not hum: only the excess.
-            near = (np.abs(freqs - f0) > 2.0) & (np.abs(freqs - f0) <= 10.0)
-            if not line.any() or not near.any():
-                continue
-            floor = np.median(spectrum[near], axis=0) * line.sum()
-            excess += np.maximum(spectrum[line].sum(axis=0) - floor, 0.0)
+            floor = np.median(spectrum[:, near], axis=1) * (line.stop - line.start)
+            in_line = np.asfortranarray(spectrum[:, line]).sum(axis=1)
+            excess += np.maximum(in_line - floor, 0.0)
         with np.errstate(divide="ignore", invalid="ignore"):
             share = 10.0 * np.log10(excess / total)
         worst = np.maximum(worst, np.nan_to_num(share, nan=-np.inf))
     return worst
 
 
-def _loud_differences(mics: np.ndarray, fs: float) -> np.ndarray:
-    """``(n', n_mics)`` first differences of the loud frames' samples."""
-    loud, size = loud_frames(mics, fs)
-    frames = mics[: loud.size * size].reshape(loud.size, size, -1)[loud]
-    return np.diff(frames, axis=1).reshape(-1, mics.shape[1])
+@functools.lru_cache(maxsize=8)
+def _hum_bins(seg: int, fs: float) -> tuple[int, list[list[tuple[slice, np.ndarray]]]]:
+    """The first bin above 20 Hz, and for each mains frequency the bins of each harmonic's
+    line (within 1 Hz) and of the spectrum near it (2-10 Hz away), of a ``seg``-sample rfft."""
+    freqs = np.fft.rfftfreq(seg, 1.0 / fs)
+    above = int(np.searchsorted(freqs, 20.0, side="right"))
+    lines = []
+    for base in HUM_BASES_HZ:
+        harmonics = []
+        for k in range(1, HUM_HARMONICS + 1):
+            f0 = k * base
+            line = np.flatnonzero(np.abs(freqs - f0) <= 1.0)
+            near = np.flatnonzero((np.abs(freqs - f0) > 2.0) & (np.abs(freqs - f0) <= 10.0))
+            if line.size and near.size:
+                harmonics.append((slice(int(line[0]), int(line[-1]) + 1), near))
+        lines.append(harmonics)
+    return above, lines
+
+
+def hum_db(mics: np.ndarray, fs: float) -> np.ndarray:
+    """``(n_mics,)`` power at the mains lines (either 50 or 60 Hz, the worse) against all,
+    dB: the mean periodogram of 1-s segments (1 Hz bins)."""
+    return _hum_rows(np.ascontiguousarray(np.asarray(mics, dtype=np.float64).T), fs)
+
+
+def _loud_differences_rows(rows: np.ndarray, loud: np.ndarray, size: int) -> np.ndarray:
+    """``(n_mics, n')`` first differences of the loud frames' samples."""
+    frames = _frames(rows, loud.size, size)[:, loud]
+    return np.diff(frames, axis=2).reshape(rows.shape[0], -1)
 
 
 def mix_r2(mics: np.ndarray, fs: float) -> tuple[np.ndarray, np.ndarray]:
     """``(n_mics,)`` R^2 of each channel as a least-squares mix of the others, and ``(n_mics,)``
     the norm of that mix's weights (an average of the others has small weights)."""
-    x = _loud_differences(mics, fs)
-    return _mix_from_cov(x.T @ x)
+    return _mix_from_cov(ChannelSignal(mics, fs).difference_products())
 
 
 def _mix_from_cov(cov: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -172,25 +243,31 @@ def polarity_signs(stats: DelayStats, n_mics: int) -> tuple[np.ndarray, np.ndarr
 
 
 def measure_channels(
-    mics: np.ndarray, fs: float, channels: tuple[int, ...], delays: DelayStats | None
+    mics: np.ndarray,
+    fs: float,
+    channels: tuple[int, ...],
+    delays: DelayStats | None,
+    signal: ChannelSignal | None = None,
 ) -> ChannelStats:
-    """``(n, n_mics)`` mic audio at ``fs`` -> :class:`ChannelStats`."""
-    level = channel_levels(mics, fs)
+    """``(n, n_mics)`` mic audio at ``fs`` -> :class:`ChannelStats`. ``signal``: the same audio
+    already measured (:class:`ChannelSignal`), to share with :func:`channel_checks`."""
+    signal = signal if signal is not None else ChannelSignal(mics, fs)
+    level = _level_rows(signal)
     finite = level[np.isfinite(level)]
     median = float(np.median(finite)) if finite.size else -np.inf
-    r2, _ = mix_r2(mics, fs)
+    r2, _ = _mix_from_cov(signal.difference_products())
     negative = (
-        polarity_signs(delays, mics.shape[1])[0]
+        polarity_signs(delays, signal.n_mics)[0]
         if delays is not None
-        else np.full(mics.shape[1], np.nan)
+        else np.full(signal.n_mics, np.nan)
     )
     return ChannelStats(
         channels=channels,
         level_db=level,
         level_rel_db=level - median,
-        clipping_pct=clipping_pct(mics),
-        dc_pct=100.0 * mics.mean(axis=0),
-        hum_db=hum_db(mics, fs),
+        clipping_pct=_clipping_rows(signal.rows),
+        dc_pct=100.0 * signal.rows.mean(axis=1),
+        hum_db=_hum_rows(signal.rows, fs),
         negative_share=negative,
         mix_r2=r2,
     )
@@ -201,16 +278,21 @@ def _rank(value: float, warn: float, fail: float) -> Status:
 
 
 def channel_checks(
-    mics: np.ndarray, fs: float, stats: ChannelStats, delays: DelayStats | None
+    mics: np.ndarray,
+    fs: float,
+    stats: ChannelStats,
+    delays: DelayStats | None,
+    signal: ChannelSignal | None = None,
 ) -> tuple[list[CheckResult], set[int]]:
     """The per-channel results, and the mics that carry no usable signal (dead, duplicate)
-    whose pairs the geometry checks must leave out."""
+    whose pairs the geometry checks must leave out. ``signal``: as :func:`measure_channels`."""
+    signal = signal if signal is not None else ChannelSignal(mics, fs)
     ch = stats.channels
     n = len(ch)
     results: list[CheckResult] = []
     unusable: set[int] = set()
 
-    silent = [m for m in range(n) if np.ptp(mics[:, m]) == 0.0]
+    silent = [m for m in range(n) if np.ptp(signal.rows[m]) == 0.0]
     quiet = [m for m in range(n) if m not in silent and stats.level_rel_db[m] <= DEAD_DB]
     dead = silent + quiet
     unusable.update(dead)
@@ -253,7 +335,7 @@ def channel_checks(
     ))  # fmt: skip
 
     results.append(_polarity(delays, n, ch, unusable))
-    results.append(_duplicate(mics, fs, stats, ch, dead, unusable))
+    results.append(_duplicate(signal, ch, dead, unusable))
     return results, unusable
 
 
@@ -309,15 +391,19 @@ def _polarity(
 
 
 def _duplicate(
-    mics: np.ndarray, fs: float, stats: ChannelStats, ch: tuple[int, ...], dead: list[int],
-    unusable: set[int],
-) -> CheckResult:  # fmt: skip
+    signal: ChannelSignal, ch: tuple[int, ...], dead: list[int], unusable: set[int]
+) -> CheckResult:
     n = len(ch)
     live = [m for m in range(n) if m not in dead]
     if len(live) < 2:
         return CheckResult("duplicate", "ok", (), None, DUPLICATE_R2, "", "too few live mics")
-    d = _loud_differences(mics[:, live], fs)
-    cov = d.T @ d
+    if len(live) == n:
+        cov = signal.difference_products()
+    else:
+        # The loud frames of the live mics alone (a dead one dilutes the mean power).
+        rows = signal.rows[live]
+        d = _loud_differences_rows(rows, *_loud_frames_rows(rows, signal.fs))
+        cov = d @ d.T
     r2_live, norm_live = _mix_from_cov(cov)
     # Exact copies first: a channel equal (up to a gain) to another.
     copies = []

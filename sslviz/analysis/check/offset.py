@@ -78,9 +78,29 @@ def best_mic_offset(resid: np.ndarray, pairs: Pairs, n: int) -> tuple[int, float
 def block_left(t: np.ndarray, m: np.ndarray, expected: np.ndarray) -> float:
     """Median over blocks of the RMS residual ``t - expected`` over each block's confident
     pairs, samples: how well an explanation fits block by block (a moving talker too)."""
+    return float(blocks_left(t, m, expected[None])[0])
+
+
+def blocks_left(t: np.ndarray, m: np.ndarray, expected: np.ndarray) -> np.ndarray:
+    """:func:`block_left` of each of ``(R, F, P)`` expected delays at once (``t`` and ``m``
+    ``(F, P)`` or ``(R, F, P)``), ``(R,)``."""
     err = np.where(m, t - expected, 0.0)
-    rms = np.sqrt((err**2).sum(axis=1) / np.maximum(m.sum(axis=1), 1))
-    return float(np.median(rms)) if rms.size else math.inf
+    count = np.maximum(np.broadcast_to(m, expected.shape).sum(axis=-1), 1)
+    rms = np.sqrt((err**2).sum(axis=-1) / count)
+    if not rms.shape[-1]:
+        return np.full(expected.shape[0], math.inf)
+    return np.median(rms, axis=-1)
+
+
+def _biases(resid: np.ndarray, pairs: Pairs, n: int, limit: float) -> np.ndarray:
+    """``(n + 1, P)``: no bias, then each mic's delay (at most ``limit``) that fits the pairs'
+    ``(P,)`` median residuals best, as it enters each pair."""
+    out = np.zeros((n + 1, len(pairs)))
+    for k in range(n):
+        sign = mic_signs(pairs, k)
+        on = sign != 0
+        out[k + 1] = float(np.clip(np.mean(resid[on] * sign[on]), -limit, limit)) * sign
+    return out
 
 
 def biased_left(
@@ -89,13 +109,9 @@ def biased_left(
     """:func:`block_left` after taking off the one-mic delay (at most ``limit`` samples) that
     fits the pairs' median residuals best: a reading allowed a room-sized bias."""
     resid = pair_residuals(t, m, expected)
-    best = block_left(t, m, expected)
-    for k in range(n):
-        sign = mic_signs(pairs, k)
-        on = sign != 0
-        delta = float(np.clip(np.mean(resid[on] * sign[on]), -limit, limit))
-        best = min(best, block_left(t, m, expected + delta * sign))
-    return best
+    shifted = expected[None] + _biases(resid, pairs, n, limit)[:, None, :]
+    shifted[0] = expected
+    return float(blocks_left(t, m, shifted).min())
 
 
 def truth_index(truth_deg: np.ndarray) -> np.ndarray:
@@ -118,6 +134,10 @@ def other_readings_left(
     best = math.inf
     idx = truth_index(truth_deg)
     base = np.round(wrap_deg(truth_deg) - order_mod.AZIMUTH_GRID_DEG[0]).astype(int)
+    # Every rotation, then its mirror image, at each block's direction: (R, F) grid indices.
+    phis = np.arange(-180, 180, ROTATION_STEP_DEG)[:, None]
+    turns = np.stack([(base - phis) % 360, (phis - base + 358) % 360], axis=1)
+    turns = turns.reshape(-1, base.size)
     for grid in grids:
         if n <= order_mod.EXHAUSTIVE_MAX_MICS:
             for perm in itertools.permutations(range(n)):
@@ -126,9 +146,7 @@ def other_readings_left(
                 d, mm = order_mod.permuted(t, m, pairs, perm)
                 bias = OFFSET_MIN_SAMPLES if perm in symmetric else 0.0
                 best = min(best, biased_left(d, mm, grid[idx], pairs, n, bias))
-        for phi in range(-180, 180, ROTATION_STEP_DEG):
-            for rot in ((base - phi) % 360, (phi - base + 358) % 360):
-                best = min(best, block_left(t, m, grid[rot]))
+        best = min(best, float(blocks_left(t, m, grid[turns]).min()))
     return best
 
 

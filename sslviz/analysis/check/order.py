@@ -129,11 +129,42 @@ def assignment_costs(
         return fit_residual(d, m, grid)
 
     if n_mics <= EXHAUSTIVE_MAX_MICS:
-        costs = [(perm, cost(perm)) for perm in itertools.permutations(range(n_mics))]
+        perms = list(itertools.permutations(range(n_mics)))
+        costs = list(zip(perms, _all_residuals(delays, mask, pairs, grid, perms), strict=True))
     else:
         costs = _swap_search(identity, cost)
     costs.sort(key=lambda item: item[1])
     return costs
+
+
+def _all_residuals(
+    delays: np.ndarray,
+    mask: np.ndarray,
+    pairs: Sequence[tuple[int, int]],
+    grid: np.ndarray,
+    perms: Sequence[Perm],
+) -> list[float]:
+    """:func:`fit_residual` of every one of ``perms`` (mic-pair delays and mask permuted),
+    from one pass: a permutation moves the pairs' columns and flips signs, which does not
+    change which blocks are usable."""
+    if usable(mask).sum() < MIN_BLOCKS:
+        return [math.inf] * len(perms)
+    keep = usable(mask)
+    delays, mask = delays[keep], mask[keep]
+    grid_t, grid_sq = grid.T, (grid**2).T
+    rows = np.arange(delays.shape[0])
+    out: list[float] = []
+    for perm in perms:
+        where, sign = pair_map(pairs, perm)
+        confident = mask[:, where]
+        m = confident.astype(np.float64)
+        tau = np.where(confident, delays[:, where] * sign, 0.0)
+        n = np.maximum(m.sum(axis=1), 1.0)
+        # block_fit's sum of squares, the same operations in the same order
+        sq = (m * tau**2).sum(axis=1)[:, None] - 2.0 * (m * tau) @ grid_t + m @ grid_sq
+        least = sq[rows, np.argmin(sq, axis=1)]
+        out.append(float(np.median(np.sqrt(np.maximum(least, 0.0) / n))))
+    return out
 
 
 def _swap_search(start: Perm, cost: object) -> list[tuple[Perm, float]]:

@@ -7,7 +7,7 @@ import math
 import numpy as np
 
 from sslviz.analysis.check import order as order_mod
-from sslviz.analysis.check.channels import channel_checks, measure_channels
+from sslviz.analysis.check.channels import ChannelSignal, channel_checks, measure_channels
 from sslviz.analysis.check.delays import (
     LIMIT_WARN_SHARE,
     beyond_limit_share,
@@ -93,8 +93,9 @@ def run_checks(
     mics16 = _resample(mics, sample_rate_hz, fs16)
     enough = mics16.shape[0] >= EngineConfig().frame_samples * 8
     delays = measure_delays(mics16, geometry, speed_of_sound_m_s) if enough else None
-    stats = measure_channels(mics, float(sample_rate_hz), channels, delays)
-    results, unusable = channel_checks(mics, float(sample_rate_hz), stats, delays)
+    signal = ChannelSignal(mics, float(sample_rate_hz))
+    stats = measure_channels(mics, float(sample_rate_hz), channels, delays, signal)
+    results, unusable = channel_checks(mics, float(sample_rate_hz), stats, delays, signal)
     fit: OrderFit | None = None
     fix: ArrayFix | None = None
     n_conf = 0

@@ -29,7 +29,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from sslviz.analysis.check import delays as dl
-from sslviz.analysis.check.channels import CLIP_LEVEL, channel_checks, measure_channels
+from sslviz.analysis.check.channels import (
+    CLIP_LEVEL,
+    ChannelSignal,
+    channel_checks,
+    measure_channels,
+)
 from sslviz.analysis.check.report import ChannelStats, CheckResult, DelayStats, Status
 from sslviz.engine.config import EngineConfig
 from sslviz.engine.geometry import ArrayGeometry
@@ -265,12 +270,13 @@ class StreamingChecker:
         thread while the stream goes on."""
         mics, delays = window.mics, window.delays
         fs = float(self.rate)
-        stats = measure_channels(mics, fs, self.channels, delays)
-        peak = np.abs(mics).max(axis=0)
+        signal = ChannelSignal(mics, fs)
+        stats = measure_channels(mics, fs, self.channels, delays, signal)
+        peak = np.abs(signal.rows).max(axis=1)
         stats = dataclasses.replace(
             stats, clipping_pct=np.where(peak >= CLIP_MIN_PEAK / CLIP_LEVEL, stats.clipping_pct, 0)
         )
-        results, _ = channel_checks(mics, fs, stats, delays)
+        results, _ = channel_checks(mics, fs, stats, delays, signal)
         found: Found = {}
         for r in results:
             if r.is_problem:
