@@ -17,6 +17,12 @@ from collections.abc import Collection
 import numpy as np
 
 from sslviz.analysis.check import order as order_mod
+from sslviz.analysis.check.offset_steered import (
+    MAX_SHIFT_SAMPLES,
+    SteeredOffset,
+    mic_signs,
+    steered_offset,
+)
 from sslviz.analysis.check.report import CheckResult, Status
 from sslviz.engine.localization import wrap_deg
 
@@ -41,17 +47,23 @@ ORDER_RATIO = 0.6
 # offset.
 OFFSET_WORSE_SAMPLES = 0.2
 ROTATION_STEP_DEG = 3
+# With a known direction the peaks' offset must agree with the steered one (mic, and shift
+# within this), which must have at least the power of any other reading. On the clean tuning
+# rooms 4 of the 5 offsets the peaks read (4-12 samples, triangles near a wall) were of
+# another mic or shift, or below another reading; the 3 delayed channels they named agreed.
+STEERED_AGREE_SAMPLES = 1.5
+STEERED_AGREE_VS_OTHER = 1.0
+# The steered reading alone names an offset at this much more power than the declared array
+# and than any other reading (tuning: delayed channels x1.28-1.70 and x0.99-1.37; clean rooms
+# at most x1.12 the other readings, and then at a shift beyond MAX_SHIFT_SAMPLES).
+STEERED_GAIN = 1.25
+STEERED_VS_OTHER = 1.1
 
 
 @dataclasses.dataclass
 class Offset:
     result: CheckResult
     shift: np.ndarray  # (P,) samples to take off each pair's delays
-
-
-def mic_signs(pairs: Pairs, k: int) -> np.ndarray:
-    """``(P,)`` how a delay of mic ``k`` enters each pair: +1 as its first mic, -1 second."""
-    return np.array([1.0 if i == k else -1.0 if j == k else 0.0 for i, j in pairs])
 
 
 def pair_residuals(t: np.ndarray, m: np.ndarray, expected: np.ndarray) -> np.ndarray:
@@ -153,12 +165,20 @@ def other_readings_left(
 def channel_offset(
     tau: np.ndarray, mask: np.ndarray, pairs: Pairs, n: int, grid: np.ndarray,
     scaled: np.ndarray, truth: np.ndarray | None, ch: tuple[int, ...], scale_is_off: bool,
-    symmetric: Collection[tuple[int, ...]],
+    symmetric: Collection[tuple[int, ...]], corr: np.ndarray | None = None,
+    lags: np.ndarray | None = None,
 ) -> Offset:  # fmt: skip
     """``channel_offset`` at ``grid``; ``scaled``: the grid at the measured scale, the other
-    explanation the offset must beat (with a known direction only when ``scale_is_off``)."""
+    explanation the offset must beat (with a known direction only when ``scale_is_off``).
+    ``corr`` ``(F, P, D)`` at ``lags``: the blocks' correlations, for the steered reading
+    (:mod:`.offset_steered`) with a known direction."""
     keep = order_mod.usable(mask)
     t, m = tau[keep], mask[keep]
+    steered: SteeredOffset | None = None
+    if truth is not None and corr is not None and lags is not None and keep.any():
+        args = (corr[keep], lags, grid, truth[keep], pairs, n, m.any(axis=0))
+        # (the other readings are scored only when the shift alone could name an offset)
+        steered = steered_offset(*args, STEERED_GAIN)
     none = np.zeros(len(pairs))
     if truth is not None:
         expected = grid[truth_index(truth[keep])]
@@ -192,6 +212,25 @@ def channel_offset(
                 f"a channel order or orientation reading fits as well ({other:.2f} samples "
                 f"RMS left against the offset's {offset_left:.2f})"
             )
+            if explained and steered is not None and not steered.versus_other:
+                steered = steered_offset(*args, 0.0)
+            if explained and steered is not None and not _agrees(steered, best_k, best_delta):
+                explained = False
+                why = (
+                    "the pairs' correlations at the known direction do not peak with it "
+                    f"(steered: mic {steered.mic} {steered.shift_samples:+.1f} samples, "
+                    f"x{steered.versus_other:.2f} the best other reading's power)"
+                )
+    via_steered = ""
+    if not explained and steered is not None and _steered_alone(steered):
+        # Every pair of one mic lines up at one shift, as no other reading lines them up.
+        explained = True
+        best_k, best_delta = steered.mic, steered.shift_samples
+        sign = mic_signs(pairs, best_k)
+        via_steered = (
+            f" (their correlations at the known direction: x{steered.gain:.2f} the declared "
+            f"array's steered power, x{steered.versus_other:.2f} any other reading's)"
+        )
     if not explained:
         return Offset(
             CheckResult(
@@ -208,9 +247,28 @@ def channel_offset(
             "channel_offset", status, (ch[best_k],), abs(best_delta), OFFSET_MIN_SAMPLES,
             "samples",
             f"mic {best_k} (channel {ch[best_k]}) is {abs(best_delta):.1f} samples {late} on "
-            "all its pairs: buffering in the driver; align the channel (or capture all mics on "
-            "one device clock)" + ("" if truth is not None else
+            f"all its pairs{via_steered}: buffering in the driver; align the channel (or capture "
+            "all mics on one device clock)" + ("" if truth is not None else
             "; without a known direction this is the likeliest reading, give --truth to confirm"),
         ),
         best_delta * sign,
     )  # fmt: skip
+
+
+def _agrees(steered: SteeredOffset, mic: int, delta: float) -> bool:
+    """The steered reading names the same mic and shift, and no other reading beats it."""
+    return (
+        steered.mic == mic
+        and abs(steered.shift_samples - delta) <= STEERED_AGREE_SAMPLES
+        and steered.versus_other >= STEERED_AGREE_VS_OTHER
+    )
+
+
+def _steered_alone(steered: SteeredOffset) -> bool:
+    """The steered reading is an offset by itself: clearly more power than the declared array
+    and every other reading, at a shift a driver gives."""
+    return (
+        steered.gain >= STEERED_GAIN
+        and steered.versus_other >= STEERED_VS_OTHER
+        and abs(steered.shift_samples) <= MAX_SHIFT_SAMPLES
+    )

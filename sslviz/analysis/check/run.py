@@ -165,10 +165,13 @@ def _geometry_checks(
     # scale is clearly off anyway (a spacing fault).
     scale_off = not SCALE_LOW_FAIL < scale_used < SCALE_HIGH_FAIL
     symmetric = order_mod.symmetries(geometry)
-    offset = channel_offset(tau, mask, pairs, n, grid, scaled, truth, ch, scale_off, symmetric)
+    block_corr, lags = delays.correlation, delays.lags_samples
+    offset = channel_offset(
+        tau, mask, pairs, n, grid, scaled, truth, ch, scale_off, symmetric, block_corr, lags
+    )
     if not offset.result.is_problem and abs(scale_used - 1.0) > 0.05:
         at_scale = channel_offset(
-            tau, mask, pairs, n, scaled, scaled, truth, ch, scale_off, symmetric
+            tau, mask, pairs, n, scaled, scaled, truth, ch, scale_off, symmetric, block_corr, lags
         )
         if at_scale.result.is_problem:
             offset = at_scale
@@ -188,7 +191,9 @@ def _geometry_checks(
             if costs2[0][1] < costs[0][1]:
                 costs, scale, scale_used = costs2, rescaled, rescaled
     keep = order_mod.usable(mask)
-    verdict_scale, gain = _steered_scale(delays, keep, grid, scale)
+    # A named offset is taken off the correlations too (their lags moved by it).
+    shift = offset.shift if offset.result.is_problem else None
+    verdict_scale, gain = _steered_scale(delays, keep, grid, scale, shift)
     spacing = _spacing(verdict_scale, gain)
     results.append(spacing)
     if spacing.is_problem:
@@ -225,6 +230,8 @@ def _geometry_checks(
                 # turn it (near a wall the peaks' best fit was 13-47 deg off on clean rooms).
                 corr = permuted_correlation(delays.correlation[keep], pairs, chosen)
                 at = grid * (scale if spacing.status == "fail" else 1.0)
+                if shift is not None and chosen == identity:
+                    at = at + shift[None, :]
                 az_idx = block_azimuths(corr, delays.lags_samples, at)
             else:
                 _, az_idx = order_mod.block_fit(d, m, grid_s)
@@ -270,7 +277,11 @@ def _snap(scale: float) -> float:
 
 
 def _steered_scale(
-    delays: DelayStats, keep: np.ndarray, grid: np.ndarray, peak_scale: float
+    delays: DelayStats,
+    keep: np.ndarray,
+    grid: np.ndarray,
+    peak_scale: float,
+    shift: np.ndarray | None = None,
 ) -> tuple[float, float]:
     """The array scale the delays imply and how much better it explains them than the declared
     one (1: no better). Out at the units' scale the peaks' own estimate; else the scale of
@@ -280,7 +291,9 @@ def _steered_scale(
         return peak_scale, math.inf
     if delays.correlation is None or delays.lags_samples is None or not keep.any():
         return peak_scale, 1.0
-    power, _ = scale_profile(delays.correlation[keep], delays.lags_samples, grid, STEERED_SCALES)
+    power, _ = scale_profile(
+        delays.correlation[keep], delays.lags_samples, grid, STEERED_SCALES, shift
+    )
     total = power.sum(axis=1)
     k = int(np.argmax(total))
     one = total[int(np.argmin(np.abs(STEERED_SCALES - 1.0)))]

@@ -50,12 +50,20 @@ def steered_power(corr: np.ndarray, lags: np.ndarray, grid: np.ndarray) -> np.nd
 
 
 def scale_profile(
-    corr: np.ndarray, lags: np.ndarray, grid: np.ndarray, scales: np.ndarray
+    corr: np.ndarray,
+    lags: np.ndarray,
+    grid: np.ndarray,
+    scales: np.ndarray,
+    shift: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """``(S, F)`` each block's best steered power with the array scaled by each of ``(S,)``
-    ``scales``, and ``(S, F)`` the grid index of that direction."""
+    ``scales``, and ``(S, F)`` the grid index of that direction. ``shift`` ``(P,)``: samples
+    added to every pair's delays (a delayed channel's offset), whatever the scale."""
     # Every scale's grid in one product.
-    srp = _steered_t(corr, lags, np.concatenate([grid * s for s in scales]))
+    grids = [grid * s for s in scales]
+    if shift is not None:
+        grids = [g + shift[None, :] for g in grids]
+    srp = _steered_t(corr, lags, np.concatenate(grids))
     srp = srp.reshape(scales.size, grid.shape[0], -1)
     where = np.argmax(srp, axis=1)
     power = np.take_along_axis(srp, where[:, None, :], axis=1)[:, 0, :]
