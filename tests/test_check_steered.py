@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from sslviz.analysis.check import order as order_mod
+from sslviz.analysis.check.offset_steered import mic_signs, steered_offset
 from sslviz.analysis.check.steered import (
     block_azimuths,
     permuted_correlation,
@@ -83,3 +84,46 @@ def test_delays_beyond_the_lags_searched_add_no_power() -> None:
     corr = np.ones((1, g.n_pairs, LAGS.size))
     assert steered_power(corr, LAGS, grid)[0].min() == pytest.approx(1.0)
     assert steered_power(corr, LAGS, grid * 1000.0)[0].max() < 1.0
+
+
+def _at_truth(g: ArrayGeometry, azimuths_deg: np.ndarray) -> np.ndarray:
+    grid = g.delay_grid_samples(GRID_DEG, FS, C)
+    return grid[[grid_index(a) for a in azimuths_deg]]
+
+
+@pytest.mark.parametrize(("mic", "shift"), [(1, 3.0), (3, -4.0)])
+def test_a_one_mic_shift_is_read_off_all_its_pairs(mic: int, shift: float) -> None:
+    g = square()
+    truth = np.array([20.0, 25.0, 30.0, 35.0, 40.0, 45.0, 50.0, 55.0])
+    delays = _at_truth(g, truth) + shift * mic_signs(g.pairs, mic)[None, :]
+    grid = g.delay_grid_samples(GRID_DEG, FS, C)
+    use = np.ones(g.n_pairs, dtype=bool)
+    found = steered_offset(bumps(delays), LAGS, grid, truth, g.pairs, g.n_mics, use, 0.0)
+    assert (found.mic, found.shift_samples) == (mic, shift)
+    # Only that mic's pairs are off: no order, rotation, mirror or scale lines them all up.
+    assert found.gain > 1.5 and found.versus_other > 1.2
+
+
+def test_no_shift_beats_an_array_as_declared() -> None:
+    g = square()
+    truth = np.linspace(-60.0, 60.0, 12)
+    grid = g.delay_grid_samples(GRID_DEG, FS, C)
+    use = np.ones(g.n_pairs, dtype=bool)
+    corr = bumps(_at_truth(g, truth))
+    found = steered_offset(corr, LAGS, grid, truth, g.pairs, g.n_mics, use, 0.0)
+    assert found.gain < 1.0 and found.versus_other < 1.0
+
+
+def test_a_shift_of_the_correlations_is_taken_off_the_scale_profile() -> None:
+    g = square()
+    k = grid_index(70.0)
+    grid = g.delay_grid_samples(GRID_DEG, FS, C)
+    shift = 4.0 * mic_signs(g.pairs, 2)
+    corr = bumps(grid[[k]] + shift[None, :])
+    plain, _ = scale_profile(corr, LAGS, grid, SCALES)
+    taken_off, where = scale_profile(corr, LAGS, grid, SCALES, shift)
+    one = int(np.argmin(np.abs(SCALES - 1.0)))
+    # (linear interpolation of a narrow peak between whole lags reads below its top)
+    assert taken_off[one, 0] == pytest.approx(steered_power(corr, LAGS, grid + shift)[0, k])
+    assert taken_off[one, 0] > plain[one, 0] + 0.1
+    assert off_deg(GRID_DEG[where[one]], GRID_DEG[[k]])[0] <= 1.0
