@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from sslviz.analysis.check import order as order_mod
-from sslviz.analysis.check.offset_steered import mic_signs, steered_offset
+from sslviz.analysis.check.offset_steered import SCALES as OFFSET_SCALES
+from sslviz.analysis.check.offset_steered import mic_signs, steered_offset, truth_readings
 from sslviz.analysis.check.steered import (
     block_azimuths,
     permuted_correlation,
@@ -127,3 +128,31 @@ def test_a_shift_of_the_correlations_is_taken_off_the_scale_profile() -> None:
     assert taken_off[one, 0] == pytest.approx(steered_power(corr, LAGS, grid + shift)[0, k])
     assert taken_off[one, 0] > plain[one, 0] + 0.1
     assert off_deg(GRID_DEG[where[one]], GRID_DEG[[k]])[0] <= 1.0
+
+
+def test_at_the_known_direction_a_half_size_array_reads_as_scale_one_half() -> None:
+    g = square()
+    truth = np.linspace(-40.0, 40.0, 9)
+    grid = g.delay_grid_samples(GRID_DEG, FS, C)
+    use = np.ones(g.n_pairs, dtype=bool)
+    corr = bumps(0.5 * _at_truth(g, truth), width=0.4)
+    r = truth_readings(np.abs(corr), LAGS, grid, truth, g.pairs, g.n_mics, use)
+    assert OFFSET_SCALES[int(np.argmax(r.scales))] == 0.5
+    assert r.scales.max() > 1.5 * r.declared
+    assert r.scales.max() > max(r.best_order, r.best_turn)
+
+
+def test_at_the_known_direction_the_swapped_order_has_the_most_power() -> None:
+    g = square()
+    truth = np.linspace(10.0, 60.0, 11)
+    perm = (0, 2, 1, 3)  # mic 1 on slot 2 and mic 2 on slot 1
+    grid = g.delay_grid_samples(GRID_DEG, FS, C)
+    use = np.ones(g.n_pairs, dtype=bool)
+    # What the slots hear: slot perm[m] carries mic m.
+    true_delays = _at_truth(g, truth)
+    where, sign = order_mod.pair_map(g.pairs, perm)
+    slots = np.empty_like(true_delays)
+    slots[:, where] = true_delays * sign
+    r = truth_readings(np.abs(bumps(slots)), LAGS, grid, truth, g.pairs, g.n_mics, use)
+    assert r.best_perm == perm
+    assert r.best_order > 1.5 * r.declared

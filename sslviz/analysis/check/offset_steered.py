@@ -17,8 +17,7 @@ import itertools
 
 import numpy as np
 
-from sslviz.analysis.check.order import AZIMUTH_GRID_DEG
-from sslviz.analysis.check.steered import permuted_correlation
+from sslviz.analysis.check.order import AZIMUTH_GRID_DEG, pair_map
 from sslviz.engine.localization import wrap_deg
 
 Pairs = tuple[tuple[int, int], ...]
@@ -55,15 +54,84 @@ def power_at(
     """``(F, P, D)`` |correlation| at ``(D,)`` whole-sample lags, ``(H, F, P)`` delays ->
     ``(H,)`` steered power summed over blocks (mean over the ``use`` pairs; linear
     interpolation, 0 beyond the lags)."""
+    n_blocks, n_pairs, n_lags = mag.shape
     pos = expected - lags[0]
-    inside = (pos >= 0) & (pos <= lags.size - 1) & use
-    lo = np.clip(np.floor(pos).astype(np.int64), 0, lags.size - 2)
+    inside = (pos >= 0) & (pos <= n_lags - 1) & use
+    lo = np.clip(np.floor(pos).astype(np.int64), 0, n_lags - 2)
     frac = np.clip(pos - lo, 0.0, 1.0)
-    full = np.broadcast_to(mag[None], (*expected.shape, mag.shape[-1]))
-    a = np.take_along_axis(full, lo[..., None], -1)[..., 0]
-    b = np.take_along_axis(full, lo[..., None] + 1, -1)[..., 0]
-    value = np.where(inside, a * (1.0 - frac) + b * frac, 0.0)
-    return value.sum(axis=2).sum(axis=1) / max(int(use.sum()), 1)
+    # Flat indices into ``mag``: one gather for every hypothesis, block and pair.
+    row = (np.arange(n_blocks)[:, None] * n_pairs + np.arange(n_pairs)[None, :]) * n_lags
+    at = row[None] + lo
+    flat = mag.reshape(-1)
+    value = np.take(flat, at) * (1.0 - frac) + np.take(flat, at + 1) * frac
+    value = np.where(inside, value, 0.0)
+    return value.reshape(value.shape[0], -1).sum(axis=1) / max(int(use.sum()), 1)
+
+
+@dataclasses.dataclass(frozen=True)
+class TruthReadings:
+    """Steered power at the known direction (summed over blocks) of the array as declared,
+    of the best other channel order (``best_perm``), of the best rotation or mirror image, and
+    ``(S,)`` of the array at each of :data:`SCALES`."""
+
+    declared: float
+    best_order: float
+    best_turn: float
+    scales: np.ndarray
+    best_perm: tuple[int, ...]
+
+
+def truth_readings(
+    mag: np.ndarray,
+    lags: np.ndarray,
+    grid: np.ndarray,
+    truth_deg: np.ndarray,
+    pairs: Pairs,
+    n_mics: int,
+    use: np.ndarray,
+) -> TruthReadings:
+    """``(F, P, D)`` |correlation| of the blocks, ``(A, P)`` delay grid on
+    :data:`AZIMUTH_GRID_DEG`, ``(F,)`` true azimuths, ``(P,)`` pairs to use."""
+    idx = _truth_index(truth_deg)
+    expected = grid[idx]  # (F, P)
+    declared = float(power_at(mag, lags, expected[None], use)[0])
+    others = order_powers(mag, lags, expected, pairs, n_mics, use)[1:]
+    declared_order = (tuple(range(n_mics)), 0.0)
+    best_perm, best_order = max(others, key=lambda item: item[1], default=declared_order)
+    base = np.round(wrap_deg(truth_deg) - AZIMUTH_GRID_DEG[0]).astype(int)
+    phis = np.arange(-180, 180, ROTATION_STEP_DEG)[:, None]
+    turns = np.concatenate([(base - phis) % 360, (phis - base + 358) % 360])
+    turns = turns[~np.all(turns == idx[None], axis=1)]  # not the declared array itself
+    best_turn = float(power_at(mag, lags, grid[turns], use).max()) if turns.size else 0.0
+    scales = power_at(mag, lags, expected[None] * SCALES[:, None, None], use)
+    return TruthReadings(declared, best_order, best_turn, scales, best_perm)
+
+
+def order_powers(
+    mag: np.ndarray,
+    lags: np.ndarray,
+    expected: np.ndarray,
+    pairs: Pairs,
+    n_mics: int,
+    use: np.ndarray,
+) -> list[tuple[tuple[int, ...], float]]:
+    """Steered power at ``(F, P)`` expected delays under every channel order (mic m on slot
+    ``perm[m]``), the declared one first."""
+    # Another order reads mic pair p off slot pair where[p], its lags reversed when the
+    # slots come in the other order: the delays it expects, in slot pairs.
+    perms = list(itertools.permutations(range(n_mics)))
+    hypotheses = []
+    for perm in perms:
+        where, sign = pair_map(pairs, perm)
+        slots = np.empty_like(expected)
+        slots[:, where] = expected * sign
+        hypotheses.append(slots)
+    power = power_at(mag, lags, np.stack(hypotheses), use)
+    return [(perm, float(p)) for perm, p in zip(perms, power, strict=True)]
+
+
+def _truth_index(truth_deg: np.ndarray) -> np.ndarray:
+    return np.round(wrap_deg(truth_deg) - AZIMUTH_GRID_DEG[0]).astype(int) % 360
 
 
 def steered_offset(
@@ -81,8 +149,7 @@ def steered_offset(
     readings are scored only when the shift's gain reaches ``min_gain`` (else
     ``versus_other`` is 0)."""
     mag = np.abs(corr)
-    idx = np.round(wrap_deg(truth_deg) - AZIMUTH_GRID_DEG[0]).astype(int) % 360
-    expected = grid[idx]  # (F, P)
+    expected = grid[_truth_index(truth_deg)]  # (F, P)
     declared = float(power_at(mag, lags, expected[None], use)[0])
     shifts = np.array(
         [[s * mic_signs(pairs, k) for s in SHIFTS_SAMPLES] for k in range(n_mics)]
@@ -93,16 +160,6 @@ def steered_offset(
     gain = best / declared if declared > 0 else 1.0
     if gain < min_gain:
         return SteeredOffset(int(k), float(SHIFTS_SAMPLES[s]), gain, 0.0)
-    other = declared
-    for perm in itertools.permutations(range(n_mics)):
-        if perm != tuple(range(n_mics)):
-            permuted = np.abs(permuted_correlation(corr, pairs, perm))
-            other = max(other, float(power_at(permuted, lags, expected[None], use)[0]))
-    base = np.round(wrap_deg(truth_deg) - AZIMUTH_GRID_DEG[0]).astype(int)
-    phis = np.arange(-180, 180, ROTATION_STEP_DEG)[:, None]
-    turns = np.concatenate([(base - phis) % 360, (phis - base + 358) % 360])
-    turns = turns[~np.all(turns == idx[None], axis=1)]  # not the declared array itself
-    other = max(other, float(power_at(mag, lags, grid[turns], use).max()))
-    scales = SCALES[SCALES != 1.0][:, None, None]
-    other = max(other, float(power_at(mag, lags, expected[None] * scales, use).max()))
+    r = truth_readings(mag, lags, grid, truth_deg, pairs, n_mics, use)
+    other = max(declared, r.best_order, r.best_turn, float(r.scales[SCALES != 1.0].max()))
     return SteeredOffset(int(k), float(SHIFTS_SAMPLES[s]), gain, best / other)

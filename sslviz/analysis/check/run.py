@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -15,6 +16,8 @@ from sslviz.analysis.check.delays import (
     measure_delays,
 )
 from sslviz.analysis.check.offset import ORDER_MARGIN_SAMPLES, ORDER_RATIO, channel_offset
+from sslviz.analysis.check.offset_steered import SCALES as TRUTH_SCALES
+from sslviz.analysis.check.offset_steered import truth_readings
 from sslviz.analysis.check.orientation import (
     ORIENTATION_FAIL_DEG,
     ORIENTATION_TOL_DEG,
@@ -63,6 +66,20 @@ UNITS_LOW, UNITS_HIGH = 0.05, 20.0
 STEERED_SCALES = 2.0 ** (np.arange(-8, 9) / 4)
 FAULT_OCTAVES = 0.75
 GAIN_WARN, GAIN_FAIL = 1.25, 1.4
+# With a known direction, the steered power there (no search over directions, so a
+# reflection elsewhere does not count) at each scale: a fault-sized scale with this much
+# more than the declared one's, and more than any other order or orientation, fails. On the
+# tuning rooms x2 faults gave 1.14-2.02 (5 of 6 above 1.5), clean rooms at most 1.43 (a
+# small scale: near 0 lag a reverberant room's correlations are broad); order faults up to
+# 1.74, always below their own order's or orientation's power.
+TRUTH_GAIN_FAIL = 1.5
+# When the peaks fit no order at the known direction (near walls, reflections move them),
+# the order with this much more steered power there than the declared one is the fix, unless
+# a rotation or mirror image has clearly more (1/ORDER_VS_TURN). On the tuning rooms the best
+# other order had up to 1.13 times the declared one's power on clean rooms, 1.1-2.4 on order
+# faults (the right order in 13 of 15).
+ORDER_GAIN_AT_TRUTH = 1.1
+ORDER_VS_TURN = 0.97
 SNAP = 0.15
 STANDARD_RATES_HZ = (8000, 11025, 16000, 22050, 24000, 32000, 44100, 48000, 96000)
 RATE_MATCH = 0.03
@@ -195,6 +212,12 @@ def _geometry_checks(
     shift = offset.shift if offset.result.is_problem else None
     verdict_scale, gain = _steered_scale(delays, keep, grid, scale, shift)
     spacing = _spacing(verdict_scale, gain)
+    if spacing.status != "fail" and shift is None and truth is not None:
+        at_truth = _truth_scale(delays, keep, mask, grid, truth, geometry)
+        if at_truth is not None:
+            verdict_scale, gain = at_truth
+            spacing = _spacing(verdict_scale, gain, " at the known direction")
+    spacing_at = len(results)
     results.append(spacing)
     if spacing.is_problem:
         scale = verdict_scale
@@ -222,6 +245,29 @@ def _geometry_checks(
         truth_cost, perm = min(tied, key=lambda item: (_n_moved(item[1]), item[0]))
         if truth_cost <= max(TRUTH_FIT_SAMPLES, best_cost + NEAR_SAMPLES):
             chosen = perm
+        elif (
+            steered := _steered_order(
+                delays,
+                keep,
+                mask,
+                grid * (scale if spacing.status == "fail" else 1.0),
+                truth_k,
+                geometry,
+                shift,
+            )  # fmt: skip
+        ) is not None:
+            chosen = steered
+            if spacing.status == "warn" and delays.correlation is not None:
+                # A wrong order misleads the steered scale too: read it again under the order.
+                reordered = dataclasses.replace(
+                    delays, correlation=permuted_correlation(delays.correlation, pairs, chosen)
+                )
+                reread, gain = _steered_scale(reordered, keep, grid, scale)
+                spacing = results[spacing_at] = _spacing(reread, gain)
+                scale = reread if spacing.is_problem else scale
+                results[spacing_at + 1] = _rate(
+                    scale if spacing.is_problem else 1.0, sample_rate_hz, expected_rate_hz
+                )
         else:
             chosen = identity if declared_cost <= best_cost + ORDER_MARGIN_SAMPLES else best_perm
             d, m = order_mod.permuted(tau[keep], mask[keep], pairs, chosen)
@@ -310,7 +356,61 @@ def _steered_scale(
     return float(STEERED_SCALES[k]), gain
 
 
-def _spacing(scale: float, gain: float) -> CheckResult:
+def _steered_order(
+    delays: DelayStats,
+    keep: np.ndarray,
+    mask: np.ndarray,
+    grid: np.ndarray,
+    truth_k: np.ndarray,
+    geometry: ArrayGeometry,
+    shift: np.ndarray | None,
+) -> tuple[int, ...] | None:
+    """With a known direction, when the peaks fit no order there: the channel order whose
+    steered power at that direction beats the declared order's by :data:`ORDER_GAIN_AT_TRUTH`
+    and is within :data:`ORDER_VS_TURN` of any rotation's or mirror image's (else the array is
+    turned, which the orientation check reads); None when there is none."""
+    if delays.correlation is None or delays.lags_samples is None or shift is not None:
+        return None
+    r = truth_readings(
+        np.abs(delays.correlation[keep]), delays.lags_samples, grid, truth_k,
+        geometry.pairs, geometry.n_mics, mask[keep].any(axis=0),
+    )  # fmt: skip
+    if r.declared <= 0 or r.best_order < ORDER_GAIN_AT_TRUTH * r.declared:
+        return None
+    if r.best_order < ORDER_VS_TURN * r.best_turn:
+        return None
+    return r.best_perm
+
+
+def _truth_scale(
+    delays: DelayStats,
+    keep: np.ndarray,
+    mask: np.ndarray,
+    grid: np.ndarray,
+    truth: np.ndarray,
+    geometry: ArrayGeometry,
+) -> tuple[float, float] | None:
+    """With a known direction: the array scale whose steered power there beats the declared
+    scale's by :data:`TRUTH_GAIN_FAIL` and every other channel order, rotation and mirror
+    image (which a wrong order or front also lets a scale do), when it is a fault's size;
+    else None. ``(scale, gain)``."""
+    if delays.correlation is None or delays.lags_samples is None or not keep.any():
+        return None
+    r = truth_readings(
+        np.abs(delays.correlation[keep]), delays.lags_samples, grid, truth[keep],
+        geometry.pairs, geometry.n_mics, mask[keep].any(axis=0),
+    )  # fmt: skip
+    k = int(np.argmax(r.scales))
+    scale, power = float(TRUTH_SCALES[k]), float(r.scales[k])
+    fault_sized = abs(math.log2(scale)) >= FAULT_OCTAVES - 1e-9
+    if not fault_sized or r.declared <= 0 or power < TRUTH_GAIN_FAIL * r.declared:
+        return None
+    if power <= max(r.best_order, r.best_turn):
+        return None
+    return scale, power / r.declared
+
+
+def _spacing(scale: float, gain: float, where: str = "") -> CheckResult:
     if not math.isfinite(scale):
         return CheckResult("spacing", "ok", (), None, None, "x", "too few frames to measure")
     # (the grid's own 2**0.75 must count: a rounding error is no evidence)
@@ -323,7 +423,7 @@ def _spacing(scale: float, gain: float) -> CheckResult:
     )  # fmt: skip
     threshold = 2.0**FAULT_OCTAVES if scale >= 1 else 2.0**-FAULT_OCTAVES
     units = math.isinf(gain)
-    explains = "" if units else f" ({gain:.2f} times the declared scale's steered power)"
+    explains = "" if units else f" ({gain:.2f} times the declared scale's steered power{where})"
     if status == "ok":
         why = (
             "the delays fit the declared spacing"
