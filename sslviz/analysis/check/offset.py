@@ -20,6 +20,7 @@ from sslviz.analysis.check import order as order_mod
 from sslviz.analysis.check.offset_steered import (
     MAX_SHIFT_SAMPLES,
     SteeredOffset,
+    TruthReadings,
     mic_signs,
     steered_offset,
 )
@@ -166,19 +167,20 @@ def channel_offset(
     tau: np.ndarray, mask: np.ndarray, pairs: Pairs, n: int, grid: np.ndarray,
     scaled: np.ndarray, truth: np.ndarray | None, ch: tuple[int, ...], scale_is_off: bool,
     symmetric: Collection[tuple[int, ...]], corr: np.ndarray | None = None,
-    lags: np.ndarray | None = None,
+    lags: np.ndarray | None = None, readings: TruthReadings | None = None,
 ) -> Offset:  # fmt: skip
     """``channel_offset`` at ``grid``; ``scaled``: the grid at the measured scale, the other
     explanation the offset must beat (with a known direction only when ``scale_is_off``).
     ``corr`` ``(F, P, D)`` at ``lags``: the blocks' correlations, for the steered reading
-    (:mod:`.offset_steered`) with a known direction."""
+    (:mod:`.offset_steered`) with a known direction; ``readings``: the other readings' steered
+    power there at ``grid``, when already scored."""
     keep = order_mod.usable(mask)
     t, m = tau[keep], mask[keep]
     steered: SteeredOffset | None = None
     if truth is not None and corr is not None and lags is not None and keep.any():
         args = (corr[keep], lags, grid, truth[keep], pairs, n, m.any(axis=0))
         # (the other readings are scored only when the shift alone could name an offset)
-        steered = steered_offset(*args, STEERED_GAIN)
+        steered = steered_offset(*args, STEERED_GAIN, readings)
     none = np.zeros(len(pairs))
     if truth is not None:
         expected = grid[truth_index(truth[keep])]
@@ -213,7 +215,7 @@ def channel_offset(
                 f"RMS left against the offset's {offset_left:.2f})"
             )
             if explained and steered is not None and not steered.versus_other:
-                steered = steered_offset(*args, 0.0)
+                steered = steered_offset(*args, 0.0, readings)
             if explained and steered is not None and not _agrees(steered, best_k, best_delta):
                 explained = False
                 why = (

@@ -143,11 +143,12 @@ def steered_offset(
     n_mics: int,
     use: np.ndarray,
     min_gain: float,
+    readings: TruthReadings | None = None,
 ) -> SteeredOffset:
     """``(F, P, D)`` correlations of the blocks, ``(A, P)`` delay grid on
     :data:`AZIMUTH_GRID_DEG`, ``(F,)`` true azimuths, ``(P,)`` pairs to use. The other
     readings are scored only when the shift's gain reaches ``min_gain`` (else
-    ``versus_other`` is 0)."""
+    ``versus_other`` is 0); ``readings``: theirs, when already scored on these blocks."""
     mag = np.abs(corr)
     expected = grid[_truth_index(truth_deg)]  # (F, P)
     declared = float(power_at(mag, lags, expected[None], use)[0])
@@ -160,6 +161,6 @@ def steered_offset(
     gain = best / declared if declared > 0 else 1.0
     if gain < min_gain:
         return SteeredOffset(int(k), float(SHIFTS_SAMPLES[s]), gain, 0.0)
-    r = truth_readings(mag, lags, grid, truth_deg, pairs, n_mics, use)
+    r = readings or truth_readings(mag, lags, grid, truth_deg, pairs, n_mics, use)
     other = max(declared, r.best_order, r.best_turn, float(r.scales[SCALES != 1.0].max()))
     return SteeredOffset(int(k), float(SHIFTS_SAMPLES[s]), gain, best / other)

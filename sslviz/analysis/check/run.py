@@ -17,7 +17,7 @@ from sslviz.analysis.check.delays import (
 )
 from sslviz.analysis.check.offset import ORDER_MARGIN_SAMPLES, ORDER_RATIO, channel_offset
 from sslviz.analysis.check.offset_steered import SCALES as TRUTH_SCALES
-from sslviz.analysis.check.offset_steered import truth_readings
+from sslviz.analysis.check.offset_steered import TruthReadings, truth_readings
 from sslviz.analysis.check.orientation import (
     ORIENTATION_FAIL_DEG,
     ORIENTATION_TOL_DEG,
@@ -183,9 +183,16 @@ def _geometry_checks(
     scale_off = not SCALE_LOW_FAIL < scale_used < SCALE_HIGH_FAIL
     symmetric = order_mod.symmetries(geometry)
     block_corr, lags = delays.correlation, delays.lags_samples
+    keep = order_mod.usable(mask)
+    readings: TruthReadings | None = None  # every reading's steered power at the truth
+    if truth is not None and block_corr is not None and lags is not None:
+        readings = truth_readings(
+            np.abs(block_corr[keep]), lags, grid, truth[keep], pairs, n, mask[keep].any(axis=0)
+        )
     offset = channel_offset(
-        tau, mask, pairs, n, grid, scaled, truth, ch, scale_off, symmetric, block_corr, lags
-    )
+        tau, mask, pairs, n, grid, scaled, truth, ch, scale_off, symmetric, block_corr, lags,
+        readings,
+    )  # fmt: skip
     if not offset.result.is_problem and abs(scale_used - 1.0) > 0.05:
         at_scale = channel_offset(
             tau, mask, pairs, n, scaled, scaled, truth, ch, scale_off, symmetric, block_corr, lags
@@ -207,13 +214,12 @@ def _geometry_checks(
             costs2 = order_mod.assignment_costs(tau, mask, pairs, grid * rescaled, n)
             if costs2[0][1] < costs[0][1]:
                 costs, scale, scale_used = costs2, rescaled, rescaled
-    keep = order_mod.usable(mask)
     # A named offset is taken off the correlations too (their lags moved by it).
     shift = offset.shift if offset.result.is_problem else None
     verdict_scale, gain = _steered_scale(delays, keep, grid, scale, shift)
     spacing = _spacing(verdict_scale, gain)
     if spacing.status != "fail" and shift is None and truth is not None:
-        at_truth = _truth_scale(delays, keep, mask, grid, truth, geometry)
+        at_truth = _truth_scale(readings)
         if at_truth is not None:
             verdict_scale, gain = at_truth
             spacing = _spacing(verdict_scale, gain, " at the known direction")
@@ -254,7 +260,8 @@ def _geometry_checks(
                 truth_k,
                 geometry,
                 shift,
-            )  # fmt: skip
+                None if spacing.status == "fail" else readings,
+            )
         ) is not None:
             chosen = steered
             if spacing.status == "warn" and delays.correlation is not None:
@@ -262,7 +269,9 @@ def _geometry_checks(
                 reordered = dataclasses.replace(
                     delays, correlation=permuted_correlation(delays.correlation, pairs, chosen)
                 )
-                reread, gain = _steered_scale(reordered, keep, grid, scale)
+                d, m = order_mod.permuted(tau, mask, pairs, chosen)
+                peaks = order_mod.estimate_scale(d, m, grid)
+                reread, gain = _steered_scale(reordered, keep, grid, peaks)
                 spacing = results[spacing_at] = _spacing(reread, gain)
                 scale = reread if spacing.is_problem else scale
                 results[spacing_at + 1] = _rate(
@@ -301,8 +310,10 @@ def _geometry_checks(
     results.append(_orientation_result(chosen, orient, symmetric, geometry, truth is not None))
 
     positions = geometry.positions_m
-    # A warning's scale is a fault's size too (x2, x0.5): the fix applies it.
-    spacing_bad = spacing.is_problem
+    # Only a failing scale is fixed: a warning's may be the room's (near walls and in corners
+    # the peaks of the true array read x1.4-2.8 with the true order, on tuning rooms), and a
+    # fix that rescales a right array ruins it.
+    spacing_bad = spacing.status == "fail"
     if spacing_bad:
         positions = (positions - geometry.centroid_m) * _snap(scale) + geometry.centroid_m
     # A grey-zone turn (a warning) is not fixed: it may be the room's.
@@ -364,14 +375,16 @@ def _steered_order(
     truth_k: np.ndarray,
     geometry: ArrayGeometry,
     shift: np.ndarray | None,
+    readings: TruthReadings | None,
 ) -> tuple[int, ...] | None:
     """With a known direction, when the peaks fit no order there: the channel order whose
     steered power at that direction beats the declared order's by :data:`ORDER_GAIN_AT_TRUTH`
     and is within :data:`ORDER_VS_TURN` of any rotation's or mirror image's (else the array is
-    turned, which the orientation check reads); None when there is none."""
+    turned, which the orientation check reads); None when there is none. ``readings``: the
+    steered powers at ``grid`` when already scored."""
     if delays.correlation is None or delays.lags_samples is None or shift is not None:
         return None
-    r = truth_readings(
+    r = readings or truth_readings(
         np.abs(delays.correlation[keep]), delays.lags_samples, grid, truth_k,
         geometry.pairs, geometry.n_mics, mask[keep].any(axis=0),
     )  # fmt: skip
@@ -382,24 +395,13 @@ def _steered_order(
     return r.best_perm
 
 
-def _truth_scale(
-    delays: DelayStats,
-    keep: np.ndarray,
-    mask: np.ndarray,
-    grid: np.ndarray,
-    truth: np.ndarray,
-    geometry: ArrayGeometry,
-) -> tuple[float, float] | None:
-    """With a known direction: the array scale whose steered power there beats the declared
-    scale's by :data:`TRUTH_GAIN_FAIL` and every other channel order, rotation and mirror
-    image (which a wrong order or front also lets a scale do), when it is a fault's size;
-    else None. ``(scale, gain)``."""
-    if delays.correlation is None or delays.lags_samples is None or not keep.any():
+def _truth_scale(r: TruthReadings | None) -> tuple[float, float] | None:
+    """With a known direction (``r``, the readings' steered power there): the array scale
+    whose power beats the declared scale's by :data:`TRUTH_GAIN_FAIL` and every other channel
+    order, rotation and mirror image (which a wrong order or front also lets a scale do), when
+    it is a fault's size; else None. ``(scale, gain)``."""
+    if r is None:
         return None
-    r = truth_readings(
-        np.abs(delays.correlation[keep]), delays.lags_samples, grid, truth[keep],
-        geometry.pairs, geometry.n_mics, mask[keep].any(axis=0),
-    )  # fmt: skip
     k = int(np.argmax(r.scales))
     scale, power = float(TRUTH_SCALES[k]), float(r.scales[k])
     fault_sized = abs(math.log2(scale)) >= FAULT_OCTAVES - 1e-9
