@@ -234,6 +234,7 @@ def _geometry_checks(
     near = [perm for perm, cost in costs if cost <= best_cost + NEAR_SAMPLES]
 
     chosen: tuple[int, ...] = identity
+    by_steered_order = False
     orient = None
     if truth is not None:
         truth_k = truth[keep]
@@ -263,7 +264,7 @@ def _geometry_checks(
                 None if spacing.status == "fail" else readings,
             )
         ) is not None:
-            chosen = steered
+            chosen, by_steered_order = steered, True
             if spacing.status == "warn" and delays.correlation is not None:
                 # A wrong order misleads the steered scale too: read it again under the order.
                 reordered = dataclasses.replace(
@@ -310,10 +311,11 @@ def _geometry_checks(
     results.append(_orientation_result(chosen, orient, symmetric, geometry, truth is not None))
 
     positions = geometry.positions_m
-    # Only a failing scale is fixed: a warning's may be the room's (near walls and in corners
-    # the peaks of the true array read x1.4-2.8 with the true order, on tuning rooms), and a
-    # fix that rescales a right array ruins it.
-    spacing_bad = spacing.status == "fail"
+    # A warning's scale is a fault's size too (x2, x0.5): the fix applies it, unless the
+    # peaks fit no order at the known direction (the order is the steered power's): then
+    # they are the room's reflections (the true array's read x1.4-2.8 in tuning corners),
+    # and a fix that rescales a right array ruins it.
+    spacing_bad = spacing.status == "fail" or (spacing.is_problem and not by_steered_order)
     if spacing_bad:
         positions = (positions - geometry.centroid_m) * _snap(scale) + geometry.centroid_m
     # A grey-zone turn (a warning) is not fixed: it may be the room's.
