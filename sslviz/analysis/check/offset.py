@@ -5,6 +5,10 @@ mirrored array, or the room. Each reading is scored by the same measure (:func:`
 the median over blocks of the RMS residual), and each may take off a room-sized bias of one
 mic (up to :data:`OFFSET_MIN_SAMPLES`): reflections bias the pairs' medians that much in a
 clean room. The offset reading is the one with a free delay, so it must fit clearly better.
+With a known direction the pairs' correlations must agree (:mod:`.offset_steered`): near a
+wall one pair's reflection peak moves the peaks' residuals, not the steered power of all of a
+mic's pairs at once; and a shift that the steered power alone clearly prefers is an offset
+even where reflections hide it from the peaks.
 """
 
 from __future__ import annotations
