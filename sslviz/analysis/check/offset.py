@@ -5,6 +5,10 @@ mirrored array, or the room. Each reading is scored by the same measure (:func:`
 the median over blocks of the RMS residual), and each may take off a room-sized bias of one
 mic (up to :data:`OFFSET_MIN_SAMPLES`): reflections bias the pairs' medians that much in a
 clean room. The offset reading is the one with a free delay, so it must fit clearly better.
+With a known direction the pairs' correlations must agree (:mod:`.offset_steered`): near a
+wall one pair's reflection peak moves the peaks' residuals, not the steered power of all of a
+mic's pairs at once; and a shift that the steered power alone clearly prefers is an offset
+even where reflections hide it from the peaks.
 """
 
 from __future__ import annotations
@@ -17,6 +21,13 @@ from collections.abc import Collection
 import numpy as np
 
 from sslviz.analysis.check import order as order_mod
+from sslviz.analysis.check.offset_steered import (
+    MAX_SHIFT_SAMPLES,
+    SteeredOffset,
+    TruthReadings,
+    mic_signs,
+    steered_offset,
+)
 from sslviz.analysis.check.report import CheckResult, Status
 from sslviz.engine.localization import wrap_deg
 
@@ -41,17 +52,23 @@ ORDER_RATIO = 0.6
 # offset.
 OFFSET_WORSE_SAMPLES = 0.2
 ROTATION_STEP_DEG = 3
+# With a known direction the peaks' offset must agree with the steered one (mic, and shift
+# within this), which must have at least the power of any other reading. On the clean tuning
+# rooms 4 of the 5 offsets the peaks read (4-12 samples, triangles near a wall) were of
+# another mic or shift, or below another reading; the 3 delayed channels they named agreed.
+STEERED_AGREE_SAMPLES = 1.5
+STEERED_AGREE_VS_OTHER = 1.0
+# The steered reading alone names an offset at this much more power than the declared array
+# and than any other reading (tuning: delayed channels x1.28-1.70 and x0.99-1.37; clean rooms
+# at most x1.12 the other readings, and then at a shift beyond MAX_SHIFT_SAMPLES).
+STEERED_GAIN = 1.25
+STEERED_VS_OTHER = 1.1
 
 
 @dataclasses.dataclass
 class Offset:
     result: CheckResult
     shift: np.ndarray  # (P,) samples to take off each pair's delays
-
-
-def mic_signs(pairs: Pairs, k: int) -> np.ndarray:
-    """``(P,)`` how a delay of mic ``k`` enters each pair: +1 as its first mic, -1 second."""
-    return np.array([1.0 if i == k else -1.0 if j == k else 0.0 for i, j in pairs])
 
 
 def pair_residuals(t: np.ndarray, m: np.ndarray, expected: np.ndarray) -> np.ndarray:
@@ -78,9 +95,29 @@ def best_mic_offset(resid: np.ndarray, pairs: Pairs, n: int) -> tuple[int, float
 def block_left(t: np.ndarray, m: np.ndarray, expected: np.ndarray) -> float:
     """Median over blocks of the RMS residual ``t - expected`` over each block's confident
     pairs, samples: how well an explanation fits block by block (a moving talker too)."""
+    return float(blocks_left(t, m, expected[None])[0])
+
+
+def blocks_left(t: np.ndarray, m: np.ndarray, expected: np.ndarray) -> np.ndarray:
+    """:func:`block_left` of each of ``(R, F, P)`` expected delays at once (``t`` and ``m``
+    ``(F, P)`` or ``(R, F, P)``), ``(R,)``."""
     err = np.where(m, t - expected, 0.0)
-    rms = np.sqrt((err**2).sum(axis=1) / np.maximum(m.sum(axis=1), 1))
-    return float(np.median(rms)) if rms.size else math.inf
+    count = np.maximum(np.broadcast_to(m, expected.shape).sum(axis=-1), 1)
+    rms = np.sqrt((err**2).sum(axis=-1) / count)
+    if not rms.shape[-1]:
+        return np.full(expected.shape[0], math.inf)
+    return np.median(rms, axis=-1)
+
+
+def _biases(resid: np.ndarray, pairs: Pairs, n: int, limit: float) -> np.ndarray:
+    """``(n + 1, P)``: no bias, then each mic's delay (at most ``limit``) that fits the pairs'
+    ``(P,)`` median residuals best, as it enters each pair."""
+    out = np.zeros((n + 1, len(pairs)))
+    for k in range(n):
+        sign = mic_signs(pairs, k)
+        on = sign != 0
+        out[k + 1] = float(np.clip(np.mean(resid[on] * sign[on]), -limit, limit)) * sign
+    return out
 
 
 def biased_left(
@@ -89,13 +126,9 @@ def biased_left(
     """:func:`block_left` after taking off the one-mic delay (at most ``limit`` samples) that
     fits the pairs' median residuals best: a reading allowed a room-sized bias."""
     resid = pair_residuals(t, m, expected)
-    best = block_left(t, m, expected)
-    for k in range(n):
-        sign = mic_signs(pairs, k)
-        on = sign != 0
-        delta = float(np.clip(np.mean(resid[on] * sign[on]), -limit, limit))
-        best = min(best, block_left(t, m, expected + delta * sign))
-    return best
+    shifted = expected[None] + _biases(resid, pairs, n, limit)[:, None, :]
+    shifted[0] = expected
+    return float(blocks_left(t, m, shifted).min())
 
 
 def truth_index(truth_deg: np.ndarray) -> np.ndarray:
@@ -118,6 +151,10 @@ def other_readings_left(
     best = math.inf
     idx = truth_index(truth_deg)
     base = np.round(wrap_deg(truth_deg) - order_mod.AZIMUTH_GRID_DEG[0]).astype(int)
+    # Every rotation, then its mirror image, at each block's direction: (R, F) grid indices.
+    phis = np.arange(-180, 180, ROTATION_STEP_DEG)[:, None]
+    turns = np.stack([(base - phis) % 360, (phis - base + 358) % 360], axis=1)
+    turns = turns.reshape(-1, base.size)
     for grid in grids:
         if n <= order_mod.EXHAUSTIVE_MAX_MICS:
             for perm in itertools.permutations(range(n)):
@@ -126,21 +163,28 @@ def other_readings_left(
                 d, mm = order_mod.permuted(t, m, pairs, perm)
                 bias = OFFSET_MIN_SAMPLES if perm in symmetric else 0.0
                 best = min(best, biased_left(d, mm, grid[idx], pairs, n, bias))
-        for phi in range(-180, 180, ROTATION_STEP_DEG):
-            for rot in ((base - phi) % 360, (phi - base + 358) % 360):
-                best = min(best, block_left(t, m, grid[rot]))
+        best = min(best, float(blocks_left(t, m, grid[turns]).min()))
     return best
 
 
 def channel_offset(
     tau: np.ndarray, mask: np.ndarray, pairs: Pairs, n: int, grid: np.ndarray,
     scaled: np.ndarray, truth: np.ndarray | None, ch: tuple[int, ...], scale_is_off: bool,
-    symmetric: Collection[tuple[int, ...]],
+    symmetric: Collection[tuple[int, ...]], corr: np.ndarray | None = None,
+    lags: np.ndarray | None = None, readings: TruthReadings | None = None,
 ) -> Offset:  # fmt: skip
     """``channel_offset`` at ``grid``; ``scaled``: the grid at the measured scale, the other
-    explanation the offset must beat (with a known direction only when ``scale_is_off``)."""
+    explanation the offset must beat (with a known direction only when ``scale_is_off``).
+    ``corr`` ``(F, P, D)`` at ``lags``: the blocks' correlations, for the steered reading
+    (:mod:`.offset_steered`) with a known direction; ``readings``: the other readings' steered
+    power there at ``grid``, when already scored."""
     keep = order_mod.usable(mask)
     t, m = tau[keep], mask[keep]
+    steered: SteeredOffset | None = None
+    if truth is not None and corr is not None and lags is not None and keep.any():
+        args = (corr[keep], lags, grid, truth[keep], pairs, n, m.any(axis=0))
+        # (the other readings are scored only when the shift alone could name an offset)
+        steered = steered_offset(*args, STEERED_GAIN, readings)
     none = np.zeros(len(pairs))
     if truth is not None:
         expected = grid[truth_index(truth[keep])]
@@ -174,6 +218,25 @@ def channel_offset(
                 f"a channel order or orientation reading fits as well ({other:.2f} samples "
                 f"RMS left against the offset's {offset_left:.2f})"
             )
+            if explained and steered is not None and not steered.versus_other:
+                steered = steered_offset(*args, 0.0, readings)
+            if explained and steered is not None and not _agrees(steered, best_k, best_delta):
+                explained = False
+                why = (
+                    "the pairs' correlations at the known direction do not peak with it "
+                    f"(steered: mic {steered.mic} {steered.shift_samples:+.1f} samples, "
+                    f"x{steered.versus_other:.2f} the best other reading's power)"
+                )
+    via_steered = ""
+    if not explained and steered is not None and _steered_alone(steered):
+        # Every pair of one mic lines up at one shift, as no other reading lines them up.
+        explained = True
+        best_k, best_delta = steered.mic, steered.shift_samples
+        sign = mic_signs(pairs, best_k)
+        via_steered = (
+            f" (their correlations at the known direction: x{steered.gain:.2f} the declared "
+            f"array's steered power, x{steered.versus_other:.2f} any other reading's)"
+        )
     if not explained:
         return Offset(
             CheckResult(
@@ -190,9 +253,28 @@ def channel_offset(
             "channel_offset", status, (ch[best_k],), abs(best_delta), OFFSET_MIN_SAMPLES,
             "samples",
             f"mic {best_k} (channel {ch[best_k]}) is {abs(best_delta):.1f} samples {late} on "
-            "all its pairs: buffering in the driver; align the channel (or capture all mics on "
-            "one device clock)" + ("" if truth is not None else
+            f"all its pairs{via_steered}: buffering in the driver; align the channel (or capture "
+            "all mics on one device clock)" + ("" if truth is not None else
             "; without a known direction this is the likeliest reading, give --truth to confirm"),
         ),
         best_delta * sign,
     )  # fmt: skip
+
+
+def _agrees(steered: SteeredOffset, mic: int, delta: float) -> bool:
+    """The steered reading names the same mic and shift, and no other reading beats it."""
+    return (
+        steered.mic == mic
+        and abs(steered.shift_samples - delta) <= STEERED_AGREE_SAMPLES
+        and steered.versus_other >= STEERED_AGREE_VS_OTHER
+    )
+
+
+def _steered_alone(steered: SteeredOffset) -> bool:
+    """The steered reading is an offset by itself: clearly more power than the declared array
+    and every other reading, at a shift a driver gives."""
+    return (
+        steered.gain >= STEERED_GAIN
+        and steered.versus_other >= STEERED_VS_OTHER
+        and abs(steered.shift_samples) <= MAX_SHIFT_SAMPLES
+    )

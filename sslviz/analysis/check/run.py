@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
 
 from sslviz.analysis.check import order as order_mod
-from sslviz.analysis.check.channels import channel_checks, measure_channels
+from sslviz.analysis.check.channels import ChannelSignal, channel_checks, measure_channels
 from sslviz.analysis.check.delays import (
     LIMIT_WARN_SHARE,
     beyond_limit_share,
@@ -15,6 +16,8 @@ from sslviz.analysis.check.delays import (
     measure_delays,
 )
 from sslviz.analysis.check.offset import ORDER_MARGIN_SAMPLES, ORDER_RATIO, channel_offset
+from sslviz.analysis.check.offset_steered import SCALES as TRUTH_SCALES
+from sslviz.analysis.check.offset_steered import TruthReadings, truth_readings
 from sslviz.analysis.check.orientation import (
     ORIENTATION_FAIL_DEG,
     ORIENTATION_TOL_DEG,
@@ -63,6 +66,20 @@ UNITS_LOW, UNITS_HIGH = 0.05, 20.0
 STEERED_SCALES = 2.0 ** (np.arange(-8, 9) / 4)
 FAULT_OCTAVES = 0.75
 GAIN_WARN, GAIN_FAIL = 1.25, 1.4
+# With a known direction, the steered power there (no search over directions, so a
+# reflection elsewhere does not count) at each scale: a fault-sized scale with this much
+# more than the declared one's, and more than any other order or orientation, fails. On the
+# tuning rooms x2 faults gave 1.14-2.02 (5 of 6 above 1.5), clean rooms at most 1.43 (a
+# small scale: near 0 lag a reverberant room's correlations are broad); order faults up to
+# 1.74, always below their own order's or orientation's power.
+TRUTH_GAIN_FAIL = 1.5
+# When the peaks fit no order at the known direction (near walls, reflections move them),
+# the order with this much more steered power there than the declared one is the fix, unless
+# a rotation or mirror image has clearly more (1/ORDER_VS_TURN). On the tuning rooms the best
+# other order had up to 1.13 times the declared one's power on clean rooms, 1.1-2.4 on order
+# faults (the right order in 13 of 15).
+ORDER_GAIN_AT_TRUTH = 1.1
+ORDER_VS_TURN = 0.97
 SNAP = 0.15
 STANDARD_RATES_HZ = (8000, 11025, 16000, 22050, 24000, 32000, 44100, 48000, 96000)
 RATE_MATCH = 0.03
@@ -93,8 +110,9 @@ def run_checks(
     mics16 = _resample(mics, sample_rate_hz, fs16)
     enough = mics16.shape[0] >= EngineConfig().frame_samples * 8
     delays = measure_delays(mics16, geometry, speed_of_sound_m_s) if enough else None
-    stats = measure_channels(mics, float(sample_rate_hz), channels, delays)
-    results, unusable = channel_checks(mics, float(sample_rate_hz), stats, delays)
+    signal = ChannelSignal(mics, float(sample_rate_hz))
+    stats = measure_channels(mics, float(sample_rate_hz), channels, delays, signal)
+    results, unusable = channel_checks(mics, float(sample_rate_hz), stats, delays, signal)
     fit: OrderFit | None = None
     fix: ArrayFix | None = None
     n_conf = 0
@@ -164,10 +182,20 @@ def _geometry_checks(
     # scale is clearly off anyway (a spacing fault).
     scale_off = not SCALE_LOW_FAIL < scale_used < SCALE_HIGH_FAIL
     symmetric = order_mod.symmetries(geometry)
-    offset = channel_offset(tau, mask, pairs, n, grid, scaled, truth, ch, scale_off, symmetric)
+    block_corr, lags = delays.correlation, delays.lags_samples
+    keep = order_mod.usable(mask)
+    readings: TruthReadings | None = None  # every reading's steered power at the truth
+    if truth is not None and block_corr is not None and lags is not None:
+        readings = truth_readings(
+            np.abs(block_corr[keep]), lags, grid, truth[keep], pairs, n, mask[keep].any(axis=0)
+        )
+    offset = channel_offset(
+        tau, mask, pairs, n, grid, scaled, truth, ch, scale_off, symmetric, block_corr, lags,
+        readings,
+    )  # fmt: skip
     if not offset.result.is_problem and abs(scale_used - 1.0) > 0.05:
         at_scale = channel_offset(
-            tau, mask, pairs, n, scaled, scaled, truth, ch, scale_off, symmetric
+            tau, mask, pairs, n, scaled, scaled, truth, ch, scale_off, symmetric, block_corr, lags
         )
         if at_scale.result.is_problem:
             offset = at_scale
@@ -186,9 +214,16 @@ def _geometry_checks(
             costs2 = order_mod.assignment_costs(tau, mask, pairs, grid * rescaled, n)
             if costs2[0][1] < costs[0][1]:
                 costs, scale, scale_used = costs2, rescaled, rescaled
-    keep = order_mod.usable(mask)
-    verdict_scale, gain = _steered_scale(delays, keep, grid, scale)
+    # A named offset is taken off the correlations too (their lags moved by it).
+    shift = offset.shift if offset.result.is_problem else None
+    verdict_scale, gain = _steered_scale(delays, keep, grid, scale, shift)
     spacing = _spacing(verdict_scale, gain)
+    if spacing.status != "fail" and shift is None and truth is not None:
+        at_truth = _truth_scale(readings)
+        if at_truth is not None:
+            verdict_scale, gain = at_truth
+            spacing = _spacing(verdict_scale, gain, " at the known direction")
+    spacing_at = len(results)
     results.append(spacing)
     if spacing.is_problem:
         scale = verdict_scale
@@ -199,6 +234,7 @@ def _geometry_checks(
     near = [perm for perm, cost in costs if cost <= best_cost + NEAR_SAMPLES]
 
     chosen: tuple[int, ...] = identity
+    by_steered_order = False
     orient = None
     if truth is not None:
         truth_k = truth[keep]
@@ -216,6 +252,32 @@ def _geometry_checks(
         truth_cost, perm = min(tied, key=lambda item: (_n_moved(item[1]), item[0]))
         if truth_cost <= max(TRUTH_FIT_SAMPLES, best_cost + NEAR_SAMPLES):
             chosen = perm
+        elif (
+            steered := _steered_order(
+                delays,
+                keep,
+                mask,
+                grid * (scale if spacing.status == "fail" else 1.0),
+                truth_k,
+                geometry,
+                shift,
+                None if spacing.status == "fail" else readings,
+            )
+        ) is not None:
+            chosen, by_steered_order = steered, True
+            if spacing.status == "warn" and delays.correlation is not None:
+                # A wrong order misleads the steered scale too: read it again under the order.
+                reordered = dataclasses.replace(
+                    delays, correlation=permuted_correlation(delays.correlation, pairs, chosen)
+                )
+                d, m = order_mod.permuted(tau, mask, pairs, chosen)
+                peaks = order_mod.estimate_scale(d, m, grid)
+                reread, gain = _steered_scale(reordered, keep, grid, peaks)
+                spacing = results[spacing_at] = _spacing(reread, gain)
+                scale = reread if spacing.is_problem else scale
+                results[spacing_at + 1] = _rate(
+                    scale if spacing.is_problem else 1.0, sample_rate_hz, expected_rate_hz
+                )
         else:
             chosen = identity if declared_cost <= best_cost + ORDER_MARGIN_SAMPLES else best_perm
             d, m = order_mod.permuted(tau[keep], mask[keep], pairs, chosen)
@@ -224,6 +286,8 @@ def _geometry_checks(
                 # turn it (near a wall the peaks' best fit was 13-47 deg off on clean rooms).
                 corr = permuted_correlation(delays.correlation[keep], pairs, chosen)
                 at = grid * (scale if spacing.status == "fail" else 1.0)
+                if shift is not None and chosen == identity:
+                    at = at + shift[None, :]
                 az_idx = block_azimuths(corr, delays.lags_samples, at)
             else:
                 _, az_idx = order_mod.block_fit(d, m, grid_s)
@@ -247,8 +311,11 @@ def _geometry_checks(
     results.append(_orientation_result(chosen, orient, symmetric, geometry, truth is not None))
 
     positions = geometry.positions_m
-    # A warning's scale is a fault's size too (x2, x0.5): the fix applies it.
-    spacing_bad = spacing.is_problem
+    # A warning's scale is a fault's size too (x2, x0.5): the fix applies it, unless the
+    # peaks fit no order at the known direction (the order is the steered power's): then
+    # they are the room's reflections (the true array's read x1.4-2.8 in tuning corners),
+    # and a fix that rescales a right array ruins it.
+    spacing_bad = spacing.status == "fail" or (spacing.is_problem and not by_steered_order)
     if spacing_bad:
         positions = (positions - geometry.centroid_m) * _snap(scale) + geometry.centroid_m
     # A grey-zone turn (a warning) is not fixed: it may be the room's.
@@ -269,7 +336,11 @@ def _snap(scale: float) -> float:
 
 
 def _steered_scale(
-    delays: DelayStats, keep: np.ndarray, grid: np.ndarray, peak_scale: float
+    delays: DelayStats,
+    keep: np.ndarray,
+    grid: np.ndarray,
+    peak_scale: float,
+    shift: np.ndarray | None = None,
 ) -> tuple[float, float]:
     """The array scale the delays imply and how much better it explains them than the declared
     one (1: no better). Out at the units' scale the peaks' own estimate; else the scale of
@@ -279,7 +350,9 @@ def _steered_scale(
         return peak_scale, math.inf
     if delays.correlation is None or delays.lags_samples is None or not keep.any():
         return peak_scale, 1.0
-    power, _ = scale_profile(delays.correlation[keep], delays.lags_samples, grid, STEERED_SCALES)
+    power, _ = scale_profile(
+        delays.correlation[keep], delays.lags_samples, grid, STEERED_SCALES, shift
+    )
     total = power.sum(axis=1)
     k = int(np.argmax(total))
     one = total[int(np.argmin(np.abs(STEERED_SCALES - 1.0)))]
@@ -296,7 +369,52 @@ def _steered_scale(
     return float(STEERED_SCALES[k]), gain
 
 
-def _spacing(scale: float, gain: float) -> CheckResult:
+def _steered_order(
+    delays: DelayStats,
+    keep: np.ndarray,
+    mask: np.ndarray,
+    grid: np.ndarray,
+    truth_k: np.ndarray,
+    geometry: ArrayGeometry,
+    shift: np.ndarray | None,
+    readings: TruthReadings | None,
+) -> tuple[int, ...] | None:
+    """With a known direction, when the peaks fit no order there: the channel order whose
+    steered power at that direction beats the declared order's by :data:`ORDER_GAIN_AT_TRUTH`
+    and is within :data:`ORDER_VS_TURN` of any rotation's or mirror image's (else the array is
+    turned, which the orientation check reads); None when there is none. ``readings``: the
+    steered powers at ``grid`` when already scored."""
+    if delays.correlation is None or delays.lags_samples is None or shift is not None:
+        return None
+    r = readings or truth_readings(
+        np.abs(delays.correlation[keep]), delays.lags_samples, grid, truth_k,
+        geometry.pairs, geometry.n_mics, mask[keep].any(axis=0),
+    )  # fmt: skip
+    if r.declared <= 0 or r.best_order < ORDER_GAIN_AT_TRUTH * r.declared:
+        return None
+    if r.best_order < ORDER_VS_TURN * r.best_turn:
+        return None
+    return r.best_perm
+
+
+def _truth_scale(r: TruthReadings | None) -> tuple[float, float] | None:
+    """With a known direction (``r``, the readings' steered power there): the array scale
+    whose power beats the declared scale's by :data:`TRUTH_GAIN_FAIL` and every other channel
+    order, rotation and mirror image (which a wrong order or front also lets a scale do), when
+    it is a fault's size; else None. ``(scale, gain)``."""
+    if r is None:
+        return None
+    k = int(np.argmax(r.scales))
+    scale, power = float(TRUTH_SCALES[k]), float(r.scales[k])
+    fault_sized = abs(math.log2(scale)) >= FAULT_OCTAVES - 1e-9
+    if not fault_sized or r.declared <= 0 or power < TRUTH_GAIN_FAIL * r.declared:
+        return None
+    if power <= max(r.best_order, r.best_turn):
+        return None
+    return scale, power / r.declared
+
+
+def _spacing(scale: float, gain: float, where: str = "") -> CheckResult:
     if not math.isfinite(scale):
         return CheckResult("spacing", "ok", (), None, None, "x", "too few frames to measure")
     # (the grid's own 2**0.75 must count: a rounding error is no evidence)
@@ -309,7 +427,7 @@ def _spacing(scale: float, gain: float) -> CheckResult:
     )  # fmt: skip
     threshold = 2.0**FAULT_OCTAVES if scale >= 1 else 2.0**-FAULT_OCTAVES
     units = math.isinf(gain)
-    explains = "" if units else f" ({gain:.2f} times the declared scale's steered power)"
+    explains = "" if units else f" ({gain:.2f} times the declared scale's steered power{where})"
     if status == "ok":
         why = (
             "the delays fit the declared spacing"
