@@ -71,16 +71,26 @@ def diagnose(spec: Any, cache: Path | None) -> list[tuple[str, str, str, str]]:
         truth, active = sroom.truth_deg[None], sroom.speech[None]
     tr = run_sslviz(room.audio, room.geometry, 2)
     assert tr.ids is not None
-    az = tr.azimuth_deg
     ftruth, factive = frame_sources(truth, active, tr.center_sample)
     frame_s = float(np.median(np.diff(tr.center_sample))) / FS
+    return classify(group_of(spec), tr.azimuth_deg, tr.ids, ftruth, factive, frame_s)
+
+
+def classify(
+    group: str,
+    az: np.ndarray,
+    track_ids: np.ndarray,
+    ftruth: np.ndarray,
+    factive: np.ndarray,
+    frame_s: float,
+) -> list[tuple[str, str, str, str]]:
+    """:func:`diagnose` of ``(F, K)`` tracks against ``(S, F)`` frame truth and activity."""
     has = ~np.isnan(az)
-    ids = np.where(has, tr.ids, -1)
+    ids = np.where(has, track_ids, -1)
     spans = _spans(ids)
     slot = assign(az, ftruth, factive)
     n_src = ftruth.shape[0]
     out: list[tuple[str, str, str, str]] = []
-    group = group_of(spec)
     for s in range(n_src):
         frames = np.flatnonzero(slot[:, s] >= 0)
         seq = ids[frames, slot[frames, s]]

@@ -94,6 +94,16 @@ class MultiTrackerParams:
     # A tentative track the single-source estimate points at (within ``tentative_gate_deg``)
     # confirms at this evidence (2-3 frames): that path has already weighed the direction.
     lead_confirm: float = 0.15
+    # With no confirmed track, the single-source estimate confirms one at once, where it
+    # points (K = 1 reports that estimate from a phrase's first frame; waiting for a
+    # tentative track to confirm lost the first ~6 frames of every talker's speech). The
+    # seeded track is on probation for ``lead_probation_hits`` frames as the strongest
+    # direction: until then, if the estimate moves beyond ``gate_deg`` of every track, the
+    # seed moves with it (a phrase's first frame is often a reflection). Seeding beside a
+    # confirmed track too (a slot free) measured more id switches on the tune split.
+    lead_seed: bool = True
+    lead_seed_evidence: float = 0.3
+    lead_probation_hits: int = 5
 
 
 @dataclass(eq=False)  # compared by identity: two tracks may hold equal values
@@ -105,6 +115,7 @@ class _Track:
     born: int
     track_id: int = -1  # -1: tentative
     hits: int = 0
+    probation: int = 0  # hits still needed before a seeded track stops following the lead
 
 
 @dataclass
@@ -239,6 +250,8 @@ class MultiTracker:
                     gained.add(ti)
                 t.last_seen = now
                 t.hits += 1
+                if t.probation and first:
+                    t.probation -= 1
         decay = 1.0 - min(w / p.tau_miss_frames, 1.0)
         decay_tentative = 1.0 - min(w / p.tau_miss_tentative_frames, 1.0)
         for ti, t in enumerate(tracks):
@@ -251,7 +264,47 @@ class MultiTracker:
             if all(abs((a - t.azimuth_deg + 180.0) % 360.0 - 180.0) > clear for t in tracks):
                 e = min(w / p.tau_hit_frames, 1.0)
                 tracks.append(_Track(a, p.measurement_sigma_deg**2, e, now, now, hits=1))
+        if p.lead_seed and lead == lead:
+            self._seed(lead, events)
         self._confirm_and_prune(events)
+
+    def _seed(self, lead: float, events: TrackEvents) -> None:
+        """With no confirmed track, confirm one at the single-source estimate ``lead`` now;
+        while on probation it follows ``lead`` (see ``MultiTrackerParams.lead_seed``)."""
+        p, now = self.params, self.frame
+        provisional = None
+        any_confirmed = False
+        for t in self.tracks:
+            if t.track_id >= 0:
+                if abs((lead - t.azimuth_deg + 180.0) % 360.0 - 180.0) <= p.gate_deg:
+                    return
+                any_confirmed = True
+                if t.probation:
+                    provisional = t
+        if provisional is not None:
+            # The lead moved away from it: the seed was the onset's wrong first frame.
+            t = provisional
+            t.azimuth_deg, t.variance, t.last_seen = lead, self._r, now
+            t.probation = p.lead_probation_hits
+            return
+        if any_confirmed:
+            return
+        near = [
+            t
+            for t in self.tracks
+            if abs((lead - t.azimuth_deg + 180.0) % 360.0 - 180.0) <= p.tentative_gate_deg
+        ]
+        if near:
+            t = min(near, key=lambda t: abs(_wrap(lead - t.azimuth_deg)))
+        else:
+            t = _Track(lead, self._r, 0.0, now, now, hits=1)
+            self.tracks.append(t)
+        t.evidence = max(t.evidence, p.lead_seed_evidence)
+        t.last_seen = now
+        t.probation = p.lead_probation_hits
+        t.track_id = self.next_id
+        self.next_id += 1
+        events.births.append((now, t.track_id))
 
     def _confirm_and_prune(self, events: TrackEvents) -> None:
         """Deaths (evidence, idle limit, merges), then confirmations, at this frame."""
