@@ -40,8 +40,11 @@ azimuth with a variance (a random-walk Kalman filter on the circle), an evidence
   from the activity gate, relative to the tracked noise floor.
 
 Output state per confirmed track: ``ACTIVE`` if observed within ``active_s``, else
-``COASTING``. Confidence is h. The loop is per frame in Python (a few tracks): it measured
-about 15 us a frame, small beside the engine.
+``COASTING``. Confidence is h. The loop is per frame in Python (a few tracks); the per-frame
+rates are computed for all frames at once, the outputs are flat lists, and a frame that
+confirms, merges and drops nothing is found in one pass: on bench_multi's tune rooms it
+measured 13-14 us a frame against 19-28 before (best of 8, interleaved, loaded 2-core Xeon),
+with the same output.
 """
 
 from __future__ import annotations
@@ -143,6 +146,7 @@ class MultiTracker:
         self._max_idle = int(round(p.max_idle_s / frame_dt_s))
         self._active = int(round(p.active_s / frame_dt_s))
         self._lead_memory = int(round(p.lead_memory_s / frame_dt_s))
+        self._ready_at = min(p.confirm, p.lead_confirm)  # a tentative track may confirm
         self.reset()
 
     def reset(self) -> None:
@@ -171,40 +175,68 @@ class MultiTracker:
         weak = ~(np.asarray(strength) >= self.params.min_strength)
         az_rows = np.where(weak, np.nan, azimuth_deg).tolist()
         st_rows = np.asarray(strength, dtype=np.float64).tolist()
-        w_rows, lead_rows = np.asarray(weight, dtype=np.float64).tolist(), lead_deg.tolist()
-        q = self._q
-        # One (id, azimuth, confidence, state) row of K slots per frame, as Python lists
-        # (setting numpy elements one by one costs more than the tracking).
+        w_arr = np.asarray(weight, dtype=np.float64)
+        w_rows, lead_rows = w_arr.tolist(), lead_deg.tolist()
+        p = self.params
+        # Per-frame rates, for all frames at once: (hit rate, measurement variance, decay of
+        # a confirmed track, decay of a tentative one).
+        rates = list(
+            zip(
+                np.minimum(w_arr / p.tau_hit_frames, 1.0).tolist(),
+                (self._r / np.maximum(w_arr, 1e-3)).tolist(),
+                (1.0 - np.minimum(w_arr / p.tau_miss_frames, 1.0)).tolist(),
+                (1.0 - np.minimum(w_arr / p.tau_miss_tentative_frames, 1.0)).tolist(),
+                strict=True,
+            )
+        )
+        q, max_idle = self._q, self._max_idle
+        # The (F, K) outputs, row after row, as flat Python lists (setting numpy elements one
+        # by one costs more than the tracking).
+        ids: list[int] = []
+        az: list[float] = []
+        conf: list[float] = []
+        state: list[int] = []
         empty = [-1] * k, [math.nan] * k, [0.0] * k, [0] * k
-        rows = []
         for f in range(n_frames):
             w = w_rows[f]
             if w > 0:
-                self._step(az_rows[f], st_rows[f], w, lead_rows[f], events)
-            else:
+                self._step(az_rows[f], st_rows[f], w, rates[f], lead_rows[f], events)
+            elif self.tracks:
                 # Silence: the tracks coast (only their variance grows); only the idle limit
                 # can end one.
+                now, idle = self.frame, False
                 for t in self.tracks:
                     t.variance += q
-                if any(self.frame - t.last_seen > self._max_idle for t in self.tracks):
+                    if now - t.last_seen > max_idle:
+                        idle = True
+                if idle:
                     self._confirm_and_prune(events)
-            rows.append(self._emit(lead_rows[f], empty) if self.tracks else empty)
+            if not (self.tracks and self._emit(lead_rows[f], ids, az, conf, state)):
+                ids += empty[0]
+                az += empty[1]
+                conf += empty[2]
+                state += empty[3]
             self.frame += 1
-        ids = np.array([r[0] for r in rows], dtype=np.int32).reshape(n_frames, k)
-        az_out = np.array([r[1] for r in rows], dtype=np.float64).reshape(n_frames, k)
-        conf = np.array([r[2] for r in rows], dtype=np.float64).reshape(n_frames, k)
-        state = np.array([r[3] for r in rows], dtype=np.uint8).reshape(n_frames, k)
-        return ids, az_out, conf, state, events
+        shape = (n_frames, k)
+        return (
+            np.array(ids, dtype=np.int32).reshape(shape),
+            np.array(az, dtype=np.float64).reshape(shape),
+            np.array(conf, dtype=np.float64).reshape(shape),
+            np.array(state, dtype=np.uint8).reshape(shape),
+            events,
+        )
 
     def _step(
         self,
         azimuths: list[float],
         strengths: list[float],
         w: float,
+        rates: tuple[float, float, float, float],
         lead: float,
         events: TrackEvents,
     ) -> None:
         """One frame of evidence (``w > 0``): association, evidence, birth, confirmation."""
+        hit_rate, r, decay, decay_tentative = rates
         p, tracks, now = self.params, self.tracks, self.frame
         q = self._q
         for t in tracks:
@@ -218,9 +250,9 @@ class MultiTracker:
                 del leads[0]  # at most one a frame, of ~125 entries
         # (azimuth, strength, is the frame's strongest); NaN: dropped as too weak.
         cands = [(a, strengths[c], c == 0) for c, a in enumerate(azimuths) if a == a]
-        taken: set[int] = set()
-        seen: set[int] = set()  # tracks a candidate went to
-        gained: set[int] = set()  # ... whose evidence it updated
+        n_tracks = len(tracks)
+        gained = [False] * n_tracks  # tracks whose evidence a candidate updated
+        first_taken = False
         if cands and tracks:
             gate = p.gate_deg
             pairs = []
@@ -229,41 +261,47 @@ class MultiTracker:
                     d = abs((a - t.azimuth_deg + 180.0) % 360.0 - 180.0)
                     if d <= gate:
                         pairs.append((d, ci, ti))
-            pairs.sort()
-            hit_rate = min(w / p.tau_hit_frames, 1.0)
-            r = self._r / max(w, 1e-3)
-            for d, ci, ti in pairs:
-                if ci in taken or ti in seen:
-                    continue
-                t = tracks[ti]
-                if d > p.tentative_gate_deg and t.track_id < 0:
-                    continue
-                taken.add(ci)
-                seen.add(ti)
-                a, s, first = cands[ci]
-                gain = t.variance / (t.variance + (r if first else r * p.secondary_variance_factor))
-                t.azimuth_deg = _wrap(t.azimuth_deg + gain * _wrap(a - t.azimuth_deg))
-                t.variance *= 1.0 - gain
-                if t.track_id >= 0 or (first and w >= p.birth_min_weight):
-                    value = 1.0 if first else p.secondary_gain * s
-                    t.evidence += (value - t.evidence) * hit_rate
-                    gained.add(ti)
-                t.last_seen = now
-                t.hits += 1
-                if t.probation and first:
-                    t.probation -= 1
-        decay = 1.0 - min(w / p.tau_miss_frames, 1.0)
-        decay_tentative = 1.0 - min(w / p.tau_miss_tentative_frames, 1.0)
+            if pairs:
+                pairs.sort()
+                taken = [False] * len(cands)
+                seen = [False] * n_tracks  # tracks a candidate went to
+                r2 = r * p.secondary_variance_factor
+                tentative_gate, confirm_w = p.tentative_gate_deg, w >= p.birth_min_weight
+                for d, ci, ti in pairs:
+                    if taken[ci] or seen[ti]:
+                        continue
+                    t = tracks[ti]
+                    if d > tentative_gate and t.track_id < 0:
+                        continue
+                    taken[ci] = seen[ti] = True
+                    a, s, first = cands[ci]
+                    var = t.variance
+                    gain = var / (var + (r if first else r2))
+                    x = t.azimuth_deg
+                    x += gain * (180.0 - (180.0 - (a - x)) % 360.0)
+                    t.azimuth_deg = 180.0 - (180.0 - x) % 360.0
+                    t.variance = var * (1.0 - gain)
+                    if t.track_id >= 0 or (first and confirm_w):
+                        value = 1.0 if first else p.secondary_gain * s
+                        t.evidence += (value - t.evidence) * hit_rate
+                        gained[ti] = True
+                    t.last_seen = now
+                    t.hits += 1
+                    if t.probation and first:
+                        t.probation -= 1
+                first_taken = taken[0]
         for ti, t in enumerate(tracks):
-            if ti not in gained:
+            if not gained[ti]:
                 t.evidence *= decay if t.track_id >= 0 else decay_tentative
         # Birth: the strongest candidate, if no track took it and none is near it.
-        if cands and cands[0][2] and 0 not in taken and w >= p.birth_min_weight:
+        if cands and cands[0][2] and not first_taken and w >= p.birth_min_weight:
             a = cands[0][0]
             clear = p.birth_clearance_deg
-            if all(abs((a - t.azimuth_deg + 180.0) % 360.0 - 180.0) > clear for t in tracks):
-                e = min(w / p.tau_hit_frames, 1.0)
-                tracks.append(_Track(a, p.measurement_sigma_deg**2, e, now, now, hits=1))
+            for t in tracks:
+                if abs((a - t.azimuth_deg + 180.0) % 360.0 - 180.0) <= clear:
+                    break
+            else:
+                tracks.append(_Track(a, p.measurement_sigma_deg**2, hit_rate, now, now, hits=1))
         if p.lead_seed and lead == lead:
             self._seed(lead, events)
         self._confirm_and_prune(events)
@@ -312,15 +350,23 @@ class MultiTracker:
         alive = self.tracks
         # The usual frame changes nothing: found in one pass, without building lists.
         dying = ready = False
+        drop, ready_at = p.drop, self._ready_at
+        first_confirmed: _Track | None = None
         n_confirmed = 0
         for t in alive:
-            if t.evidence < p.drop or now - t.last_seen > idle:
+            if t.evidence < drop or now - t.last_seen > idle:
                 dying = True
             if t.track_id >= 0:
                 n_confirmed += 1
-            elif t.evidence >= min(p.confirm, p.lead_confirm):
+                if first_confirmed is None:
+                    first_confirmed = t
+                elif n_confirmed == 2:
+                    x = first_confirmed.azimuth_deg - t.azimuth_deg
+                    if abs(180.0 - (180.0 - x) % 360.0) < p.merge_deg:
+                        ready = True  # a merge to do
+            elif t.evidence >= ready_at:
                 ready = True
-        if not (dying or ready or n_confirmed > 1):
+        if not (dying or ready or n_confirmed > 2):
             return
         if dying:
             for t in alive:
@@ -382,28 +428,43 @@ class MultiTracker:
         return any(abs((a - az + 180.0) % 360.0 - 180.0) <= gate for _, a in self._leads)
 
     def _emit(
-        self, lead: float, empty: tuple[list[int], list[float], list[float], list[int]]
-    ) -> tuple[list[int], list[float], list[float], list[int]]:
-        """This frame's slots: the confirmed tracks, the one ``lead`` agrees with first."""
+        self,
+        lead: float,
+        ids: list[int],
+        az: list[float],
+        conf: list[float],
+        state: list[int],
+    ) -> bool:
+        """Append this frame's K slots (the confirmed tracks, the one ``lead`` agrees with
+        first) to the output lists; False (nothing appended) with no confirmed track."""
         confirmed = [t for t in self.tracks if t.track_id >= 0]
-        if not confirmed:
-            return empty
-        if len(confirmed) == 2:
-            if confirmed[1].evidence > confirmed[0].evidence:
-                confirmed.reverse()
-        elif len(confirmed) > 2:
-            confirmed.sort(key=lambda t: -t.evidence)
-        if lead == lead:
-            gaps = [abs((t.azimuth_deg - lead + 180.0) % 360.0 - 180.0) for t in confirmed]
-            best = gaps.index(min(gaps))
-            if best and gaps[best] <= self.params.gate_deg:
-                confirmed.insert(0, confirmed.pop(best))
+        n = len(confirmed)
+        if not n:
+            return False
+        if n > 1:
+            if n == 2:
+                if confirmed[1].evidence > confirmed[0].evidence:
+                    confirmed.reverse()
+            else:
+                confirmed.sort(key=lambda t: -t.evidence)
+            if lead == lead:
+                gaps = [abs((t.azimuth_deg - lead + 180.0) % 360.0 - 180.0) for t in confirmed]
+                best = gaps.index(min(gaps))
+                if best and gaps[best] <= self.params.gate_deg:
+                    confirmed.insert(0, confirmed.pop(best))
         k, now, active = self.max_tracks, self.frame, self._active
-        shown = confirmed[:k]
-        pad = k - len(shown)
-        return (
-            [t.track_id for t in shown] + [-1] * pad,
-            [t.azimuth_deg for t in shown] + [math.nan] * pad,
-            [min(max(t.evidence, 0.0), 1.0) for t in shown] + [0.0] * pad,
-            [ACTIVE if now - t.last_seen <= active else COASTING for t in shown] + [0] * pad,
-        )
+        if n > k:
+            del confirmed[k:]
+            n = k
+        for t in confirmed:
+            ids.append(t.track_id)
+            az.append(t.azimuth_deg)
+            conf.append(min(max(t.evidence, 0.0), 1.0))
+            state.append(ACTIVE if now - t.last_seen <= active else COASTING)
+        if n < k:
+            pad = k - n
+            ids += [-1] * pad
+            az += [math.nan] * pad
+            conf += [0.0] * pad
+            state += [0] * pad
+        return True
