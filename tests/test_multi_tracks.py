@@ -292,3 +292,30 @@ def test_a_surer_newcomer_takes_the_slot_of_a_fading_track() -> None:
     feed_alternating(fixed)
     _, _, _, _, events = feed(fixed, [150.0, 30.0], 80)
     assert not events.births
+
+
+def test_the_single_source_estimate_starts_the_first_track_at_once() -> None:
+    """K = 1 reports the single-source estimate from a phrase's first frame; with no track
+    yet, K = 2 confirms one there at once instead of waiting for evidence."""
+    tracker = MultiTracker(2, FRAME_S)
+    ids, az, _, state, events = feed_lead(tracker, [30.0], 10, 30.0)
+    assert events.births == [(0, 0)]
+    assert np.all(ids[:, 0] == 0) and np.all(np.abs(az[:, 0] - 30.0) < 1.0)
+    assert np.all(state[:, 0] == TrackState.ACTIVE)
+    waiting = MultiTracker(2, FRAME_S, dataclasses.replace(MultiTrackerParams(), lead_seed=False))
+    ids, _, _, _, _ = feed_lead(waiting, [30.0], 10, 30.0)
+    assert ids[0, 0] == -1 and ids[-1, 0] == 0
+
+
+def test_a_seed_on_a_wrong_first_frame_moves_to_the_estimate() -> None:
+    """A phrase's first frame is often a reflection: the seeded track follows the estimate
+    while on probation (one id, no false track left behind), and not after it."""
+    tracker = MultiTracker(2, FRAME_S)
+    feed_lead(tracker, [-150.0], 1, -150.0)
+    ids, az, _, _, events = feed_lead(tracker, [30.0], 20, 30.0)
+    assert not events.births and not events.deaths
+    assert np.all(ids[:, 0] == 0) and np.all(ids[:, 1] == -1)
+    assert np.all(np.abs(az[:, 0] - 30.0) < 1.0)
+    # On probation no more: a one-frame jump of the estimate leaves the track where it is.
+    ids, az, _, _, events = feed_lead(tracker, [-100.0, 30.0], 1, -100.0)
+    assert not events.births and ids[0, 0] == 0 and abs(az[0, 0] - 30.0) < 1.0
