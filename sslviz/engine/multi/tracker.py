@@ -324,6 +324,15 @@ class MultiTracker:
             t = provisional
             t.azimuth_deg, t.variance, t.last_seen = lead, self._r, now
             t.probation = p.lead_probation_hits
+            # A tentative track where it moves is the same source (else it could confirm
+            # beside it and be merged away at once: two id switches in paper mode's
+            # two-talker recording).
+            self.tracks = [
+                o
+                for o in self.tracks
+                if o.track_id >= 0
+                or abs((lead - o.azimuth_deg + 180.0) % 360.0 - 180.0) > p.gate_deg
+            ]
             return
         if any_confirmed:
             return
