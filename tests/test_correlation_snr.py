@@ -211,11 +211,18 @@ def test_the_engine_gives_the_same_frames_for_any_block_split(
     assert np.array_equal(corr, whole.xcorr)
 
 
-def test_snr_weighting_is_off_in_both_modes_and_left_out_of_written_configs() -> None:
+def test_snr_weighting_is_off_in_paper_mode_and_left_out_of_its_written_config() -> None:
+    paper = EngineConfig.paper()
+    assert paper.snr_weighting == "off" and not paper.coherence_weighting
+    assert not any(name.startswith(("snr_", "coherence_")) for name in paper.to_dict())
+    best = EngineConfig.best()
+    assert (best.weighting, best.snr_weighting, best.snr_noise_quantile) == ("phat", "wiener", 0.5)
+    assert best.coherence_weighting and not best.snr_rescale
+    written = best.to_dict()
+    assert written["snr_weighting"] == "wiener" and written["coherence_weighting"] is True
+    assert EngineConfig.from_dict(written) == best
     for mode in ("paper", "best"):
         config = EngineConfig.for_mode(mode)
-        assert config.snr_weighting == "off"
-        assert not any(name.startswith("snr_") for name in config.to_dict())
         on = dataclasses.replace(config, snr_weighting="mask", snr_mask_db=6.0)
         written = on.to_dict()
         assert written["snr_weighting"] == "mask" and written["snr_mask_db"] == 6.0
@@ -223,9 +230,11 @@ def test_snr_weighting_is_off_in_both_modes_and_left_out_of_written_configs() ->
 
 
 def test_the_budget_counts_the_per_bin_noise_window(triangle: ArrayGeometry) -> None:
-    # 50 min of floor per bin is about 1 GB: refused in one line before anything is built; the
-    # gate's own window of that length (a few MB) is not.
+    # 50 min of minimum-statistics floor per bin is about 1 GB: refused in one line before
+    # anything is built; the gate's own window of that length (a few MB) is not, nor best
+    # mode's running-median floor (one row per bin).
     long = EngineConfig.best(noise_window_s=3000.0)
     Engine(triangle, long)
+    Engine(triangle, dataclasses.replace(long, snr_weighting="off"))
     with pytest.raises(SslvizError, match="noise window .* bins"):
-        Engine(triangle, dataclasses.replace(long, snr_weighting="wiener"))
+        Engine(triangle, dataclasses.replace(long, snr_noise_quantile=0.0))

@@ -41,6 +41,11 @@ RULES: dict[str, Rule] = {
     "snr_mask_db": Rule("float", "dB"),
     "snr_floor_db": Rule("float", "dB", 0.0),
     "snr_rescale": Rule("bool"),
+    "snr_knee_db": Rule("float", "dB", -20.0, 40.0),
+    "snr_noise_quantile": Rule("float", "", 0.0, 1.0, open_high=True),
+    "snr_quantile_step_db": _positive("dB"),
+    "coherence_weighting": Rule("bool"),
+    "coherence_decay": Rule("float", "", 0.0, 1.0, open_high=True),
     "likelihood": Rule("choice", choices=("clip", "exp")),
     "likelihood_temperature": _positive(""),
     "likelihood_floor": Rule("float", "", 0.0, 1.0, open_low=True),
@@ -78,6 +83,11 @@ _LATER_FIELDS: tuple[str, ...] = (
     "snr_mask_db",
     "snr_floor_db",
     "snr_rescale",
+    "snr_knee_db",
+    "snr_noise_quantile",
+    "snr_quantile_step_db",
+    "coherence_weighting",
+    "coherence_decay",
 )
 
 
@@ -109,14 +119,28 @@ class EngineConfig:
     # by onset_decay per frame.
     onset_alpha: float = 0.0
     onset_decay: float = 0.7
-    # SNR weighting (:mod:`sslviz.engine.correlation.snr`; not in either mode): each bin weighted
-    # by S / (S + N) ("wiener") or by S / N > snr_mask_db ("mask") against its noise floor N
-    # (minimum statistics over noise_window_s). snr_rescale: PHAT's pure-delay peak is scaled back
-    # to 1 after it (false: the peak is the mean weight, so noisy frames correlate less).
+    # SNR weighting (:mod:`sslviz.engine.correlation.snr`; best mode: "wiener", the median floor,
+    # no rescale): each bin weighted by S / (S + N) ("wiener") or by S / N > snr_mask_db ("mask")
+    # against its noise floor N (minimum statistics over noise_window_s, or a running quantile).
+    # snr_rescale: PHAT's pure-delay peak is scaled back to 1 after it (false: the peak is the
+    # mean weight, so noisy frames correlate less).
     snr_weighting: Literal["off", "wiener", "mask"] = "off"
     snr_mask_db: float = 3.0
     snr_floor_db: float = 0.0  # the floor raised by this much first (over-subtraction)
     snr_rescale: bool = True
+    # Wiener weights S / (S + knee N), knee = 10^(snr_knee_db / 10): 0 dB is S / (S + N); higher,
+    # the weight keeps growing with the SNR up to the knee (towards the ML weighting's ~SNR).
+    snr_knee_db: float = 0.0
+    # The noise floor N: 0 is minimum statistics; q in (0, 1) a running q-quantile of each bin's
+    # smoothed level (moving by snr_quantile_step_db a frame), where a TV or babble counts as noise.
+    snr_noise_quantile: float = 0.0
+    snr_quantile_step_db: float = 1.0
+    # Coherence weighting (PHAT only; :mod:`sslviz.engine.correlation.coherence`): each bin of
+    # each pair weighted by its magnitude-squared coherence, from spectra averaged over frames
+    # (decay coherence_decay a frame): a diffuse field (babble far away, reverberation) weighs
+    # little, a point source fully. The correlation's peak becomes the mean weight.
+    coherence_weighting: bool = False
+    coherence_decay: float = 0.65
     likelihood: Literal["clip", "exp"] = "clip"
     likelihood_temperature: float = 1.0
     likelihood_floor: float = 1e-3
@@ -169,8 +193,10 @@ class EngineConfig:
         likelihood, a sliding-minimum noise floor with a soft evidence weight, and the azimuth
         tracker (:mod:`sslviz.engine.tracker`) on L(theta) read from each frame's correlations,
         which gives the reported azimuth; frames whose raw correlation peaks fail the post-filter's
-        closure test count a fifth. No PHAT: with the tracker integrating over time, whitening
-        cost accuracy at 3 m (see the variants in the benchmark).
+        closure test count a fifth; and PHAT weighting (a reflection wins less often) with each
+        bin weighted by its SNR against a running median of its level (a TV or babble counts as
+        noise) and by the pair's coherence there (a diffuse field counts little), the peak left
+        at the mean weight so that noisy frames count less.
         """
         base = cls(
             lag_step_samples=0.5,
@@ -187,6 +213,11 @@ class EngineConfig:
             tracker_drift_prob=0.05,
             tracker_drift_away=0.8,
             tracker_reject_weight=0.2,
+            weighting="phat",
+            snr_weighting="wiener",
+            snr_rescale=False,
+            snr_noise_quantile=0.5,
+            coherence_weighting=True,
             activity_gate_db=0.0,
             activity_ramp_db=12.0,
             source_distance_m=None,
@@ -252,18 +283,23 @@ class EngineConfig:
                 f"lag_step_samples = {show(lag_step)} must be 1/n samples for a whole n "
                 "(1, 0.5, 0.25, ...)"
             )
+        if self.coherence_weighting is True and self.weighting != "phat":
+            problems.append('coherence_weighting = true needs weighting = "phat"')
         if problems:
             raise SslvizError("engine config: " + "; ".join(problems))
         return self
 
     def to_dict(self) -> dict[str, Any]:
-        """Every field, except those added later when they hold their default (``max_sources``
-        1, the ``snr_*`` fields): a run that does not use them writes its config (sidecar, the
-        .rrd's config text) as before they existed, and it reads back the same."""
+        """Every field, except those added later (``max_sources``, the ``snr_*`` and
+        ``coherence_*`` fields) that hold their default, when their mode's config holds it too:
+        a run that does not use them writes its config (sidecar, the .rrd's config text) as
+        before they existed, and it reads back the same over its mode (a best-mode config with
+        the SNR weighting off writes ``snr_weighting = "off"``, since best's is on)."""
         values = dataclasses.asdict(self)
         defaults = {f.name: f.default for f in dataclasses.fields(self)}
+        own = dataclasses.asdict(EngineConfig.best()) if self.mode == "best" else defaults
         for name in _LATER_FIELDS:
-            if values[name] == defaults[name]:
+            if values[name] == defaults[name] == own[name]:
                 del values[name]
         return values
 
@@ -275,7 +311,8 @@ class EngineConfig:
         table's other keys overlay it. Unknown keys are errors (with a "did you mean");
         values are checked by :meth:`validate`. None values keep the base's; ``false`` in a
         field that may be None (``band_hz``, ``source_distance_m``, ``activity_gate_db``) sets
-        it to None, since TOML has no null.
+        it to None, since TOML has no null. A table holding every field but the later ones (a
+        written config) reads its missing later fields as their defaults, as they were written.
         """
         names = [f.name for f in dataclasses.fields(cls)]
         unknown = sorted(set(table) - set(names))
@@ -290,6 +327,12 @@ class EngineConfig:
             base = cls.for_mode(mode)
         base = base or cls.best()
         values: dict[str, Any] = {}
+        if set(names) - set(_LATER_FIELDS) <= set(table):
+            # A whole written config (to_dict): a later field it lacks was at its default
+            # when written (a best-mode file from before best weighted by SNR has no snr_*
+            # fields, and meant them off), not at the base's value.
+            defaults = {f.name: f.default for f in dataclasses.fields(cls)}
+            values.update({name: defaults[name] for name in _LATER_FIELDS if name not in table})
         for name in names:
             value = table.get(name)
             if value is None:
