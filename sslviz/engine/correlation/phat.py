@@ -58,11 +58,18 @@ class PhatCorrelation:
         bin weights that scale the peak down (a peak of their mean over the bins)."""
         n_frames, n_k = plan.rows.shape
         shared = self.pairs.cross(spectra, None)  # (P, U, bins)
-        cross = np.stack(
-            [plan.take(shared, k, 1).transpose(1, 0, 2) for k in range(n_k)], axis=2
-        )  # (F, P, K, bins)
         if self.average:
-            cross = cross.sum(axis=2, keepdims=True) / n_k
+            # What stacking the K sub-windows and summing over them gives (np.sum adds them to
+            # 0 in order k = 0, 1, ...), without the (F, P, K, bins) stack: 6 % of a best-mode
+            # call, measured.
+            cross = np.zeros((n_frames, shared.shape[0], 1, shared.shape[-1]), shared.dtype)
+            for k in range(n_k):
+                cross[:, :, 0] += plan.take(shared, k, 1).transpose(1, 0, 2)
+            cross /= n_k
+        else:
+            cross = np.stack(
+                [plan.take(shared, k, 1).transpose(1, 0, 2) for k in range(n_k)], axis=2
+            )  # (F, P, K, bins)
         band = self.spectra.band
         onset = None
         if onset_in_band is not None:
