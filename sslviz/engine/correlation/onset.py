@@ -43,7 +43,7 @@ def smooth_recursive(fresh: np.ndarray, decay: float, prev: np.ndarray, out: np.
     ``prev`` ``(b,)``. A loop over frames, each a vector over bins: the same products and sums
     as scipy.signal.lfilter([1], [1, -decay], ...), without importing scipy.signal (half a
     second at every start). ``decay`` is cast to the rows' dtype once, not at every frame, and
-    the rows are iterated rather than indexed (a third less time per frame, measured)."""
+    the rows are iterated rather than indexed (a quarter less time per frame, measured)."""
     scale = out.dtype.type(decay)
     last = prev
     for row, new in zip(out, fresh, strict=False):
