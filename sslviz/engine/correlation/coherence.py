@@ -17,10 +17,9 @@ from sslviz.engine.correlation.onset import smooth_recursive
 from sslviz.engine.correlation.plan import SharePlan
 
 
-def mic_power(band: np.ndarray, plan: SharePlan) -> np.ndarray:
-    """``(mics, U, b)`` spectra -> ``(F, mics, b)`` float32 power, mean over each frame's K
-    sub-windows."""
-    power = band.real * band.real + band.imag * band.imag  # (mics, U, b)
+def mic_power(power: np.ndarray, plan: SharePlan) -> np.ndarray:
+    """``(mics, U, b)`` float32 power of the spectra -> ``(F, mics, b)``, mean over each
+    frame's K sub-windows."""
     n_k = plan.rows.shape[1]
     total = plan.take(power, 0, 1).copy()
     for k in range(1, n_k):

@@ -8,7 +8,7 @@ from sslviz.engine.budget import noise_window_frames
 from sslviz.engine.config import EngineConfig
 from sslviz.engine.correlation.coherence import CoherenceWeights
 from sslviz.engine.correlation.interpolation import INTERP_TAPS, LagReadout
-from sslviz.engine.correlation.onset import OnsetWeights, mean_power
+from sslviz.engine.correlation.onset import OnsetWeights, band_power, mean_power
 from sslviz.engine.correlation.phat import PhatCorrelation
 from sslviz.engine.correlation.plain import plain_average, plain_product
 from sslviz.engine.correlation.plan import LagGrid, PlanCache
@@ -111,13 +111,15 @@ class SubwindowCorrelator:
         if self.phat is not None and self.onset is None and self.snr is None:
             return self.phat(spectra, plan, None)
         band, conj = self.spectra.in_band(spectra)  # (mics, U, hi - lo)
+        # The band's power once, for the onset and SNR weights and the coherence weights.
+        power = band_power(band)  # (mics, U, hi - lo) float32
         if self.snr is None:
-            onset = self.onset(mean_power(band, plan)) if self.onset is not None else None
+            onset = self.onset(mean_power(power, plan)) if self.onset is not None else None
             unscaled = None
         else:
-            onset, unscaled = self._with_snr(mean_power(band, plan))
+            onset, unscaled = self._with_snr(mean_power(power, plan))
         if self.phat is not None:
-            return self.phat(spectra, plan, onset, unscaled)
+            return self.phat(spectra, plan, onset, unscaled, power)
         if unscaled is not None:
             onset = unscaled if onset is None else onset * unscaled
         cross = self.pairs.cross(band, conj)  # (P, U, hi - lo)

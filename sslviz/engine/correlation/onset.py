@@ -13,17 +13,23 @@ import numpy as np
 from sslviz.engine.correlation.plan import SharePlan
 
 
-def mean_power(band: np.ndarray, plan: SharePlan) -> np.ndarray:
-    """``(mics, U, b)`` C-contiguous spectra (or conjugates) -> ``(F, b)`` float64 power,
-    mean over mics and the K sub-windows of each frame."""
+def band_power(band: np.ndarray) -> np.ndarray:
+    """``(mics, U, b)`` complex64 spectra (or conjugates), last axis contiguous -> ``(mics, U,
+    b)`` float32 power ``re * re + im * im``."""
     values = band.view(np.float32)
     squares = values * values  # re^2, im^2 interleaved
     # (re^2 + i im^2) * (1 - i) has real part re^2 + im^2, rounded once whether or not the
     # multiply is fused (the products by 1 are exact): the float32 re * re + im * im, in
     # one contiguous pass instead of two strided ones.
     mixed = squares.view(np.complex64) * np.complex64(1 - 1j)
-    power = mixed.real.astype(np.float64)  # (mics, U, b)
-    n_mics, n_k = band.shape[0], plan.rows.shape[1]
+    return mixed.real
+
+
+def mean_power(band_power: np.ndarray, plan: SharePlan) -> np.ndarray:
+    """``(mics, U, b)`` float32 power (:func:`band_power`) -> ``(F, b)`` float64 power, mean
+    over mics and the K sub-windows of each frame."""
+    power = band_power.astype(np.float64)  # (mics, U, b), C-contiguous
+    n_mics, n_k = band_power.shape[0], plan.rows.shape[1]
     # Summed mic by mic, sub-window by sub-window: np.sum's order over (mics, K). einsum
     # keeps that order when the mic axis has the largest stride and k its own (k_step > 0).
     terms = plan.subwindows(power, 1) if plan.k_step else None  # (mics, K, F, b)

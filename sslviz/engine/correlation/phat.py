@@ -13,6 +13,7 @@ import scipy.fft
 
 from sslviz.engine.correlation.coherence import CoherenceWeights, mic_power
 from sslviz.engine.correlation.interpolation import LagReadout
+from sslviz.engine.correlation.onset import band_power
 from sslviz.engine.correlation.plan import SharePlan
 from sslviz.engine.correlation.spectra import PairProducts, SubwindowSpectra
 
@@ -52,10 +53,13 @@ class PhatCorrelation:
         plan: SharePlan,
         onset_in_band: np.ndarray | None,
         unscaled_in_band: np.ndarray | None = None,
+        power_in_band: np.ndarray | None = None,
     ) -> np.ndarray:
         """``spectra`` ``(mics, U, bins)``, ``onset_in_band`` ``(F, band bins)`` or None: bin
         weights the pure-delay peak is scaled back to 1 after; ``unscaled_in_band`` likewise,
-        bin weights that scale the peak down (a peak of their mean over the bins)."""
+        bin weights that scale the peak down (a peak of their mean over the bins);
+        ``power_in_band`` ``(mics, U, band bins)``, the spectra's :func:`.band_power` if at
+        hand (the coherence weights need it)."""
         n_frames, n_k = plan.rows.shape
         shared = self.pairs.cross(spectra, None)  # (P, U, bins)
         if self.average:
@@ -79,7 +83,7 @@ class PhatCorrelation:
         if unscaled_in_band is not None:
             unscaled = np.zeros((n_frames, spectra.shape[-1]), dtype=np.float32)
             unscaled[:, self.spectra.lo : self.spectra.hi] = unscaled_in_band
-        coherent = self._coherence(spectra, plan, cross)  # (F, P, 1, bins) or None
+        coherent = self._coherence(spectra, plan, cross, power_in_band)  # (F, P, 1, bins) or None
         scale: float | np.ndarray = self._scale
         if self.beta == 1.0 and onset is None and unscaled is None and coherent is None:
             power = cross.real * cross.real + cross.imag * cross.imag
@@ -109,7 +113,11 @@ class PhatCorrelation:
         return self.readout.finish(inverse.reshape(-1, self.readout.nfft), cross.shape[:3], scale)
 
     def _coherence(
-        self, spectra: np.ndarray, plan: SharePlan, cross: np.ndarray
+        self,
+        spectra: np.ndarray,
+        plan: SharePlan,
+        cross: np.ndarray,
+        power_in_band: np.ndarray | None,
     ) -> np.ndarray | None:
         """``(F, P, 1, bins)`` coherence of each pair's bins (0 outside the band), or None."""
         if self.coherence is None:
@@ -117,7 +125,9 @@ class PhatCorrelation:
         lo, hi = self.spectra.lo, self.spectra.hi
         band_cross = cross[..., lo:hi]
         mean_cross = band_cross[:, :, 0] if self.average else band_cross.mean(axis=2)
-        weights = self.coherence(mean_cross, mic_power(spectra[..., lo:hi], plan))
+        if power_in_band is None:
+            power_in_band = band_power(spectra[..., lo:hi])
+        weights = self.coherence(mean_cross, mic_power(power_in_band, plan))
         out = np.zeros((*cross.shape[:2], 1, cross.shape[-1]), dtype=np.float32)
         out[:, :, 0, lo:hi] = weights
         return out
