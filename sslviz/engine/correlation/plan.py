@@ -10,6 +10,7 @@ its row. :class:`LagGrid` says which lag each point of an inverse FFT row is (as
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -17,6 +18,8 @@ import scipy.fft
 
 # Reused scratch buffers (and cached plans) grow to at most this many rows (a few engine chunks).
 KEEP_ROWS = 4096
+# ... and a :class:`Scratch` array to at most this many bytes.
+KEEP_BYTES = 64 << 20
 
 
 def strided(
@@ -165,3 +168,23 @@ class LagGrid:
         else:
             lags = np.arange(-(max_lag + margin), max_lag + margin + 1)
         return cls(nfft, lags, lags % nfft)
+
+
+class Scratch:
+    """Work arrays reused from call to call, by name. A fresh large array's memory is mapped
+    page by page at first touch, which here took a third of a best-mode call (measured with
+    glibc told to keep freed memory); reused, it is mapped once. An array is valid until the
+    next request for the same name."""
+
+    def __init__(self) -> None:
+        self._flat: dict[str, np.ndarray] = {}
+
+    def __call__(self, name: str, shape: tuple[int, ...], dtype: np.dtype | type) -> np.ndarray:
+        """A C-contiguous ``shape`` array of ``dtype``, contents undefined."""
+        size = math.prod(shape)
+        flat = self._flat.get(name)
+        if flat is None or flat.dtype != dtype or flat.size < size:
+            flat = np.empty(size, dtype)
+            if flat.nbytes <= KEEP_BYTES:  # a huge call keeps no huge buffer
+                self._flat[name] = flat
+        return flat[:size].reshape(shape)

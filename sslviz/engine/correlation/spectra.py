@@ -13,7 +13,7 @@ import numpy as np
 import scipy.fft
 
 from sslviz.engine.config import EngineConfig
-from sslviz.engine.correlation.plan import KEEP_ROWS, SharePlan
+from sslviz.engine.correlation.plan import KEEP_ROWS, Scratch, SharePlan
 
 
 class SubwindowSpectra:
@@ -42,6 +42,7 @@ class SubwindowSpectra:
         self._padded = np.zeros((0, 0, nfft), dtype=np.float32)
         # Band-limited cross-spectra to invert (rows, bins), reused: bins outside stay 0.
         self._spectrum_rows = np.zeros((0, n_bins), dtype=np.complex64)
+        self._scratch = Scratch()
 
     def load(self, frames: np.ndarray, plan: SharePlan) -> np.ndarray:
         """``(F, mics, frame)`` -> ``(mics, U, nfft)`` float32 distinct sub-windows, zero padded.
@@ -72,12 +73,17 @@ class SubwindowSpectra:
         """``(mics, U, bins)`` spectra -> their band and its conjugate, ``(mics, U, band bins)``.
 
         Band-limited: both C-contiguous copies (one strided pass), so everything after runs
-        over contiguous memory. Otherwise the spectra themselves, and no conjugate yet.
+        over contiguous memory; scratch arrays, valid until the next call. Otherwise the spectra
+        themselves, and no conjugate yet.
         """
         if not self.band_limited:
             return spectra, None
-        conj = np.conjugate(spectra[..., self.lo : self.hi])
-        return np.conjugate(conj), conj  # conj(conj(x)) is x exactly
+        shape = (*spectra.shape[:-1], self.hi - self.lo)
+        conj = np.conjugate(
+            spectra[..., self.lo : self.hi], out=self._scratch("conj", shape, spectra.dtype)
+        )
+        band = np.conjugate(conj, out=self._scratch("band", shape, spectra.dtype))
+        return band, conj  # conj(conj(x)) is x exactly
 
     def rows(self, n_rows: int) -> np.ndarray:
         """``(n_rows, bins)`` complex64 scratch; only the band is ever written, the rest stays 0."""
@@ -97,13 +103,20 @@ class PairProducts:
         self.second = np.array([p[1] for p in pairs])
         self.n_pairs = self.first.size
         self._second_mics = sorted({int(j) for j in self.second})
+        self._scratch = Scratch()
 
     def cross(self, band: np.ndarray, conj: np.ndarray | None) -> np.ndarray:
-        """``(mics, U, b)`` spectra (and conjugates, if at hand) -> ``(P, U, b)`` cross-spectra."""
-        cross = np.empty((self.n_pairs, *band.shape[1:]), dtype=band.dtype)
+        """``(mics, U, b)`` spectra (and conjugates, if at hand) -> ``(P, U, b)`` cross-spectra,
+        a scratch array valid until the next call."""
+        cross = self._scratch("cross", (self.n_pairs, *band.shape[1:]), band.dtype)
         # Mic j -> its conjugate spectra (rows of ``conj``, or computed once per second mic).
         second: Mapping[int, np.ndarray] | np.ndarray = (
-            {j: np.conjugate(band[j]) for j in self._second_mics} if conj is None else conj
+            {
+                j: np.conjugate(band[j], out=self._scratch(f"conj{j}", band.shape[1:], band.dtype))
+                for j in self._second_mics
+            }
+            if conj is None
+            else conj
         )
         for p in range(self.n_pairs):
             # With out= (never a temporary the multiply could reuse in place) numpy takes its
