@@ -11,7 +11,7 @@ from sslviz.engine.correlation.interpolation import INTERP_TAPS, LagReadout
 from sslviz.engine.correlation.onset import OnsetWeights, band_power, mean_power
 from sslviz.engine.correlation.phat import PhatCorrelation
 from sslviz.engine.correlation.plain import plain_average, plain_product
-from sslviz.engine.correlation.plan import LagGrid, PlanCache, Scratch
+from sslviz.engine.correlation.plan import LagGrid, PlanCache
 from sslviz.engine.correlation.snr import SnrWeights
 from sslviz.engine.correlation.spectra import PairProducts, SubwindowSpectra
 
@@ -47,7 +47,6 @@ class SubwindowCorrelator:
         self.spectra = SubwindowSpectra(config, grid.nfft, self.pairs.n_pairs)
         self.readout = LagReadout(lags_samples, self.upsample, grid)
         self.plans = PlanCache(self.spectra.offsets)
-        self._scratch = Scratch()
         self.onset = (
             OnsetWeights(config.onset_alpha, config.onset_decay) if config.onset_alpha else None
         )
@@ -115,8 +114,8 @@ class SubwindowCorrelator:
         onset = unscaled = power = None
         if self.onset is not None or self.snr is not None:
             # The band's power once, for the onset and SNR weights and the coherence weights.
-            power = band_power(band, self._scratch)  # (mics, U, hi - lo) float32
-            mean = mean_power(power, plan, self._scratch)  # (F, hi - lo) float64
+            power = band_power(band)  # (mics, U, hi - lo) float32
+            mean = mean_power(power, plan)  # (F, hi - lo) float64
             if self.snr is None:
                 assert self.onset is not None
                 onset = self.onset(mean)

@@ -10,34 +10,25 @@ from __future__ import annotations
 
 import numpy as np
 
-from sslviz.engine.correlation.plan import Scratch, SharePlan
+from sslviz.engine.correlation.plan import SharePlan
 
 
-def band_power(band: np.ndarray, scratch: Scratch | None = None) -> np.ndarray:
+def band_power(band: np.ndarray) -> np.ndarray:
     """``(mics, U, b)`` complex64 spectra (or conjugates), last axis contiguous -> ``(mics, U,
-    b)`` float32 power ``re * re + im * im`` (in ``scratch``'s array if given)."""
+    b)`` float32 power ``re * re + im * im``."""
     values = band.view(np.float32)
-    out = None if scratch is None else scratch("band power", values.shape, np.float32)
-    squares = np.multiply(values, values, out=out)  # re^2, im^2 interleaved
+    squares = values * values  # re^2, im^2 interleaved
     # (re^2 + i im^2) * (1 - i) has real part re^2 + im^2, rounded once whether or not the
     # multiply is fused (the products by 1 are exact): the float32 re * re + im * im, in
     # one contiguous pass instead of two strided ones.
-    mixed = squares.view(np.complex64)
-    np.multiply(mixed, np.complex64(1 - 1j), out=mixed)
+    mixed = squares.view(np.complex64) * np.complex64(1 - 1j)
     return mixed.real
 
 
-def mean_power(
-    band_power: np.ndarray, plan: SharePlan, scratch: Scratch | None = None
-) -> np.ndarray:
+def mean_power(band_power: np.ndarray, plan: SharePlan) -> np.ndarray:
     """``(mics, U, b)`` float32 power (:func:`band_power`) -> ``(F, b)`` float64 power, mean
     over mics and the K sub-windows of each frame."""
-    # (mics, U, b), C-contiguous.
-    if scratch is None:
-        power = band_power.astype(np.float64)
-    else:
-        power = scratch("mean power", band_power.shape, np.float64)
-        np.copyto(power, band_power)
+    power = band_power.astype(np.float64)  # (mics, U, b), C-contiguous
     n_mics, n_k = band_power.shape[0], plan.rows.shape[1]
     # Summed mic by mic, sub-window by sub-window: np.sum's order over (mics, K). einsum
     # keeps that order when the mic axis has the largest stride and k its own (k_step > 0).

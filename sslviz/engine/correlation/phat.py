@@ -64,8 +64,8 @@ class PhatCorrelation:
         shared = self.pairs.cross(spectra, None)  # (P, U, bins)
         if self.average:
             # What stacking the K sub-windows and summing over them gives (np.sum adds them to
-            # 0 in order k = 0, 1, ...), without the (F, P, K, bins) stack: 6 % of a best-mode
-            # call, measured.
+            # 0 in order k = 0, 1, ...), without the (F, P, K, bins) stack: 30 % less time for
+            # this step, measured.
             cross = np.zeros((n_frames, shared.shape[0], 1, shared.shape[-1]), shared.dtype)
             for k in range(n_k):
                 cross[:, :, 0] += plan.take(shared, k, 1).transpose(1, 0, 2)
