@@ -171,10 +171,10 @@ class LagGrid:
 
 
 class Scratch:
-    """Work arrays reused from call to call, by name. A fresh large array's memory is mapped
-    page by page at first touch, which here took a third of a best-mode call (measured with
-    glibc told to keep freed memory); reused, it is mapped once. An array is valid until the
-    next request for the same name."""
+    """Work arrays reused from call to call, by name. A fresh large array's memory can be
+    mapped page by page at first touch; the pair products' and band copies' arrays reused, a
+    best-mode correlate of 2 s took 12.2 ms instead of 14.6 (measured, one process, alternating).
+    Use only where measured. An array is valid until the next request for the same name."""
 
     def __init__(self) -> None:
         self._flat: dict[str, np.ndarray] = {}
