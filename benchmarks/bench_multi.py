@@ -197,23 +197,46 @@ def run_pra(
 # ------------------------------------------------------------------------------- evaluation
 
 
+@dataclass(frozen=True)
+class LoadedRoom:
+    """A benchmark room with its per-source truth: ``(S, n)`` azimuths and activity."""
+
+    room: Any  # multi_scenes.MultiRoom or scenarios.Room: .audio, .geometry
+    truth_deg: np.ndarray
+    active: np.ndarray
+    labels: tuple[str, ...]
+    key: str
+
+
+def load_room(spec: Any, cache: Path | None) -> LoadedRoom:
+    """A two-source scene or a single-talker room (one source, "talker"), from the cache."""
+    if isinstance(spec, Scene):
+        room = multi_scenes.load(spec, cache)
+        return LoadedRoom(
+            room, room.truth_deg, room.active, room.labels, multi_scenes.cache_key(spec)
+        )
+    sroom = single_scenarios.load(spec, cache)
+    return LoadedRoom(
+        sroom,
+        sroom.truth_deg[None],
+        sroom.speech[None],
+        ("talker",),
+        single_scenarios.cache_key(spec),
+    )
+
+
 def _work(task: tuple[Any, bool, Path | None]) -> tuple[Any, dict[str, Any]]:
     """Score every method on one room; returns (room, {method: MultiScore or extra})."""
     room_spec, with_pra, cache = task
     out: dict[str, Any] = {}
-    if isinstance(room_spec, Scene):
-        room = multi_scenes.load(room_spec, cache)
-        truth, active, labels, key = (
-            room.truth_deg,
-            room.active,
-            room.labels,
-            multi_scenes.cache_key(room_spec),
-        )
-    else:
-        sroom = single_scenarios.load(room_spec, cache)
-        room = sroom
-        truth, active, labels = sroom.truth_deg[None], sroom.speech[None], ("talker",)
-        key = single_scenarios.cache_key(room_spec)
+    loaded = load_room(room_spec, cache)
+    room, truth, active, labels, key = (
+        loaded.room,
+        loaded.truth_deg,
+        loaded.active,
+        loaded.labels,
+        loaded.key,
+    )
     runs: dict[str, Tracks] = {
         "sslviz K=2": run_sslviz(room.audio, room.geometry, 2),
         "sslviz K=1": run_sslviz(room.audio, room.geometry, 1),

@@ -33,7 +33,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from bench_multi import FS, SPLITS, group_of, run_sslviz, scenes, singles
+from bench_multi import FS, SPLITS, group_of, load_room, run_sslviz, scenes, singles
 from scenarios import DEFAULT_CACHE
 
 from sslviz.analysis.multi_evaluation import (
@@ -45,9 +45,6 @@ from sslviz.analysis.multi_evaluation import (
     present,
 )
 from sslviz.engine.localization import angular_error_deg
-from sslviz.simulate import multi_scenes
-from sslviz.simulate import scenarios as single_scenarios
-from sslviz.simulate.multi_scenes import Scene
 
 
 def _spans(ids: np.ndarray) -> dict[int, tuple[int, int]]:
@@ -62,13 +59,8 @@ def _spans(ids: np.ndarray) -> dict[int, tuple[int, int]]:
 
 def diagnose(spec: Any, cache: Path | None) -> list[tuple[str, str, str, str]]:
     """``(group, event kind, class, detail)`` for every switch and false track in one room."""
-    if isinstance(spec, Scene):
-        room = multi_scenes.load(spec, cache)
-        truth, active = room.truth_deg, room.active
-    else:
-        sroom = single_scenarios.load(spec, cache)
-        room = sroom
-        truth, active = sroom.truth_deg[None], sroom.speech[None]
+    loaded = load_room(spec, cache)
+    room, truth, active = loaded.room, loaded.truth_deg, loaded.active
     tr = run_sslviz(room.audio, room.geometry, 2)
     assert tr.ids is not None
     ftruth, factive = frame_sources(truth, active, tr.center_sample)

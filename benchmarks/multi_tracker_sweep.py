@@ -32,7 +32,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from bench_multi import FS, SPLITS, group_of, run_sslviz, scenes, singles
+from bench_multi import FS, SPLITS, group_of, load_room, run_sslviz, scenes, singles
 from scenarios import DEFAULT_CACHE
 
 from sslviz.analysis.multi_evaluation import MultiScore, frame_sources, score_tracks
@@ -64,13 +64,8 @@ def tracker_inputs(spec: Any, cache: Path, code: str) -> dict[str, Any]:
     if path.exists():
         with np.load(path) as z:
             return {name: z[name] for name in z.files}
-    if is_scene:
-        room = multi_scenes.load(spec, cache)
-        truth, active = room.truth_deg, room.active
-    else:
-        sroom = single_scenarios.load(spec, cache)
-        room = sroom
-        truth, active = sroom.truth_deg[None], sroom.speech[None]
+    loaded = load_room(spec, cache)
+    room, truth, active = loaded.room, loaded.truth_deg, loaded.active
     engine = Engine(room.geometry, EngineConfig.best(max_sources=2))
     multi = engine.multi
     assert multi is not None
