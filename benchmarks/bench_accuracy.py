@@ -57,7 +57,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from scenarios import DEFAULT_CACHE, RT60_BINS, SPLITS, rt60_bin, scenarios
 
 from sslviz.analysis.evaluation import TOLERANCE_DEG, GroupScore
-from sslviz.engine.config import EngineConfig
+from sslviz.engine.config import PLAIN_CORRELATION, EngineConfig
 from sslviz.engine.engine import Engine
 from sslviz.engine.localization import wrap_deg
 from sslviz.simulate.cache import save_npz
@@ -112,13 +112,7 @@ ABLATION: tuple[tuple[str, dict[str, Any]], ...] = (
 
 # best() before its PHAT weighting (plain correlation, no SNR or coherence weights): the
 # variants that were measured against it are overlaid on this.
-PREVIOUS_BEST: dict[str, Any] = {
-    "weighting": "none",
-    "snr_weighting": "off",
-    "snr_rescale": True,
-    "snr_noise_quantile": 0.0,
-    "coherence_weighting": False,
-}
+PREVIOUS_BEST = PLAIN_CORRELATION
 
 # Variants of best(): what was tried and not kept, or what one step is worth in the final system.
 VARIANTS: tuple[tuple[str, dict[str, Any]], ...] = (

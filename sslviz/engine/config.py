@@ -91,6 +91,18 @@ _LATER_FIELDS: tuple[str, ...] = (
 )
 
 
+# best() with plain cross-correlation, as it was before its SNR- and coherence-weighted PHAT:
+# ``EngineConfig.best(**PLAIN_CORRELATION)``. ``sslviz check`` reads delays so, and the accuracy
+# benchmark measures the earlier variants against it.
+PLAIN_CORRELATION: dict[str, Any] = {
+    "weighting": "none",
+    "snr_weighting": "off",
+    "snr_rescale": True,
+    "snr_noise_quantile": 0.0,
+    "coherence_weighting": False,
+}
+
+
 @dataclass(frozen=True)
 class EngineConfig:
     """Every knob of the engine. Times are in samples at ``sample_rate_hz`` unless named ``_s``.

@@ -16,7 +16,7 @@ import numpy as np
 
 from sslviz.analysis.check.report import CheckResult, DelayStats, Status
 from sslviz.engine.activity import frame_level_db
-from sslviz.engine.config import EngineConfig
+from sslviz.engine.config import PLAIN_CORRELATION, EngineConfig
 from sslviz.engine.correlation import SubwindowCorrelator, lag_states
 from sslviz.engine.framing import Framer
 from sslviz.engine.geometry import ArrayGeometry
@@ -30,14 +30,7 @@ from sslviz.engine.geometry import ArrayGeometry
 # fifth of the check's time.
 # Plain (not best mode's SNR- and coherence-weighted PHAT, measured on the rooms above, not here).
 CHECK_CONFIG = EngineConfig.best(
-    lag_margin_samples=0,
-    tracker=False,
-    lag_step_samples=1.0,
-    weighting="none",
-    snr_weighting="off",
-    snr_rescale=True,
-    snr_noise_quantile=0.0,
-    coherence_weighting=False,
+    lag_margin_samples=0, tracker=False, lag_step_samples=1.0, **PLAIN_CORRELATION
 )
 # Lags searched: this many times the declared limit, plus a driver's buffering offset, so that
 # a spacing half the true one (true delays twice the limit) and a 5-sample delay still show
