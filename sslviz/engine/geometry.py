@@ -3,7 +3,8 @@
 Conventions (used everywhere in sslviz):
 
 - mic positions are ``(n_mics, 3)`` in metres; x forward, y left, z up;
-- azimuth is in degrees, 0 deg = +x, counter-clockwise (towards +y) positive;
+- azimuth is in degrees, 0 deg = +x, counter-clockwise (towards +y) positive, reported in
+  (-180, 180] (:func:`wrap_deg`);
 - pairs are ``(i, j)`` with ``i < j``, in ``itertools.combinations`` order;
 - the delay of pair ``(i, j)`` is ``t_ij = arrival time at mic i - arrival time at mic j``,
   in samples. It is the lag ``tau`` that maximizes ``sum_t x_i(t) x_j(t - tau)`` (paper eq. 5),
@@ -153,3 +154,16 @@ class ArrayGeometry:
 
     def describe(self) -> str:
         return f"{self.name} ({self.n_mics} mics, {self.n_pairs} pairs)"
+
+
+def wrap_deg(angle_deg: np.ndarray | float) -> np.ndarray:
+    """Angles wrapped to (-180, 180] degrees (same shape as the input)."""
+    a = np.asarray(angle_deg, dtype=np.float64)
+    w = 180.0 - np.mod(180.0 - a, 360.0)
+    # np.mod can round up to exactly 360.0 for a hair above 180: fold that back to +180.
+    return np.where(w <= -180.0, w + 360.0, w) + 0.0
+
+
+def angular_error_deg(estimate_deg: np.ndarray, truth_deg: np.ndarray) -> np.ndarray:
+    """Absolute angular difference in [0, 180] degrees (NaN where either is NaN)."""
+    return np.abs(wrap_deg(np.asarray(estimate_deg) - np.asarray(truth_deg)))

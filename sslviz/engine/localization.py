@@ -5,7 +5,9 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse
 
-from sslviz.engine.geometry import ArrayGeometry
+from sslviz.engine.geometry import ArrayGeometry, angular_error_deg, wrap_deg
+
+__all__ = ["GridLocalizer", "angular_error_deg", "wrap_deg"]
 
 # Secondary peaks closer than this to the main peak belong to it.
 CONFIDENCE_EXCLUSION_DEG = 30.0
@@ -110,16 +112,3 @@ class GridLocalizer:
         with np.errstate(invalid="ignore", divide="ignore"):
             confidence = np.where(y1 > 0, 1.0 - second / y1, 0.0)
         return azimuth, np.clip(confidence, 0.0, 1.0)
-
-
-def wrap_deg(angle_deg: np.ndarray | float) -> np.ndarray:
-    """Angles wrapped to (-180, 180] degrees (same shape as the input)."""
-    a = np.asarray(angle_deg, dtype=np.float64)
-    w = 180.0 - np.mod(180.0 - a, 360.0)
-    # np.mod can round up to exactly 360.0 for a hair above 180: fold that back to +180.
-    return np.where(w <= -180.0, w + 360.0, w) + 0.0
-
-
-def angular_error_deg(estimate_deg: np.ndarray, truth_deg: np.ndarray) -> np.ndarray:
-    """Absolute angular difference in [0, 180] degrees (NaN where either is NaN)."""
-    return np.abs(wrap_deg(np.asarray(estimate_deg) - np.asarray(truth_deg)))

@@ -13,6 +13,7 @@ from typing import Any, cast
 
 import numpy as np
 
+from sslviz.engine.geometry import wrap_deg
 from sslviz.errors import SslvizError
 from sslviz.files.toml import is_number, unknown_keys
 
@@ -157,8 +158,6 @@ class Truth:
 
     def azimuth_at(self, time_s: np.ndarray | float) -> np.ndarray:
         """True azimuth in degrees, wrapped to (-180, 180], at ``time_s`` (any shape, seconds)."""
-        from sslviz.engine.localization import wrap_deg  # here: it brings scipy.sparse, 0.3-1 s
-
         t = np.asarray(time_s, dtype=np.float64)
         if self.track is None:
             return wrap_deg(np.full(t.shape, self.azimuth_deg, dtype=np.float64))
@@ -172,8 +171,6 @@ class Truth:
     def describe(self) -> str:
         """One line, e.g. ``static at 30.0 deg`` or ``track of 2 points: -70.0 deg at 0 s ...``
         (``talker A: static at 30.0 deg`` with a label)."""
-        from sslviz.engine.localization import wrap_deg  # here: it brings scipy.sparse, 0.3-1 s
-
         if self.label is not None:
             return f"{self.label}: {replace(self, label=None).describe()}"
         if self.azimuth_deg is not None:
