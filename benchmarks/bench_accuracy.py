@@ -2,7 +2,7 @@
 
 Run: ``python benchmarks/bench_accuracy.py [--quick] [--split tune|held-out|both] [--jobs 2]
 [--cache DIR] [--no-pra] [--rows main|all|snr] [--quick-held-out]`` (the last: full tune split,
-held-out --quick subset). Both splits (93 rooms each, 380 s of audio each)
+held-out --quick subset). Both splits (111 rooms each, 452 s of audio each)
 are simulated, cached and scored; every table cell reads ``tune / held-out``. Tuning looks at
 the ``tune`` split only; the ``held-out`` split (seeds 500 000 up) is for reporting.
 

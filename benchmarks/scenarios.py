@@ -42,14 +42,16 @@ STATIC_S = 4.0
 MOVING_S = 5.0
 
 # (rooms in the full set, rooms in --quick) per group; quick rooms are the first of the full set.
+# The 4-mic, ReSpeaker and point-noise groups had 6/6/10 rooms: one room moved a column by
+# 10-16 points, so they hold 12/12/16 (each placement x RT60 pair at least once per 9 rooms).
 COUNTS = {
     "1m": (18, 6),
     "2m": (18, 6),
     "3m": (18, 6),
     "diffuse": (9, 3),
-    "point": (10, 4),
-    "4mic": (6, 3),
-    "respeaker": (6, 3),
+    "point": (16, 4),
+    "4mic": (12, 3),
+    "respeaker": (12, 3),
     "moving": (8, 4),
 }
 BASE_SEED = {
