@@ -685,24 +685,26 @@ def test_dropped_blocks_are_zero_filled_in_wav_and_engine_alike(
     engine_config = dataclasses.replace(engine_config, **overrides)
     setup = LiveSetup(choice, g, engine_config, request)
     session = LiveSession(setup, StopSignal())
-    session.wav_path = tmp_path / "s.wav"
-    session.pipeline = Pipeline(g, session.setup.config, rate, session._open_sinks())
-    session._open_recorder()
+    files = session.files
+    files.wav_path = tmp_path / "s.wav"
+    session.pipeline = Pipeline(g, session.setup.config, rate, files.open_sinks())
+    files.open_recorder()
     session.capture = types.SimpleNamespace(overflows=0, dropped_blocks=3)
     lost = {10, 11, 40}  # block indices the ring dropped
     for k in range(audio.shape[0] // block):
         if k not in lost:
-            session._take(audio[k * block : (k + 1) * block], k * block, time.monotonic(), False)
-    session._feed()
+            session.staging.take(audio[k * block : (k + 1) * block], k * block, time.monotonic())
+    session.staging.flush()
     session.pipeline.finish()
     session.pipeline.close()
-    session.recorder.close()
-    assert session.gap_samples == 3 * block
+    assert files.recorder is not None
+    files.recorder.close()
+    assert session.staging.gap_samples == 3 * block
 
-    got = sf.read(str(session.wav_path), dtype="int16", always_2d=True)[0]
+    got = sf.read(str(files.wav_path), dtype="int16", always_2d=True)[0]
     expect = audio[: (audio.shape[0] // block) * block].copy()
     for k in lost:
         expect[k * block : (k + 1) * block] = 0
     np.testing.assert_array_equal(got, expect)
-    assert main(["replay", str(session.wav_path), "--csv", str(tmp_path / "r.csv"), "--quiet"]) == 0
+    assert main(["replay", str(files.wav_path), "--csv", str(tmp_path / "r.csv"), "--quiet"]) == 0
     assert read_csv(tmp_path / "live.csv") == read_csv(tmp_path / "r.csv")

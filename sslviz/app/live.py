@@ -4,8 +4,8 @@ Threads and data flow::
 
     PortAudio thread   callback: copy the block into a free ring slot, queue the slot index
                        (sslviz.sources.capture.DeviceCapture; never allocates, logs or blocks)
-    main thread        take blocks -> WAV recorder (every block, as captured)
-                                   -> staging buffer -> every BATCH_FRAMES hops of audio:
+    main thread        take blocks -> WAV recorder (every block, as captured; LiveFiles)
+                                   -> staging buffer (Staging) -> every BATCH_FRAMES hops:
                                       Pipeline.feed (mic channels, resample to 16 kHz, engine)
                                       -> sinks (summary collector, CSV, Rerun)
                                    -> status line, latency, overflow/drop accounting
@@ -33,37 +33,32 @@ import math
 import sys
 import time
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from sslviz.app.latency import ArrivalLog
+from sslviz.app.live_files import LiveFiles
 from sslviz.app.live_report import LiveReport, summary_lines
 from sslviz.app.live_setup import LiveSetup, resolve_live
+from sslviz.app.live_staging import Staging
 from sslviz.app.outputs import quiet_on_closed_pipe
 from sslviz.app.progress import Status, StatusLine
 from sslviz.app.setup import LiveRequest
 from sslviz.app.stop import StopSignal
 from sslviz.engine.result import FrameBatch
 from sslviz.errors import printable
-from sslviz.files.sidecar import write_sidecar
-from sslviz.pipeline import Pipeline, Sink
+from sslviz.pipeline import Pipeline
 from sslviz.sinks.summary import SummarySink
 
 if TYPE_CHECKING:
     from sslviz.app.live_checks import LiveChecks
-    from sslviz.sinks.rerun.sink import RerunSink
     from sslviz.sources.capture import DeviceCapture
-    from sslviz.sources.recorder import WavRecorder
 
 BATCH_FRAMES = 8  # hops of audio per engine call / Rerun batch: 8 x 16 ms = 128 ms
 STALL_S = 2.0  # no block for this long: the device is gone
 STATUS_EVERY_S = 0.25
-RRD_FLUSH_EVERY_S = 1.0  # the .rrd on disk is at most this stale (plus Rerun's own batching)
-WAV_HEADER_EVERY_S = 0.5  # the WAV header on disk is at most this stale
-LIVE_HEATMAP_EVERY = 64  # frames (~1 s) between rolling posterior-heatmap images
 QUEUE_S = 4.0  # seconds of audio the capture ring holds before blocks are dropped
-MAX_AUDIO_ASSET_S = 600.0  # longer sessions are not embedded in the .rrd as audio
 
 EXIT_OK = 0
 EXIT_DEVICE_LOST = 1
@@ -89,26 +84,24 @@ class LiveSession:
         # Exact integer->float conversion; libsndfile reads PCM_16 back as x * (1 / 0x8000).
         self.scale = 1.0 / 32768.0 if c.dtype == "int16" else None
         # Input samples per engine call: BATCH_FRAMES hops at the input rate.
-        self.batch_in = max(1, round(BATCH_FRAMES * self.hop * self.rate / self.fs))
+        batch_in = max(1, round(BATCH_FRAMES * self.hop * self.rate / self.fs))
         self.block = int(request.block_samples)
-        self._stage = np.zeros((self.batch_in + self.block, c.channels), dtype=np.float64)
-        self._fill = 0
-        self._stage_since = 0.0  # arrival of the oldest staged block
-        self.batch_s = self.batch_in / self.rate
-        self.samples_in = 0  # input samples consumed (recorded and fed), gap zeros included
-        self.gap_samples = 0
-        self.target = (
-            round(request.duration_s * self.rate) if request.duration_s is not None else None
-        )
+        self.batch_s = batch_in / self.rate
         # (end sample, arrival) of recent blocks, to date frames (latency).
         self.arrivals = ArrivalLog(self.rate, self.fs, setup.config.frame_samples)
+        self.summary = SummarySink(keep_columns=False)
+        self.files = LiveFiles(setup, self.started, self.summary)
+        self.staging = Staging(
+            batch_in,
+            self.block,
+            c.channels,
+            round(request.duration_s * self.rate) if request.duration_s is not None else None,
+            self.arrivals,
+            write=self.files.write,
+            feed=self._feed,
+        )
         self.latency_ms: list[np.ndarray] = []
         self.level_dbfs = np.full(c.channels, -np.inf)
-        self.recorder: WavRecorder | None = None
-        self.wav_path: Path | None = None
-        self.rec: Any = None  # rr.RecordingStream; rerun is imported only when it logs
-        self.rerun_sink: RerunSink | None = None
-        self.summary = SummarySink(keep_columns=False)
         self.pipeline: Pipeline | None = None
         self.checks: LiveChecks | None = None  # --no-check: None
         self.capture: DeviceCapture | None = None
@@ -116,94 +109,11 @@ class LiveSession:
         self.end_reason = ""
         self.exit_code = EXIT_OK
         self._last_status = 0.0
-        self._last_flush = time.monotonic()
         self._seen_overflows = 0
         self._seen_dropped = 0
         self._warned_at = -math.inf
         self._wall0 = time.monotonic()
         self._stream_closed = True
-
-    # ---------------------------------------------------------------- setup
-
-    def _sidecar_recording(self, final: bool) -> dict[str, Any]:
-        c = self.setup.choice
-        info: dict[str, Any] = {
-            "source": "sslviz live",
-            "device": c.device.name,
-            "device_index": c.device.index,
-            "hostapi": c.device.hostapi,
-            "sample_rate_hz": self.rate,
-            "channels": c.channels,
-            "sample_format": c.dtype,
-            "block_samples": self.block,
-            "started": self.started.isoformat(timespec="seconds"),
-            "mode": self.setup.config.mode,
-            "stages": self.setup.config.stages,
-            "engine_config": (
-                str(self.request.engine.config_path) if self.request.engine.config_path else None
-            ),
-        }
-        if final:
-            cap = self.capture
-            info.update(
-                duration_s=round(self.samples_in / self.rate, 6),
-                samples=self.samples_in,
-                overflows=cap.overflows if cap is not None else 0,
-                dropped_blocks=cap.dropped_blocks if cap is not None else 0,
-                dropped_samples_zero_filled=self.gap_samples,
-                ended=self.end_reason,
-            )
-        return info
-
-    def _open_sinks(self) -> list[Sink]:
-        out, g = self.outputs, self.setup.geometry
-        sinks: list[Sink] = [self.summary]
-        if out.to_rerun:
-            from sslviz.sinks.rerun.session import open_session, serve_hint, serves
-
-            name = self.wav_path.stem if self.wav_path else f"live-{self.started:%Y%m%d-%H%M%S}"
-            # --save is written in place, readable while the session runs (a viewer may follow
-            # it); replay writes a temporary file and renames it (SavedRrd). The CSV is renamed
-            # onto its path when the pipeline closes, whatever ended the session.
-            self.rec, self.rerun_sink = open_session(
-                out.rerun,
-                g,
-                self.setup.config,
-                recording_name=name,
-                source_path=str(self.wav_path) if self.wav_path else None,
-                live_heatmap_every=LIVE_HEATMAP_EVERY,
-                live=True,
-            )
-            if serves(out.rerun):
-                print(serve_hint(out.rerun.headless), file=sys.stderr)
-        if out.csv:  # after Rerun: its error (a taken --serve port) must leave no CSV file
-            from sslviz.sinks.csv import CsvSink
-
-            sinks.append(CsvSink(out.csv, g.pair_labels))
-        if out.tracks_csv:
-            from sslviz.sinks.tracks_csv import TracksCsvSink
-
-            sinks.append(TracksCsvSink(out.tracks_csv))
-        if self.rerun_sink is not None:
-            sinks.append(self.rerun_sink)
-        return sinks
-
-    def _open_recorder(self) -> None:
-        from sslviz.sources.recorder import WavRecorder
-
-        if self.wav_path is None:
-            return
-        c = self.setup.choice
-        self.recorder = WavRecorder(
-            self.wav_path, self.rate, c.channels, c.dtype, header_every_s=WAV_HEADER_EVERY_S
-        )
-        # Written now as well as at the end, so a killed session still has its geometry.
-        write_sidecar(
-            self.wav_path.with_suffix(".toml"),
-            self.setup.geometry,
-            recording=self._sidecar_recording(final=False),
-            engine=self.setup.config,  # so that replay reproduces the session under any flags
-        )
 
     # ---------------------------------------------------------------- run
 
@@ -222,16 +132,16 @@ class LiveSession:
             if self.request.record_dir is not None:
                 from sslviz.sources.recorder import session_path
 
-                self.wav_path = session_path(Path(self.request.record_dir), self.started)
-            sinks = self._open_sinks()  # first: a Rerun error must not leave an empty WAV
+                self.files.wav_path = session_path(Path(self.request.record_dir), self.started)
+            sinks = self.files.open_sinks()  # first: a Rerun error must not leave an empty WAV
             try:
-                self._open_recorder()
+                self.files.open_recorder()
                 self.pipeline = Pipeline(g, self.setup.config, self.rate, sinks)
                 if self.request.check:
                     from sslviz.app.live_checks import LiveChecks
 
                     self.checks = LiveChecks(
-                        g, self.setup.config, self.rate, self.status, self.rerun_sink
+                        g, self.setup.config, self.rate, self.status, self.files.rerun_sink
                     )
             except BaseException:
                 # Nothing ran: the CSV's temporary file goes (found by test_fuzz_live.py with
@@ -267,12 +177,13 @@ class LiveSession:
                     self.exit_code = EXIT_DEVICE_LOST
                     return
                 # A partial batch must not wait for audio that may never come (device gone).
-                if self._fill and time.monotonic() - self._stage_since > 2 * self.batch_s:
-                    self._feed()
+                staged_s = time.monotonic() - self.staging.since
+                if self.staging.pending and staged_s > 2 * self.batch_s:
+                    self.staging.flush()
                 self._tick()
                 continue
             try:
-                done = self._take(block.data, block.start, block.arrival, block.overflow)
+                done = self.staging.take(block.data, block.start, block.arrival)
             finally:
                 cap.release(block)
             self._tick()
@@ -292,50 +203,10 @@ class LiveSession:
             return f"no audio from the device for {silent:.1f} s (unplugged or stalled?)"
         return None
 
-    def _take(self, data: np.ndarray, start: int, arrival: float, overflow: bool) -> bool:
-        """Record and stage one block; True once --duration is reached."""
-        if start > self.samples_in:
-            # Blocks dropped in the ring: zeros keep the recording and the timeline aligned.
-            gap = start - self.samples_in
-            if self.target is not None:
-                gap = min(gap, self.target - self.samples_in)
-            self.gap_samples += gap
-            zeros = np.zeros((min(gap, self.batch_in), data.shape[1]), dtype=data.dtype)
-            while gap > 0:
-                k = min(gap, zeros.shape[0])
-                self._consume(zeros[:k], arrival)
-                gap -= k
-            if self.target is not None and self.samples_in >= self.target:
-                return True
-        if self.target is not None:
-            data = data[: max(0, self.target - self.samples_in)]
-        if data.shape[0]:
-            self._consume(data, arrival)
-        return self.target is not None and self.samples_in >= self.target
-
-    def _consume(self, data: np.ndarray, arrival: float) -> None:
-        if self.recorder is not None:
-            self.recorder.write(data)
-        self.samples_in += data.shape[0]
-        self.arrivals.add(self.samples_in, arrival)
-        pos, n = 0, data.shape[0]
-        if self._fill == 0:
-            self._stage_since = arrival
-        while pos < n:
-            k = min(n - pos, self._stage.shape[0] - self._fill)
-            self._stage[self._fill : self._fill + k] = data[pos : pos + k]
-            self._fill += k
-            pos += k
-            if self._fill >= self.batch_in:
-                self._feed()
-                self._stage_since = arrival
-
-    def _feed(self) -> None:
-        """Run the staged audio through the pipeline (and so the sinks); measure latency."""
+    def _feed(self, x: np.ndarray) -> None:
+        """Run a staged batch ``(n, n_channels)`` through the pipeline (and so the sinks);
+        measure latency."""
         assert self.pipeline is not None
-        if self._fill == 0:
-            return
-        x = self._stage[: self._fill]
         if self.scale is not None:
             x *= self.scale
         power = np.einsum("ij,ij->j", x, x) / x.shape[0]
@@ -349,13 +220,12 @@ class LiveSession:
             self._log_live(batch, latency)
         if self.checks is not None:  # after the latency stamp: the checks are not in it
             self.checks.feed(x, batch)
-        self._fill = 0
 
     def _log_live(self, batch: FrameBatch, latency_ms: np.ndarray) -> None:
         """Latency, overflows, drops and levels on the Rerun timeline (if Rerun is on)."""
         cap = self.capture
         assert cap is not None
-        sink = self.rerun_sink
+        sink = self.files.rerun_sink
         frames = np.asarray(batch.frame_index)
         centers = np.asarray(batch.center_sample)
         last_f, last_c = frames[-1:], centers[-1:]
@@ -367,7 +237,7 @@ class LiveSession:
             if now - self._warned_at > 5.0:
                 self._warned_at = now
                 print(
-                    f"sslviz: warning: at {self.samples_in / self.rate:.1f} s: "
+                    f"sslviz: warning: at {self.staging.samples_in / self.rate:.1f} s: "
                     f"{cap.overflows} input overflow(s), {cap.dropped_blocks} dropped block(s)",
                     file=sys.stderr,
                 )
@@ -382,7 +252,7 @@ class LiveSession:
             level_dbfs=np.maximum(self.level_dbfs, -120.0),
         )
         if new_ovf or new_drop:
-            t = self.samples_in / self.rate
+            t = self.staging.samples_in / self.rate
             what = []
             if new_ovf:
                 what.append(f"{new_ovf} input overflow(s) (PortAudio lost input)")
@@ -399,13 +269,7 @@ class LiveSession:
     def _tick(self) -> None:
         """Periodic work: status line, header/.rrd flushes."""
         now = time.monotonic()
-        if self.rec is not None and now - self._last_flush >= RRD_FLUSH_EVERY_S:
-            self._last_flush = now
-            # Non-blocking: a slow remote viewer must not stall capture; the file sink
-            # writes what the flush hands it within milliseconds.
-            self.rec.flush(timeout_sec=0.0)
-        if self.recorder is not None:
-            self.recorder.tick()
+        self.files.tick(now)
         if now - self._last_status >= STATUS_EVERY_S:
             self._last_status = now
             self.status.show(self._status())
@@ -414,7 +278,7 @@ class LiveSession:
         cap = self.capture
         lat = self.latency_ms[-1] if self.latency_ms else None
         return Status(
-            elapsed_s=self.samples_in / self.rate,
+            elapsed_s=self.staging.samples_in / self.rate,
             azimuth_deg=self.summary.azimuth_deg,
             confidence=self.summary.confidence,
             level_dbfs=self.level_dbfs,
@@ -442,13 +306,13 @@ class LiveSession:
                 if block is None:
                     break
                 try:
-                    if self.target is None or self.samples_in < self.target:
-                        self._take(block.data, block.start, block.arrival, block.overflow)
+                    if not self.staging.done:
+                        self.staging.take(block.data, block.start, block.arrival)
                 finally:
                     cap.release(block)
         try:
             if self.pipeline is not None:
-                self._feed()
+                self.staging.flush()
                 self.pipeline.finish()  # the resampler's tail; not counted in latency
             if self.checks is not None:
                 self.checks.close()  # the last windows' problems, before the summary
@@ -456,48 +320,41 @@ class LiveSession:
             self.status.end()
             if self.pipeline is not None:
                 self.pipeline.close()  # CSV closed, Rerun heatmap logged
-            if self.recorder is not None and self.wav_path is not None:
-                self.recorder.close()
-                write_sidecar(
-                    self.wav_path.with_suffix(".toml"),
-                    self.setup.geometry,
-                    recording=self._sidecar_recording(final=True),
-                    engine=self.setup.config,
-                )
-            short = 0 < self.samples_in <= MAX_AUDIO_ASSET_S * self.rate
-            if self.rerun_sink is not None and self.wav_path is not None and short:
-                from sslviz.sources.wav import open_wav, read_int16
-
-                mic0 = read_int16(open_wav(self.wav_path), self.setup.geometry.channels[0])
-                self.rerun_sink.log_audio(mic0, self.rate)
-            if self.rec is not None:
-                try:
-                    self.rec.flush(timeout_sec=10.0)
-                except Exception as exc:  # noqa: BLE001 - a vanished remote viewer
-                    print(f"sslviz: warning: Rerun flush: {exc}", file=sys.stderr)
+            cap = self.capture
+            self.files.close(
+                {
+                    "duration_s": round(self.staging.samples_in / self.rate, 6),
+                    "samples": self.staging.samples_in,
+                    "overflows": cap.overflows if cap is not None else 0,
+                    "dropped_blocks": cap.dropped_blocks if cap is not None else 0,
+                    "dropped_samples_zero_filled": self.staging.gap_samples,
+                    "ended": self.end_reason,
+                },
+                self.staging.samples_in,
+            )
 
     def _summary(self) -> None:
         cap = self.capture
         served = False
-        if self.rec is not None:
+        if self.files.rec is not None:
             from sslviz.sinks.rerun.session import serves
 
             served = serves(self.outputs.rerun)
         report = LiveReport(
             end_reason=self.end_reason,
-            audio_s=self.samples_in / self.rate,
+            audio_s=self.staging.samples_in / self.rate,
             wall_s=time.monotonic() - self._wall0,
             device=self.setup.choice.device.describe(),
             rate_hz=self.rate,
             n_frames=self.summary.n_frames,
             overflows=cap.overflows if cap else 0,
             dropped_blocks=cap.dropped_blocks if cap else 0,
-            gap_samples=self.gap_samples,
+            gap_samples=self.staging.gap_samples,
             latency_ms=np.concatenate(self.latency_ms) if self.latency_ms else np.zeros(0),
             batch_hops=BATCH_FRAMES,
             batch_ms=BATCH_FRAMES * self.hop / self.fs * 1000,
             checks=self.checks.summary() if self.checks is not None else None,
-            wav_path=self.wav_path,
+            wav_path=self.files.wav_path,
             csv=self.outputs.csv,
             tracks_csv=self.outputs.tracks_csv,
             rrd=self.outputs.rerun.save,
