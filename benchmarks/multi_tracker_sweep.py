@@ -6,7 +6,7 @@ Run: ``nice -n 10 python benchmarks/multi_tracker_sweep.py [--set gate_deg=12,18
 What feeds the tracker (L(theta) read from the posteriors, the frame weights, the
 single-source estimate) does not depend on :class:`MultiTrackerParams`, so the engine runs
 once per room and its tracker inputs are cached (``multi-inputs/`` in bench_multi's cache,
-keyed by the room and a hash of every ``sslviz/engine`` source but ``multi/tracker.py``); each
+keyed by the room and a hash of every ``sslviz/engine`` source but the tracker's modules); each
 setting then re-runs only the peak picker and the tracker, about a second for the 72 rooms.
 Tune split only (seeds 700000+): the held-out rooms are for bench_multi's final figures.
 
@@ -45,13 +45,15 @@ from sslviz.simulate.cache import save_npz
 from sslviz.simulate.multi_scenes import Scene
 
 ENGINE = Path(__file__).resolve().parents[1] / "sslviz" / "engine"
+# The tracker's own modules: what the cached inputs do not depend on.
+TRACKER_MODULES = {"tracker.py", "association.py", "lifecycle.py", "track.py", "params.py"}
 
 
 def engine_hash() -> str:
     """12 hex digits over the engine's sources that shape the tracker's inputs."""
     digest = hashlib.sha256(b"multi-inputs-v1")
     for path in sorted(ENGINE.rglob("*.py")):
-        if path.name != "tracker.py":
+        if not (path.parent.name == "multi" and path.name in TRACKER_MODULES):
             digest.update(str(path.relative_to(ENGINE)).encode() + b"\0" + path.read_bytes())
     return digest.hexdigest()[:12]
 

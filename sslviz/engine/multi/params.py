@@ -1,0 +1,56 @@
+"""The multi-target tracker's knobs (:class:`MultiTrackerParams`); what each one does is told in
+the modules that use it (:mod:`.association`, :mod:`.lifecycle`, :mod:`.tracker`)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class MultiTrackerParams:
+    """The tracker's knobs (tuned on seeds 500000+, then on bench_multi's tune split, seeds
+    700000+; ``benchmarks/multi_diagnose.py`` lists what makes its false tracks and switches)."""
+
+    gate_deg: float = 15.0
+    tentative_gate_deg: float = 10.0  # a candidate must repeat its direction to confirm
+    measurement_sigma_deg: float = 6.0
+    walk_sigma_deg: float = 1.0  # azimuth random walk per frame
+    tau_hit_frames: float = 15.0
+    tau_miss_frames: float = 80.0
+    tau_miss_tentative_frames: float = 10.0
+    secondary_gain: float = 0.5
+    # A weaker peak moves a track this many times less surely (it may be another source's
+    # sidelobe near this one).
+    secondary_variance_factor: float = 4.0
+    min_strength: float = 0.5  # candidates weaker than this (relative to the top) are ignored
+    confirm: float = 0.3
+    birth_min_weight: float = 0.9  # frames weighed less neither start nor confirm a track
+    drop: float = 0.04
+    birth_clearance_deg: float = 25.0
+    merge_deg: float = 12.0
+    max_idle_s: float = 3.0
+    active_s: float = 0.3
+    # With every slot taken, a tentative track this much surer than the weakest confirmed one
+    # takes its place (inf: never).
+    replace_margin: float = 0.2
+    # Beside a confirmed track, a tentative one confirms only at this evidence (a few more
+    # frames as the strongest direction): an early reflection or a sidelobe of a tracked
+    # talker can be the strongest direction for 100-150 ms at a phrase's onset or tail, a
+    # second talker for longer. Unless the single-source estimate pointed at it (within
+    # ``gate_deg``) in the last ``lead_memory_s``: that estimate is smoothed over time, so a
+    # reflection's brief lead rarely moves it, where a second talker's turns do.
+    beside_confirm: float = 0.4
+    lead_memory_s: float = 2.0
+    # A tentative track the single-source estimate points at (within ``tentative_gate_deg``)
+    # confirms at this evidence (2-3 frames): that path has already weighed the direction.
+    lead_confirm: float = 0.15
+    # With no confirmed track, the single-source estimate confirms one at once, where it
+    # points (K = 1 reports that estimate from a phrase's first frame; waiting for a
+    # tentative track to confirm lost the first ~6 frames of every talker's speech). The
+    # seeded track is on probation for ``lead_probation_hits`` frames as the strongest
+    # direction: until then, if the estimate moves beyond ``gate_deg`` of every track, the
+    # seed moves with it (a phrase's first frame is often a reflection). Seeding beside a
+    # confirmed track too (a slot free) measured more id switches on the tune split.
+    lead_seed: bool = True
+    lead_seed_evidence: float = 0.3
+    lead_probation_hits: int = 5

@@ -1,0 +1,39 @@
+"""One tracked direction's state (:class:`Track`), and a call's births and deaths.
+
+A track is an azimuth (deg) with a variance (deg^2: a random-walk Kalman filter on the circle),
+an evidence level in [0, 1] and the frame it was last observed on. Its id is -1 while it is
+tentative; ids are given at confirmation (:mod:`.lifecycle`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from sslviz.engine.result import TrackState
+
+ACTIVE, COASTING = int(TrackState.ACTIVE), int(TrackState.COASTING)
+
+
+@dataclass(eq=False)  # compared by identity: two tracks may hold equal values
+class Track:
+    azimuth_deg: float
+    variance: float
+    evidence: float
+    last_seen: int
+    born: int
+    track_id: int = -1  # -1: tentative
+    hits: int = 0
+    probation: int = 0  # hits still needed before a seeded track stops following the lead
+
+
+@dataclass
+class TrackEvents:
+    """What happened in one call: ``(frame, track_id)`` pairs of births and deaths."""
+
+    births: list[tuple[int, int]] = field(default_factory=list)
+    deaths: list[tuple[int, int]] = field(default_factory=list)
+
+
+def wrap(a: float) -> float:
+    """An angle (deg) into (-180, 180]."""
+    return 180.0 - (180.0 - a) % 360.0
