@@ -1,13 +1,17 @@
 """Tune the K = 2 tracker fast: bench_multi's tune rooms, the tracker alone, one knob at a time.
 
 Run: ``nice -n 10 python benchmarks/multi_tracker_sweep.py [--set gate_deg=12,18 ...]
-[--kinds overlap,walk] [--quick] [-v]``.
+[--candidates posterior,hybrid] [--decay 0.95] [--kinds overlap,walk] [--quick] [-v]``.
 
-What feeds the tracker (L(theta) read from the posteriors, the frame weights, the
-single-source estimate) does not depend on :class:`MultiTrackerParams`, so the engine runs
+What feeds the tracker (L(theta) read from the posteriors, each pair's frame likelihoods
+that the intensity map is made of, the frame weights, the single-source estimate) does not
+depend on :class:`MultiTrackerParams`, so the engine runs
 once per room and its tracker inputs are cached (``multi-inputs/`` in bench_multi's cache,
-keyed by the room and a hash of every ``sslviz/engine`` source but the tracker's modules); each
-setting then re-runs only the peak picker and the tracker, about a second for the 72 rooms.
+keyed by the room and a hash of every ``sslviz/engine`` source but the multi-source modules
+that do not shape them); each
+setting then re-runs only the candidate maps, the peak picker and the tracker.
+``--candidates`` lists the candidate maps to try (``CANDIDATE_MAPS`` of
+:mod:`sslviz.engine.multi`), each with every setting.
 Tune split only (seeds 700000+): the held-out rooms are for bench_multi's final figures.
 
 Each ``--set NAME=V1,V2`` tries every value alone against the defaults. Per setting it prints
@@ -22,6 +26,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import hashlib
+import itertools
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -38,20 +43,41 @@ from scenarios import DEFAULT_CACHE
 from sslviz.analysis.multi_evaluation import MultiScore, frame_sources, score_tracks
 from sslviz.engine.config import EngineConfig
 from sslviz.engine.engine import Engine
-from sslviz.engine.multi import EXCLUSION_DEG, MultiTracker, MultiTrackerParams, PeakPicker
+from sslviz.engine.localization import GridLocalizer
+from sslviz.engine.multi import (
+    CHECK_SHARE,
+    EXCLUSION_DEG,
+    INTENSITY_DECAY,
+    MultiTracker,
+    MultiTrackerParams,
+    PairIntensity,
+    PeakPicker,
+)
+from sslviz.engine.multi.candidates import compose
 from sslviz.simulate import multi_scenes
 from sslviz.simulate import scenarios as single_scenarios
 from sslviz.simulate.cache import save_npz
 from sslviz.simulate.multi_scenes import Scene
 
 ENGINE = Path(__file__).resolve().parents[1] / "sslviz" / "engine"
-# The tracker's own modules: what the cached inputs do not depend on.
-TRACKER_MODULES = {"tracker.py", "association.py", "lifecycle.py", "track.py", "params.py"}
+# The multi-source modules the cached inputs do not depend on: the tracker's, and the
+# candidate maps' (this script re-runs those itself). The gate in ``multi/__init__.py`` is
+# paper mode's only, and these inputs are best mode's.
+TRACKER_MODULES = {
+    "tracker.py",
+    "association.py",
+    "lifecycle.py",
+    "track.py",
+    "params.py",
+    "candidates.py",
+    "intensity.py",
+    "__init__.py",
+}
 
 
 def engine_hash() -> str:
     """12 hex digits over the engine's sources that shape the tracker's inputs."""
-    digest = hashlib.sha256(b"multi-inputs-v1")
+    digest = hashlib.sha256(b"multi-inputs-v2")
     for path in sorted(ENGINE.rglob("*.py")):
         if not (path.parent.name == "multi" and path.name in TRACKER_MODULES):
             digest.update(str(path.relative_to(ENGINE)).encode() + b"\0" + path.read_bytes())
@@ -72,24 +98,30 @@ def tracker_inputs(spec: Any, cache: Path, code: str) -> dict[str, Any]:
     multi = engine.multi
     assert multi is not None
     maps: list[np.ndarray] = []
+    pair_like: list[np.ndarray] = []
     rows: list[tuple[np.ndarray, np.ndarray]] = []
-    pick, run = multi.picker.pick, multi.tracker.run
+    candidates, run = multi.candidates, multi.tracker.run
 
-    def record_pick(likelihood: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        maps.append(np.asarray(likelihood, dtype=np.float32))
-        return pick(likelihood)
+    def record_candidates(
+        posterior: np.ndarray, weight: np.ndarray, likelihood: np.ndarray | None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        maps.append(np.asarray(engine.localizer.from_posteriors(posterior), dtype=np.float32))
+        assert likelihood is not None
+        pair_like.append(np.array(likelihood, dtype=np.float64))
+        return candidates(posterior, weight, likelihood)
 
     def record_run(az: np.ndarray, st: np.ndarray, w: np.ndarray, lead: np.ndarray) -> Any:
         rows.append((np.array(w, dtype=np.float64), np.array(lead, dtype=np.float64)))
         return run(az, st, w, lead)
 
-    multi.picker.pick = record_pick  # type: ignore[method-assign]
+    multi.candidates = record_candidates  # type: ignore[method-assign]
     multi.tracker.run = record_run  # type: ignore[method-assign]
     batch = engine.process(room.audio)
     k1 = run_sslviz(room.audio, room.geometry, 1)
     ftruth, factive = frame_sources(truth, active, batch.center_sample)
     out = {
         "likelihood": np.concatenate(maps),
+        "pair_likelihood": np.concatenate(pair_like),
         "weight": np.concatenate([r[0] for r in rows]),
         "lead": np.concatenate([r[1] for r in rows]),
         "center": batch.center_sample,
@@ -112,12 +144,28 @@ def score(room: dict[str, Any], az: np.ndarray, ids: np.ndarray) -> MultiScore:
     return score_tracks(az, room["truth"], room["active"], frame_s, labels, ids)
 
 
-def evaluate(rooms: list[tuple[str, dict[str, Any]]], params: MultiTrackerParams) -> dict:
-    """``{group: MultiScore}`` of the tracker with ``params`` on every room."""
+def pick_candidates(
+    room: dict[str, Any], mode: str, decay: float, check: float, localizer: GridLocalizer
+) -> tuple[np.ndarray, np.ndarray]:
+    """One room's ``(F, C)`` candidates from the map ``mode`` (as ``MultiSource``)."""
+    picker = PeakPicker(room["grid"], float(room["step"]), 3, EXCLUSION_DEG)
+    post = room["likelihood"].astype(np.float64)
+    if mode == "posterior":
+        return picker.pick(post)
+    spread = PairIntensity(decay).process(room["pair_likelihood"], room["weight"])
+    return compose(mode, picker, post, localizer.from_posteriors(spread), check)
+
+
+def evaluate(
+    rooms: list[tuple[str, dict[str, Any]]], params: MultiTrackerParams, mode: str
+) -> dict:
+    """``{group: MultiScore}`` of the tracker with ``params`` on every room, candidates from
+    the map ``mode``."""
     groups: dict[str, MultiScore] = {}
     for group, room in rooms:
+        cands, strength = room["candidates"][mode]
         ids, az, _, _, _ = MultiTracker(2, float(room["frame_dt"]), params).run(
-            room["candidates"], room["strength"], room["weight"], room["lead"]
+            cands, strength, room["weight"], room["lead"]
         )
         groups.setdefault(group, MultiScore()).add(score(room, az, ids))
     return groups
@@ -162,6 +210,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--set", action="append", default=[], help="NAME=V1,V2 (repeatable)")
     ap.add_argument("--kinds", default="overlap,alternate,walk,fan,tv,single")
+    ap.add_argument("--candidates", default="posterior", help="maps, comma-separated")
+    ap.add_argument("--decay", type=float, default=INTENSITY_DECAY, help="intensity decay")
+    ap.add_argument("--check", type=float, default=CHECK_SHARE, help="checked: share")
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--cache", type=Path, default=DEFAULT_CACHE)
     ap.add_argument("-v", "--verbose", action="store_true", help="every room group")
@@ -175,10 +226,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     code = engine_hash()
     rooms = []
     k1 = MultiScore()
+    modes = args.candidates.split(",")
+    localizer: GridLocalizer | None = None
     for spec in specs:
         room = tracker_inputs(spec, args.cache, code)
-        picker = PeakPicker(room["grid"], float(room["step"]), 3, EXCLUSION_DEG)
-        room["candidates"], room["strength"] = picker.pick(room["likelihood"].astype(np.float64))
+        if localizer is None:
+            geometry = load_room(spec, args.cache).room.geometry
+            localizer = Engine(geometry, EngineConfig.best(max_sources=2)).localizer
+        room["candidates"] = {
+            m: pick_candidates(room, m, args.decay, args.check, localizer) for m in modes
+        }
         if isinstance(spec, Scene):
             rooms.append((group_of(spec), room))
         else:
@@ -189,11 +246,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"; single talker at K = 1: {100 * k1.detection('talker'):.2f} % tracked", end="")
     print()
     base = MultiTrackerParams()
-    for name, value in [("defaults", None), *settings]:
+    for mode, (name, value) in itertools.product(modes, [("defaults", None), *settings]):
         params = base if value is None else dataclasses.replace(base, **{name: value})
-        groups = evaluate(rooms, params)
+        groups = evaluate(rooms, params, mode)
         label = name if value is None else f"{name}={value}"
-        print(f"{label}: {line(groups)}")
+        print(f"[{mode}] {label}: {line(groups)}")
         if args.verbose:
             for g, s in sorted(groups.items()):
                 det = " / ".join(f"{100 * s.detection(lab):.1f}" for lab in s.frames)

@@ -204,7 +204,9 @@ class Engine:
         loc, has_set = self._localize(delays.xcorr, held_post, selected, fr.active)
         az = self._estimate(loc, has_set, fr, delays.xcorr_argmax)
         if self.multi is not None:
-            tracks = self.multi.process(delays.posterior, fr.level_db, fr.weight, az.azimuth_deg)
+            tracks = self.multi.process(
+                delays.posterior, fr.level_db, fr.weight, az.azimuth_deg, delays.likelihood
+            )
         else:
             tracks = single_source_tracks(az.azimuth_deg, az.confidence, fr.active)
         return self._batch(fr, delays, decision, selected, az, tracks)

@@ -31,15 +31,15 @@ def associate(
     rates: tuple[float, float, float, float],
     now: int,
     p: MultiTrackerParams,
-) -> bool:
-    """Pair ``cands`` (azimuth deg, strength, is the frame's strongest) with ``tracks`` and
-    update both kinds of track in place; ``rates`` are the frame's (hit rate, measurement
-    variance, decay of a confirmed track, decay of a tentative one). Returns whether a track
-    took the frame's strongest candidate."""
+) -> list[bool]:
+    """Pair ``cands`` (azimuth deg, strength, counts as a strongest direction) with ``tracks``
+    and update both kinds of track in place; ``rates`` are the frame's (hit rate, measurement
+    variance, decay of a confirmed track, decay of a tentative one). Returns, per candidate,
+    whether a track took it."""
     hit_rate, r, decay, decay_tentative = rates
     n_tracks = len(tracks)
     gained = [False] * n_tracks  # tracks whose evidence a candidate updated
-    first_taken = False
+    taken = [False] * len(cands)
     if cands and tracks:
         gate = p.gate_deg
         pairs = []
@@ -50,7 +50,6 @@ def associate(
                     pairs.append((d, ci, ti))
         if pairs:
             pairs.sort()
-            taken = [False] * len(cands)
             seen = [False] * n_tracks  # tracks a candidate went to
             r2 = r * p.secondary_variance_factor
             tentative_gate, confirm_w = p.tentative_gate_deg, w >= p.birth_min_weight
@@ -76,8 +75,7 @@ def associate(
                 t.hits += 1
                 if t.probation and first:
                     t.probation -= 1
-            first_taken = taken[0]
     for ti, t in enumerate(tracks):
         if not gained[ti]:
             t.evidence *= decay if t.track_id >= 0 else decay_tentative
-    return first_taken
+    return taken

@@ -54,3 +54,8 @@ class MultiTrackerParams:
     lead_seed: bool = True
     lead_seed_evidence: float = 0.3
     lead_probation_hits: int = 5
+    # A candidate at least this strong (relative to the frame's highest peak) counts as a
+    # strongest direction: full evidence, and it may start a track. Above 1: only the highest
+    # does. For candidates from the intensity map (:mod:`.intensity`), where a second talker's
+    # peak stands steadily beside the first talker's and rarely above it.
+    strong_strength: float = 2.0

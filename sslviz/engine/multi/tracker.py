@@ -144,12 +144,19 @@ class MultiTracker:
         for t in table.tracks:
             t.variance += q
         table.remember_lead(lead, now)
-        # (azimuth, strength, is the frame's strongest); NaN: dropped as too weak.
-        cands = [(a, strengths[c], c == 0) for c, a in enumerate(azimuths) if a == a]
-        first_taken = associate(table.tracks, cands, w, rates, now, p)
-        # Birth: the strongest candidate, if no track took it and none is near it.
-        if cands and cands[0][2] and not first_taken and w >= p.birth_min_weight:
-            table.birth(cands[0][0], rates[0], now)
+        # (azimuth, strength, counts as the frame's strongest); NaN: dropped as too weak.
+        strong = p.strong_strength
+        cands = [
+            (a, strengths[c], c == 0 or strengths[c] >= strong)
+            for c, a in enumerate(azimuths)
+            if a == a
+        ]
+        taken = associate(table.tracks, cands, w, rates, now, p)
+        # Birth: a strongest candidate, if no track took it and none is near it.
+        if w >= p.birth_min_weight:
+            for ci, (a, _, first) in enumerate(cands):
+                if first and not taken[ci]:
+                    table.birth(a, rates[0], now)
         if p.lead_seed and lead == lead:
             table.seed(lead, now, events)
         table.confirm_and_prune(now, events)
