@@ -12,6 +12,7 @@ from sslviz.errors import SslvizError
 STAGES: tuple[str, ...] = ("xcorr", "bayes", "full")
 MODES: tuple[str, ...] = ("paper", "best")
 SNR_WEIGHTINGS: tuple[str, ...] = ("off", "wiener", "mask")
+COHERENCE_MODELS: tuple[str, ...] = ("msc", "cdr")
 MAX_SOURCES = 4  # track slots the multi-source tracker can fill (--sources 1..4)
 
 _P = Rule("float", low=0.0, high=1.0)  # a probability or weight in [0, 1]
@@ -73,6 +74,8 @@ RULES: dict[str, Rule] = {
     "activity_ramp_db": Rule("float", "dB", 0.0),
     "max_sources": Rule("int", "sources", 1, MAX_SOURCES),
     "mode": Rule("choice", choices=MODES),
+    "coherence_model": Rule("choice", choices=COHERENCE_MODELS),
+    "localize_interpolation": Rule("choice", choices=("linear", "cubic")),
 }
 
 
@@ -88,6 +91,8 @@ _LATER_FIELDS: tuple[str, ...] = (
     "snr_quantile_step_db",
     "coherence_weighting",
     "coherence_decay",
+    "coherence_model",
+    "localize_interpolation",
 )
 
 
@@ -192,6 +197,16 @@ class EngineConfig:
     # (sslviz.engine.multi), whose tracks fill the result's track_* fields.
     max_sources: int = 1
     mode: str = field(default="paper", compare=False)
+    # Fields added after mode (appended, so earlier field order stays as it was).
+    # Coherence weight: "msc" the magnitude-squared coherence; "cdr" the squared share of the
+    # bin's power that is coherent rather than diffuse, against the diffuse-field coherence of
+    # the pair's spacing (:func:`sslviz.engine.correlation.coherence.coherent_share`): small
+    # pairs, across which a diffuse field is coherent at low frequencies, then weigh it little.
+    coherence_model: Literal["msc", "cdr"] = "msc"
+    # How L(theta) reads a pair's correlation (or posterior) between its lag states at
+    # t_p(theta): "linear", or "cubic" (Lagrange through four states: a small pair's delays
+    # span few states, and a linear reading bends the azimuth towards the states).
+    localize_interpolation: Literal["linear", "cubic"] = "linear"
 
     @classmethod
     def paper(cls, **overrides: Any) -> EngineConfig:

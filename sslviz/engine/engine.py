@@ -130,13 +130,21 @@ class Engine:
             window_frames=noise_window_frames(config),
             ramp_db=config.activity_ramp_db,
         )
-        self.correlator = SubwindowCorrelator(config, geometry.pairs, self.lags_samples)
+        self.correlator = SubwindowCorrelator(
+            config, geometry.pairs, self.lags_samples, geometry.pair_spacing_m
+        )
         self.bayes = DelayBayesFilter(self.lags_samples, self.valid, config.motion_sigma_samples)
         self.post_filter = ConsistencyFilter(
             geometry, fs, c, config.closure_tolerance_samples, config.grid_tolerance_samples
         )
         self.localizer = GridLocalizer(
-            geometry, fs, c, config.azimuth_step_deg, config.source_distance_m, self.lags_samples
+            geometry,
+            fs,
+            c,
+            config.azimuth_step_deg,
+            config.source_distance_m,
+            self.lags_samples,
+            config.localize_interpolation,
         )
         self.tracker = AzimuthTracker(
             self.localizer.azimuth_grid_deg.size,

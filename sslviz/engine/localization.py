@@ -13,6 +13,33 @@ __all__ = ["GridLocalizer", "angular_error_deg", "wrap_deg"]
 CONFIDENCE_EXCLUSION_DEG = 30.0
 
 
+INTERPOLATIONS: tuple[str, ...] = ("linear", "cubic")
+
+
+def reading_weights(frac: np.ndarray, interpolation: str) -> tuple[np.ndarray, np.ndarray]:
+    """Fractional positions ``frac`` in [0, 1) past a lag state -> (tap offsets ``(n_taps,)``
+    from that state, weights ``(n_taps, *frac.shape)``).
+
+    Linear: the two states around. Cubic: Lagrange through the four states around, exact for
+    cubics. With half-lag states a 45 mm pair's whole delay range is a dozen states, and its
+    correlation peak is smooth over them; a linear reading bends L(theta) towards the azimuths
+    whose delays fall on a state (3 deg on the ReSpeaker in a room without reflections,
+    measured; 0.5 deg with cubic or with eighth-lag states).
+    """
+    u = frac
+    if interpolation == "linear":
+        return np.array([0, 1]), np.stack([1.0 - u, u])
+    coeffs = np.stack(
+        [
+            -u * (u - 1.0) * (u - 2.0) / 6.0,
+            (u + 1.0) * (u - 1.0) * (u - 2.0) / 2.0,
+            -(u + 1.0) * u * (u - 2.0) / 2.0,
+            (u + 1.0) * u * (u - 1.0) / 6.0,
+        ]
+    )
+    return np.array([-1, 0, 1, 2]), coeffs
+
+
 class GridLocalizer:
     """L(theta) from a delay set or from whole posteriors, its argmax and a confidence.
 
@@ -27,7 +54,12 @@ class GridLocalizer:
         azimuth_step_deg: float,
         source_distance_m: float | None,
         lags_samples: np.ndarray,
+        interpolation: str = "linear",
     ) -> None:
+        """``interpolation``: how a pair's values at the lag states are read at t_p(theta),
+        ``"linear"`` (between the two states around it) or ``"cubic"`` (Lagrange, the four)."""
+        if interpolation not in INTERPOLATIONS:
+            raise ValueError(f"interpolation {interpolation!r}")
         n_az = int(round(360.0 / azimuth_step_deg))
         # (-180, 180], so the wrap matches the reported azimuths.
         self.azimuth_grid_deg = 180.0 - azimuth_step_deg * np.arange(n_az)[::-1]
@@ -40,13 +72,16 @@ class GridLocalizer:
         pos = np.clip(pos, 0, lags_samples.size - 1 - 1e-9)
         index = np.floor(pos).astype(np.int64)  # (A, P)
         weight = pos - index
-        # Reading every posterior at t_p(theta) by linear interpolation is one sparse matrix
-        # (P * D, A) with 2 P entries per azimuth, the same for every frame.
+        # Reading every posterior at t_p(theta) by interpolation is one sparse matrix
+        # (P * D, A) with 2 P (linear) or 4 P (cubic) entries per azimuth, the same for every
+        # frame.
         n_lags, n_pairs = lags_samples.size, geometry.n_pairs
-        flat = np.arange(n_pairs)[None, :] * n_lags + index
-        rows = np.concatenate([flat.ravel(), flat.ravel() + 1])
-        cols = np.tile(np.repeat(np.arange(n_az), n_pairs), 2)
-        vals = np.concatenate([(1.0 - weight).ravel(), weight.ravel()]) / n_pairs
+        taps, coeffs = reading_weights(weight, interpolation)
+        states = np.clip(index[None] + taps[:, None, None], 0, n_lags - 1)  # (n_taps, A, P)
+        flat = np.arange(n_pairs)[None, None, :] * n_lags + states
+        rows = flat.ravel()
+        cols = np.tile(np.repeat(np.arange(n_az), n_pairs), taps.size)
+        vals = coeffs.ravel() / n_pairs
         self._read = scipy.sparse.csr_matrix(
             (vals, (rows, cols)), shape=(n_pairs * n_lags, n_az)
         ).T.tocsr()

@@ -7,6 +7,14 @@ in-band bin of each pair is weighted by its magnitude-squared coherence, estimat
 and auto-spectra averaged recursively over frames (decay ``a`` per frame; a single frame's four
 overlapping sub-windows are too few looks, the coherence of two spectra from one look is 1).
 The averages are carried across calls: any block split gives the same weights.
+
+Across a small pair (the ReSpeaker's 45 mm: up to about 3.8 kHz) a diffuse field is coherent
+too, so the magnitude-squared coherence cannot tell it from the direct sound. With a diffuse
+model (``diffuse`` ``(P, b)``: the coherence of a spherically isotropic field, ``sinc(2 f d /
+c)``) the weight is instead the share of the bin's power that is coherent (a direct path) rather
+than diffuse, from the coherent-to-diffuse power ratio (CDR) that explains the measured complex
+coherence (:func:`coherent_share`), squared, so that where the model's diffuse coherence is 0
+it is the magnitude-squared coherence again.
 """
 
 from __future__ import annotations
@@ -28,14 +36,48 @@ def mic_power(power: np.ndarray, plan: SharePlan) -> np.ndarray:
     return np.ascontiguousarray(total.transpose(1, 0, 2))
 
 
+def diffuse_coherence(spacing_m: np.ndarray, freqs_hz: np.ndarray, c_m_s: float) -> np.ndarray:
+    """``(P,)`` pair spacings and ``(b,)`` frequencies -> ``(P, b)`` float32 coherence of a
+    spherically isotropic (diffuse) field, ``sin(k d) / (k d)``."""
+    return np.sinc(2.0 * freqs_hz[None, :] * spacing_m[:, None] / c_m_s).astype(np.float32)
+
+
+def coherent_share(coherence: np.ndarray, diffuse: np.ndarray) -> np.ndarray:
+    """``(..., b)`` complex measured coherence and its ``(b,)``-broadcast diffuse model ->
+    ``(..., b)`` coherent share of the power, ``CDR / (1 + CDR)`` in [0, 1].
+
+    A direct sound of coherence ``e^{j phi}`` (|.| = 1) plus a diffuse field of real coherence
+    ``g`` in power ratio ``CDR : 1`` measure ``G = (CDR e^{j phi} + g) / (CDR + 1)``. Whatever
+    ``phi``, ``|G (CDR + 1) - g| = CDR``: a quadratic in CDR with one root >= 0 (``|G| < 1``).
+    ``g = 0`` gives ``|G|``; ``G = g`` (the field's own coherence) gives 0.
+    """
+    power = coherence.real * coherence.real + coherence.imag * coherence.imag
+    power = np.minimum(power, 1.0 - 1e-6)
+    cross = diffuse * coherence.real
+    # (|G|^2 - 1) c^2 + 2 (|G|^2 - g Re G) c + |G - g|^2 = 0; a < 0 <= cc, so one root >= 0.
+    a = power - 1.0
+    b = 2.0 * (power - cross)
+    cc = np.maximum(power - 2.0 * cross + diffuse * diffuse, 0.0)
+    cdr = (b + np.sqrt(np.maximum(b * b - 4.0 * a * cc, 0.0))) / (-2.0 * a)
+    cdr = np.maximum(cdr, 0.0)
+    return cdr / (1.0 + cdr)
+
+
 class CoherenceWeights:
     """``(F, P, b)`` cross-spectra and ``(F, mics, b)`` power -> ``(F, P, b)`` coherence in
     [0, 1], frame after frame."""
 
-    def __init__(self, decay: float, first: np.ndarray, second: np.ndarray) -> None:
+    def __init__(
+        self,
+        decay: float,
+        first: np.ndarray,
+        second: np.ndarray,
+        diffuse: np.ndarray | None = None,
+    ) -> None:
         self.decay = float(decay)
         self.first = first  # (P,) mic i of each pair
         self.second = second  # (P,) mic j
+        self.diffuse = diffuse  # (P, b) diffuse-field coherence, or None: magnitude-squared
         self.reset()
 
     def reset(self) -> None:
@@ -66,6 +108,12 @@ class CoherenceWeights:
         mean_cross = mean[:, :split].view(np.complex64).reshape(cross.shape)
         mean_power = mean[:, split:].reshape(power.shape)
         both = mean_power[:, self.first] * mean_power[:, self.second]  # (F, P, b)
+        if self.diffuse is not None:
+            live = both > 1e-30
+            norm = np.where(live, 1.0 / np.sqrt(np.where(live, both, 1.0)), 0.0)
+            share = coherent_share(mean_cross * norm, self.diffuse[None])
+            share *= share
+            return np.where(live, share, 0.0).astype(np.float32)
         coherent = mean_cross.real * mean_cross.real + mean_cross.imag * mean_cross.imag
         live = both > 1e-30
         msc = np.where(live, coherent / np.where(live, both, 1.0), 0.0)

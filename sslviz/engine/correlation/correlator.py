@@ -6,7 +6,7 @@ import numpy as np
 
 from sslviz.engine.budget import noise_window_frames
 from sslviz.engine.config import EngineConfig
-from sslviz.engine.correlation.coherence import CoherenceWeights
+from sslviz.engine.correlation.coherence import CoherenceWeights, diffuse_coherence
 from sslviz.engine.correlation.interpolation import INTERP_TAPS, LagReadout
 from sslviz.engine.correlation.onset import OnsetWeights, band_power, mean_power
 from sslviz.engine.correlation.phat import PhatCorrelation
@@ -35,7 +35,10 @@ class SubwindowCorrelator:
         config: EngineConfig,
         pairs: tuple[tuple[int, int], ...],
         lags_samples: np.ndarray,
+        pair_spacing_m: np.ndarray | None = None,
     ) -> None:
+        """``pair_spacing_m`` ``(P,)``: the pairs' spacings, which ``coherence_model = "cdr"``
+        needs (its diffuse-field model)."""
         self.upsample = int(round(1.0 / config.lag_step_samples))
         grid = LagGrid.for_states(
             lags_samples, config.subwindow_samples, self.upsample, INTERP_TAPS
@@ -64,11 +67,22 @@ class SubwindowCorrelator:
             else None
         )
         self.snr_rescale = config.snr_rescale
-        coherence = (
-            CoherenceWeights(config.coherence_decay, self.pairs.first, self.pairs.second)
-            if config.coherence_weighting
-            else None
-        )
+        coherence = None
+        if config.coherence_weighting:
+            diffuse = None
+            if config.coherence_model == "cdr":
+                if pair_spacing_m is None:
+                    raise ValueError('coherence_model = "cdr" needs the pair spacings')
+                lo, hi = self.spectra.lo, self.spectra.hi
+                freqs_hz = np.arange(lo, hi) * config.sample_rate_hz / self.nfft
+                diffuse = diffuse_coherence(
+                    np.asarray(pair_spacing_m, dtype=np.float64),
+                    freqs_hz,
+                    config.speed_of_sound_m_s,
+                )
+            coherence = CoherenceWeights(
+                config.coherence_decay, self.pairs.first, self.pairs.second, diffuse
+            )
         self.phat = (
             PhatCorrelation(
                 config.phat_beta, self.average, self.spectra, self.pairs, self.readout, coherence

@@ -1,0 +1,153 @@
+"""Per-room diagnosis of best mode's correlation side on the accuracy benchmark's rooms.
+
+Run: ``python benchmarks/acc3_diagnose.py [--split tune] [--groups respeaker,4mic]
+[--variants best,NAME,...] [--rooms]``. Tune split only while tuning.
+
+For each room and each variant (:data:`VARIANTS`, overrides of ``EngineConfig.best()``): the
+share of speech frames within +-15 deg. For the first variant also where the truth is lost:
+
+- ``pair``: share of (speech frame, pair) whose correlation peak lies within 0.5 samples of the
+  pair's true delay (far field at the truth azimuth; the talker's elevation ignored, which
+  shortens true delays by at most ~5 %);
+- ``L``: share of speech frames whose L(theta) peak (no tracker) is within 15 deg;
+- ``trk``: the tracker's (the reported) share;
+- ``bias``: median signed error of the reported azimuth, deg (a steady bias shows a lock on a
+  reflection rather than noise);
+- ``Lratio``: median L(truth) / max L (1: the truth is L's peak).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from scenarios import DEFAULT_CACHE, SPLITS, scenarios
+
+from sslviz.analysis.evaluation import TOLERANCE_DEG, frame_truth
+from sslviz.engine.config import EngineConfig
+from sslviz.engine.engine import Engine
+from sslviz.engine.geometry import angular_error_deg, wrap_deg
+from sslviz.simulate.scenarios import Room, load
+
+# The candidate: cubic reading of L(theta) and CDR coherence weights.
+CANDIDATE: dict[str, Any] = {"localize_interpolation": "cubic", "coherence_model": "cdr"}
+
+# name -> overrides of EngineConfig.best() (tried on the tune split; see the report)
+VARIANTS: dict[str, dict[str, Any]] = {
+    "best": {},
+    "paper": {"mode": "paper"},
+    "b5k": {"band_hz": (300.0, 5000.0)},
+    "b6k": {"band_hz": (300.0, 6000.0)},
+    "b8k": {"band_hz": (300.0, 7900.0)},
+    "lo500": {"band_hz": (500.0, 4000.0)},
+    "on85": {"onset_alpha": 0.85},
+    "on100": {"onset_alpha": 1.0},
+    "ond5": {"onset_decay": 0.5},
+    "ond85": {"onset_decay": 0.85},
+    "coh5": {"coherence_decay": 0.5},
+    "coh8": {"coherence_decay": 0.8},
+    "q3": {"snr_noise_quantile": 0.3},
+    "q7": {"snr_noise_quantile": 0.7},
+    "cdr": {"coherence_model": "cdr"},
+    "cub": {"localize_interpolation": "cubic"},
+    "cubcdr": CANDIDATE,
+    "sw128": CANDIDATE | {"subwindow_samples": 128, "n_subwindows": 7},
+    "sw384": CANDIDATE | {"subwindow_samples": 384, "n_subwindows": 3},
+    "sw512": CANDIDATE | {"subwindow_samples": 512, "n_subwindows": 1},
+}
+
+
+def config_of(name: str) -> EngineConfig:
+    step = dict(VARIANTS[name])
+    if step.pop("mode", None) == "paper":
+        return EngineConfig.paper(**step)
+    return EngineConfig.best(**step)
+
+
+def diagnose(room: Room, config: EngineConfig) -> dict[str, Any]:
+    """One room through one config: the shares described in the module docstring."""
+    engine = Engine(room.geometry, config)
+    batch = engine.process(room.audio)
+    truth, speech = frame_truth(room.truth_deg, room.speech, batch.center_sample)
+    err = np.nan_to_num(angular_error_deg(batch.azimuth_deg, truth), nan=180.0)
+    out: dict[str, Any] = {
+        "acc": float(np.mean(err[speech] <= TOLERANCE_DEG)),
+        "n": int(speech.sum()),
+        "err": err[speech],
+    }
+    signed = wrap_deg(batch.azimuth_deg - truth)[speech]
+    out["bias"] = float(np.nanmedian(signed)) if np.isfinite(signed).any() else float("nan")
+    grid = batch.azimuth_grid_deg
+    loc = batch.localization_likelihood  # (F, A) scaled to max 1
+    raw_az = grid[np.argmax(loc, axis=1)]
+    out["L"] = float(np.mean(angular_error_deg(raw_az, truth)[speech] <= TOLERANCE_DEG))
+    step = grid[1] - grid[0]
+    idx = np.round((wrap_deg(truth) - grid[0]) / step).astype(int) % grid.size
+    at_truth = loc[np.arange(loc.shape[0]), idx]
+    out["Lratio"] = float(np.median(at_truth[speech]))
+    true_delays = engine.localizer.grid_delays_samples[idx]  # (F, P)
+    hit = np.abs(batch.xcorr_argmax_samples - true_delays) <= 0.5
+    out["pair"] = float(np.mean(hit[speech]))
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--split", choices=tuple(SPLITS), default="tune")
+    ap.add_argument("--groups", default="respeaker,4mic")
+    ap.add_argument("--variants", default="best")
+    ap.add_argument("--rooms", action="store_true", help="print every room")
+    ap.add_argument("--cache", type=Path, default=DEFAULT_CACHE)
+    args = ap.parse_args(argv)
+    groups = args.groups.split(",")
+    names = args.variants.split(",")
+    configs = [config_of(n) for n in names]
+    rooms = [s for s in scenarios(False, SPLITS[args.split]) if s.group in groups]
+    t0 = time.perf_counter()
+    pooled: dict[tuple[str, str], list[tuple[float, int]]] = {}
+    errors: dict[str, list[np.ndarray]] = {n: [] for n in names}
+    if args.rooms:
+        print(
+            "room | where | rt60 | snr | wall_m | "
+            + " | ".join(names)
+            + " | pair | L | bias | Lratio"
+        )
+    for s in rooms:
+        room = load(s, args.cache)
+        res = [diagnose(room, c) for c in configs]
+        for n, r in zip(names, res, strict=True):
+            pooled.setdefault((s.group, n), []).append((r["acc"], r["n"]))
+            errors[n].append(r["err"])
+        if args.rooms:
+            first = res[0]
+            accs = " | ".join(f"{100 * r['acc']:5.1f}" for r in res)
+            print(
+                f"{s.group}-{s.seed} | {','.join(s.tags)} | {s.rt60_s:.2f} | {s.snr_db:4.1f} | "
+                f"{s.wall_distance_m:.2f} | {accs} | {100 * first['pair']:5.1f} | "
+                f"{100 * first['L']:5.1f} | {first['bias']:+6.1f} | {first['Lratio']:.2f}",
+                flush=True,
+            )
+    print("\ngroup | " + " | ".join(names))
+    for g in groups:
+        cells = []
+        for n in names:
+            vals = pooled.get((g, n), [])
+            total = sum(k for _, k in vals)
+            cells.append(f"{100 * sum(a * k for a, k in vals) / max(total, 1):5.1f}")
+        print(f"{g} | " + " | ".join(cells))
+    meds = [f"{float(np.median(np.concatenate(errors[n]))):5.2f}" for n in names]
+    print("median err | " + " | ".join(meds))
+    print(f"\n{time.perf_counter() - t0:.0f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
