@@ -196,6 +196,55 @@ SNR_VARIANTS_BEFORE: tuple[tuple[str, dict[str, Any]], ...] = (
 )
 
 
+# The correlation side on small arrays and reflections (issue 12, branch acc3). Run with
+# --rows acc3 (paper, best and these).
+ACC3_VARIANTS: tuple[tuple[str, dict[str, Any]], ...] = (
+    ("best, coherence as coherent-to-diffuse share (CDR)", {"coherence_model": "cdr"}),
+    ("best, L(theta) read by cubic interpolation", {"localize_interpolation": "cubic"}),
+    (
+        "best, CDR coherence and cubic L(theta)",
+        {"coherence_model": "cdr", "localize_interpolation": "cubic"},
+    ),
+    (
+        "best, CDR and cubic, coherence over +-2 bins",
+        {"coherence_model": "cdr", "localize_interpolation": "cubic", "coherence_bins": 2},
+    ),
+    (
+        "best, CDR and cubic, L(theta) for a source at 1.5 m",
+        {"coherence_model": "cdr", "localize_interpolation": "cubic", "source_distance_m": 1.5},
+    ),
+    (
+        "best, CDR and cubic, band 300-6000 Hz",
+        {"coherence_model": "cdr", "localize_interpolation": "cubic", "band_hz": (300.0, 6000.0)},
+    ),
+    (
+        "best, cubic L(theta), band 300-6000 Hz",
+        {"localize_interpolation": "cubic", "band_hz": (300.0, 6000.0)},
+    ),
+    (
+        "best, cubic L(theta), band 300-5000 Hz",
+        {"localize_interpolation": "cubic", "band_hz": (300.0, 5000.0)},
+    ),
+    (
+        "best, cubic L(theta), band 300-6000 Hz, source at 1.5 m",
+        {"localize_interpolation": "cubic", "band_hz": (300.0, 6000.0), "source_distance_m": 1.5},
+    ),
+    (
+        "best, CDR and cubic, band 300-6000 Hz, source at 1.5 m",
+        {
+            "coherence_model": "cdr",
+            "localize_interpolation": "cubic",
+            "band_hz": (300.0, 6000.0),
+            "source_distance_m": 1.5,
+        },
+    ),
+    (
+        "best, CDR and cubic, band 300-7900 Hz",
+        {"coherence_model": "cdr", "localize_interpolation": "cubic", "band_hz": (300.0, 7900.0)},
+    ),
+)
+
+
 SNR_VARIANTS = tuple(
     (label.replace("best with", "best before PHAT, with"), PREVIOUS_BEST | step)
     for label, step in SNR_VARIANTS_BEFORE
@@ -518,10 +567,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--no-pra", action="store_true", help="skip the pyroomacoustics rows")
     ap.add_argument(
         "--rows",
-        choices=("main", "all", "snr"),
+        choices=("main", "all", "snr", "acc3"),
         default="all",
         help="main: paper, best and pra only; snr: best, its PHAT variants and the SNR-weighted "
-        "ones",
+        "ones; acc3: paper, best and the correlation-side variants of branch acc3",
     )
     ap.add_argument("--pra-stride", type=int, default=6, help="pyroomacoustics on every n-th frame")
     ap.add_argument(
@@ -541,6 +590,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         for s in scenarios(args.quick or (args.quick_held_out and sp == "held-out"), SPLITS[sp])
     ]
     rows = snr_rows() if args.rows == "snr" else engine_rows()
+    if args.rows == "acc3":
+        rows = [
+            r for r in rows if r[0] in ("+ post-filter (paper mode)", "**best (sslviz default)**")
+        ]
+        rows += [(label, EngineConfig.best(**step)) for label, step in ACC3_VARIANTS]
     if args.rows == "main":
         rows = [
             r for r in rows if r[0] in ("+ post-filter (paper mode)", "**best (sslviz default)**")

@@ -76,6 +76,7 @@ RULES: dict[str, Rule] = {
     "mode": Rule("choice", choices=MODES),
     "coherence_model": Rule("choice", choices=COHERENCE_MODELS),
     "localize_interpolation": Rule("choice", choices=("linear", "cubic")),
+    "coherence_bins": Rule("int", "bins", 0, 16),
 }
 
 
@@ -93,6 +94,7 @@ _LATER_FIELDS: tuple[str, ...] = (
     "coherence_decay",
     "coherence_model",
     "localize_interpolation",
+    "coherence_bins",
 )
 
 
@@ -207,6 +209,9 @@ class EngineConfig:
     # t_p(theta): "linear", or "cubic" (Lagrange through four states: a small pair's delays
     # span few states, and a linear reading bends the azimuth towards the states).
     localize_interpolation: Literal["linear", "cubic"] = "linear"
+    # The coherence weights from cross- and auto-spectra summed over this many bins either side
+    # (0: each bin alone): a reflection's cross terms turn fast across bins and cancel there.
+    coherence_bins: int = 0
 
     @classmethod
     def paper(cls, **overrides: Any) -> EngineConfig:

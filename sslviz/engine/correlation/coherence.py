@@ -63,6 +63,16 @@ def coherent_share(coherence: np.ndarray, diffuse: np.ndarray) -> np.ndarray:
     return cdr / (1.0 + cdr)
 
 
+def box_sum(values: np.ndarray, half: int) -> np.ndarray:
+    """``(..., b)`` -> ``(..., b)``: each bin's sum over bins ``k - half .. k + half`` (those
+    that exist)."""
+    n_bins = values.shape[-1]
+    total = np.zeros((*values.shape[:-1], n_bins + 1), dtype=values.dtype)
+    np.cumsum(values, axis=-1, out=total[..., 1:])
+    k = np.arange(n_bins)
+    return total[..., np.minimum(k + half + 1, n_bins)] - total[..., np.maximum(k - half, 0)]
+
+
 class CoherenceWeights:
     """``(F, P, b)`` cross-spectra and ``(F, mics, b)`` power -> ``(F, P, b)`` coherence in
     [0, 1], frame after frame."""
@@ -73,8 +83,11 @@ class CoherenceWeights:
         first: np.ndarray,
         second: np.ndarray,
         diffuse: np.ndarray | None = None,
+        smooth_bins: int = 0,
     ) -> None:
         self.decay = float(decay)
+        # Half-width of the sums over neighbouring bins the coherence is taken from (0: none).
+        self.smooth_bins = int(smooth_bins)
         self.first = first  # (P,) mic i of each pair
         self.second = second  # (P,) mic j
         self.diffuse = diffuse  # (P, b) diffuse-field coherence, or None: magnitude-squared
@@ -107,6 +120,13 @@ class CoherenceWeights:
         self._state = mean[n - 1].copy()
         mean_cross = mean[:, :split].view(np.complex64).reshape(cross.shape)
         mean_power = mean[:, split:].reshape(power.shape)
+        if self.smooth_bins:
+            # Coherence over a few neighbouring bins: the direct sound's cross-spectrum turns
+            # slowly from bin to bin (by 2 pi tau / nfft, tau a few samples), a reflection's
+            # cross terms by 2 pi (tau + its extra path) / nfft, so they cancel in the sum and
+            # a bin where a reflection interferes counts less.
+            mean_cross = box_sum(mean_cross, self.smooth_bins)
+            mean_power = box_sum(mean_power, self.smooth_bins)
         both = mean_power[:, self.first] * mean_power[:, self.second]  # (F, P, b)
         if self.diffuse is not None:
             live = both > 1e-30

@@ -81,7 +81,11 @@ class SubwindowCorrelator:
                     config.speed_of_sound_m_s,
                 )
             coherence = CoherenceWeights(
-                config.coherence_decay, self.pairs.first, self.pairs.second, diffuse
+                config.coherence_decay,
+                self.pairs.first,
+                self.pairs.second,
+                diffuse,
+                config.coherence_bins,
             )
         self.phat = (
             PhatCorrelation(
