@@ -35,6 +35,15 @@ ROWS: tuple[tuple[str, dict[str, Any]], ...] = (
     ("+ CDR coherence", BEFORE | {"coherence_model": "cdr"}),
     ("+ cubic L(theta)", BEFORE | {"localize_interpolation": "cubic"}),
     ("+ band 300-6000 Hz", BEFORE | {"band_hz": (300.0, 6000.0)}),
+    (
+        "+ all three, source at 1.5 m",
+        {
+            "coherence_model": "cdr",
+            "localize_interpolation": "cubic",
+            "band_hz": (300.0, 6000.0),
+            "source_distance_m": 1.5,
+        },
+    ),
     ("best (this tree)", {}),
 )
 

@@ -108,6 +108,15 @@ ABLATION: tuple[tuple[str, dict[str, Any]], ...] = (
             "coherence_weighting": True,
         },
     ),
+    (
+        "+ coherent-to-diffuse coherence, band 300-6000 Hz, cubic L(theta) at 1.5 m",
+        {
+            "coherence_model": "cdr",
+            "band_hz": (300.0, 6000.0),
+            "localize_interpolation": "cubic",
+            "source_distance_m": 1.5,
+        },
+    ),
 )
 
 # best() before its PHAT weighting (plain correlation, no SNR or coherence weights): the
@@ -198,50 +207,48 @@ SNR_VARIANTS_BEFORE: tuple[tuple[str, dict[str, Any]], ...] = (
 
 # The correlation side on small arrays and reflections (issue 12, branch acc3). Run with
 # --rows acc3 (paper, best and these).
+ACC3_BEFORE: dict[str, Any] = {
+    "coherence_model": "msc",
+    "band_hz": (300.0, 4000.0),
+    "localize_interpolation": "linear",
+    "source_distance_m": None,
+}
+"""best() as it was before acc3; its variants below are overlaid on this."""
 ACC3_VARIANTS: tuple[tuple[str, dict[str, Any]], ...] = (
-    ("best, coherence as coherent-to-diffuse share (CDR)", {"coherence_model": "cdr"}),
-    ("best, L(theta) read by cubic interpolation", {"localize_interpolation": "cubic"}),
+    ("best before acc3 (MSC coherence, 4 kHz band, linear far-field L(theta))", ACC3_BEFORE),
     (
-        "best, CDR coherence and cubic L(theta)",
-        {"coherence_model": "cdr", "localize_interpolation": "cubic"},
+        "best before acc3, coherence as coherent-to-diffuse share (CDR)",
+        ACC3_BEFORE | {"coherence_model": "cdr"},
     ),
     (
-        "best, CDR and cubic, coherence over +-2 bins",
-        {"coherence_model": "cdr", "localize_interpolation": "cubic", "coherence_bins": 2},
+        "best before acc3, L(theta) read by cubic interpolation",
+        ACC3_BEFORE | {"localize_interpolation": "cubic"},
     ),
     (
-        "best, CDR and cubic, L(theta) for a source at 1.5 m",
-        {"coherence_model": "cdr", "localize_interpolation": "cubic", "source_distance_m": 1.5},
+        "best before acc3, CDR coherence and cubic L(theta)",
+        ACC3_BEFORE | {"coherence_model": "cdr", "localize_interpolation": "cubic"},
     ),
     (
-        "best, CDR and cubic, band 300-6000 Hz",
-        {"coherence_model": "cdr", "localize_interpolation": "cubic", "band_hz": (300.0, 6000.0)},
+        "best before acc3, CDR and cubic, L(theta) for a source at 1.5 m",
+        ACC3_BEFORE
+        | {"coherence_model": "cdr", "localize_interpolation": "cubic", "source_distance_m": 1.5},
     ),
     (
-        "best, cubic L(theta), band 300-6000 Hz",
-        {"localize_interpolation": "cubic", "band_hz": (300.0, 6000.0)},
+        "best before acc3, CDR and cubic, band 300-6000 Hz",
+        ACC3_BEFORE
+        | {"coherence_model": "cdr", "localize_interpolation": "cubic", "band_hz": (300.0, 6000.0)},
     ),
     (
-        "best, cubic L(theta), band 300-5000 Hz",
-        {"localize_interpolation": "cubic", "band_hz": (300.0, 5000.0)},
+        "best before acc3, cubic L(theta), band 300-5000 Hz",
+        ACC3_BEFORE | {"localize_interpolation": "cubic", "band_hz": (300.0, 5000.0)},
     ),
     (
-        "best, cubic L(theta), band 300-6000 Hz, source at 1.5 m",
-        {"localize_interpolation": "cubic", "band_hz": (300.0, 6000.0), "source_distance_m": 1.5},
+        "best before acc3, cubic L(theta), band 300-6000 Hz",
+        ACC3_BEFORE | {"localize_interpolation": "cubic", "band_hz": (300.0, 6000.0)},
     ),
-    (
-        "best, CDR and cubic, band 300-6000 Hz, source at 1.5 m",
-        {
-            "coherence_model": "cdr",
-            "localize_interpolation": "cubic",
-            "band_hz": (300.0, 6000.0),
-            "source_distance_m": 1.5,
-        },
-    ),
-    (
-        "best, CDR and cubic, band 300-7900 Hz",
-        {"coherence_model": "cdr", "localize_interpolation": "cubic", "band_hz": (300.0, 7900.0)},
-    ),
+    ("best with MSC coherence (no diffuse model)", {"coherence_model": "msc"}),
+    ("best with band 300-7900 Hz", {"band_hz": (300.0, 7900.0)}),
+    ("best, coherence over +-2 bins", {"coherence_bins": 2}),
 )
 
 

@@ -9,7 +9,7 @@ import itertools
 import numpy as np
 import pytest
 
-from sslviz.engine.config import EngineConfig
+from sslviz.engine.config import PLAIN_CORRELATION, EngineConfig
 from sslviz.engine.correlation.coherence import CoherenceWeights
 from sslviz.engine.correlation.snr import SnrWeights, track_quantile
 from sslviz.engine.engine import Engine
@@ -163,15 +163,13 @@ def test_the_new_settings_are_checked_and_left_out_of_written_configs_at_their_d
 def test_a_best_mode_config_written_before_the_snr_fields_reads_back_as_it_ran() -> None:
     # A live session's sidecar of best mode from before best weighted by SNR and coherence:
     # every field but the later ones, weighting "none". It replays as it ran, not as an error.
-    old = EngineConfig.best(
-        weighting="none",
-        snr_weighting="off",
-        snr_rescale=True,
-        snr_noise_quantile=0.0,
-        coherence_weighting=False,
-    )
-    later = ("snr_", "coherence_", "max_sources")
-    table = {k: v for k, v in old.to_dict().items() if not k.startswith(later)}
+    # (Also from before the CDR coherence, the 6 kHz band and the cubic L(theta) at 1.5 m.)
+    old = EngineConfig.best(**PLAIN_CORRELATION)
+    later = ("snr_", "coherence_", "max_sources", "localize_interpolation")
+    # As a file holds it: None (far field) written false (sslviz.files.engine_table).
+    table = {
+        k: False if v is None else v for k, v in old.to_dict().items() if not k.startswith(later)
+    }
     assert table["mode"] == "best" and table["weighting"] == "none"
     for base in (EngineConfig.best(), EngineConfig.paper()):
         assert EngineConfig.from_dict(table, base) == old

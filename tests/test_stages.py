@@ -85,7 +85,8 @@ def test_interpolated_lags_find_a_fractional_delay() -> None:
     x = delayed_noise(arrivals, 4096, seed=4)
     config = EngineConfig.best(band_hz=None)
     lags = lag_states(8, 0.25)
-    correlator = SubwindowCorrelator(config, ((0, 1),), lags)
+    # A 20 cm pair (best mode's coherence weights model its diffuse field).
+    correlator = SubwindowCorrelator(config, ((0, 1),), lags, np.array([0.2]))
     frames, _ = Framer(512, 256, 2).push(x)
     corr = correlator.correlate(frames)
     assert np.all(lags[np.argmax(corr, axis=-1)] == 2.25)

@@ -100,13 +100,18 @@ _LATER_FIELDS: tuple[str, ...] = (
 
 # best() with plain cross-correlation, as it was before its SNR- and coherence-weighted PHAT:
 # ``EngineConfig.best(**PLAIN_CORRELATION)``. ``sslviz check`` reads delays so, and the accuracy
-# benchmark measures the earlier variants against it.
+# benchmark measures the earlier variants against it. (Also as it was before the coherent-to-
+# diffuse coherence, the 6 kHz band and the cubic reading of L(theta) at 1.5 m.)
 PLAIN_CORRELATION: dict[str, Any] = {
     "weighting": "none",
     "snr_weighting": "off",
     "snr_rescale": True,
     "snr_noise_quantile": 0.0,
     "coherence_weighting": False,
+    "coherence_model": "msc",
+    "band_hz": (300.0, 4000.0),
+    "localize_interpolation": "linear",
+    "source_distance_m": None,
 }
 
 
@@ -228,13 +233,16 @@ class EngineConfig:
         closure test count a fifth; and PHAT weighting (a reflection wins less often) with each
         bin weighted by its SNR against a running median of its level (a TV or babble counts as
         noise) and by the pair's coherence there (a diffuse field counts little), the peak left
-        at the mean weight so that noisy frames count less.
+        at the mean weight so that noisy frames count less; the coherence taken as the share
+        of a bin's power that is coherent rather than diffuse against the pair's diffuse-field
+        coherence (small pairs), the band up to 6 kHz (sharper peaks: an early reflection bends
+        the estimate less), and L(theta) read between lag states by cubic interpolation for a
+        source 1.5 m away (the middle of where talkers stand).
         """
         base = cls(
             lag_step_samples=0.5,
             onset_alpha=0.7,
             subwindow_combine="average",
-            band_hz=(300.0, 4000.0),
             likelihood="exp",
             likelihood_temperature=0.1,
             localize_from="xcorr",
@@ -252,8 +260,11 @@ class EngineConfig:
             coherence_weighting=True,
             activity_gate_db=0.0,
             activity_ramp_db=12.0,
-            source_distance_m=None,
             mode="best",
+            coherence_model="cdr",
+            band_hz=(300.0, 6000.0),
+            localize_interpolation="cubic",
+            source_distance_m=1.5,
         )
         return dataclasses.replace(base, **overrides)
 
