@@ -40,7 +40,10 @@ from sslviz.simulate.scenarios import Room, load
 # The candidate: cubic reading of L(theta) and CDR coherence weights.
 CANDIDATE: dict[str, Any] = {"localize_interpolation": "cubic", "coherence_model": "cdr"}
 
-# name -> overrides of EngineConfig.best() (tried on the tune split; see the report)
+# name -> overrides of EngineConfig.best(). They were tried on the tune split against cd8c4fc's
+# best(), which had the MSC coherence, the 4 kHz band and a linear far-field L(theta); today's
+# best() includes CANDIDATE, the 6 kHz band and a source at 1.5 m (bench_accuracy --rows acc3
+# has the rows against the old best).
 VARIANTS: dict[str, dict[str, Any]] = {
     "best": {},
     "paper": {"mode": "paper"},
