@@ -210,7 +210,8 @@ def test_engine_toml_reads_back_over_its_mode(mode, stages):
     assert EngineConfig.from_dict(table, EngineConfig.for_mode(mode)) == config
     # every field is written, the None ones as false (TOML has no null)
     none = {k for k, v in config.to_dict().items() if v is None}
-    assert none and set(table) == set(config.to_dict())
+    # (paper mode has None fields; best has none since its L(theta) models a source at 1.5 m)
+    assert (none or mode == "best") and set(table) == set(config.to_dict())
     for key in none:
         assert table[key] is False
 
