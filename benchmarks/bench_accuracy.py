@@ -108,6 +108,15 @@ ABLATION: tuple[tuple[str, dict[str, Any]], ...] = (
             "coherence_weighting": True,
         },
     ),
+    (
+        "+ coherent-to-diffuse coherence, band 300-6000 Hz, cubic L(theta) at 1.5 m",
+        {
+            "coherence_model": "cdr",
+            "band_hz": (300.0, 6000.0),
+            "localize_interpolation": "cubic",
+            "source_distance_m": 1.5,
+        },
+    ),
 )
 
 # best() before its PHAT weighting (plain correlation, no SNR or coherence weights): the
@@ -193,6 +202,53 @@ SNR_VARIANTS_BEFORE: tuple[tuple[str, dict[str, Any]], ...] = (
             "snr_floor_db": 3.0,
         },
     ),
+)
+
+
+# The correlation side on small arrays and reflections (issue 12, branch acc3). Run with
+# --rows acc3 (paper, best and these).
+ACC3_BEFORE: dict[str, Any] = {
+    "coherence_model": "msc",
+    "band_hz": (300.0, 4000.0),
+    "localize_interpolation": "linear",
+    "source_distance_m": None,
+}
+"""best() as it was before acc3; its variants below are overlaid on this."""
+ACC3_VARIANTS: tuple[tuple[str, dict[str, Any]], ...] = (
+    ("best before acc3 (MSC coherence, 4 kHz band, linear far-field L(theta))", ACC3_BEFORE),
+    (
+        "best before acc3, coherence as coherent-to-diffuse share (CDR)",
+        ACC3_BEFORE | {"coherence_model": "cdr"},
+    ),
+    (
+        "best before acc3, L(theta) read by cubic interpolation",
+        ACC3_BEFORE | {"localize_interpolation": "cubic"},
+    ),
+    (
+        "best before acc3, CDR coherence and cubic L(theta)",
+        ACC3_BEFORE | {"coherence_model": "cdr", "localize_interpolation": "cubic"},
+    ),
+    (
+        "best before acc3, CDR and cubic, L(theta) for a source at 1.5 m",
+        ACC3_BEFORE
+        | {"coherence_model": "cdr", "localize_interpolation": "cubic", "source_distance_m": 1.5},
+    ),
+    (
+        "best before acc3, CDR and cubic, band 300-6000 Hz",
+        ACC3_BEFORE
+        | {"coherence_model": "cdr", "localize_interpolation": "cubic", "band_hz": (300.0, 6000.0)},
+    ),
+    (
+        "best before acc3, cubic L(theta), band 300-5000 Hz",
+        ACC3_BEFORE | {"localize_interpolation": "cubic", "band_hz": (300.0, 5000.0)},
+    ),
+    (
+        "best before acc3, cubic L(theta), band 300-6000 Hz",
+        ACC3_BEFORE | {"localize_interpolation": "cubic", "band_hz": (300.0, 6000.0)},
+    ),
+    ("best with MSC coherence (no diffuse model)", {"coherence_model": "msc"}),
+    ("best with band 300-7900 Hz", {"band_hz": (300.0, 7900.0)}),
+    ("best, coherence over +-2 bins", {"coherence_bins": 2}),
 )
 
 
@@ -518,10 +574,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--no-pra", action="store_true", help="skip the pyroomacoustics rows")
     ap.add_argument(
         "--rows",
-        choices=("main", "all", "snr"),
+        choices=("main", "all", "snr", "acc3"),
         default="all",
         help="main: paper, best and pra only; snr: best, its PHAT variants and the SNR-weighted "
-        "ones",
+        "ones; acc3: paper, best and the correlation-side variants of branch acc3",
     )
     ap.add_argument("--pra-stride", type=int, default=6, help="pyroomacoustics on every n-th frame")
     ap.add_argument(
@@ -541,6 +597,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         for s in scenarios(args.quick or (args.quick_held_out and sp == "held-out"), SPLITS[sp])
     ]
     rows = snr_rows() if args.rows == "snr" else engine_rows()
+    if args.rows == "acc3":
+        rows = [
+            r for r in rows if r[0] in ("+ post-filter (paper mode)", "**best (sslviz default)**")
+        ]
+        rows += [(label, EngineConfig.best(**step)) for label, step in ACC3_VARIANTS]
     if args.rows == "main":
         rows = [
             r for r in rows if r[0] in ("+ post-filter (paper mode)", "**best (sslviz default)**")

@@ -12,6 +12,7 @@ from sslviz.errors import SslvizError
 STAGES: tuple[str, ...] = ("xcorr", "bayes", "full")
 MODES: tuple[str, ...] = ("paper", "best")
 SNR_WEIGHTINGS: tuple[str, ...] = ("off", "wiener", "mask")
+COHERENCE_MODELS: tuple[str, ...] = ("msc", "cdr")
 MAX_SOURCES = 4  # track slots the multi-source tracker can fill (--sources 1..4)
 
 _P = Rule("float", low=0.0, high=1.0)  # a probability or weight in [0, 1]
@@ -73,6 +74,9 @@ RULES: dict[str, Rule] = {
     "activity_ramp_db": Rule("float", "dB", 0.0),
     "max_sources": Rule("int", "sources", 1, MAX_SOURCES),
     "mode": Rule("choice", choices=MODES),
+    "coherence_model": Rule("choice", choices=COHERENCE_MODELS),
+    "localize_interpolation": Rule("choice", choices=("linear", "cubic")),
+    "coherence_bins": Rule("int", "bins", 0, 16),
 }
 
 
@@ -88,18 +92,26 @@ _LATER_FIELDS: tuple[str, ...] = (
     "snr_quantile_step_db",
     "coherence_weighting",
     "coherence_decay",
+    "coherence_model",
+    "localize_interpolation",
+    "coherence_bins",
 )
 
 
 # best() with plain cross-correlation, as it was before its SNR- and coherence-weighted PHAT:
 # ``EngineConfig.best(**PLAIN_CORRELATION)``. ``sslviz check`` reads delays so, and the accuracy
-# benchmark measures the earlier variants against it.
+# benchmark measures the earlier variants against it. (Also as it was before the coherent-to-
+# diffuse coherence, the 6 kHz band and the cubic reading of L(theta) at 1.5 m.)
 PLAIN_CORRELATION: dict[str, Any] = {
     "weighting": "none",
     "snr_weighting": "off",
     "snr_rescale": True,
     "snr_noise_quantile": 0.0,
     "coherence_weighting": False,
+    "coherence_model": "msc",
+    "band_hz": (300.0, 4000.0),
+    "localize_interpolation": "linear",
+    "source_distance_m": None,
 }
 
 
@@ -192,6 +204,19 @@ class EngineConfig:
     # (sslviz.engine.multi), whose tracks fill the result's track_* fields.
     max_sources: int = 1
     mode: str = field(default="paper", compare=False)
+    # Fields added after mode (appended, so earlier field order stays as it was).
+    # Coherence weight: "msc" the magnitude-squared coherence; "cdr" the squared share of the
+    # bin's power that is coherent rather than diffuse, against the diffuse-field coherence of
+    # the pair's spacing (:func:`sslviz.engine.correlation.coherence.coherent_share`): small
+    # pairs, across which a diffuse field is coherent at low frequencies, then weigh it little.
+    coherence_model: Literal["msc", "cdr"] = "msc"
+    # How L(theta) reads a pair's correlation (or posterior) between its lag states at
+    # t_p(theta): "linear", or "cubic" (Lagrange through four states: a small pair's delays
+    # span few states, and a linear reading bends the azimuth towards the states).
+    localize_interpolation: Literal["linear", "cubic"] = "linear"
+    # The coherence weights from cross- and auto-spectra summed over this many bins either side
+    # (0: each bin alone): a reflection's cross terms turn fast across bins and cancel there.
+    coherence_bins: int = 0
 
     @classmethod
     def paper(cls, **overrides: Any) -> EngineConfig:
@@ -208,13 +233,16 @@ class EngineConfig:
         closure test count a fifth; and PHAT weighting (a reflection wins less often) with each
         bin weighted by its SNR against a running median of its level (a TV or babble counts as
         noise) and by the pair's coherence there (a diffuse field counts little), the peak left
-        at the mean weight so that noisy frames count less.
+        at the mean weight so that noisy frames count less; the coherence taken as the share
+        of a bin's power that is coherent rather than diffuse against the pair's diffuse-field
+        coherence (small pairs), the band up to 6 kHz (sharper peaks: an early reflection bends
+        the estimate less), and L(theta) read between lag states by cubic interpolation for a
+        source 1.5 m away (the middle of where talkers stand).
         """
         base = cls(
             lag_step_samples=0.5,
             onset_alpha=0.7,
             subwindow_combine="average",
-            band_hz=(300.0, 4000.0),
             likelihood="exp",
             likelihood_temperature=0.1,
             localize_from="xcorr",
@@ -232,8 +260,11 @@ class EngineConfig:
             coherence_weighting=True,
             activity_gate_db=0.0,
             activity_ramp_db=12.0,
-            source_distance_m=None,
             mode="best",
+            coherence_model="cdr",
+            band_hz=(300.0, 6000.0),
+            localize_interpolation="cubic",
+            source_distance_m=1.5,
         )
         return dataclasses.replace(base, **overrides)
 
