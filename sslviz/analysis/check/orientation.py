@@ -12,6 +12,9 @@ import math
 
 import numpy as np
 
+from sslviz.analysis.check import order as order_mod
+from sslviz.analysis.check.report import CheckResult, Status
+from sslviz.engine.geometry import ArrayGeometry
 from sslviz.engine.localization import wrap_deg
 
 # An offset below this is the talker not standing exactly where the truth says.
@@ -63,3 +66,61 @@ def oriented_positions(positions_m: np.ndarray, phi_deg: float, mirror: bool) ->
     a = math.radians(phi_deg)
     rot = np.array([[math.cos(a), -math.sin(a), 0.0], [math.sin(a), math.cos(a), 0.0], [0, 0, 1]])
     return rel @ rot.T + centre
+
+
+def orientation_result(
+    chosen: tuple[int, ...],
+    orient: tuple[float, bool, float, bool] | None,
+    symmetric: list[tuple[int, ...]],
+    geometry: ArrayGeometry,
+    has_truth: bool,
+) -> CheckResult:
+    """``orientation``: the fit ``orient`` (:func:`orientation_fit`; None when the blocks'
+    directions were not read) under the channel order ``chosen``; ``symmetric``: the array's
+    rotations and mirror images (:func:`order.symmetries`)."""
+    n = geometry.n_mics
+    if not has_truth:
+        return CheckResult(
+            "orientation", "ok", (), None, ORIENTATION_TOL_DEG, "deg",
+            "no known direction (sidecar truth or --truth AZ): the front and the handedness "
+            f"cannot be told; {len(symmetric)} of {math.factorial(n)} channel orders are rotations "
+            "or mirror images of the array",
+        )  # fmt: skip
+    if orient is None and chosen in symmetric and chosen != tuple(range(n)):
+        angle, mirror = order_mod.isometry(geometry, chosen)
+        turned = f" and rotated by {angle:.0f} deg" if abs(angle) > 1 else ""
+        what = "mirrored" + turned if mirror else f"rotated by {angle:.0f} deg"
+        return CheckResult(
+            "orientation", "fail", tuple(sorted(geometry.channels)), angle, ORIENTATION_TOL_DEG,
+            "deg", f"against the known direction the array is {what}; for this array that is the "
+            "channel reordering channel_order gives (the fix)",
+        )  # fmt: skip
+    if orient is None:
+        return CheckResult(
+            "orientation", "ok", (), 0.0, ORIENTATION_TOL_DEG, "deg",
+            "the declared front and handedness fit the known direction",
+        )  # fmt: skip
+    phi, mirror, spread, decided = orient
+    if abs(phi) <= ORIENTATION_TOL_DEG and not mirror:
+        return CheckResult(
+            "orientation", "ok", (), phi, ORIENTATION_TOL_DEG, "deg",
+            f"the declared front fits the known direction within {abs(phi):.0f} deg",
+        )  # fmt: skip
+    caveat = "" if decided else (
+        "; from one direction a rotation and a mirror fit equally (a second direction or a "
+        "moving talker tells them apart), the fix is right for this one"
+    )  # fmt: skip
+    turned = f", then rotated by {phi:.0f} deg" if abs(phi) > ORIENTATION_TOL_DEG else ""
+    what = "mirrored (numbered clockwise)" + turned if mirror else f"rotated by {phi:.0f} deg"
+    status: Status = "fail" if mirror or abs(phi) > ORIENTATION_FAIL_DEG else "warn"
+    if status == "warn":
+        caveat += (
+            f"; up to {ORIENTATION_FAIL_DEG:.0f} deg a reflection near the array turns the "
+            "measured direction too: check where the talker stood"
+        )
+    return CheckResult(
+        "orientation", status, (), phi,
+        ORIENTATION_FAIL_DEG if status == "fail" else ORIENTATION_TOL_DEG, "deg",
+        f"against the known direction the array is {what} (median spread {spread:.0f} deg)"
+        f"{caveat}; use the corrected mic positions (--fix)",
+    )  # fmt: skip

@@ -1,0 +1,229 @@
+"""The geometry checks of one recording, in the order they depend on each other:
+``channel_offset`` (a delayed channel would read as a wrong order), ``spacing`` and ``rate``,
+``channel_order``, ``orientation``; and the corrected array they imply."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from sslviz.analysis.check import order as order_mod
+from sslviz.analysis.check.offset import ORDER_MARGIN_SAMPLES, channel_offset
+from sslviz.analysis.check.offset_steered import TruthReadings, truth_readings
+from sslviz.analysis.check.order_choice import (
+    NEAR_SAMPLES,
+    TRUTH_FIT_SAMPLES,
+    beats,
+    block_directions,
+    fit_at_truth,
+    n_moved,
+    order_result,
+    steered_order,
+)
+from sslviz.analysis.check.orientation import (
+    ORIENTATION_FAIL_DEG,
+    orientation_fit,
+    orientation_result,
+    oriented_positions,
+)
+from sslviz.analysis.check.rate import rate_result
+from sslviz.analysis.check.report import ArrayFix, CheckResult, DelayStats, OrderFit
+from sslviz.analysis.check.spacing import (
+    SCALE_HIGH_FAIL,
+    SCALE_LOW_FAIL,
+    snap,
+    spacing_result,
+    steered_scale,
+    truth_scale,
+)
+from sslviz.analysis.check.steered import permuted_correlation
+from sslviz.analysis.evaluation import TruthFn
+from sslviz.engine.geometry import ArrayGeometry
+
+GEOMETRY_CHECKS = ("channel_offset", "spacing", "rate", "channel_order", "orientation")
+
+
+def geometry_checks(
+    delays: DelayStats,
+    geometry: ArrayGeometry,
+    unusable: set[int],
+    truth_deg: TruthFn | None,
+    c: float,
+    sample_rate_hz: int,
+    expected_rate_hz: int | None,
+) -> tuple[list[CheckResult], OrderFit | None, ArrayFix | None, int]:
+    """The results of :data:`GEOMETRY_CHECKS` (in that order), the order fit, the fix (None
+    when nothing is to change) and the number of usable blocks. ``unusable``: mics whose pairs
+    do not count (dead, copies); ``c`` m/s; the rates in Hz."""
+    pairs, n, ch = geometry.pairs, geometry.n_mics, geometry.channels
+    fs = delays.sample_rate_hz
+    mask = delays.confident.copy()
+    for p, (i, j) in enumerate(pairs):
+        if i in unusable or j in unusable:
+            mask[:, p] = False
+    tau = np.nan_to_num(delays.delay_samples)
+    grid = geometry.delay_grid_samples(order_mod.AZIMUTH_GRID_DEG, fs, c)
+    truth = truth_deg(delays.frame_time_s) if truth_deg is not None else None
+    n_conf = int(order_mod.usable(mask).sum())
+    results: list[CheckResult] = []
+    if n_conf < order_mod.MIN_BLOCKS:
+        msg = "too few confident frames to test the geometry (speak louder or longer)"
+        for name in GEOMETRY_CHECKS:
+            results.append(CheckResult(name, "ok", (), None, None, "", msg))
+        return results, None, None, n_conf
+
+    # Offsets first: a delayed channel would otherwise read as a wrong order.
+    scale = order_mod.estimate_scale(tau, mask, grid)
+    scale_used = scale if math.isfinite(scale) else 1.0
+    # A delayed channel biases the scale too: the offset is sought at the declared scale,
+    # then at the measured one.
+    # An offset must explain the delays better than a wrong scale (and a rotation) would.
+    scaled = grid * scale_used
+    # A rotation that also needs the scale changed is only the likelier reading when the
+    # scale is clearly off anyway (a spacing fault).
+    scale_off = not SCALE_LOW_FAIL < scale_used < SCALE_HIGH_FAIL
+    symmetric = order_mod.symmetries(geometry)
+    block_corr, lags = delays.correlation, delays.lags_samples
+    keep = order_mod.usable(mask)
+    readings: TruthReadings | None = None  # every reading's steered power at the truth
+    if truth is not None and block_corr is not None and lags is not None:
+        readings = truth_readings(
+            np.abs(block_corr[keep]), lags, grid, truth[keep], pairs, n, mask[keep].any(axis=0)
+        )
+    offset = channel_offset(
+        tau, mask, pairs, n, grid, scaled, truth, ch, scale_off, symmetric, block_corr, lags,
+        readings,
+    )  # fmt: skip
+    if not offset.result.is_problem and abs(scale_used - 1.0) > 0.05:
+        at_scale = channel_offset(
+            tau, mask, pairs, n, scaled, scaled, truth, ch, scale_off, symmetric, block_corr, lags
+        )
+        if at_scale.result.is_problem:
+            offset = at_scale
+    results.append(offset.result)
+    tau = tau - offset.shift[None, :]
+    if offset.result.is_problem:
+        scale = order_mod.estimate_scale(tau, mask, grid)
+        scale_used = scale if math.isfinite(scale) else 1.0
+    costs = order_mod.assignment_costs(tau, mask, pairs, grid * scale_used, n)
+    identity = tuple(range(n))
+    if costs[0][0] != identity:
+        # A wrong order also misleads the scale: measure it again under the best order.
+        d, m = order_mod.permuted(tau, mask, pairs, costs[0][0])
+        rescaled = order_mod.estimate_scale(d, m, grid)
+        if math.isfinite(rescaled):
+            costs2 = order_mod.assignment_costs(tau, mask, pairs, grid * rescaled, n)
+            if costs2[0][1] < costs[0][1]:
+                costs, scale, scale_used = costs2, rescaled, rescaled
+    # A named offset is taken off the correlations too (their lags moved by it).
+    shift = offset.shift if offset.result.is_problem else None
+    verdict_scale, gain = steered_scale(delays, keep, grid, scale, shift)
+    spacing = spacing_result(verdict_scale, gain)
+    if spacing.status != "fail" and shift is None and truth is not None:
+        at_truth = truth_scale(readings)
+        if at_truth is not None:
+            verdict_scale, gain = at_truth
+            spacing = spacing_result(verdict_scale, gain, " at the known direction")
+    spacing_at = len(results)
+    results.append(spacing)
+    if spacing.is_problem:
+        scale = verdict_scale
+    results.append(
+        rate_result(scale if spacing.is_problem else 1.0, sample_rate_hz, expected_rate_hz)
+    )
+    grid_s = grid * scale_used
+    declared_cost = next(cost for perm, cost in costs if perm == identity)
+    best_perm, best_cost = costs[0]
+    near = [perm for perm, cost in costs if cost <= best_cost + NEAR_SAMPLES]
+
+    chosen: tuple[int, ...] = identity
+    by_steered_order = False
+    orient = None
+    if truth is not None:
+        truth_k = truth[keep]
+        truth_cost, perm = fit_at_truth(
+            tau[keep], mask[keep], pairs, [identity, *near], grid_s, truth_k
+        )
+        if truth_cost <= max(TRUTH_FIT_SAMPLES, best_cost + NEAR_SAMPLES):
+            chosen = perm
+        elif (
+            steered := steered_order(
+                delays,
+                keep,
+                mask,
+                grid * (scale if spacing.status == "fail" else 1.0),
+                truth_k,
+                geometry,
+                shift,
+                None if spacing.status == "fail" else readings,
+            )
+        ) is not None:
+            chosen, by_steered_order = steered, True
+            if spacing.status == "warn" and delays.correlation is not None:
+                # A wrong order misleads the steered scale too: read it again under the order.
+                reordered = dataclasses.replace(
+                    delays, correlation=permuted_correlation(delays.correlation, pairs, chosen)
+                )
+                d, m = order_mod.permuted(tau, mask, pairs, chosen)
+                peaks = order_mod.estimate_scale(d, m, grid)
+                reread, gain = steered_scale(reordered, keep, grid, peaks)
+                spacing = results[spacing_at] = spacing_result(reread, gain)
+                scale = reread if spacing.is_problem else scale
+                results[spacing_at + 1] = rate_result(
+                    scale if spacing.is_problem else 1.0, sample_rate_hz, expected_rate_hz
+                )
+        else:
+            chosen = identity if declared_cost <= best_cost + ORDER_MARGIN_SAMPLES else best_perm
+            at = grid * (scale if spacing.status == "fail" else 1.0)
+            if shift is not None and chosen == identity:
+                at = at + shift[None, :]
+            az_idx = block_directions(delays, keep, tau[keep], mask[keep], chosen, at, grid_s)
+            orient = orientation_fit(order_mod.AZIMUTH_GRID_DEG[az_idx], truth_k)
+    elif beats(best_cost, declared_cost):
+        # The near-best closest to the declared order (fewest channels moved).
+        chosen = min(near, key=n_moved)
+
+    fit = OrderFit(
+        declared_residual_samples=declared_cost,
+        best_residual_samples=best_cost,
+        best_channels=tuple(ch[best_perm[m]] for m in range(n)),
+        candidates=tuple(
+            (tuple(ch[s] for s in perm), cost) for perm, cost in costs[: order_mod.CANDIDATES_KEPT]
+        ),
+        indistinguishable=len(symmetric),
+        n_assignments=math.factorial(n) if n <= order_mod.EXHAUSTIVE_MAX_MICS else len(costs),
+        scale=scale,
+    )  # fmt: skip
+    results.append(order_result(chosen, fit, geometry, truth is not None))
+    results.append(orientation_result(chosen, orient, symmetric, geometry, truth is not None))
+    # A warning's scale is a fault's size too (x2, x0.5): the fix applies it, unless the
+    # peaks fit no order at the known direction (the order is the steered power's): then
+    # they are the room's reflections (the true array's read x1.4-2.8 in tuning corners),
+    # and a fix that rescales a right array ruins it.
+    spacing_bad = spacing.status == "fail" or (spacing.is_problem and not by_steered_order)
+    fix = array_fix(geometry, chosen, scale if spacing_bad else None, orient)
+    return results, fit, fix, n_conf
+
+
+def array_fix(
+    geometry: ArrayGeometry,
+    chosen: tuple[int, ...],
+    scale: float | None,
+    orient: tuple[float, bool, float, bool] | None,
+) -> ArrayFix | None:
+    """The corrected array: mic m on the channel of declared mic ``chosen[m]``, positions
+    rescaled about the centroid by ``scale`` (snapped to a common mistake; None: kept), then
+    turned by a failing ``orient``; None when nothing changes."""
+    positions = geometry.positions_m
+    if scale is not None:
+        positions = (positions - geometry.centroid_m) * snap(scale) + geometry.centroid_m
+    # A grey-zone turn (a warning) is not fixed: it may be the room's.
+    oriented = orient is not None and (abs(orient[0]) > ORIENTATION_FAIL_DEG or orient[1])
+    if oriented and orient is not None:
+        positions = oriented_positions(positions, orient[0], orient[1])
+    if chosen == tuple(range(geometry.n_mics)) and scale is None and not oriented:
+        return None
+    ch = geometry.channels
+    return ArrayFix(channels=tuple(ch[chosen[m]] for m in range(geometry.n_mics)), mics_m=positions)
