@@ -327,9 +327,13 @@ def channel_checks(
         "hum", stats.hum_db, HUM_WARN_DB, HUM_FAIL_DB, "dB", ch, dead,
         "of the power at 50/60 Hz and harmonics", "check grounding and the USB/power supply",
     ))  # fmt: skip
+    # A clipping channel is loud because its gain is too high, which the clipping line
+    # already says (lower the input gain): its level is no second fault (every clipped
+    # channel of the tuning split failed gain too).
+    clipped = [m for m in range(n) if stats.clipping_pct[m] >= CLIP_FAIL_PCT and m not in dead]
     gain = np.where(np.isin(np.arange(n), dead), 0.0, np.abs(stats.level_rel_db))
     results.append(_per_channel(
-        "gain", gain, GAIN_WARN_DB, GAIN_FAIL_DB, "dB", ch, dead,
+        "gain", gain, GAIN_WARN_DB, GAIN_FAIL_DB, "dB", ch, dead + clipped,
         "from the median mic's level", "match the channel gains (or check the mic's port)",
         signed=stats.level_rel_db,
     ))  # fmt: skip

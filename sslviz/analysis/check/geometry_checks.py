@@ -18,12 +18,12 @@ from sslviz.analysis.check.order_choice import (
     beats,
     block_directions,
     fit_at_truth,
+    louder_at_truth,
     n_moved,
     order_result,
     steered_order,
 )
 from sslviz.analysis.check.orientation import (
-    ORIENTATION_FAIL_DEG,
     orientation_fit,
     orientation_result,
     oriented_positions,
@@ -141,6 +141,7 @@ def geometry_checks(
     chosen: tuple[int, ...] = identity
     by_steered_order = False
     orient = None
+    read_turn = False  # the blocks' directions are read for the orientation
     if truth is not None:
         truth_k = truth[keep]
         truth_cost, perm = fit_at_truth(
@@ -176,7 +177,17 @@ def geometry_checks(
                 )
         else:
             chosen = identity if declared_cost <= best_cost + ORDER_MARGIN_SAMPLES else best_perm
-            at = grid * (scale if spacing.status == "fail" else 1.0)
+            read_turn = True
+        at = grid * (scale if spacing.status == "fail" else 1.0)
+        if (
+            chosen != identity
+            and not by_steered_order
+            and shift is None
+            and not louder_at_truth(delays, keep, mask, at, truth_k, chosen)
+        ):
+            # The peaks' order is not the correlations' at the known direction: the room's.
+            chosen, read_turn = identity, True
+        if read_turn:
             if shift is not None and chosen == identity:
                 at = at + shift[None, :]
             az_idx = block_directions(delays, keep, tau[keep], mask[keep], chosen, at, grid_s)
@@ -197,13 +208,15 @@ def geometry_checks(
         scale=scale,
     )  # fmt: skip
     results.append(order_result(chosen, fit, geometry, truth is not None))
-    results.append(orientation_result(chosen, orient, symmetric, geometry, truth is not None))
+    orientation = orientation_result(chosen, orient, symmetric, geometry, truth is not None)
+    results.append(orientation)
     # A warning's scale is a fault's size too (x2, x0.5): the fix applies it, unless the
     # peaks fit no order at the known direction (the order is the steered power's): then
     # they are the room's reflections (the true array's read x1.4-2.8 in tuning corners),
     # and a fix that rescales a right array ruins it.
     spacing_bad = spacing.status == "fail" or (spacing.is_problem and not by_steered_order)
-    fix = array_fix(geometry, chosen, scale if spacing_bad else None, orient)
+    turn = orient if orient is not None and orientation.status == "fail" else None
+    fix = array_fix(geometry, chosen, scale if spacing_bad else None, turn)
     return results, fit, fix, n_conf
 
 
@@ -215,13 +228,13 @@ def array_fix(
 ) -> ArrayFix | None:
     """The corrected array: mic m on the channel of declared mic ``chosen[m]``, positions
     rescaled about the centroid by ``scale`` (snapped to a common mistake; None: kept), then
-    turned by a failing ``orient``; None when nothing changes."""
+    turned by ``orient`` (a failing orientation's; a warning's turn may be the room's);
+    None when nothing changes."""
     positions = geometry.positions_m
     if scale is not None:
         positions = (positions - geometry.centroid_m) * snap(scale) + geometry.centroid_m
-    # A grey-zone turn (a warning) is not fixed: it may be the room's.
-    oriented = orient is not None and (abs(orient[0]) > ORIENTATION_FAIL_DEG or orient[1])
-    if oriented and orient is not None:
+    oriented = orient is not None
+    if orient is not None:
         positions = oriented_positions(positions, orient[0], orient[1])
     if chosen == tuple(range(geometry.n_mics)) and scale is None and not oriented:
         return None

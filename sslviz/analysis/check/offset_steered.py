@@ -114,12 +114,14 @@ def order_powers(
     pairs: Pairs,
     n_mics: int,
     use: np.ndarray,
+    perms: list[tuple[int, ...]] | None = None,
 ) -> list[tuple[tuple[int, ...], float]]:
     """Steered power at ``(F, P)`` expected delays under every channel order (mic m on slot
-    ``perm[m]``), the declared one first."""
+    ``perm[m]``), the declared one first; or under ``perms`` only."""
     # Another order reads mic pair p off slot pair where[p], its lags reversed when the
     # slots come in the other order: the delays it expects, in slot pairs.
-    perms = list(itertools.permutations(range(n_mics)))
+    if perms is None:
+        perms = list(itertools.permutations(range(n_mics)))
     hypotheses = []
     for perm in perms:
         where, sign = pair_map(pairs, perm)

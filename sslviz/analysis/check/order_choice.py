@@ -9,7 +9,7 @@ import numpy as np
 
 from sslviz.analysis.check import order as order_mod
 from sslviz.analysis.check.offset import ORDER_MARGIN_SAMPLES, ORDER_RATIO
-from sslviz.analysis.check.offset_steered import TruthReadings, truth_readings
+from sslviz.analysis.check.offset_steered import TruthReadings, order_powers, truth_readings
 from sslviz.analysis.check.report import CheckResult, DelayStats, OrderFit
 from sslviz.analysis.check.steered import block_azimuths, permuted_correlation
 from sslviz.engine.geometry import ArrayGeometry
@@ -88,6 +88,31 @@ def steered_order(
     if r.best_order < ORDER_VS_TURN * r.best_turn:
         return None
     return r.best_perm
+
+
+def louder_at_truth(
+    delays: DelayStats,
+    keep: np.ndarray,
+    mask: np.ndarray,
+    grid: np.ndarray,
+    truth_k: np.ndarray,
+    perm: Perm,
+) -> bool:
+    """The order ``perm`` has more steered power at the known directions than the declared
+    one (True when the correlations were not kept). The peaks' best order, at the truth or
+    not, is named only then: near a wall the peaks of clean tuning rooms fitted another order
+    best with 0.67-0.89 times the declared order's power there, where every order fault the
+    peaks named had 1.06-1.91 times."""
+    if delays.correlation is None or delays.lags_samples is None:
+        return True
+    identity = tuple(range(len(perm)))
+    powers = dict(
+        order_powers(
+            np.abs(delays.correlation[keep]), delays.lags_samples, grid[truth_index(truth_k)],
+            delays.pairs, len(perm), mask[keep].any(axis=0), [identity, perm],
+        )
+    )  # fmt: skip
+    return powers[perm] > powers[identity]
 
 
 def block_directions(

@@ -23,7 +23,10 @@ ORIENTATION_TOL_DEG = 10.0
 # tuning rooms came out up to 27 deg off (the early reflection turns them), where the faults
 # this check is for turn the array by 60-180 deg or mirror it.
 ORIENTATION_FAIL_DEG = 30.0
-# A hypothesis fits when its blocks scatter less than this around it (median |error|).
+# A hypothesis fits when its blocks scatter less than this around it (median |error|); a
+# turn or mirror that does not fit is a warning at most. On the tuning split every rotated or
+# mirrored array read by the blocks' directions scattered 0-4 deg, a clean triangle against a
+# wall read as mirrored 58 deg (and mm-as-m and x0.5 spacings turned by 137-148 deg, 19-60).
 SPREAD_FIT_DEG = 12.0
 
 
@@ -113,7 +116,14 @@ def orientation_result(
     turned = f", then rotated by {phi:.0f} deg" if abs(phi) > ORIENTATION_TOL_DEG else ""
     what = "mirrored (numbered clockwise)" + turned if mirror else f"rotated by {phi:.0f} deg"
     status: Status = "fail" if mirror or abs(phi) > ORIENTATION_FAIL_DEG else "warn"
-    if status == "warn":
+    if status == "fail" and spread > SPREAD_FIT_DEG:
+        status = "warn"
+        caveat += (
+            f"; the blocks' directions scatter {spread:.0f} deg about it (a fit is within "
+            f"{SPREAD_FIT_DEG:.0f}): the delays fit no turn of the array well, check the "
+            "spacing and the room first"
+        )
+    elif status == "warn":
         caveat += (
             f"; up to {ORIENTATION_FAIL_DEG:.0f} deg a reflection near the array turns the "
             "measured direction too: check where the talker stood"
