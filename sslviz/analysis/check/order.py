@@ -24,6 +24,8 @@ MIN_BLOCKS = 6  # fewer blocks with enough pairs say nothing about the geometry
 # Two arrays' pairwise distances that agree within this are the same shape (a symmetry).
 SYMMETRY_TOLERANCE_M = 2e-3
 CANDIDATES_KEPT = 24
+# Orders scored in one batch of matrix products (memory: R x blocks x 360 directions).
+PERMS_PER_PASS = 48
 
 Perm = tuple[int, ...]
 
@@ -133,7 +135,9 @@ def assignment_costs(
         costs = list(zip(perms, _all_residuals(delays, mask, pairs, grid, perms), strict=True))
     else:
         costs = _swap_search(identity, cost)
-    costs.sort(key=lambda item: item[1])
+    # (rounded: orders that fit alike, an array's symmetries, stay in permutation order
+    # whatever the last bits of the batched products)
+    costs.sort(key=lambda item: round(item[1], 9))
     return costs
 
 
@@ -152,18 +156,21 @@ def _all_residuals(
     keep = usable(mask)
     delays, mask = delays[keep], mask[keep]
     grid_t, grid_sq = grid.T, (grid**2).T
-    rows = np.arange(delays.shape[0])
+    # Every confident delay's square counts once whatever the order (a permutation moves
+    # columns and flips signs): the per-block sum is shared.
+    tt = (np.where(mask, delays, 0.0) ** 2).sum(axis=1)[None, :, None]
+    n = np.maximum(mask.sum(axis=1), 1.0)[None, :]
     out: list[float] = []
-    for perm in perms:
-        where, sign = pair_map(pairs, perm)
-        confident = mask[:, where]
+    for lo in range(0, len(perms), PERMS_PER_PASS):
+        maps = [pair_map(pairs, perm) for perm in perms[lo : lo + PERMS_PER_PASS]]
+        where = np.stack([w for w, _ in maps])  # (R, P)
+        sign = np.stack([s for _, s in maps])
+        confident = mask[:, where].transpose(1, 0, 2)  # (R, F, P)
         m = confident.astype(np.float64)
-        tau = np.where(confident, delays[:, where] * sign, 0.0)
-        n = np.maximum(m.sum(axis=1), 1.0)
-        # block_fit's sum of squares, the same operations in the same order
-        sq = (m * tau**2).sum(axis=1)[:, None] - 2.0 * (m * tau) @ grid_t + m @ grid_sq
-        least = sq[rows, np.argmin(sq, axis=1)]
-        out.append(float(np.median(np.sqrt(np.maximum(least, 0.0) / n))))
+        tau = np.where(confident, delays[:, where].transpose(1, 0, 2) * sign[:, None, :], 0.0)
+        sq = tt - 2.0 * (tau @ grid_t) + m @ grid_sq  # (R, F, A)
+        least = sq.min(axis=2)
+        out.extend(np.median(np.sqrt(np.maximum(least, 0.0) / n), axis=1).tolist())
     return out
 
 
