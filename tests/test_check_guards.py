@@ -95,3 +95,19 @@ def test_the_batched_order_fits_equal_the_fit_of_each_order() -> None:
     for perm in itertools.permutations(range(4)):
         d, m = order_mod.permuted(tau, mask, g.pairs, perm)
         assert abs(costs[perm] - order_mod.fit_residual(d, m, grid)) < 1e-9
+
+
+def test_delays_beyond_the_limit_on_most_blocks_give_the_scale_they_need() -> None:
+    from sslviz.analysis.check.spacing import beyond_limit_scale
+
+    g = triangle()
+    limit = g.max_delay_samples(FS, C)
+    rng = np.random.default_rng(5)
+    tau = rng.normal(0.0, 1.0, (40, 3))
+    tau[:, 0] = 1.9 * limit[0] + rng.normal(0.0, 0.3, 40)  # an end-fire pair of a x2 array
+    mask = np.ones_like(tau, dtype=bool)
+    needed, pairs = beyond_limit_scale(tau, mask, limit)
+    assert pairs == [0]
+    assert 1.8 < needed < 2.0
+    tau[:10, 0] = 0.0  # a quarter within the limit: what a wall's reflections do
+    assert beyond_limit_scale(tau, mask, limit)[1] == []

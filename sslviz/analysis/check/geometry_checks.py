@@ -33,6 +33,8 @@ from sslviz.analysis.check.report import ArrayFix, CheckResult, DelayStats, Orde
 from sslviz.analysis.check.spacing import (
     SCALE_HIGH_FAIL,
     SCALE_LOW_FAIL,
+    beyond_limit_result,
+    beyond_limit_scale,
     snap,
     spacing_result,
     steered_scale,
@@ -126,6 +128,13 @@ def geometry_checks(
         if at_truth is not None:
             verdict_scale, gain = at_truth
             spacing = spacing_result(verdict_scale, gain, " at the known direction")
+    if spacing.status == "ok" and shift is None:
+        # Delays beyond the physical limit that no offset explains: no right array gives
+        # them (a x0.5 spacing of the triangle whose steered power read x1.68 at 1.17).
+        needed, beyond = beyond_limit_scale(tau, mask, delays.limit_samples)
+        if beyond and needed > 1.0:
+            verdict_scale = needed
+            spacing = beyond_limit_result(needed, len(beyond))
     spacing_at = len(results)
     results.append(spacing)
     if spacing.is_problem:

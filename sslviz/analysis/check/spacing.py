@@ -11,7 +11,13 @@ import math
 
 import numpy as np
 
-from sslviz.analysis.check.delays import LIMIT_WARN_SHARE, beyond_limit_share
+from sslviz.analysis.check.delays import (
+    LIMIT_FAIL_SHARE,
+    LIMIT_TOLERANCE_SAMPLES,
+    LIMIT_WARN_SHARE,
+    MIN_CONFIDENT,
+    beyond_limit_share,
+)
 from sslviz.analysis.check.offset_steered import SCALES as TRUTH_SCALES
 from sslviz.analysis.check.offset_steered import TruthReadings
 from sslviz.analysis.check.report import CheckResult, DelayStats, Status
@@ -147,4 +153,45 @@ def spacing_result(scale: float, gain: float, where: str = "") -> CheckResult:
         "spacing", status, (), scale, threshold, "x",
         f"the delays imply the array is x{scale:.3g} the declared size{explains}{above}: "
         f"{hint}; multiply the mic positions by {snapped:g}",
+    )  # fmt: skip
+
+
+def beyond_limit_scale(
+    tau: np.ndarray, mask: np.ndarray, limit_samples: np.ndarray
+) -> tuple[float, list[int]]:
+    """``(F, P)`` delays and the confident ones, ``(P,)`` the declared array's limits ->
+    the scale the pairs whose delays lie beyond the limit need (the largest median |delay|
+    over limit among them; NaN when there is none) and those pairs. A pair counts with at
+    least :data:`LIMIT_FAIL_SHARE` of its confident delays beyond the limit (plus
+    :data:`LIMIT_TOLERANCE_SAMPLES`), as ``delay_limit`` fails: no clean tuning room came
+    near (at most 80 % against a wall)."""
+    pairs, needed = [], math.nan
+    for p in range(tau.shape[1]):
+        d = np.abs(tau[mask[:, p], p])
+        if d.size < MIN_CONFIDENT or limit_samples[p] <= 0:
+            continue
+        if np.mean(d > limit_samples[p] + LIMIT_TOLERANCE_SAMPLES) >= LIMIT_FAIL_SHARE:
+            pairs.append(p)
+            ratio = float(np.median(d) / limit_samples[p])
+            needed = ratio if math.isnan(needed) else max(needed, ratio)
+    return needed, pairs
+
+
+def beyond_limit_result(scale: float, n_pairs: int) -> CheckResult:
+    """``spacing`` warning when ``n_pairs`` pairs' delays lie beyond the declared array's
+    physical limit and no channel offset explains them: the array is ``scale`` times larger
+    than declared (their delays say; the steered power did not decide it)."""
+    snapped = snap(scale)
+    hint = (
+        "a diameter given where a radius belongs, or positions twice too large"
+        if snapped == 2.0
+        else "the positions are out of scale"
+    )
+    threshold = 2.0**FAULT_OCTAVES
+    return CheckResult(
+        "spacing", "warn", (), scale, threshold, "x",
+        f"{n_pairs} pair(s) put their confident delays beyond the declared array's physical "
+        f"limit and no channel offset explains it: the array looks x{scale:.3g} the declared "
+        f"size by those delays ({hint}); multiply the mic positions by {snapped:g} if the "
+        "array file's spacing is in doubt",
     )  # fmt: skip
