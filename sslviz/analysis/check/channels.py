@@ -135,7 +135,10 @@ def _hum_rows(rows: np.ndarray, fs: float) -> np.ndarray:
     seg = int(min(n, fs))
     n_seg = n // seg
     x = rows[:, : n_seg * seg].reshape(n_mics, n_seg, seg)
-    spectrum = (np.abs(scipy.fft.rfft(x - x.mean(axis=2, keepdims=True), axis=2)) ** 2).mean(1)
+    # Single precision halves the transform's time; its rounding (1e-7 of the total) is
+    # far below the -15 dB warning.
+    ac = (x - x.mean(axis=2, keepdims=True)).astype(np.float32)
+    spectrum = (np.abs(scipy.fft.rfft(ac, axis=2)) ** 2).mean(axis=1, dtype=np.float64)
     above, lines = _hum_bins(seg, fs)
     # (bins-major copies, as a boolean index gives them: the same sums to the last bit)
     total = np.asfortranarray(spectrum[:, above:]).sum(axis=1)
