@@ -1,19 +1,27 @@
 """Guards of ``sslviz check`` against readings the room makes: a clipping channel's level is
-no second fault, a turn the blocks do not agree on does not fail, a channel order named by
-the peaks must have the correlations' support at the known direction; and the batched order
-fits equal the one-by-one fit."""
+no second fault, polarity is read within the physical limit, delays beyond it need a scale,
+a turn the blocks do not agree on does not fail, a channel order named by the peaks must have
+the correlations' support at the known direction; and the batched order fits equal the
+one-by-one fit."""
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 
 import numpy as np
 
 from sslviz.analysis.check import order as order_mod
-from sslviz.analysis.check.channels import ChannelSignal, channel_checks, measure_channels
+from sslviz.analysis.check.channels import (
+    ChannelSignal,
+    channel_checks,
+    measure_channels,
+    polarity_signs,
+)
 from sslviz.analysis.check.order_choice import louder_at_truth
 from sslviz.analysis.check.orientation import SPREAD_FIT_DEG, orientation_result
 from sslviz.analysis.check.report import DelayStats
+from sslviz.analysis.check.spacing import beyond_limit_scale
 from sslviz.engine.geometry import ArrayGeometry
 
 FS, C = 16000.0, 343.0
@@ -98,8 +106,6 @@ def test_the_batched_order_fits_equal_the_fit_of_each_order() -> None:
 
 
 def test_delays_beyond_the_limit_on_most_blocks_give_the_scale_they_need() -> None:
-    from sslviz.analysis.check.spacing import beyond_limit_scale
-
     g = triangle()
     limit = g.max_delay_samples(FS, C)
     rng = np.random.default_rng(5)
@@ -111,3 +117,22 @@ def test_delays_beyond_the_limit_on_most_blocks_give_the_scale_they_need() -> No
     assert 1.8 < needed < 2.0
     tau[:10, 0] = 0.0  # a quarter within the limit: what a wall's reflections do
     assert beyond_limit_scale(tau, mask, limit)[1] == []
+
+
+def test_an_inverted_mic_is_read_within_the_physical_limit() -> None:
+    g = triangle()
+    grid = g.delay_grid_samples(order_mod.AZIMUTH_GRID_DEG, FS, C)
+    expected = grid[np.full(12, 200)]
+    stats = _delays_at(g, expected)
+    corr = stats.correlation
+    assert corr is not None
+    sign = np.array([-1.0 if 2 in pair else 1.0 for pair in g.pairs])  # mic 2 inverted
+    # ... and each of its pairs has a larger positive lobe (a reflection) beyond the limit
+    beyond = np.exp(-0.5 * ((LAGS - 18.0) / 0.8) ** 2)
+    lobe = np.where(sign[None, :, None] < 0, 1.3 * beyond[None, None, :], 0.0)
+    flipped = corr * sign[None, :, None] + lobe
+    peak = np.take_along_axis(flipped, np.abs(flipped).argmax(axis=2)[..., None], 2)[..., 0]
+    kept = dataclasses.replace(stats, correlation=flipped, peak=peak)
+    peaks_only = dataclasses.replace(kept, correlation=None, lags_samples=None)
+    assert list(polarity_signs(kept, 3)[1]) == [False, False, True]
+    assert not polarity_signs(peaks_only, 3)[1].any()  # the largest peaks are all positive

@@ -14,6 +14,7 @@ import math
 import numpy as np
 import scipy.fft
 
+from sslviz.analysis.check.delays import LIMIT_TOLERANCE_SAMPLES
 from sslviz.analysis.check.report import ChannelStats, CheckResult, DelayStats, Status
 
 LEVEL_FRAME_S = 0.032
@@ -215,12 +216,29 @@ def known_pair(value: float) -> bool:
     return not np.isnan(value)
 
 
+def _signed_peaks(stats: DelayStats, p: int) -> np.ndarray:
+    """Pair ``p``'s signed correlation extreme in each confident block: within the physical
+    limit (plus its tolerance) when the correlations were kept, else over all lags searched.
+    The direct path lies within the limit; beyond it a plain correlation's side lobe, of the
+    other sign, or a reflection can be the larger (inverted triangle mics near a wall read
+    positive there)."""
+    conf = stats.confident[:, p]
+    if stats.correlation is None or stats.lags_samples is None:
+        return stats.peak[conf, p]
+    reach = stats.limit_samples[p] + LIMIT_TOLERANCE_SAMPLES
+    corr = stats.correlation[conf, p][:, np.abs(stats.lags_samples) <= reach]
+    if not corr.shape[1]:
+        return stats.peak[conf, p]
+    k = np.argmax(np.abs(corr), axis=1)
+    return corr[np.arange(corr.shape[0]), k]
+
+
 def polarity_signs(stats: DelayStats, n_mics: int) -> tuple[np.ndarray, np.ndarray]:
     """``(n_mics,)`` share of each mic's confident peaks that are negative, and ``(n_mics,)``
     bool: inverted, from the sign pattern of the pairs (the minority of mics flipped)."""
     neg = np.full(len(stats.pairs), np.nan)
     for p in range(len(stats.pairs)):
-        peaks = stats.peak[stats.confident[:, p], p]
+        peaks = _signed_peaks(stats, p)
         if peaks.size:
             neg[p] = float(np.mean(peaks < 0))
     per_mic = np.full(n_mics, np.nan)
