@@ -214,13 +214,17 @@ def channel_offset(
             other = other_readings_left(t, m, pairs, n, grids, truth[keep], symmetric)
             offset_left = block_left(t, m, expected + best_delta * sign)
             explained = offset_left < other - OFFSET_WORSE_SAMPLES
+            # Still the best reading, by less than the margin: the correlations may decide.
+            close = not explained and offset_left < other
             why = (
                 f"a channel order or orientation reading fits as well ({other:.2f} samples "
                 f"RMS left against the offset's {offset_left:.2f})"
             )
-            if explained and steered is not None and not steered.versus_other:
+            if (explained or close) and steered is not None and not steered.versus_other:
                 steered = steered_offset(*args, 0.0, readings)
-            if explained and steered is not None and not _agrees(steered, best_k, best_delta):
+            if close and steered is not None:
+                explained = _agrees(steered, best_k, best_delta) and steered.gain >= STEERED_GAIN
+            elif explained and steered is not None and not _agrees(steered, best_k, best_delta):
                 explained = False
                 why = (
                     "the pairs' correlations at the known direction do not peak with it "
