@@ -14,6 +14,7 @@ import math
 import numpy as np
 import scipy.fft
 
+from sslviz.analysis.check.delays import LIMIT_TOLERANCE_SAMPLES
 from sslviz.analysis.check.report import ChannelStats, CheckResult, DelayStats, Status
 
 LEVEL_FRAME_S = 0.032
@@ -135,7 +136,10 @@ def _hum_rows(rows: np.ndarray, fs: float) -> np.ndarray:
     seg = int(min(n, fs))
     n_seg = n // seg
     x = rows[:, : n_seg * seg].reshape(n_mics, n_seg, seg)
-    spectrum = (np.abs(scipy.fft.rfft(x - x.mean(axis=2, keepdims=True), axis=2)) ** 2).mean(1)
+    # Single precision halves the transform's time; its rounding (1e-7 of the total) is
+    # far below the -15 dB warning.
+    ac = (x - x.mean(axis=2, keepdims=True)).astype(np.float32)
+    spectrum = (np.abs(scipy.fft.rfft(ac, axis=2)) ** 2).mean(axis=1, dtype=np.float64)
     above, lines = _hum_bins(seg, fs)
     # (bins-major copies, as a boolean index gives them: the same sums to the last bit)
     total = np.asfortranarray(spectrum[:, above:]).sum(axis=1)
@@ -212,12 +216,29 @@ def known_pair(value: float) -> bool:
     return not np.isnan(value)
 
 
+def _signed_peaks(stats: DelayStats, p: int) -> np.ndarray:
+    """Pair ``p``'s signed correlation extreme in each confident block: within the physical
+    limit (plus its tolerance) when the correlations were kept, else over all lags searched.
+    The direct path lies within the limit; beyond it a plain correlation's side lobe, of the
+    other sign, or a reflection can be the larger (inverted triangle mics near a wall read
+    positive there)."""
+    conf = stats.confident[:, p]
+    if stats.correlation is None or stats.lags_samples is None:
+        return stats.peak[conf, p]
+    reach = stats.limit_samples[p] + LIMIT_TOLERANCE_SAMPLES
+    corr = stats.correlation[conf, p][:, np.abs(stats.lags_samples) <= reach]
+    if not corr.shape[1]:
+        return stats.peak[conf, p]
+    k = np.argmax(np.abs(corr), axis=1)
+    return corr[np.arange(corr.shape[0]), k]
+
+
 def polarity_signs(stats: DelayStats, n_mics: int) -> tuple[np.ndarray, np.ndarray]:
     """``(n_mics,)`` share of each mic's confident peaks that are negative, and ``(n_mics,)``
     bool: inverted, from the sign pattern of the pairs (the minority of mics flipped)."""
     neg = np.full(len(stats.pairs), np.nan)
     for p in range(len(stats.pairs)):
-        peaks = stats.peak[stats.confident[:, p], p]
+        peaks = _signed_peaks(stats, p)
         if peaks.size:
             neg[p] = float(np.mean(peaks < 0))
     per_mic = np.full(n_mics, np.nan)
@@ -327,9 +348,13 @@ def channel_checks(
         "hum", stats.hum_db, HUM_WARN_DB, HUM_FAIL_DB, "dB", ch, dead,
         "of the power at 50/60 Hz and harmonics", "check grounding and the USB/power supply",
     ))  # fmt: skip
+    # A clipping channel is loud because its gain is too high, which the clipping line
+    # already says (lower the input gain): its level is no second fault (every clipped
+    # channel of the tuning split failed gain too).
+    clipped = [m for m in range(n) if stats.clipping_pct[m] >= CLIP_FAIL_PCT and m not in dead]
     gain = np.where(np.isin(np.arange(n), dead), 0.0, np.abs(stats.level_rel_db))
     results.append(_per_channel(
-        "gain", gain, GAIN_WARN_DB, GAIN_FAIL_DB, "dB", ch, dead,
+        "gain", gain, GAIN_WARN_DB, GAIN_FAIL_DB, "dB", ch, dead + clipped,
         "from the median mic's level", "match the channel gains (or check the mic's port)",
         signed=stats.level_rel_db,
     ))  # fmt: skip
