@@ -202,6 +202,79 @@ SNR_VARIANTS = tuple(
 )
 
 
+# The tracker against a steady interferer (issue 12: a TV, a fan): a spatial background of
+# L(theta) taken out before the tracker, and frames weighted by loudness against the recent
+# loudest. Run with --rows track (best and these).
+TRACK_VARIANTS: tuple[tuple[str, dict[str, Any]], ...] = (
+    ("best, spatial background 1.5 s, scale 1", {"tracker_background_scale": 1.0}),
+    ("best, spatial background 1.5 s, scale 0.5", {"tracker_background_scale": 0.5}),
+    (
+        "best, spatial background 3 s, scale 1",
+        {"tracker_background_scale": 1.0, "tracker_background_s": 3.0},
+    ),
+    ("best, loudness weight 6 + 12 dB", {"tracker_loudness_ramp_db": 12.0}),
+    ("best, loudness weight 6 + 24 dB", {"tracker_loudness_ramp_db": 24.0}),
+    (
+        "best, loudness weight 3 + 12 dB",
+        {"tracker_loudness_ramp_db": 12.0, "tracker_loudness_free_db": 3.0},
+    ),
+    ("best, activity ramp 24 dB", {"activity_ramp_db": 24.0}),
+    (
+        "best, loudness weight 6 + 12 dB, up to 1.5",
+        {"tracker_loudness_ramp_db": 12.0, "tracker_loudness_max_weight": 1.5},
+    ),
+    (
+        "best, loudness weight 12 + 12 dB, up to 2",
+        {
+            "tracker_loudness_ramp_db": 12.0,
+            "tracker_loudness_free_db": 12.0,
+            "tracker_loudness_max_weight": 2.0,
+        },
+    ),
+    (
+        "best, loudness weight 6 + 12 dB, 1.5 s",
+        {"tracker_loudness_ramp_db": 12.0, "tracker_loudness_window_s": 1.5},
+    ),
+    ("best, tracker floor 1e-3", {"tracker_floor": 1e-3}),
+    ("best, tracker floor 1e-2", {"tracker_floor": 1e-2}),
+    ("best, closure-failing frames count 1/2", {"tracker_reject_weight": 0.5}),
+    ("best, closure-failing frames count 0.35", {"tracker_reject_weight": 0.35}),
+    (
+        "best, loudness weight 6 + 12 dB, closure-failing 1/2",
+        {"tracker_loudness_ramp_db": 12.0, "tracker_reject_weight": 0.5},
+    ),
+    (
+        "best, loudness weight 6 + 12 dB up to 1.5, closure-failing 1/2",
+        {
+            "tracker_loudness_ramp_db": 12.0,
+            "tracker_loudness_max_weight": 1.5,
+            "tracker_reject_weight": 0.5,
+        },
+    ),
+    (
+        "best, loudness weight 12 + 12 dB up to 2, closure-failing 1/2",
+        {
+            "tracker_loudness_ramp_db": 12.0,
+            "tracker_loudness_free_db": 12.0,
+            "tracker_loudness_max_weight": 2.0,
+            "tracker_reject_weight": 0.5,
+        },
+    ),
+    (
+        "best, loudness weight 6 + 12 dB, closure-failing 1/2, background 0.5",
+        {
+            "tracker_loudness_ramp_db": 12.0,
+            "tracker_reject_weight": 0.5,
+            "tracker_background_scale": 0.5,
+        },
+    ),
+    (
+        "best, loudness weight 6 + 18 dB, closure-failing 1/2",
+        {"tracker_loudness_ramp_db": 18.0, "tracker_reject_weight": 0.5},
+    ),
+)
+
+
 def engine_rows(variants: bool = True) -> list[tuple[str, EngineConfig]]:
     """The sslviz rows of the table: paper stages, the cumulative ablation, best(), variants."""
     paper = EngineConfig.paper()
@@ -226,6 +299,12 @@ def engine_rows(variants: bool = True) -> list[tuple[str, EngineConfig]]:
     if variants:
         rows += [(label, EngineConfig.best(**step)) for label, step in VARIANTS]
     return rows
+
+
+def track_rows() -> list[tuple[str, EngineConfig]]:
+    """best() and the tracker variants (``--rows track``)."""
+    best = [r for r in engine_rows(False) if r[0] == "**best (sslviz default)**"]
+    return best + [(label, EngineConfig.best(**step)) for label, step in TRACK_VARIANTS]
 
 
 def snr_rows() -> list[tuple[str, EngineConfig]]:
@@ -518,10 +597,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--no-pra", action="store_true", help="skip the pyroomacoustics rows")
     ap.add_argument(
         "--rows",
-        choices=("main", "all", "snr"),
+        choices=("main", "all", "snr", "track"),
         default="all",
         help="main: paper, best and pra only; snr: best, its PHAT variants and the SNR-weighted "
-        "ones",
+        "ones; track: best and the tracker variants",
     )
     ap.add_argument("--pra-stride", type=int, default=6, help="pyroomacoustics on every n-th frame")
     ap.add_argument(
@@ -540,7 +619,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         for sp in splits
         for s in scenarios(args.quick or (args.quick_held_out and sp == "held-out"), SPLITS[sp])
     ]
-    rows = snr_rows() if args.rows == "snr" else engine_rows()
+    rows = {"snr": snr_rows, "track": track_rows}.get(args.rows, engine_rows)()
     if args.rows == "main":
         rows = [
             r for r in rows if r[0] in ("+ post-filter (paper mode)", "**best (sslviz default)**")

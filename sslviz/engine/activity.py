@@ -77,3 +77,50 @@ class ActivityGate:
         else:
             weight = active.astype(np.float64)
         return active, weight, floor
+
+
+class LoudnessWeight:
+    """How loud a frame is against the loudest of the last ``window_frames``: a weight in [0, 1].
+
+    The tracker follows one source, the dominant one; an interferer that goes on through the
+    talker's pauses (a TV playing speech a few dB below the talker) fills those pauses with
+    frames quieter than the talker's. A frame ``free_db`` below the window's peak level
+    weighs 1, and the weight changes linearly by 1 per ``ramp_db``, clipped to [``min_weight``,
+    ``max_weight``] (at most 1 + free_db / ramp_db, at the peak). The peak is a sliding
+    maximum over past frames and this one (causal, exact for any split of the stream).
+    """
+
+    def __init__(
+        self,
+        window_frames: int,
+        free_db: float,
+        ramp_db: float,
+        min_weight: float = 0.0,
+        max_weight: float = 1.0,
+    ) -> None:
+        self.window_frames = max(int(window_frames), 1)
+        self.free_db = free_db
+        self.ramp_db = max(ramp_db, 1e-9)
+        self.min_weight = min_weight
+        self.max_weight = max_weight
+        self.reset()
+
+    def reset(self) -> None:
+        self._history = np.zeros(0)
+
+    def process(self, level_db: np.ndarray) -> np.ndarray:
+        """``(F,)`` frame levels, dB -> ``(F,)`` weights."""
+        level_db = np.asarray(level_db, dtype=np.float64)
+        if level_db.size == 0:
+            return np.zeros(0)
+        w = self.window_frames
+        pad = np.full(w - 1 - self._history.size, -np.inf)
+        buf = np.concatenate([pad, self._history, level_db])
+        windows = np.lib.stride_tricks.as_strided(
+            buf, shape=(level_db.size, w), strides=(buf.strides[0], buf.strides[0]), writeable=False
+        )
+        peak = windows.max(axis=1)
+        tail = buf[buf.size - (w - 1) :] if w > 1 else buf[:0]
+        self._history = tail[np.isfinite(tail)]
+        below = peak - level_db - self.free_db
+        return np.clip(1.0 - below / self.ramp_db, self.min_weight, self.max_weight)

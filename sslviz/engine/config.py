@@ -73,6 +73,14 @@ RULES: dict[str, Rule] = {
     "activity_ramp_db": Rule("float", "dB", 0.0),
     "max_sources": Rule("int", "sources", 1, MAX_SOURCES),
     "mode": Rule("choice", choices=MODES),
+    "tracker_background_scale": _P,
+    "tracker_background_s": _positive("s"),
+    "tracker_background_sub_frames": Rule("int", "frames", 1, 64),
+    "tracker_loudness_ramp_db": Rule("float", "dB", 0.0),
+    "tracker_loudness_free_db": Rule("float", "dB", 0.0),
+    "tracker_loudness_window_s": _positive("s"),
+    "tracker_loudness_min_weight": _P,
+    "tracker_loudness_max_weight": Rule("float", "", 1.0, 4.0),
 }
 
 
@@ -88,6 +96,14 @@ _LATER_FIELDS: tuple[str, ...] = (
     "snr_quantile_step_db",
     "coherence_weighting",
     "coherence_decay",
+    "tracker_background_scale",
+    "tracker_background_s",
+    "tracker_background_sub_frames",
+    "tracker_loudness_ramp_db",
+    "tracker_loudness_free_db",
+    "tracker_loudness_window_s",
+    "tracker_loudness_min_weight",
+    "tracker_loudness_max_weight",
 )
 
 
@@ -192,6 +208,22 @@ class EngineConfig:
     # (sslviz.engine.multi), whose tracks fill the result's track_* fields.
     max_sources: int = 1
     mode: str = field(default="paper", compare=False)
+    # Spatial background (:mod:`sslviz.engine.background`): the tracker reads L(theta) minus this
+    # times each azimuth's floor, the minimum over tracker_background_s of its means over
+    # sub-blocks of tracker_background_sub_frames frames (0: off). A source that is there all
+    # the time (a fan, a TV) keeps its direction's floor up; a talker's falls in every pause.
+    tracker_background_scale: float = 0.0
+    tracker_background_s: float = 1.5
+    tracker_background_sub_frames: int = 8
+    # Loudness weight (:class:`sslviz.engine.activity.LoudnessWeight`): a frame's tracker weight
+    # times 1 within tracker_loudness_free_db of the loudest frame of the last
+    # tracker_loudness_window_s, changing by 1 per tracker_loudness_ramp_db, clipped to [min, max]
+    # weight (ramp 0: off). The tracker follows the dominant source.
+    tracker_loudness_ramp_db: float = 0.0
+    tracker_loudness_free_db: float = 6.0
+    tracker_loudness_window_s: float = 3.0
+    tracker_loudness_min_weight: float = 0.0
+    tracker_loudness_max_weight: float = 1.0  # > 1: frames near the peak count more than 1
 
     @classmethod
     def paper(cls, **overrides: Any) -> EngineConfig:

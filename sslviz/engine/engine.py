@@ -7,7 +7,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from sslviz.engine.activity import ActivityGate, frame_level_db
+from sslviz.engine.activity import ActivityGate, LoudnessWeight, frame_level_db
+from sslviz.engine.background import SpatialFloor
 from sslviz.engine.bayes import DelayBayesFilter
 from sslviz.engine.budget import check_budget, chunk_frames, noise_window_frames
 from sslviz.engine.config import EngineConfig
@@ -151,6 +152,28 @@ class Engine:
             config.tracker_drift_prob,
             config.tracker_drift_away,
         )
+        # Optional tracker inputs (off in both modes' defaults unless set).
+        hop_s = config.hop_samples / fs
+        self.background = (
+            SpatialFloor(
+                self.localizer.azimuth_grid_deg.size,
+                config.tracker_background_sub_frames,
+                round(config.tracker_background_s / (hop_s * config.tracker_background_sub_frames)),
+            )
+            if config.tracker and config.tracker_background_scale > 0
+            else None
+        )
+        self.loudness = (
+            LoudnessWeight(
+                round(config.tracker_loudness_window_s / hop_s),
+                config.tracker_loudness_free_db,
+                config.tracker_loudness_ramp_db,
+                config.tracker_loudness_min_weight,
+                config.tracker_loudness_max_weight,
+            )
+            if config.tracker and config.tracker_loudness_ramp_db > 0
+            else None
+        )
         # More than one source: its own candidates and tracker beside the single-source path.
         self.multi = MultiSource(self.localizer, config) if config.max_sources > 1 else None
         n_k = 1 if config.subwindow_combine == "average" else config.n_subwindows
@@ -167,6 +190,10 @@ class Engine:
         self.bayes.reset()
         self.correlator.reset()
         self.tracker.reset()
+        if self.background is not None:
+            self.background.reset()
+        if self.loudness is not None:
+            self.loudness.reset()
         if self.multi is not None:
             self.multi.reset()
         self._held_delays = np.full(self.geometry.n_pairs, np.nan)
@@ -322,6 +349,9 @@ class Engine:
         whether it has seen evidence yet.
         """
         cfg = self.config
+        if self.background is not None:
+            # The steady part of each direction's evidence (a fan, a TV) taken out first.
+            loc = loc - cfg.tracker_background_scale * self.background.process(loc)
         if cfg.localize_from == "xcorr":
             # Sum over pairs of the correlation at t_p(theta), tempered: log of a product
             # of per-pair likelihoods exp(rho_p / T).
@@ -329,6 +359,8 @@ class Engine:
         else:
             log_evidence = np.log(np.maximum(scaled, 1e-6)) / cfg.tracker_temperature
         track_weight = np.where(has_set & fr.active, fr.weight, 0.0)
+        if self.loudness is not None:
+            track_weight *= self.loudness.process(fr.level_db)
         if cfg.tracker_reject_weight < 1.0 and self.post_filter.triangles.size:
             # The post-filter's closure test as a reliability test of this frame's raw
             # correlation peaks: when they do not close on a mic triangle, reflections
