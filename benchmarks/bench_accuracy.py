@@ -108,7 +108,27 @@ ABLATION: tuple[tuple[str, dict[str, Any]], ...] = (
             "coherence_weighting": True,
         },
     ),
+    (
+        "+ tracker weighted by loudness, steady background out, closure-failing 1/2",
+        {
+            "tracker_loudness_ramp_db": 9.0,
+            "tracker_loudness_free_db": 12.0,
+            "tracker_loudness_max_weight": 2.0,
+            "tracker_background_scale": 0.5,
+            "tracker_reject_weight": 0.5,
+        },
+    ),
 )
+
+# best() before its tracker inputs of issue 12 (loudness weight, spatial background, closure-
+# failing frames counting 1/2 instead of 1/5): TRACK_VARIANTS are overlaid on this.
+TRACK_BEFORE: dict[str, Any] = {
+    "tracker_loudness_ramp_db": 0.0,
+    "tracker_loudness_free_db": 6.0,
+    "tracker_loudness_max_weight": 1.0,
+    "tracker_background_scale": 0.0,
+    "tracker_reject_weight": 0.2,
+}
 
 # best() before its PHAT weighting (plain correlation, no SNR or coherence weights): the
 # variants that were measured against it are overlaid on this.
@@ -155,6 +175,10 @@ VARIANTS: tuple[tuple[str, dict[str, Any]], ...] = (
     ("best, hard activity gate (6 dB)", {"activity_gate_db": 6.0, "activity_ramp_db": 0.0}),
     ("best with quarter-lag states", {"lag_step_samples": 0.25}),
     ("best, tracker predicting every 8 frames", {"tracker_predict_every": 8}),
+    ("best without the loudness weight", {"tracker_loudness_ramp_db": 0.0}),
+    ("best without the spatial background", {"tracker_background_scale": 0.0}),
+    ("best, closure-failing frames count 1/5", {"tracker_reject_weight": 0.2}),
+    ("best before the tracker inputs of issue 12", TRACK_BEFORE),
 )
 
 # More SNR-weighted PHAT (issue 12), tried and not kept: the peak rescaled to 1, a hard mask,
@@ -204,7 +228,8 @@ SNR_VARIANTS = tuple(
 
 # The tracker against a steady interferer (issue 12: a TV, a fan): a spatial background of
 # L(theta) taken out before the tracker, and frames weighted by loudness against the recent
-# loudest. Run with --rows track (best and these).
+# loudest; what was tried on the tune split on the way to best(). Each is overlaid on
+# TRACK_BEFORE ("best" in these labels is best() before them). Run with --rows track.
 TRACK_VARIANTS: tuple[tuple[str, dict[str, Any]], ...] = (
     ("best, spatial background 1.5 s, scale 1", {"tracker_background_scale": 1.0}),
     ("best, spatial background 1.5 s, scale 0.5", {"tracker_background_scale": 0.5}),
@@ -272,6 +297,135 @@ TRACK_VARIANTS: tuple[tuple[str, dict[str, Any]], ...] = (
         "best, loudness weight 6 + 18 dB, closure-failing 1/2",
         {"tracker_loudness_ramp_db": 18.0, "tracker_reject_weight": 0.5},
     ),
+    (
+        "best, loudness weight 12 + 12 dB up to 2, closure-failing 1/2, background 0.5",
+        {
+            "tracker_loudness_ramp_db": 12.0,
+            "tracker_loudness_free_db": 12.0,
+            "tracker_loudness_max_weight": 2.0,
+            "tracker_reject_weight": 0.5,
+            "tracker_background_scale": 0.5,
+        },
+    ),
+    (
+        "best, loudness weight 9 + 12 dB up to 1.75, closure-failing 1/2, background 0.5",
+        {
+            "tracker_loudness_ramp_db": 12.0,
+            "tracker_loudness_free_db": 9.0,
+            "tracker_loudness_max_weight": 1.75,
+            "tracker_reject_weight": 0.5,
+            "tracker_background_scale": 0.5,
+        },
+    ),
+    (
+        "best, loudness weight 6 + 12 dB, closure-failing 1/2, background 1",
+        {
+            "tracker_loudness_ramp_db": 12.0,
+            "tracker_reject_weight": 0.5,
+            "tracker_background_scale": 1.0,
+        },
+    ),
+    (
+        "best, loudness 12 + 12 dB up to 2 over 5 s, closure-failing 1/2, background 0.5",
+        {
+            "tracker_loudness_ramp_db": 12.0,
+            "tracker_loudness_free_db": 12.0,
+            "tracker_loudness_max_weight": 2.0,
+            "tracker_reject_weight": 0.5,
+            "tracker_background_scale": 0.5,
+            "tracker_loudness_window_s": 5.0,
+        },
+    ),
+    (
+        "best, loudness 12 + 9 dB up to 2, closure-failing 1/2, background 0.5",
+        {
+            "tracker_loudness_ramp_db": 9.0,
+            "tracker_loudness_free_db": 12.0,
+            "tracker_loudness_max_weight": 2.0,
+            "tracker_reject_weight": 0.5,
+            "tracker_background_scale": 0.5,
+        },
+    ),
+    (
+        "best, loudness 9 + 9 dB up to 2, closure-failing 1/2, background 0.5",
+        {
+            "tracker_loudness_ramp_db": 9.0,
+            "tracker_loudness_free_db": 9.0,
+            "tracker_loudness_max_weight": 2.0,
+            "tracker_reject_weight": 0.5,
+            "tracker_background_scale": 0.5,
+        },
+    ),
+    (
+        "best, loudness 6 + 6 dB up to 2, closure-failing 1/2, background 0.5",
+        {
+            "tracker_loudness_ramp_db": 6.0,
+            "tracker_loudness_free_db": 6.0,
+            "tracker_loudness_max_weight": 2.0,
+            "tracker_reject_weight": 0.5,
+            "tracker_background_scale": 0.5,
+        },
+    ),
+    (
+        "best, loudness 12 + 12 dB 0.2 to 2, closure-failing 1/2, background 0.5",
+        {
+            "tracker_loudness_ramp_db": 12.0,
+            "tracker_loudness_free_db": 12.0,
+            "tracker_loudness_max_weight": 2.0,
+            "tracker_reject_weight": 0.5,
+            "tracker_background_scale": 0.5,
+            "tracker_loudness_min_weight": 0.2,
+        },
+    ),
+    (
+        "best, loudness 12 + 12 dB up to 2, closure-failing 0.35, background 0.5",
+        {
+            "tracker_loudness_ramp_db": 12.0,
+            "tracker_loudness_free_db": 12.0,
+            "tracker_loudness_max_weight": 2.0,
+            "tracker_reject_weight": 0.35,
+            "tracker_background_scale": 0.5,
+        },
+    ),
+    (
+        "best, tracker temperature 0.5, closure-failing 1/2, background 0.5",
+        {"tracker_temperature": 0.5, "tracker_reject_weight": 0.5, "tracker_background_scale": 0.5},
+    ),
+    (
+        "best, loudness 12 + 9 dB up to 2, closure-failing 1/2",
+        {
+            "tracker_loudness_ramp_db": 9.0,
+            "tracker_loudness_free_db": 12.0,
+            "tracker_loudness_max_weight": 2.0,
+            "tracker_reject_weight": 0.5,
+        },
+    ),
+    (
+        "best, tracker temperature 0.5, loudness 6 + 12 dB, closure-failing 1/2, background 0.5",
+        {
+            "tracker_temperature": 0.5,
+            "tracker_loudness_ramp_db": 12.0,
+            "tracker_reject_weight": 0.5,
+            "tracker_background_scale": 0.5,
+        },
+    ),
+    (
+        "best, tracker temperature 0.5, loudness 6 + 18 dB, closure-failing 1/2, background 0.5",
+        {
+            "tracker_temperature": 0.5,
+            "tracker_loudness_ramp_db": 18.0,
+            "tracker_reject_weight": 0.5,
+            "tracker_background_scale": 0.5,
+        },
+    ),
+    (
+        "best, tracker temperature 0.5, loudness 6 + 12 dB, closure-failing 1/5, background 0.5",
+        {
+            "tracker_temperature": 0.5,
+            "tracker_loudness_ramp_db": 12.0,
+            "tracker_background_scale": 0.5,
+        },
+    ),
 )
 
 
@@ -304,7 +458,12 @@ def engine_rows(variants: bool = True) -> list[tuple[str, EngineConfig]]:
 def track_rows() -> list[tuple[str, EngineConfig]]:
     """best() and the tracker variants (``--rows track``)."""
     best = [r for r in engine_rows(False) if r[0] == "**best (sslviz default)**"]
-    return best + [(label, EngineConfig.best(**step)) for label, step in TRACK_VARIANTS]
+    before = [("best before the tracker inputs of issue 12", EngineConfig.best(**TRACK_BEFORE))]
+    return (
+        best
+        + before
+        + [(label, EngineConfig.best(**(TRACK_BEFORE | step))) for label, step in TRACK_VARIANTS]
+    )
 
 
 def snr_rows() -> list[tuple[str, EngineConfig]]:

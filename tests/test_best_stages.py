@@ -199,9 +199,11 @@ def test_frames_whose_raw_peaks_do_not_close_count_less(triangle) -> None:
     closure = engine.post_filter.closure_residuals(batch.xcorr_argmax_samples).max(axis=1)
     broken = closure > engine.config.closure_tolerance_samples
     assert broken.sum() >= 5 and (~broken).sum() >= 20
+    assert engine.config.tracker_reject_weight < 1.0
     off = Engine(triangle, EngineConfig.best(tracker_reject_weight=1.0)).process(x)
     live = off.tracker_weight > 0
     np.testing.assert_allclose(
-        batch.tracker_weight[broken & live], 0.2 * off.tracker_weight[broken & live]
+        batch.tracker_weight[broken & live],
+        engine.config.tracker_reject_weight * off.tracker_weight[broken & live],
     )
     np.testing.assert_array_equal(batch.tracker_weight[~broken], off.tracker_weight[~broken])

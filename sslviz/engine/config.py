@@ -237,10 +237,15 @@ class EngineConfig:
         likelihood, a sliding-minimum noise floor with a soft evidence weight, and the azimuth
         tracker (:mod:`sslviz.engine.tracker`) on L(theta) read from each frame's correlations,
         which gives the reported azimuth; frames whose raw correlation peaks fail the post-filter's
-        closure test count a fifth; and PHAT weighting (a reflection wins less often) with each
+        closure test count less; and PHAT weighting (a reflection wins less often) with each
         bin weighted by its SNR against a running median of its level (a TV or babble counts as
         noise) and by the pair's coherence there (a diffuse field counts little), the peak left
-        at the mean weight so that noisy frames count less.
+        at the mean weight so that noisy frames count less. The tracker follows the dominant
+        source: a frame's evidence counts up to twice within 3 dB of the loudest frame of the last
+        3 s, once 12 dB below it, not at all 21 dB below (a TV in the talker's pauses is quieter
+        than the talker); half the steady part of each direction's L(theta) (a fan, a TV) is
+        taken out first (:mod:`sslviz.engine.background`); frames whose raw peaks fail the
+        closure test count half.
         """
         base = cls(
             lag_step_samples=0.5,
@@ -256,7 +261,7 @@ class EngineConfig:
             tracker_predict_every=16,
             tracker_drift_prob=0.05,
             tracker_drift_away=0.8,
-            tracker_reject_weight=0.2,
+            tracker_reject_weight=0.5,
             weighting="phat",
             snr_weighting="wiener",
             snr_rescale=False,
@@ -265,6 +270,10 @@ class EngineConfig:
             activity_gate_db=0.0,
             activity_ramp_db=12.0,
             source_distance_m=None,
+            tracker_loudness_ramp_db=9.0,
+            tracker_loudness_free_db=12.0,
+            tracker_loudness_max_weight=2.0,
+            tracker_background_scale=0.5,
             mode="best",
         )
         return dataclasses.replace(base, **overrides)
