@@ -15,6 +15,8 @@ exact for any split of the stream into blocks. Shapes: F frames, A azimuths.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
 
@@ -28,28 +30,55 @@ class SpatialFloor:
         self.reset()
 
     def reset(self) -> None:
-        self._means = np.full((self.n_sub, self.n_azimuths), np.inf)  # ring of sub-block means
-        self._next = 0  # ring slot the next completed sub-block goes to
-        self._partial = np.zeros(self.n_azimuths)  # sum over the current sub-block so far
-        self._count = 0  # frames in it
-        self._floor = np.zeros(self.n_azimuths)  # floor of the frames in the current sub-block
+        # The last n_sub - 1 completed sub-block means (inf before there are that many), the
+        # frames of the sub-block under way, and the floor its frames are read against.
+        self._means = np.full((self.n_sub - 1, self.n_azimuths), np.inf)
+        self._pending = np.zeros((0, self.n_azimuths))
+        self._floor = np.zeros(self.n_azimuths)
 
     def process(self, loc: np.ndarray) -> np.ndarray:
         """``(F, A)`` L(theta) of consecutive frames -> ``(F, A)`` floor each is read against."""
-        n_frames = loc.shape[0]
+        return self._apply(loc, lambda rows, level: np.broadcast_to(level, rows.shape))
+
+    def remove(self, loc: np.ndarray, scale: float) -> np.ndarray:
+        """``(F, A)`` L(theta) minus ``scale`` times :meth:`process`'s floor (a new array)."""
+        return self._apply(loc, lambda rows, level: rows - scale * level)
+
+    def _apply(
+        self, loc: np.ndarray, op: Callable[[np.ndarray, np.ndarray], np.ndarray]
+    ) -> np.ndarray:
+        """Advance over ``loc`` and give ``op(frames, floor)`` for each run of frames that is
+        read against one floor (no (F, A) floor array is made: this runs on every chunk)."""
+        n_frames, n_az, sub = loc.shape[0], self.n_azimuths, self.sub_frames
+        n_pending = self._pending.shape[0]
         out = np.empty_like(loc)
-        f = 0
-        while f < n_frames:
-            take = min(self.sub_frames - self._count, n_frames - f)
-            out[f : f + take] = self._floor
-            # A running sum (np.cumsum is sequential): the same rounding for any block split.
-            self._partial = np.cumsum(np.vstack([self._partial, loc[f : f + take]]), axis=0)[-1]
-            self._count += take
-            f += take
-            if self._count == self.sub_frames:
-                self._means[self._next] = self._partial / self.sub_frames
-                self._next = (self._next + 1) % self.n_sub
-                self._partial = np.zeros(self.n_azimuths)
-                self._count = 0
-                self._floor = np.maximum(self._means.min(axis=0), 0.0)
+        if n_pending + n_frames < sub:  # no sub-block completes
+            out[:] = op(loc, self._floor)
+            self._pending = np.concatenate([self._pending, loc])
+            return out
+        head = sub - n_pending  # frames that complete the sub-block under way
+        n_more = (n_frames - head) // sub
+        body_end = head + n_more * sub
+        # Each sub-block's mean from its own frames, by one code path (the same rounding for
+        # any split of the stream).
+        first = np.concatenate([self._pending, loc[:head]]).reshape(1, sub, n_az)
+        body = loc[head:body_end].reshape(n_more, sub, n_az)
+        means = np.concatenate([first.sum(axis=1), body.sum(axis=1)]) / sub  # (n_done, A)
+        # Floor after each completed sub-block: the minimum over it and the n_sub - 1 before.
+        history = np.concatenate([self._means, means])  # (n_sub - 1 + n_done, A)
+        windows = np.lib.stride_tricks.as_strided(
+            history,
+            shape=(means.shape[0], self.n_sub, n_az),
+            strides=(history.strides[0], history.strides[0], history.strides[1]),
+            writeable=False,
+        )
+        floors = np.maximum(windows.min(axis=1), 0.0)  # (n_done, A)
+        # The head is read against the floor from before; body sub-block k against the floor
+        # after the sub-block before it; the tail (the next sub-block's start) the newest.
+        out[:head] = op(loc[:head], self._floor)
+        out[head:body_end] = op(body, floors[:n_more, None, :]).reshape(-1, n_az)
+        out[body_end:] = op(loc[body_end:], floors[-1])
+        self._means = history[history.shape[0] - (self.n_sub - 1) :].copy()
+        self._pending = loc[body_end:].copy()
+        self._floor = floors[-1].copy()
         return out

@@ -351,7 +351,7 @@ class Engine:
         cfg = self.config
         if self.background is not None:
             # The steady part of each direction's evidence (a fan, a TV) taken out first.
-            loc = loc - cfg.tracker_background_scale * self.background.process(loc)
+            loc = self.background.remove(loc, cfg.tracker_background_scale)
         if cfg.localize_from == "xcorr":
             # Sum over pairs of the correlation at t_p(theta), tempered: log of a product
             # of per-pair likelihoods exp(rho_p / T).
