@@ -98,3 +98,31 @@ def test_engine_with_the_new_inputs_any_split_and_paper_unchanged() -> None:
     assert not np.array_equal(plain.tracker_weight, whole.tracker_weight)
     # Paper mode's config holds none of the new fields' effects, and writes none of them.
     assert not any(k.startswith("tracker_background") for k in EngineConfig.paper().to_dict())
+
+
+def test_a_best_config_written_before_the_new_fields_reads_back_as_it_ran() -> None:
+    before = EngineConfig.best(
+        tracker_loudness_ramp_db=0.0,
+        tracker_loudness_free_db=6.0,
+        tracker_loudness_max_weight=1.0,
+        tracker_background_scale=0.0,
+        tracker_reject_weight=0.2,
+    )
+    table = {
+        k: v
+        for k, v in before.to_dict().items()
+        if not k.startswith(("tracker_loudness", "tracker_background"))
+    }
+    assert EngineConfig.from_dict(table) == before
+    assert EngineConfig.from_dict(table) != EngineConfig.best()
+    # best() itself round-trips, new fields included.
+    assert EngineConfig.from_dict(EngineConfig.best().to_dict()) == EngineConfig.best()
+
+
+def test_spatial_floor_same_for_any_memory_layout_of_its_input() -> None:
+    # The engine's L(theta) may come in Fortran order (a transposed product): the sub-block
+    # sums must not change their rounding with it.
+    loc = np.random.default_rng(1).standard_normal((400, 360))
+    c_order = SpatialFloor(360, 8, 12).process(loc)
+    f_order = SpatialFloor(360, 8, 12).process(np.asfortranarray(loc))
+    np.testing.assert_array_equal(c_order, f_order)

@@ -59,11 +59,16 @@ class SpatialFloor:
         head = sub - n_pending  # frames that complete the sub-block under way
         n_more = (n_frames - head) // sub
         body_end = head + n_more * sub
-        # Each sub-block's mean from its own frames, by one code path (the same rounding for
-        # any split of the stream).
+        # Each sub-block's mean from its own frames, added one frame after the other: the same
+        # rounding for any split of the stream and any memory layout of ``loc`` (np.sum picks
+        # pairwise or sequential addition by layout).
         first = np.concatenate([self._pending, loc[:head]]).reshape(1, sub, n_az)
         body = loc[head:body_end].reshape(n_more, sub, n_az)
-        means = np.concatenate([first.sum(axis=1), body.sum(axis=1)]) / sub  # (n_done, A)
+        blocks = np.concatenate([first, body])  # (n_done, sub, A), C order
+        total = blocks[:, 0].copy()
+        for j in range(1, sub):
+            total += blocks[:, j]
+        means = total / sub  # (n_done, A)
         # Floor after each completed sub-block: the minimum over it and the n_sub - 1 before.
         history = np.concatenate([self._means, means])  # (n_sub - 1 + n_done, A)
         windows = np.lib.stride_tricks.as_strided(
