@@ -38,22 +38,30 @@ class SpatialFloor:
 
     def process(self, loc: np.ndarray) -> np.ndarray:
         """``(F, A)`` L(theta) of consecutive frames -> ``(F, A)`` floor each is read against."""
-        return self._apply(loc, lambda rows, level: np.broadcast_to(level, rows.shape))
+
+        def fill(rows: np.ndarray, level: np.ndarray, out: np.ndarray) -> None:
+            out[...] = level
+
+        return self._apply(loc, fill)
 
     def remove(self, loc: np.ndarray, scale: float) -> np.ndarray:
         """``(F, A)`` L(theta) minus ``scale`` times :meth:`process`'s floor (a new array)."""
-        return self._apply(loc, lambda rows, level: rows - scale * level)
+
+        def subtract(rows: np.ndarray, level: np.ndarray, out: np.ndarray) -> None:
+            np.subtract(rows, scale * level, out=out)
+
+        return self._apply(loc, subtract)
 
     def _apply(
-        self, loc: np.ndarray, op: Callable[[np.ndarray, np.ndarray], np.ndarray]
+        self, loc: np.ndarray, op: Callable[[np.ndarray, np.ndarray, np.ndarray], None]
     ) -> np.ndarray:
-        """Advance over ``loc`` and give ``op(frames, floor)`` for each run of frames that is
-        read against one floor (no (F, A) floor array is made: this runs on every chunk)."""
+        """Advance over ``loc``; ``op(frames, floor, out)`` writes the result of each run of
+        frames read against one floor (no (F, A) floor array is made: this runs on every chunk)."""
         n_frames, n_az, sub = loc.shape[0], self.n_azimuths, self.sub_frames
         n_pending = self._pending.shape[0]
         out = np.empty_like(loc)
         if n_pending + n_frames < sub:  # no sub-block completes
-            out[:] = op(loc, self._floor)
+            op(loc, self._floor, out)
             self._pending = np.concatenate([self._pending, loc])
             return out
         head = sub - n_pending  # frames that complete the sub-block under way
@@ -64,11 +72,12 @@ class SpatialFloor:
         # pairwise or sequential addition by layout).
         first = np.concatenate([self._pending, loc[:head]]).reshape(1, sub, n_az)
         body = loc[head:body_end].reshape(n_more, sub, n_az)
-        blocks = np.concatenate([first, body])  # (n_done, sub, A), C order
-        total = blocks[:, 0].copy()
-        for j in range(1, sub):
-            total += blocks[:, j]
-        means = total / sub  # (n_done, A)
+        means = np.empty((1 + n_more, n_az))  # (n_done, A)
+        for blocks, total in ((first, means[:1]), (body, means[1:])):
+            total[...] = blocks[:, 0]
+            for j in range(1, sub):
+                total += blocks[:, j]
+        means /= sub
         # Floor after each completed sub-block: the minimum over it and the n_sub - 1 before.
         history = np.concatenate([self._means, means])  # (n_sub - 1 + n_done, A)
         windows = np.lib.stride_tricks.as_strided(
@@ -80,9 +89,9 @@ class SpatialFloor:
         floors = np.maximum(windows.min(axis=1), 0.0)  # (n_done, A)
         # The head is read against the floor from before; body sub-block k against the floor
         # after the sub-block before it; the tail (the next sub-block's start) the newest.
-        out[:head] = op(loc[:head], self._floor)
-        out[head:body_end] = op(body, floors[:n_more, None, :]).reshape(-1, n_az)
-        out[body_end:] = op(loc[body_end:], floors[-1])
+        op(loc[:head], self._floor, out[:head])
+        op(body, floors[:n_more, None, :], out[head:body_end].reshape(n_more, sub, n_az))
+        op(loc[body_end:], floors[-1], out[body_end:])
         self._means = history[history.shape[0] - (self.n_sub - 1) :].copy()
         self._pending = loc[body_end:].copy()
         self._floor = floors[-1].copy()
