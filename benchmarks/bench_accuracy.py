@@ -117,7 +117,27 @@ ABLATION: tuple[tuple[str, dict[str, Any]], ...] = (
             "source_distance_m": 1.5,
         },
     ),
+    (
+        "+ tracker weighted by loudness, steady background out, closure-failing 1/2",
+        {
+            "tracker_loudness_ramp_db": 9.0,
+            "tracker_loudness_free_db": 12.0,
+            "tracker_loudness_max_weight": 2.0,
+            "tracker_background_scale": 0.5,
+            "tracker_reject_weight": 0.5,
+        },
+    ),
 )
+
+# best() before its tracker inputs of issue 12 (loudness weight, spatial background, closure-
+# failing frames counting 1/2 instead of 1/5): TRACK_VARIANTS are overlaid on this.
+TRACK_BEFORE: dict[str, Any] = {
+    "tracker_loudness_ramp_db": 0.0,
+    "tracker_loudness_free_db": 6.0,
+    "tracker_loudness_max_weight": 1.0,
+    "tracker_background_scale": 0.0,
+    "tracker_reject_weight": 0.2,
+}
 
 # best() before its PHAT weighting (plain correlation, no SNR or coherence weights): the
 # variants that were measured against it are overlaid on this.
@@ -164,6 +184,10 @@ VARIANTS: tuple[tuple[str, dict[str, Any]], ...] = (
     ("best, hard activity gate (6 dB)", {"activity_gate_db": 6.0, "activity_ramp_db": 0.0}),
     ("best with quarter-lag states", {"lag_step_samples": 0.25}),
     ("best, tracker predicting every 8 frames", {"tracker_predict_every": 8}),
+    ("best without the loudness weight", {"tracker_loudness_ramp_db": 0.0}),
+    ("best without the spatial background", {"tracker_background_scale": 0.0}),
+    ("best, closure-failing frames count 1/5", {"tracker_reject_weight": 0.2}),
+    ("best before the tracker inputs of issue 12", TRACK_BEFORE),
 )
 
 # More SNR-weighted PHAT (issue 12), tried and not kept: the peak rescaled to 1, a hard mask,
@@ -258,6 +282,209 @@ SNR_VARIANTS = tuple(
 )
 
 
+# The tracker against a steady interferer (issue 12: a TV, a fan): a spatial background of
+# L(theta) taken out before the tracker, and frames weighted by loudness against the recent
+# loudest; what was tried on the tune split on the way to best(). Each is overlaid on
+# TRACK_BEFORE ("best" in these labels is best() before them). Run with --rows track.
+TRACK_VARIANTS: tuple[tuple[str, dict[str, Any]], ...] = (
+    ("best, spatial background 1.5 s, scale 1", {"tracker_background_scale": 1.0}),
+    ("best, spatial background 1.5 s, scale 0.5", {"tracker_background_scale": 0.5}),
+    (
+        "best, spatial background 3 s, scale 1",
+        {"tracker_background_scale": 1.0, "tracker_background_s": 3.0},
+    ),
+    ("best, loudness weight 6 + 12 dB", {"tracker_loudness_ramp_db": 12.0}),
+    ("best, loudness weight 6 + 24 dB", {"tracker_loudness_ramp_db": 24.0}),
+    (
+        "best, loudness weight 3 + 12 dB",
+        {"tracker_loudness_ramp_db": 12.0, "tracker_loudness_free_db": 3.0},
+    ),
+    ("best, activity ramp 24 dB", {"activity_ramp_db": 24.0}),
+    (
+        "best, loudness weight 6 + 12 dB, up to 1.5",
+        {"tracker_loudness_ramp_db": 12.0, "tracker_loudness_max_weight": 1.5},
+    ),
+    (
+        "best, loudness weight 12 + 12 dB, up to 2",
+        {
+            "tracker_loudness_ramp_db": 12.0,
+            "tracker_loudness_free_db": 12.0,
+            "tracker_loudness_max_weight": 2.0,
+        },
+    ),
+    (
+        "best, loudness weight 6 + 12 dB, 1.5 s",
+        {"tracker_loudness_ramp_db": 12.0, "tracker_loudness_window_s": 1.5},
+    ),
+    ("best, tracker floor 1e-3", {"tracker_floor": 1e-3}),
+    ("best, tracker floor 1e-2", {"tracker_floor": 1e-2}),
+    ("best, closure-failing frames count 1/2", {"tracker_reject_weight": 0.5}),
+    ("best, closure-failing frames count 0.35", {"tracker_reject_weight": 0.35}),
+    (
+        "best, loudness weight 6 + 12 dB, closure-failing 1/2",
+        {"tracker_loudness_ramp_db": 12.0, "tracker_reject_weight": 0.5},
+    ),
+    (
+        "best, loudness weight 6 + 12 dB up to 1.5, closure-failing 1/2",
+        {
+            "tracker_loudness_ramp_db": 12.0,
+            "tracker_loudness_max_weight": 1.5,
+            "tracker_reject_weight": 0.5,
+        },
+    ),
+    (
+        "best, loudness weight 12 + 12 dB up to 2, closure-failing 1/2",
+        {
+            "tracker_loudness_ramp_db": 12.0,
+            "tracker_loudness_free_db": 12.0,
+            "tracker_loudness_max_weight": 2.0,
+            "tracker_reject_weight": 0.5,
+        },
+    ),
+    (
+        "best, loudness weight 6 + 12 dB, closure-failing 1/2, background 0.5",
+        {
+            "tracker_loudness_ramp_db": 12.0,
+            "tracker_reject_weight": 0.5,
+            "tracker_background_scale": 0.5,
+        },
+    ),
+    (
+        "best, loudness weight 6 + 18 dB, closure-failing 1/2",
+        {"tracker_loudness_ramp_db": 18.0, "tracker_reject_weight": 0.5},
+    ),
+    (
+        "best, loudness weight 12 + 12 dB up to 2, closure-failing 1/2, background 0.5",
+        {
+            "tracker_loudness_ramp_db": 12.0,
+            "tracker_loudness_free_db": 12.0,
+            "tracker_loudness_max_weight": 2.0,
+            "tracker_reject_weight": 0.5,
+            "tracker_background_scale": 0.5,
+        },
+    ),
+    (
+        "best, loudness weight 9 + 12 dB up to 1.75, closure-failing 1/2, background 0.5",
+        {
+            "tracker_loudness_ramp_db": 12.0,
+            "tracker_loudness_free_db": 9.0,
+            "tracker_loudness_max_weight": 1.75,
+            "tracker_reject_weight": 0.5,
+            "tracker_background_scale": 0.5,
+        },
+    ),
+    (
+        "best, loudness weight 6 + 12 dB, closure-failing 1/2, background 1",
+        {
+            "tracker_loudness_ramp_db": 12.0,
+            "tracker_reject_weight": 0.5,
+            "tracker_background_scale": 1.0,
+        },
+    ),
+    (
+        "best, loudness 12 + 12 dB up to 2 over 5 s, closure-failing 1/2, background 0.5",
+        {
+            "tracker_loudness_ramp_db": 12.0,
+            "tracker_loudness_free_db": 12.0,
+            "tracker_loudness_max_weight": 2.0,
+            "tracker_reject_weight": 0.5,
+            "tracker_background_scale": 0.5,
+            "tracker_loudness_window_s": 5.0,
+        },
+    ),
+    (
+        "best, loudness 12 + 9 dB up to 2, closure-failing 1/2, background 0.5",
+        {
+            "tracker_loudness_ramp_db": 9.0,
+            "tracker_loudness_free_db": 12.0,
+            "tracker_loudness_max_weight": 2.0,
+            "tracker_reject_weight": 0.5,
+            "tracker_background_scale": 0.5,
+        },
+    ),
+    (
+        "best, loudness 9 + 9 dB up to 2, closure-failing 1/2, background 0.5",
+        {
+            "tracker_loudness_ramp_db": 9.0,
+            "tracker_loudness_free_db": 9.0,
+            "tracker_loudness_max_weight": 2.0,
+            "tracker_reject_weight": 0.5,
+            "tracker_background_scale": 0.5,
+        },
+    ),
+    (
+        "best, loudness 6 + 6 dB up to 2, closure-failing 1/2, background 0.5",
+        {
+            "tracker_loudness_ramp_db": 6.0,
+            "tracker_loudness_free_db": 6.0,
+            "tracker_loudness_max_weight": 2.0,
+            "tracker_reject_weight": 0.5,
+            "tracker_background_scale": 0.5,
+        },
+    ),
+    (
+        "best, loudness 12 + 12 dB 0.2 to 2, closure-failing 1/2, background 0.5",
+        {
+            "tracker_loudness_ramp_db": 12.0,
+            "tracker_loudness_free_db": 12.0,
+            "tracker_loudness_max_weight": 2.0,
+            "tracker_reject_weight": 0.5,
+            "tracker_background_scale": 0.5,
+            "tracker_loudness_min_weight": 0.2,
+        },
+    ),
+    (
+        "best, loudness 12 + 12 dB up to 2, closure-failing 0.35, background 0.5",
+        {
+            "tracker_loudness_ramp_db": 12.0,
+            "tracker_loudness_free_db": 12.0,
+            "tracker_loudness_max_weight": 2.0,
+            "tracker_reject_weight": 0.35,
+            "tracker_background_scale": 0.5,
+        },
+    ),
+    (
+        "best, tracker temperature 0.5, closure-failing 1/2, background 0.5",
+        {"tracker_temperature": 0.5, "tracker_reject_weight": 0.5, "tracker_background_scale": 0.5},
+    ),
+    (
+        "best, loudness 12 + 9 dB up to 2, closure-failing 1/2",
+        {
+            "tracker_loudness_ramp_db": 9.0,
+            "tracker_loudness_free_db": 12.0,
+            "tracker_loudness_max_weight": 2.0,
+            "tracker_reject_weight": 0.5,
+        },
+    ),
+    (
+        "best, tracker temperature 0.5, loudness 6 + 12 dB, closure-failing 1/2, background 0.5",
+        {
+            "tracker_temperature": 0.5,
+            "tracker_loudness_ramp_db": 12.0,
+            "tracker_reject_weight": 0.5,
+            "tracker_background_scale": 0.5,
+        },
+    ),
+    (
+        "best, tracker temperature 0.5, loudness 6 + 18 dB, closure-failing 1/2, background 0.5",
+        {
+            "tracker_temperature": 0.5,
+            "tracker_loudness_ramp_db": 18.0,
+            "tracker_reject_weight": 0.5,
+            "tracker_background_scale": 0.5,
+        },
+    ),
+    (
+        "best, tracker temperature 0.5, loudness 6 + 12 dB, closure-failing 1/5, background 0.5",
+        {
+            "tracker_temperature": 0.5,
+            "tracker_loudness_ramp_db": 12.0,
+            "tracker_background_scale": 0.5,
+        },
+    ),
+)
+
+
 def engine_rows(variants: bool = True) -> list[tuple[str, EngineConfig]]:
     """The sslviz rows of the table: paper stages, the cumulative ablation, best(), variants."""
     paper = EngineConfig.paper()
@@ -282,6 +509,17 @@ def engine_rows(variants: bool = True) -> list[tuple[str, EngineConfig]]:
     if variants:
         rows += [(label, EngineConfig.best(**step)) for label, step in VARIANTS]
     return rows
+
+
+def track_rows() -> list[tuple[str, EngineConfig]]:
+    """best() and the tracker variants (``--rows track``)."""
+    best = [r for r in engine_rows(False) if r[0] == "**best (sslviz default)**"]
+    before = [("best before the tracker inputs of issue 12", EngineConfig.best(**TRACK_BEFORE))]
+    return (
+        best
+        + before
+        + [(label, EngineConfig.best(**(TRACK_BEFORE | step))) for label, step in TRACK_VARIANTS]
+    )
 
 
 def snr_rows() -> list[tuple[str, EngineConfig]]:
@@ -574,10 +812,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--no-pra", action="store_true", help="skip the pyroomacoustics rows")
     ap.add_argument(
         "--rows",
-        choices=("main", "all", "snr", "acc3"),
+        choices=("main", "all", "snr", "acc3", "track"),
         default="all",
         help="main: paper, best and pra only; snr: best, its PHAT variants and the SNR-weighted "
-        "ones; acc3: paper, best and the correlation-side variants of branch acc3",
+        "ones; acc3: paper, best and the correlation-side variants of branch acc3; track: best "
+        "and the tracker variants",
     )
     ap.add_argument("--pra-stride", type=int, default=6, help="pyroomacoustics on every n-th frame")
     ap.add_argument(
@@ -596,7 +835,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         for sp in splits
         for s in scenarios(args.quick or (args.quick_held_out and sp == "held-out"), SPLITS[sp])
     ]
-    rows = snr_rows() if args.rows == "snr" else engine_rows()
+    rows = {"snr": snr_rows, "track": track_rows}.get(args.rows, engine_rows)()
     if args.rows == "acc3":
         rows = [
             r for r in rows if r[0] in ("+ post-filter (paper mode)", "**best (sslviz default)**")

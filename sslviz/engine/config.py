@@ -77,6 +77,14 @@ RULES: dict[str, Rule] = {
     "coherence_model": Rule("choice", choices=COHERENCE_MODELS),
     "localize_interpolation": Rule("choice", choices=("linear", "cubic")),
     "coherence_bins": Rule("int", "bins", 0, 16),
+    "tracker_background_scale": _P,
+    "tracker_background_s": _positive("s"),
+    "tracker_background_sub_frames": Rule("int", "frames", 1, 64),
+    "tracker_loudness_ramp_db": Rule("float", "dB", 0.0),
+    "tracker_loudness_free_db": Rule("float", "dB", 0.0),
+    "tracker_loudness_window_s": _positive("s"),
+    "tracker_loudness_min_weight": _P,
+    "tracker_loudness_max_weight": Rule("float", "", 1.0, 4.0),
 }
 
 
@@ -95,6 +103,14 @@ _LATER_FIELDS: tuple[str, ...] = (
     "coherence_model",
     "localize_interpolation",
     "coherence_bins",
+    "tracker_background_scale",
+    "tracker_background_s",
+    "tracker_background_sub_frames",
+    "tracker_loudness_ramp_db",
+    "tracker_loudness_free_db",
+    "tracker_loudness_window_s",
+    "tracker_loudness_min_weight",
+    "tracker_loudness_max_weight",
 )
 
 
@@ -217,6 +233,22 @@ class EngineConfig:
     # The coherence weights from cross- and auto-spectra summed over this many bins either side
     # (0: each bin alone): a reflection's cross terms turn fast across bins and cancel there.
     coherence_bins: int = 0
+    # Spatial background (:mod:`sslviz.engine.background`): the tracker reads L(theta) minus this
+    # times each azimuth's floor, the minimum over tracker_background_s of its means over
+    # sub-blocks of tracker_background_sub_frames frames (0: off). A source that is there all
+    # the time (a fan, a TV) keeps its direction's floor up; a talker's falls in every pause.
+    tracker_background_scale: float = 0.0
+    tracker_background_s: float = 1.5
+    tracker_background_sub_frames: int = 8
+    # Loudness weight (:class:`sslviz.engine.activity.LoudnessWeight`): a frame's tracker weight
+    # times 1 within tracker_loudness_free_db of the loudest frame of the last
+    # tracker_loudness_window_s, changing by 1 per tracker_loudness_ramp_db, clipped to [min, max]
+    # weight (ramp 0: off). The tracker follows the dominant source.
+    tracker_loudness_ramp_db: float = 0.0
+    tracker_loudness_free_db: float = 6.0
+    tracker_loudness_window_s: float = 3.0
+    tracker_loudness_min_weight: float = 0.0
+    tracker_loudness_max_weight: float = 1.0  # > 1: frames near the peak count more than 1
 
     @classmethod
     def paper(cls, **overrides: Any) -> EngineConfig:
@@ -230,14 +262,19 @@ class EngineConfig:
         likelihood, a sliding-minimum noise floor with a soft evidence weight, and the azimuth
         tracker (:mod:`sslviz.engine.tracker`) on L(theta) read from each frame's correlations,
         which gives the reported azimuth; frames whose raw correlation peaks fail the post-filter's
-        closure test count a fifth; and PHAT weighting (a reflection wins less often) with each
+        closure test count less; and PHAT weighting (a reflection wins less often) with each
         bin weighted by its SNR against a running median of its level (a TV or babble counts as
         noise) and by the pair's coherence there (a diffuse field counts little), the peak left
         at the mean weight so that noisy frames count less; the coherence taken as the share
         of a bin's power that is coherent rather than diffuse against the pair's diffuse-field
         coherence (small pairs), the band up to 6 kHz (sharper peaks: an early reflection bends
         the estimate less), and L(theta) read between lag states by cubic interpolation for a
-        source 1.5 m away (the middle of where talkers stand).
+        source 1.5 m away (the middle of where talkers stand). The tracker follows the dominant
+        source: a frame's evidence counts up to twice within 3 dB of the loudest frame of the last
+        3 s, once 12 dB below it, not at all 21 dB below (a TV in the talker's pauses is quieter
+        than the talker); half the steady part of each direction's L(theta) (a fan, a TV) is
+        taken out first (:mod:`sslviz.engine.background`); frames whose raw peaks fail the
+        closure test count half.
         """
         base = cls(
             lag_step_samples=0.5,
@@ -252,7 +289,7 @@ class EngineConfig:
             tracker_predict_every=16,
             tracker_drift_prob=0.05,
             tracker_drift_away=0.8,
-            tracker_reject_weight=0.2,
+            tracker_reject_weight=0.5,
             weighting="phat",
             snr_weighting="wiener",
             snr_rescale=False,
@@ -260,6 +297,10 @@ class EngineConfig:
             coherence_weighting=True,
             activity_gate_db=0.0,
             activity_ramp_db=12.0,
+            tracker_loudness_ramp_db=9.0,
+            tracker_loudness_free_db=12.0,
+            tracker_loudness_max_weight=2.0,
+            tracker_background_scale=0.5,
             mode="best",
             coherence_model="cdr",
             band_hz=(300.0, 6000.0),
