@@ -47,7 +47,7 @@ def load_array(spec: str | Path) -> ArrayGeometry:
             )
     else:
         path = Path(spec)
-        if not path.is_file():
+        if not path.exists():  # anything else there: read_toml says what it is
             raise fail(path, f"no such array file; {_presets_hint()}")
     # here: the sidecar reader brings the [truth] and [engine] parsers, which ``sslviz --help``
     # (for DEFAULT_PRESET) does not need

@@ -36,6 +36,7 @@ starts with the file's path and names the problem.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -141,6 +142,8 @@ def load_sidecar(wav_path: str | Path) -> RecordingMeta | None:
     """The sidecar ``NAME.toml`` next to ``NAME.wav``, or None if there is none."""
     toml_path = sidecar_path(wav_path)
     if not toml_path.exists():
+        if toml_path.is_symlink():  # a sidecar was meant: not silently the default array
+            raise fail(toml_path, f"is a link to {os.readlink(toml_path)}, which does not exist")
         return None
     return read_toml(toml_path)
 

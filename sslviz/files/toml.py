@@ -4,6 +4,8 @@ one-line ``PATH: problem`` errors both raise."""
 from __future__ import annotations
 
 import datetime as dt
+import os
+import stat
 import tomllib
 from collections.abc import Iterable, Mapping
 from pathlib import Path
@@ -13,6 +15,17 @@ import tomli_w
 
 from sslviz.engine.rules import did_you_mean
 from sslviz.errors import SslvizError
+
+# Far above any array, sidecar or config (an hour's truth track at 100 points a second is
+# ~10 MB); tomllib holds a file's text and its values in memory at once.
+MAX_TOML_BYTES = 64 << 20
+# What a path that is not a regular file is; reading one blocks (a FIFO) or never ends.
+_KINDS = {
+    stat.S_ISFIFO: "is a FIFO (named pipe), not a regular file",
+    stat.S_ISCHR: "is a character device, not a regular file",
+    stat.S_ISBLK: "is a block device, not a regular file",
+    stat.S_ISSOCK: "is a socket, not a regular file",
+}
 
 
 def fail(path: Path | str, message: str) -> SslvizError:
@@ -45,11 +58,33 @@ def unknown_keys(
 
 
 def read_file(path: Path) -> dict[str, Any]:
-    """The TOML document in ``path``; unreadable or malformed files raise ``PATH: problem``."""
+    """The TOML document in ``path``; unreadable or malformed files raise ``PATH: problem``.
+
+    Only a regular file of at most :data:`MAX_TOML_BYTES` is read: a FIFO would block until a
+    writer comes, ``/dev/zero`` would fill the memory.
+    """
     try:
-        return tomllib.loads(path.read_bytes().decode("utf-8"))
+        st = os.stat(path)
+        if stat.S_ISDIR(st.st_mode):
+            raise IsADirectoryError
+        for test, what in _KINDS.items():
+            if test(st.st_mode):
+                raise fail(path, what)
+        if st.st_size > MAX_TOML_BYTES:
+            raise fail(
+                path,
+                f"is {st.st_size / 2**20:.1f} MB; sslviz reads TOML files of at most "
+                f"{MAX_TOML_BYTES >> 20} MB",
+            )
+        with open(path, "rb") as f:
+            data = f.read(MAX_TOML_BYTES + 1)
+        if len(data) > MAX_TOML_BYTES:
+            raise fail(path, f"holds more than {MAX_TOML_BYTES >> 20} MB; not a TOML file")
+        return tomllib.loads(data.decode("utf-8"))
     except FileNotFoundError:
         raise fail(path, "no such file") from None
+    except NotADirectoryError:
+        raise fail(path, "no such file (a part of the path is not a folder)") from None
     except IsADirectoryError:
         raise fail(path, "is a directory, not a TOML file") from None
     except OSError as exc:

@@ -1,0 +1,111 @@
+"""Careless and malicious command lines, each once a hang, a traceback or a silent wrong result.
+
+Every refusal here is one ``sslviz: error:`` line and exit 2 (checked by
+:func:`fuzz_contract.run`), with no input changed and no temporary file left.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import soundfile as sf
+from conftest import TRIANGLE_M, delayed_noise, far_field_arrivals
+from fuzz_contract import run
+
+from sslviz.engine.geometry import ArrayGeometry
+
+ROOT = Path(__file__).resolve().parents[1]
+FS = 16000
+ARRAY = """[array]
+name = "triangle-20cm"
+mics = [[0.11547, 0.0, 0.0], [-0.05774, 0.1, 0.0], [-0.05774, -0.1, 0.0]]
+channels = [0, 1, 2]
+"""
+
+
+@pytest.fixture
+def folder(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
+    """``rec.wav`` (1 s of noise from 60 deg at the triangle, no sidecar) in the cwd."""
+    arrivals = far_field_arrivals(ArrayGeometry(TRIANGLE_M), 60.0) + 30
+    sf.write(tmp_path / "rec.wav", delayed_noise(arrivals, FS, seed=3), FS, subtype="PCM_16")
+    monkeypatch.chdir(tmp_path)
+    return tmp_path
+
+
+def replay_process(folder: Path, *flags: str, timeout: float = 60) -> tuple[int, str]:
+    """``sslviz replay rec.wav FLAGS`` in a fresh interpreter (a hang is a timeout here)."""
+    code = "import sys; from sslviz.cli import main; sys.exit(main(sys.argv[1:]))"
+    argv = [sys.executable, "-c", code, "replay", "rec.wav", "--csv", "out.csv", *flags]
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    result = subprocess.run(
+        argv, capture_output=True, timeout=timeout, env=env, cwd=folder, check=False, text=True
+    )
+    return result.returncode, result.stderr
+
+
+# --- TOML inputs that are not regular files ---------------------------------------------------
+
+
+def test_a_sidecar_that_is_a_fifo_is_refused_without_hanging(folder: Path) -> None:
+    os.mkfifo(folder / "rec.toml")  # read_bytes() waited for a writer forever
+    code, err = replay_process(folder, "--quiet", timeout=30)
+    assert code == 2, err
+    assert err.strip() == "sslviz: error: rec.toml: is a FIFO (named pipe), not a regular file"
+
+
+def test_a_config_that_is_a_fifo_is_refused_without_hanging(folder: Path) -> None:
+    os.mkfifo(folder / "cfg.toml")
+    code, err = replay_process(folder, "--quiet", "--config", "cfg.toml", timeout=30)
+    assert code == 2, err
+    assert err.splitlines()[-1] == (
+        "sslviz: error: cfg.toml: is a FIFO (named pipe), not a regular file"
+    )
+
+
+@pytest.mark.parametrize("flag", ["--config", "--array", "sidecar"])
+def test_an_endless_device_as_toml_is_refused(folder: Path, capfd, flag: str) -> None:
+    # /dev/zero was read to the end of memory: a MemoryError traceback (or the OOM killer).
+    argv = ["replay", "rec.wav", "--csv", "out.csv", "--quiet"]
+    if flag == "sidecar":
+        (folder / "rec.toml").symlink_to("/dev/zero")
+        shown = "rec.toml"
+    else:
+        argv += [flag, "/dev/zero"]
+        shown = "/dev/zero"
+    outcome = run(argv, capfd, [folder / "rec.wav"])
+    assert outcome.code == 2
+    assert outcome.error_line == (
+        f"sslviz: error: {shown}: is a character device, not a regular file"
+    )
+    assert not (folder / "out.csv").exists()
+
+
+def test_a_toml_file_too_large_to_be_one_is_refused(folder: Path, capfd) -> None:
+    big = folder / "big.toml"
+    with big.open("wb") as f:
+        f.truncate(2**32)  # sparse: 4 GiB of NULs that read_bytes() would hold at once
+    argv = ["replay", "rec.wav", "--csv", "out.csv", "--quiet", "--config", "big.toml"]
+    outcome = run(argv, capfd, [folder / "rec.wav"])
+    assert outcome.code == 2
+    assert outcome.error_line.startswith("sslviz: error: big.toml: is 4096.0 MB; ")
+
+
+def test_an_array_path_that_is_a_folder_says_so(folder: Path, capfd) -> None:
+    (folder / "arrays").mkdir()
+    argv = ["replay", "rec.wav", "--csv", "out.csv", "--quiet", "--array", "arrays/"]
+    outcome = run(argv, capfd, [folder / "rec.wav"])
+    assert outcome.error_line == "sslviz: error: arrays: is a directory, not a TOML file"
+
+
+def test_a_dangling_sidecar_link_is_not_taken_for_no_sidecar(folder: Path, capfd) -> None:
+    (folder / "rec.toml").symlink_to("moved/rec.toml")
+    outcome = run(["replay", "rec.wav", "--csv", "out.csv"], capfd, [folder / "rec.wav"])
+    assert outcome.code == 2
+    assert outcome.error_line == (
+        "sslviz: error: rec.toml: is a link to moved/rec.toml, which does not exist"
+    )
+    assert "using preset" not in outcome.err
