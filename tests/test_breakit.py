@@ -109,3 +109,29 @@ def test_a_dangling_sidecar_link_is_not_taken_for_no_sidecar(folder: Path, capfd
         "sslviz: error: rec.toml: is a link to moved/rec.toml, which does not exist"
     )
     assert "using preset" not in outcome.err
+
+
+# --- sidecars -------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("sources", "label"),
+    [
+        ('label = "a"\n', "a"),  # both "a": the summary printed source 2's score for both
+        ('label = "source 2"\n', "source 2"),  # the unlabelled second source's default name
+    ],
+)
+def test_two_sources_with_one_label_are_refused(
+    folder: Path, capfd, sources: str, label: str
+) -> None:
+    second = sources if label == "a" else ""
+    (folder / "rec.toml").write_text(
+        ARRAY + f"[[truth.source]]\nazimuth_deg = 10.0\n{sources}"
+        f"[[truth.source]]\nazimuth_deg = 100.0\n{second}"
+    )
+    argv = ["replay", "rec.wav", "--csv", "out.csv", "--quiet", "--sources", "2"]
+    outcome = run(argv, capfd, [folder / "rec.wav", folder / "rec.toml"])
+    assert outcome.error_line == (
+        f"sslviz: error: rec.toml: [[truth.source]] 2 of 2: its label {label!r} is also "
+        "source 1's; give each source its own label"
+    )

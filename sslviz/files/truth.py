@@ -231,6 +231,16 @@ def sources_from_table(table: Any) -> tuple[Truth, ...]:
         except SslvizError as exc:
             message = str(exc).removeprefix("[truth] ")
             raise SslvizError(f"{where}: {message}") from None
+    # The summary, the Rerun entities and the scores are keyed by label: two sources with one
+    # label would be scored as one (the second's figure printed for both).
+    labels = source_labels(out)
+    for k, label in enumerate(labels):
+        if label in labels[:k]:
+            first = labels.index(label) + 1
+            raise SslvizError(
+                f"[[truth.source]] {k + 1} of {len(out)}: its label {label!r} is also source "
+                f"{first}'s; give each source its own label"
+            )
     return tuple(out)
 
 
