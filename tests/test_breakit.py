@@ -135,3 +135,18 @@ def test_two_sources_with_one_label_are_refused(
         f"sslviz: error: rec.toml: [[truth.source]] 2 of 2: its label {label!r} is also "
         "source 1's; give each source its own label"
     )
+
+
+# --- flags ----------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "outputs", [["--csv", "out.csv"], ["--tracks-csv", "t.csv"], ["--csv", "o.csv", "--headless"]]
+)
+def test_compare_stages_without_rerun_is_refused(folder: Path, capfd, outputs) -> None:
+    # It ran the main pipeline alone and said nothing: the comparison asked for went nowhere.
+    argv = ["replay", "rec.wav", "--compare-stages", "--quiet", *outputs]
+    outcome = run(argv, capfd, [folder / "rec.wav"])
+    assert outcome.code == 2
+    assert outcome.error_line.startswith("sslviz: error: --compare-stages logs the stage runs")
+    assert not (folder / outputs[1]).exists()

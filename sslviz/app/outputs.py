@@ -66,6 +66,12 @@ def engine_inputs(engine: EngineRequest) -> list[Named]:
 
 def check_replay_outputs(request: ReplayRequest) -> None:
     """``sslviz replay``'s outputs against the recording, its sidecar and the engine files."""
+    if request.compare_stages and not request.outputs.to_rerun:
+        # It adds Rerun entities only: with --csv alone it would be a flag that does nothing.
+        raise SslvizError(
+            "--compare-stages logs the stage runs to Rerun: add --save OUT.rrd (or --connect, "
+            "--serve, --stdout); the CSVs hold the main run only"
+        )
     inputs = [
         Named(Path(request.recording), "the input recording"),
         Named(sidecar_path(request.recording), "the recording's sidecar"),
