@@ -7,16 +7,20 @@ Every refusal here is one ``sslviz: error:`` line and exit 2 (checked by
 from __future__ import annotations
 
 import os
+import struct
 import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 import soundfile as sf
 from conftest import TRIANGLE_M, delayed_noise, far_field_arrivals
 from fuzz_contract import run
 
 from sslviz.engine.geometry import ArrayGeometry
+from sslviz.sources import wav as wav_source
+from sslviz.sources.wav import open_wav, read_blocks, read_int16
 
 ROOT = Path(__file__).resolve().parents[1]
 FS = 16000
@@ -150,3 +154,45 @@ def test_compare_stages_without_rerun_is_refused(folder: Path, capfd, outputs) -
     assert outcome.code == 2
     assert outcome.error_line.startswith("sslviz: error: --compare-stages logs the stage runs")
     assert not (folder / outputs[1]).exists()
+
+
+# --- recordings with many channels ----------------------------------------------------------
+
+
+def sparse_wav(path: Path, channels: int, rate: int, frames: int) -> Path:
+    """A 16-bit WAV of ``frames`` x ``channels``: noise in its first 2000 frames, then a hole
+    (a few MB on disk for hundreds of MB of samples)."""
+    data = frames * channels * 2
+    fmt = struct.pack("<IHHIIHH", 16, 1, channels, rate, rate * channels * 2, channels * 2, 16)
+    header = b"RIFF" + struct.pack("<I", 36 + data) + b"WAVE" + b"fmt " + fmt
+    header += b"data" + struct.pack("<I", data)
+    noise = np.random.default_rng(0).standard_normal((2000, channels)) * 3000
+    with path.open("wb") as f:
+        f.write(header + noise.astype("<i2").tobytes())
+        f.truncate(len(header) + data)
+    return path
+
+
+def test_blocks_of_a_1024_channel_file_stay_small(tmp_path: Path) -> None:
+    # Replay asked for 2 s of every channel at once: 1.6 GB of float64 here (6 GB at 384 kHz,
+    # 4 GB of peak memory for 1 s), for a file of 4 MB on disk.
+    info = open_wav(sparse_wav(tmp_path / "rec.wav", 1024, 96000, 96000))
+    rows = [block.shape[0] for block in read_blocks(info, 2 * 96000)]
+    assert sum(rows) == 96000
+    assert max(rows) * 1024 <= wav_source.MAX_BLOCK_VALUES
+
+
+@pytest.mark.parametrize(("subtype", "suffix"), [("PCM_24", "wav"), ("PCM_16", "flac")])
+def test_one_channel_as_int16_is_read_in_blocks(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, subtype: str, suffix: str
+) -> None:
+    # The audio logged to Rerun: it read every channel of the whole file at once.
+    x = np.random.default_rng(1).uniform(-0.9, 0.9, (5000, 4))
+    path = tmp_path / f"rec.{suffix}"
+    sf.write(path, x, FS, subtype=subtype)
+    whole = sf.read(path, dtype="int16", always_2d=True)[0]
+    monkeypatch.setattr(wav_source, "MAX_BLOCK_VALUES", 4 * 700)  # 700 frames a block
+    got = read_int16(open_wav(path), 2)
+    assert got.shape == (5000, 1) and got.dtype == np.int16
+    assert np.array_equal(got, whole[:, 2:3])
+    assert np.array_equal(read_int16(open_wav(path)), whole)

@@ -35,6 +35,10 @@ HIGH_PEAK = 1e3
 LOW_PEAK = 1e-6
 # Recordings are read at the rates the engine runs at (its sample_rate_hz rule).
 MIN_RATE_HZ, MAX_RATE_HZ = 8000, 384000
+# Most samples (all channels) in one block read: 64 MB as float64. A header may declare 1024
+# channels at 384 kHz, where replay's 2-s block alone was 6 GB (a sparse file does it on a few
+# MB of disk). The engine gives the same results for any block size.
+MAX_BLOCK_VALUES = 1 << 23
 
 
 @dataclass(frozen=True)
@@ -270,6 +274,7 @@ def read_blocks(info: WavInfo, block_samples: int) -> Iterator[np.ndarray]:
     """
     dtype, scale = _INT_READ.get(info.subtype, ("float64", 1.0))
     scale *= info.gain  # both powers of two: exact
+    block_samples = max(1, min(block_samples, MAX_BLOCK_VALUES // max(1, info.n_channels)))
     with _Reader(info) as reader:
         while True:
             block = reader.read(block_samples, dtype)
@@ -357,7 +362,13 @@ def read_int16(info: WavInfo, channel: int | None = None) -> np.ndarray:
             out = np.array(data[:, cols], dtype=np.int16)
             del data  # unmapped now, not at garbage collection
             return out
+    # Block by block, keeping the one channel: the whole file at once held every channel.
+    block = max(1, MAX_BLOCK_VALUES // max(1, info.n_channels))
+    parts = []
     with _Reader(info) as reader:
-        samples = reader.read(info.n_samples, "int16")
+        while (samples := reader.read(block, "int16")).shape[0]:
+            parts.append(samples[:, cols].copy())
         reader.check_complete()
-    return np.ascontiguousarray(samples[:, cols])
+    if not parts:
+        return np.zeros((0, info.n_channels if channel is None else 1), dtype=np.int16)
+    return np.ascontiguousarray(np.concatenate(parts))
