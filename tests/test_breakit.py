@@ -196,3 +196,14 @@ def test_one_channel_as_int16_is_read_in_blocks(
     assert got.shape == (5000, 1) and got.dtype == np.int16
     assert np.array_equal(got, whole[:, 2:3])
     assert np.array_equal(read_int16(open_wav(path)), whole)
+
+
+@pytest.mark.parametrize(("flag", "example"), [("--json", "out.json"), ("--fix", "out.toml")])
+def test_check_output_that_is_a_folder_gets_an_example_of_its_kind(
+    folder: Path, capfd, flag: str, example: str
+) -> None:
+    (folder / "sub").mkdir()
+    outcome = run(["check", "rec.wav", flag, "sub"], capfd, [folder / "rec.wav"])
+    assert outcome.error_line == (
+        f"sslviz: error: {flag} sub is a folder; give a file path (e.g. sub/{example})"
+    )

@@ -120,7 +120,8 @@ def check_writable(out: Named) -> None:
     except (OSError, ValueError) as exc:
         raise SslvizError(f"{where}: {getattr(exc, 'strerror', None) or exc}") from None
     if st is not None and stat.S_ISDIR(st.st_mode):
-        example = out.path / ("out.rrd" if out.what == "--save" else "out.csv")
+        name = {"--save": "out.rrd", "--json": "out.json", "--fix": "out.toml"}
+        example = out.path / name.get(out.what, "out.csv")
         raise SslvizError(f"{where} is a folder; give a file path (e.g. {example})")
     if st is not None and not os.access(out.path, os.W_OK):
         raise SslvizError(f"{where}: the file is not writable")
