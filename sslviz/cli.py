@@ -32,6 +32,18 @@ class OneLineParser(argparse.ArgumentParser):
         self.exit(2, f"sslviz: error: {printable(message)} (see {self.prog} --help)\n")
 
 
+def _nonempty(text: str) -> str:
+    """A flag's text, refused when empty: ``--array ""`` ran as no flag at all."""
+    if not text:
+        raise argparse.ArgumentTypeError("empty value")
+    return text
+
+
+def _path(text: str) -> Path:
+    """A path flag: ``Path("")`` is ``.``, so an empty one read as the current folder."""
+    return Path(_nonempty(text))
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = OneLineParser(
         prog="sslviz",
@@ -43,9 +55,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
 
     replay = sub.add_parser("replay", help="localize a recording (WAV + optional sidecar TOML)")
-    replay.add_argument("recording", type=Path, help="the recording, NAME.wav")
+    replay.add_argument("recording", type=_path, help="the recording, NAME.wav")
     _add_engine_args(replay)
-    replay.add_argument("--csv", type=Path, metavar="OUT.csv", help="write one row per frame")
+    replay.add_argument("--csv", type=_path, metavar="OUT.csv", help="write one row per frame")
     _add_tracks_csv_arg(replay)
     replay.add_argument(
         "--compare-stages",
@@ -56,13 +68,13 @@ def build_parser() -> argparse.ArgumentParser:
     _add_rerun_args(replay)
 
     live = sub.add_parser("live", help="localize a USB mic array live, recording as it goes")
-    live.add_argument("--device", help="input device: index or part of its name")
+    live.add_argument("--device", type=_nonempty, help="input device: index or part of its name")
     _add_engine_args(live)
     live.add_argument("--rate", type=int, help="capture rate in Hz (default: the device's own)")
     live.add_argument("--duration", type=float, metavar="SECONDS", help="stop after this long")
-    live.add_argument("--record-dir", type=Path, default=Path("recordings"))
+    live.add_argument("--record-dir", type=_path, default=Path("recordings"))
     live.add_argument("--no-record", action="store_true", help="do not write the session WAV")
-    live.add_argument("--csv", type=Path, metavar="OUT.csv", help="write one row per frame")
+    live.add_argument("--csv", type=_path, metavar="OUT.csv", help="write one row per frame")
     _add_tracks_csv_arg(live)
     live.add_argument("--block", type=int, default=256, help="capture block, samples")
     live.add_argument(
@@ -81,9 +93,10 @@ def build_parser() -> argparse.ArgumentParser:
     check = sub.add_parser(
         "check", help="say what is wrong with the array, its channels or the recording"
     )
-    check.add_argument("recording", type=Path, help="the recording, NAME.wav")
+    check.add_argument("recording", type=_path, help="the recording, NAME.wav")
     check.add_argument(
         "--array",
+        type=_nonempty,
         metavar="FILE|PRESET",
         help=f"array file or preset name (default: the sidecar, else {DEFAULT_PRESET})",
     )
@@ -94,25 +107,26 @@ def build_parser() -> argparse.ArgumentParser:
         help="the talker's azimuth, deg (default: the sidecar's [truth]); "
         "needed to tell the front and a mirror image",
     )
-    check.add_argument("--json", type=Path, metavar="OUT.json", help="write the problems as JSON")
+    check.add_argument("--json", type=_path, metavar="OUT.json", help="write the problems as JSON")
     check.add_argument(
-        "--fix", type=Path, metavar="OUT.toml", help="write the corrected array file"
+        "--fix", type=_path, metavar="OUT.toml", help="write the corrected array file"
     )
     check.add_argument("--quiet", action="store_true", help="no banner line")
     check.add_argument(
-        "--save", type=Path, metavar="check.rrd", help="write a Rerun recording of the check"
+        "--save", type=_path, metavar="check.rrd", help="write a Rerun recording of the check"
     )
 
     sub.add_parser("devices", help="list audio input devices")
     sub.add_parser("presets", help="list the array presets shipped with sslviz")
     view = sub.add_parser("view", help="open a saved .rrd in the Rerun viewer")
-    view.add_argument("rrd", type=Path)
+    view.add_argument("rrd", type=_path)
     return parser
 
 
 def _add_engine_args(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--array",
+        type=_nonempty,
         metavar="FILE|PRESET",
         help=f"array file or preset name (default: the sidecar, else {DEFAULT_PRESET})",
     )
@@ -128,7 +142,7 @@ def _add_engine_args(parser: argparse.ArgumentParser) -> None:
         help="xcorr: raw cross-correlation; bayes: + Bayes filter; full: + post-filter "
         "(default: full, or as the config says)",
     )
-    parser.add_argument("--config", type=Path, metavar="FILE", help="TOML with an [engine] table")
+    parser.add_argument("--config", type=_path, metavar="FILE", help="TOML with an [engine] table")
     parser.add_argument(
         "--sources",
         type=int,
@@ -140,7 +154,7 @@ def _add_engine_args(parser: argparse.ArgumentParser) -> None:
 def _add_tracks_csv_arg(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--tracks-csv",
-        type=Path,
+        type=_path,
         metavar="OUT.csv",
         help="write one row per frame and track (id, azimuth, confidence, state)",
     )
@@ -154,6 +168,8 @@ def _add_rerun_args(parser: argparse.ArgumentParser) -> None:
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    if getattr(args, "save", None) == "":  # Rerun's own flag (a str): "" was no --save at all
+        parser.error("argument --save: empty value")
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("default")

@@ -207,3 +207,24 @@ def test_check_output_that_is_a_folder_gets_an_example_of_its_kind(
     assert outcome.error_line == (
         f"sslviz: error: {flag} sub is a folder; give a file path (e.g. sub/{example})"
     )
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["replay", "rec.wav", "--array", "", "--csv", "out.csv"],  # ran on the sidecar's array
+        ["replay", "rec.wav", "--save", ""],  # ran as no --save: "no display"
+        ["replay", "rec.wav", "--csv", ""],  # "--csv . is a folder"
+        ["replay", "rec.wav", "--config", "", "--csv", "out.csv"],
+        ["replay", "", "--csv", "out.csv"],
+        ["check", "rec.wav", "--array", ""],
+        ["check", "rec.wav", "--json", ""],
+        ["live", "--device", "", "--no-record"],  # matched every device name
+    ],
+)
+def test_an_empty_flag_value_is_refused(folder: Path, capfd, argv: list[str]) -> None:
+    outcome = run(argv, capfd, [folder / "rec.wav"])
+    assert outcome.code == 2
+    assert outcome.error_line.startswith("sslviz: error: argument ")
+    assert ": empty value (see sslviz " in outcome.error_line
+    assert not (folder / "out.csv").exists()
