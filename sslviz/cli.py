@@ -4,12 +4,14 @@ further; :mod:`sslviz.app` does the work."""
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
+import signal
 import sys
 import warnings
 from collections.abc import Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, NoReturn, TextIO
+from typing import TYPE_CHECKING, Any, NoReturn, TextIO
 
 from sslviz import __version__
 from sslviz.engine.config import MODES, STAGES
@@ -170,6 +172,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if getattr(args, "save", None) == "":  # Rerun's own flag (a str): "" was no --save at all
         parser.error("argument --save: empty value")
+    # live has its own clean stop (app/stop.py); the others' temporary outputs must go too.
+    saved = _raise_on_termination() if args.command in ("replay", "check") else {}
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("default")
@@ -181,6 +185,37 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("sslviz: interrupted", file=sys.stderr)
         return 130
+    except Terminated as exc:
+        print(f"sslviz: {signal.Signals(exc.signum).name}: stopped", file=sys.stderr)
+        return 128 + exc.signum
+    finally:
+        for sig, handler in saved.items():
+            signal.signal(sig, handler)
+
+
+class Terminated(BaseException):
+    """SIGTERM or SIGHUP, raised where the program is, as SIGINT raises KeyboardInterrupt: the
+    default action kills at once and left the outputs' temporary files behind."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signum)
+        self.signum = signum
+
+
+def _terminate(signum: int, frame: object) -> None:
+    raise Terminated(signum)
+
+
+def _raise_on_termination() -> dict[int, Any]:
+    """Install :func:`_terminate` for SIGTERM and SIGHUP; the handlers it replaced."""
+    saved: dict[int, Any] = {}
+    for name in ("SIGTERM", "SIGHUP"):
+        sig = getattr(signal, name, None)
+        if sig is None:
+            continue
+        with contextlib.suppress(ValueError):  # not the main thread: left as it is
+            saved[sig] = signal.signal(sig, _terminate)
+    return saved
 
 
 def _dispatch(args: argparse.Namespace) -> int:

@@ -7,9 +7,11 @@ Every refusal here is one ``sslviz: error:`` line and exit 2 (checked by
 from __future__ import annotations
 
 import os
+import signal
 import struct
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -228,3 +230,26 @@ def test_an_empty_flag_value_is_refused(folder: Path, capfd, argv: list[str]) ->
     assert outcome.error_line.startswith("sslviz: error: argument ")
     assert ": empty value (see sslviz " in outcome.error_line
     assert not (folder / "out.csv").exists()
+
+
+# --- signals --------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGHUP])
+def test_a_terminated_replay_leaves_no_temporary_file(tmp_path: Path, signum: int) -> None:
+    # The default action killed at once: a half-written .old.csv.XXXXXXXX.tmp stayed behind.
+    x = np.random.default_rng(0).standard_normal((600 * FS, 3)) * 0.1  # 10 min: still running
+    sf.write(tmp_path / "rec.wav", x, FS, subtype="PCM_16")
+    (tmp_path / "old.csv").write_text("old\n")
+    code = "import sys; from sslviz.cli import main; sys.exit(main(sys.argv[1:]))"
+    argv = [sys.executable, "-c", code, "replay", "rec.wav", "--csv", "old.csv", "--quiet"]
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    with subprocess.Popen(argv, cwd=tmp_path, env=env, stderr=subprocess.PIPE, text=True) as proc:
+        while not list(tmp_path.glob(".old.csv.*.tmp")) and proc.poll() is None:
+            time.sleep(0.01)
+        proc.send_signal(signum)
+        _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 128 + signum, err
+    assert err.splitlines()[-1] == f"sslviz: {signal.Signals(signum).name}: stopped"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["old.csv", "rec.wav"]
+    assert (tmp_path / "old.csv").read_text() == "old\n"
