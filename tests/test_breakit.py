@@ -253,3 +253,42 @@ def test_a_terminated_replay_leaves_no_temporary_file(tmp_path: Path, signum: in
     assert err.splitlines()[-1] == f"sslviz: {signal.Signals(signum).name}: stopped"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["old.csv", "rec.wav"]
     assert (tmp_path / "old.csv").read_text() == "old\n"
+
+
+# --- the Rerun stream on standard output ------------------------------------------------------
+
+
+@pytest.mark.parametrize("flags", [["--stdout"], ["--save", "/dev/stdout"]])
+def test_the_summary_stays_out_of_a_stream_on_stdout(folder: Path, flags: list[str]) -> None:
+    # The summary was printed into the .rrd stream: the viewer's reader failed its CRC.
+    code = "import sys; from sslviz.cli import main; sys.exit(main(sys.argv[1:]))"
+    argv = [sys.executable, "-c", code, "replay", "rec.wav", *flags]
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    with (folder / "out.rrd").open("wb") as out:
+        result = subprocess.run(
+            argv, stdout=out, stderr=subprocess.PIPE, env=env, cwd=folder, timeout=120, check=False
+        )
+    stream = (folder / "out.rrd").read_bytes()
+    assert result.returncode == 0, result.stderr
+    assert stream.startswith(b"RRF2") and b"frames: " not in stream
+    assert b"\nframes: " in result.stderr
+
+
+@pytest.mark.parametrize("other", [["--save", "keep.rrd"], ["--serve"], ["--connect"]])
+def test_stdout_with_another_rerun_sink_is_refused(folder: Path, capfd, other) -> None:
+    # Rerun streams to stdout alone: an existing --save file was replaced by an empty one.
+    (folder / "keep.rrd").write_bytes(b"an older recording")
+    argv = ["replay", "rec.wav", "--stdout", *other, "--quiet"]
+    outcome = run(argv, capfd, [folder / "rec.wav", folder / "keep.rrd"])
+    assert outcome.error_line.startswith("sslviz: error: --stdout streams the recording to ")
+    assert f"Rerun would ignore {other[0]}: give one or the other" in outcome.error_line
+    assert outcome.out == ""
+
+
+@pytest.mark.parametrize("flag", ["--csv", "--tracks-csv"])
+def test_a_csv_on_stdout_beside_the_stream_is_refused(folder: Path, capfd, flag: str) -> None:
+    argv = ["replay", "rec.wav", "--stdout", flag, "/dev/stdout", "--quiet"]
+    outcome = run(argv, capfd, [folder / "rec.wav"])
+    assert outcome.error_line == (
+        f"sslviz: error: {flag} /dev/stdout is standard output, where --stdout streams"
+    )

@@ -64,8 +64,41 @@ def engine_inputs(engine: EngineRequest) -> list[Named]:
     return named
 
 
+def is_stdout(path: Path) -> bool:
+    """``path`` is this process's standard output (``/dev/stdout``, or the file it goes to)."""
+    try:
+        return os.path.samestat(os.stat(path), os.fstat(1))
+    except (OSError, ValueError):
+        return False
+
+
+def rerun_on_stdout(outputs: Outputs) -> bool:
+    """The Rerun stream goes to standard output, where nothing else may be printed."""
+    save = outputs.rerun.save
+    return outputs.rerun.stdout or (save is not None and is_stdout(Path(save)))
+
+
+def check_stdout_stream(outputs: Outputs) -> None:
+    """``--stdout`` is Rerun's only sink (it ignores the others: an existing ``--save`` file
+    was replaced by an empty one) and the only writer of standard output."""
+    if not outputs.rerun.stdout:
+        return
+    others = [flag for flag, given in (("--save", outputs.rerun.save is not None),
+              ("--connect", outputs.rerun.connect), ("--url", outputs.rerun.url is not None),
+              ("--serve", outputs.rerun.serve)) if given]  # fmt: skip
+    if others:
+        raise SslvizError(
+            f"--stdout streams the recording to standard output alone; Rerun would ignore "
+            f"{' and '.join(others)}: give one or the other"
+        )
+    for out in output_paths(outputs):
+        if is_stdout(out.path):
+            raise SslvizError(f"{out.what} {out.path} is standard output, where --stdout streams")
+
+
 def check_replay_outputs(request: ReplayRequest) -> None:
     """``sslviz replay``'s outputs against the recording, its sidecar and the engine files."""
+    check_stdout_stream(request.outputs)
     if request.compare_stages and not request.outputs.to_rerun:
         # It adds Rerun entities only: with --csv alone it would be a flag that does nothing.
         raise SslvizError(
@@ -82,6 +115,7 @@ def check_replay_outputs(request: ReplayRequest) -> None:
 
 def check_live_outputs(request: LiveRequest) -> None:
     """``sslviz live``'s outputs against the engine files."""
+    check_stdout_stream(request.outputs)
     check_outputs(output_paths(request.outputs), engine_inputs(request.engine))
 
 

@@ -12,7 +12,7 @@ import numpy as np
 
 from sslviz.analysis.evaluation import TOLERANCE_DEG, TruthFn, score
 from sslviz.analysis.multi_evaluation import score_tracks
-from sslviz.app.outputs import check_replay_outputs, quiet_on_closed_pipe
+from sslviz.app.outputs import check_replay_outputs, quiet_on_closed_pipe, rerun_on_stdout
 from sslviz.app.progress import Progress
 from sslviz.app.setup import (
     Outputs,
@@ -144,9 +144,11 @@ def _replay(request: ReplayRequest) -> int:
     except BaseException:
         _discard(discard)
         raise
-    # Flushed: a script waiting on --serve below has the results already.
+    # Flushed: a script waiting on --serve below has the results already. Beside a Rerun
+    # stream on stdout (--stdout, --save /dev/stdout) it would corrupt the stream: stderr.
     lines = _summary_lines(setup, summary, elapsed)
-    print("\n".join(printable(line) for line in lines), flush=True)
+    out = sys.stderr if rerun_on_stdout(setup.outputs) else sys.stdout
+    print("\n".join(printable(line) for line in lines), file=out, flush=True)
     if rec is not None:
         from sslviz.sinks.rerun.session import serves
 
