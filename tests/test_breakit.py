@@ -292,3 +292,19 @@ def test_a_csv_on_stdout_beside_the_stream_is_refused(folder: Path, capfd, flag:
     assert outcome.error_line == (
         f"sslviz: error: {flag} /dev/stdout is standard output, where --stdout streams"
     )
+
+
+# --- arrays ---------------------------------------------------------------------------------
+
+
+def test_an_array_in_mm_is_refused_with_the_unit_named(folder: Path, capfd) -> None:
+    # The triangle in mm: the size refusal named delay states and MB but not the likely cause.
+    (folder / "mm.toml").write_text(
+        "[array]\nmics = [[115.47, 0.0, 0.0], [-57.74, 100.0, 0.0], [-57.74, -100.0, 0.0]]\n"
+    )
+    argv = ["replay", "rec.wav", "--array", "mm.toml", "--csv", "out.csv"]
+    outcome = run(argv, capfd, [folder / "rec.wav", folder / "mm.toml"])
+    assert outcome.error_line.startswith("sslviz: error: engine config too large for array 'mm'")
+    assert outcome.error_line.endswith(
+        "; its mics are up to 200 m apart: mic positions are in metres (mm or cm written as m?)"
+    )

@@ -18,10 +18,10 @@ from sslviz.app.setup import (
     Outputs,
     ReplayRequest,
     check_recording,
+    check_size,
     resolve_array,
     resolve_config,
 )
-from sslviz.engine.budget import check_budget
 from sslviz.engine.config import EngineConfig
 from sslviz.engine.geometry import ArrayGeometry
 from sslviz.errors import SslvizError, one_line, printable
@@ -62,7 +62,7 @@ def resolve_replay(request: ReplayRequest) -> ReplaySetup:
     geometry = resolve_array(request.engine, meta)
     config = resolve_config(request.engine, meta)
     info = check_recording(info, geometry, config)
-    check_budget(geometry, config)  # before any output is opened
+    check_size(geometry, config)  # before any output is opened
     return ReplaySetup(
         source=info,
         geometry=geometry,

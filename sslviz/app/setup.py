@@ -12,6 +12,9 @@ import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
+
+from sslviz.engine.budget import check_budget
 from sslviz.engine.config import MAX_SOURCES, EngineConfig
 from sslviz.engine.geometry import ArrayGeometry
 from sslviz.errors import SslvizError
@@ -93,6 +96,25 @@ def check_recording(info: WavInfo, geometry: ArrayGeometry, config: EngineConfig
             f"({config.frame_samples / config.sample_rate_hz * 1000:.0f} ms)"
         )
     return check_content(info, geometry.channels)
+
+
+# A mic array on a robot spans centimetres; one whose engine is refused as too large while
+# its mics are this far apart was most likely written in mm or cm.
+UNIT_HINT_SPAN_M = 2.0
+
+
+def check_size(geometry: ArrayGeometry, config: EngineConfig) -> None:
+    """:func:`check_budget`, with a hint on the unit when the array spans metres."""
+    try:
+        check_budget(geometry, config)
+    except SslvizError as exc:
+        span = float(np.max(geometry.pair_spacing_m))
+        if span <= UNIT_HINT_SPAN_M:
+            raise
+        raise SslvizError(
+            f"{exc}; its mics are up to {span:.4g} m apart: mic positions are in metres "
+            "(mm or cm written as m?)"
+        ) from None
 
 
 def resolve_array(request: EngineRequest, meta: RecordingMeta | None) -> ArrayGeometry:
