@@ -308,3 +308,11 @@ def test_an_array_in_mm_is_refused_with_the_unit_named(folder: Path, capfd) -> N
     assert outcome.error_line.endswith(
         "; its mics are up to 200 m apart: mic positions are in metres (mm or cm written as m?)"
     )
+
+
+def test_a_sidecar_link_that_loops_says_so(folder: Path, capfd) -> None:
+    (folder / "rec.toml").symlink_to("rec.toml")
+    outcome = run(["replay", "rec.wav", "--csv", "out.csv"], capfd, [folder / "rec.wav"])
+    assert outcome.error_line == (
+        "sslviz: error: rec.toml: cannot read: Too many levels of symbolic links"
+    )

@@ -141,10 +141,17 @@ def sidecar_path(wav_path: str | Path) -> Path:
 def load_sidecar(wav_path: str | Path) -> RecordingMeta | None:
     """The sidecar ``NAME.toml`` next to ``NAME.wav``, or None if there is none."""
     toml_path = sidecar_path(wav_path)
-    if not toml_path.exists():
-        if toml_path.is_symlink():  # a sidecar was meant: not silently the default array
-            raise fail(toml_path, f"is a link to {os.readlink(toml_path)}, which does not exist")
+    if not toml_path.is_symlink() and not toml_path.exists():
         return None
+    # A link was meant as a sidecar: dangling or looping, it is refused, not taken for none.
+    try:
+        os.stat(toml_path)
+    except FileNotFoundError:
+        raise fail(
+            toml_path, f"is a link to {os.readlink(toml_path)}, which does not exist"
+        ) from None
+    except OSError:
+        pass  # read_toml says what (e.g. too many levels of symbolic links)
     return read_toml(toml_path)
 
 
