@@ -316,3 +316,19 @@ def test_a_sidecar_link_that_loops_says_so(folder: Path, capfd) -> None:
     assert outcome.error_line == (
         "sslviz: error: rec.toml: cannot read: Too many levels of symbolic links"
     )
+
+
+@pytest.mark.parametrize(
+    ("subtype", "suffix"), [("FLOAT", "wav"), ("DOUBLE", "wav"), ("VORBIS", "ogg")]
+)
+def test_the_audio_logged_for_a_float_file_is_not_silent(
+    tmp_path: Path, subtype: str, suffix: str
+) -> None:
+    # libsndfile reads float samples as int16 without scaling: a peak of 0.5 came out as 0.
+    x = np.zeros((FS, 3))
+    x[:, 0] = 0.5 * np.sin(2 * np.pi * 440 * np.arange(FS) / FS)
+    path = tmp_path / f"rec.{suffix}"
+    sf.write(path, x, FS, subtype=subtype)
+    got = read_int16(open_wav(path), 0)
+    assert got.shape == (FS, 1) and got.dtype == np.int16
+    assert 0.45 * 32767 < np.max(np.abs(got.astype(np.int64))) < 0.55 * 32767

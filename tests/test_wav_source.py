@@ -30,6 +30,9 @@ def test_read_int16_one_channel_or_all(tmp_path: Path, subtype: str) -> None:
     path = tmp_path / f"{subtype}.wav"
     sf.write(path, x, 48000, subtype=subtype)
     expected, _ = sf.read(str(path), dtype="int16", always_2d=True)
+    if subtype == "FLOAT":  # libsndfile's int16 of float samples is unscaled (+-1 here)
+        samples, _ = sf.read(str(path), dtype="float64", always_2d=True)
+        expected = np.rint(samples * 32767.0).astype(np.int16)
     info = open_wav(path)
     for channel in range(4):
         got = read_int16(info, channel)

@@ -345,7 +345,9 @@ def read_int16(info: WavInfo, channel: int | None = None) -> np.ndarray:
     A 16-bit PCM WAV is mapped and the channel copied out, without decoding the others.
     """
     cols = slice(None) if channel is None else slice(channel, channel + 1)
-    if info.gain != 1.0:  # the samples the engine sees, as 16-bit PCM
+    # The samples the engine sees, as 16-bit PCM: with a gain, and for float samples, which
+    # libsndfile gives as int16 unscaled (a float WAV at a peak of 0.5 read as 0).
+    if info.gain != 1.0 or info.subtype in ("FLOAT", "DOUBLE"):
         blocks = (np.rint(np.clip(b[:, cols], -1.0, 1.0) * 32767.0).astype(np.int16)
                   for b in read_blocks(info, 1 << 16))  # fmt: skip
         return np.ascontiguousarray(np.concatenate(list(blocks)))
