@@ -36,6 +36,7 @@ starts with the file's path and names the problem.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -140,8 +141,17 @@ def sidecar_path(wav_path: str | Path) -> Path:
 def load_sidecar(wav_path: str | Path) -> RecordingMeta | None:
     """The sidecar ``NAME.toml`` next to ``NAME.wav``, or None if there is none."""
     toml_path = sidecar_path(wav_path)
-    if not toml_path.exists():
+    if not toml_path.is_symlink() and not toml_path.exists():
         return None
+    # A link was meant as a sidecar: dangling or looping, it is refused, not taken for none.
+    try:
+        os.stat(toml_path)
+    except FileNotFoundError:
+        raise fail(
+            toml_path, f"is a link to {os.readlink(toml_path)}, which does not exist"
+        ) from None
+    except OSError:
+        pass  # read_toml says what (e.g. too many levels of symbolic links)
     return read_toml(toml_path)
 
 
