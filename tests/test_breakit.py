@@ -332,3 +332,30 @@ def test_the_audio_logged_for_a_float_file_is_not_silent(
     got = read_int16(open_wav(path), 0)
     assert got.shape == (FS, 1) and got.dtype == np.int16
     assert 0.45 * 32767 < np.max(np.abs(got.astype(np.int64))) < 0.55 * 32767
+
+
+# --- found by breakit in files it did not own, fixed by the lead ----------------------------
+
+
+def test_a_hangup_stops_a_live_session_cleanly() -> None:
+    # StopSignal knew SIGINT and SIGTERM only: a closed terminal (SIGHUP) killed live at once,
+    # before its WAV header, sidecar and CSV were finished.
+    from sslviz.app.stop import StopSignal
+
+    stop = StopSignal()
+    stop.install()
+    try:
+        os.kill(os.getpid(), signal.SIGHUP)
+        time.sleep(0.05)
+    finally:
+        stop.restore()
+    assert stop.reason == "terminated (SIGHUP)"
+
+
+@pytest.mark.skipif(not Path("/dev/full").exists(), reason="no /dev/full")
+@pytest.mark.parametrize("flag", ["--json", "--fix"])
+def test_check_onto_a_full_disk_is_one_line(folder: Path, capfd, flag: str) -> None:
+    # The OSError of the write went up as a traceback (exit 1).
+    outcome = run(["check", "rec.wav", flag, "/dev/full"], capfd, [folder / "rec.wav"])
+    assert outcome.code == 2
+    assert outcome.error_line == "sslviz: error: /dev/full: cannot write: No space left on device"

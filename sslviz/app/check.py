@@ -250,7 +250,10 @@ def _write(path: Path, text: str) -> None:
     try:
         with out.open_text() as f:
             f.write(text)
+        out.commit()
+    except OSError as exc:  # a full disk (/dev/full), a vanished folder: one line, exit 2
+        out.discard()
+        raise SslvizError(f"{path}: cannot write: {exc.strerror or exc}") from None
     except BaseException:
         out.discard()
         raise
-    out.commit()

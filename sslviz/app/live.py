@@ -42,7 +42,7 @@ from sslviz.app.live_files import LiveFiles
 from sslviz.app.live_report import LiveReport, summary_lines
 from sslviz.app.live_setup import LiveSetup, resolve_live
 from sslviz.app.live_staging import Staging
-from sslviz.app.outputs import quiet_on_closed_pipe
+from sslviz.app.outputs import quiet_on_closed_pipe, rerun_on_stdout
 from sslviz.app.progress import Status, StatusLine
 from sslviz.app.setup import LiveRequest
 from sslviz.app.stop import StopSignal
@@ -360,7 +360,9 @@ class LiveSession:
             rrd=self.outputs.rerun.save,
             served=served,
         )
-        print("\n".join(printable(line) for line in summary_lines(report)), flush=True)
+        # With the Rerun stream on stdout (--stdout), the summary would corrupt it.
+        out = sys.stderr if rerun_on_stdout(self.outputs) else sys.stdout
+        print("\n".join(printable(line) for line in summary_lines(report)), file=out, flush=True)
 
 
 def run_live(request: LiveRequest) -> int:

@@ -1,4 +1,4 @@
-"""A clean stop on SIGINT/SIGTERM for a long-running command."""
+"""A clean stop on SIGINT/SIGTERM/SIGHUP for a long-running command."""
 
 from __future__ import annotations
 
@@ -8,14 +8,14 @@ from typing import Any
 
 
 class StopSignal:
-    """SIGINT/SIGTERM ask for a clean stop; a second SIGINT interrupts at once."""
+    """SIGINT/SIGTERM/SIGHUP ask for a clean stop; a second SIGINT interrupts at once."""
 
     def __init__(self) -> None:
         self.reason: str | None = None
         self._saved: dict[int, Any] = {}
 
     def install(self) -> None:
-        for sig in (signal.SIGINT, signal.SIGTERM):
+        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
             # Not the main thread (ValueError): rely on --duration / KeyboardInterrupt.
             with contextlib.suppress(ValueError):
                 self._saved[sig] = signal.signal(sig, self._handle)
@@ -28,4 +28,8 @@ class StopSignal:
     def _handle(self, signum: int, frame: Any) -> None:
         if self.reason is not None and signum == signal.SIGINT:
             raise KeyboardInterrupt
-        self.reason = "interrupted (Ctrl+C)" if signum == signal.SIGINT else "terminated (SIGTERM)"
+        self.reason = (
+            "interrupted (Ctrl+C)"
+            if signum == signal.SIGINT
+            else f"terminated ({signal.Signals(signum).name})"
+        )
