@@ -1,6 +1,6 @@
 """Per-room diagnosis of best mode's correlation side on the accuracy benchmark's rooms.
 
-Run: ``python benchmarks/acc3_diagnose.py [--split tune] [--groups respeaker,4mic]
+Run: ``python benchmarks/correlation_diagnose.py [--split tune] [--groups respeaker,4mic]
 [--variants best,NAME,...] [--rooms]``. Tune split only while tuning.
 
 For each room and each variant (:data:`VARIANTS`, overrides of ``EngineConfig.best()``): the

@@ -6,7 +6,7 @@ room's own audio, as the L(theta) peak most frequent over the frames without the
 (the benchmark's clean-source mask: a diagnostic may use it, the engine never does); a wrong
 frame within 15 deg of it "points at the noise". Runs of wrong frames are listed with times.
 
-    PYTHONPATH=. python3 benchmarks/track_diagnose.py [--groups point moving] [--split tune]
+    PYTHONPATH=. python3 benchmarks/tracker_diagnose.py [--groups point moving] [--split tune]
         [--set field=value ...]
 """
 

@@ -1,10 +1,12 @@
-"""Engine speed of best() before branch acc3 and with its correlation-side changes, side by side.
+"""Engine speed of best() step by step since main 962e2d3, side by side, on one core.
 
 The engine-only rows of ``bench_speed.py`` (same audio and timing, one core, one thread), on the
-triangle and on the ReSpeaker preset; the configurations take turns ``--rounds`` times and each
-row gives the range of its best-of-``--repeat`` figures over the rounds.
+triangle and on the ReSpeaker preset: best() as it was at 962e2d3, with the correlation-side
+steps of issue 12 (coherent-to-diffuse coherence, the 6 kHz band, the cubic reading of L(theta)
+at 1.5 m), and with the tracker inputs too (today's best). The configurations take turns
+``--rounds`` times and each row gives the range of its best-of-``--repeat`` figures.
 
-    python benchmarks/acc3_speed.py [--seconds 30] [--repeat 3] [--rounds 3]
+    python benchmarks/bench_speed_steps.py [--seconds 30] [--repeat 3] [--rounds 3]
 """
 
 from __future__ import annotations
@@ -19,32 +21,23 @@ import sys  # noqa: E402
 from typing import Any  # noqa: E402
 
 import bench_speed  # noqa: E402
+from bench_accuracy import TRACK_BEFORE  # noqa: E402
 
 from sslviz.engine.config import EngineConfig  # noqa: E402
 from sslviz.engine.geometry import ArrayGeometry  # noqa: E402
 from sslviz.files.presets import load_array  # noqa: E402
 
-# best() as it was before acc3 (the fields acc3 added at their defaults), and the variants.
-BEFORE: dict[str, Any] = {
+# best() before the correlation-side steps (the fields they added at their defaults).
+CORRELATION_BEFORE: dict[str, Any] = {
     "coherence_model": "msc",
     "localize_interpolation": "linear",
     "band_hz": (300.0, 4000.0),
+    "source_distance_m": None,
 }
 ROWS: tuple[tuple[str, dict[str, Any]], ...] = (
-    ("best before acc3", BEFORE),
-    ("+ CDR coherence", BEFORE | {"coherence_model": "cdr"}),
-    ("+ cubic L(theta)", BEFORE | {"localize_interpolation": "cubic"}),
-    ("+ band 300-6000 Hz", BEFORE | {"band_hz": (300.0, 6000.0)}),
-    (
-        "+ all three, source at 1.5 m",
-        {
-            "coherence_model": "cdr",
-            "localize_interpolation": "cubic",
-            "band_hz": (300.0, 6000.0),
-            "source_distance_m": 1.5,
-        },
-    ),
-    ("best (this tree)", {}),
+    ("best at 962e2d3", CORRELATION_BEFORE | TRACK_BEFORE),
+    ("+ CDR coherence, 6 kHz band, cubic L(theta) at 1.5 m", TRACK_BEFORE),
+    ("+ loudness weight, spatial background, closure 1/2 (best)", {}),
 )
 
 
