@@ -359,3 +359,20 @@ def test_check_onto_a_full_disk_is_one_line(folder: Path, capfd, flag: str) -> N
     outcome = run(["check", "rec.wav", flag, "/dev/full"], capfd, [folder / "rec.wav"])
     assert outcome.code == 2
     assert outcome.error_line == "sslviz: error: /dev/full: cannot write: No space left on device"
+
+
+def test_a_vertical_line_of_mics_is_refused() -> None:
+    # It got the front/back mirror warning and ran, though no azimuth can be told at all.
+    from sslviz.errors import SslvizError
+
+    with pytest.raises(SslvizError, match="all mics lie on one vertical line"):
+        ArrayGeometry(np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 0.1], [0.0, 0.0, 0.2]]))
+
+
+def test_collinear_is_judged_from_above() -> None:
+    # A vertical-plane array: not collinear in 3-D, but its horizontal projection is a line, so
+    # front and back are mirrored; it got no warning. A tilted triangle is not collinear.
+    flat_from_above = np.array([[0.1, 0.0, 0.0], [-0.1, 0.0, 0.0], [0.0, 0.0, 0.15]])
+    assert ArrayGeometry(flat_from_above).is_collinear()
+    tilted = np.array([[0.1, 0.0, 0.0], [-0.05, 0.087, 0.05], [-0.05, -0.087, -0.05]])
+    assert not ArrayGeometry(tilted).is_collinear()

@@ -64,6 +64,13 @@ class ArrayGeometry:
                     f"array {self.name!r}: mics {i} and {j} are coincident "
                     f"(closer than {COINCIDENT_TOLERANCE_M * 1000:g} mm)"
                 )
+        horizontal = pos[:, :2] - pos[:, :2].mean(axis=0)
+        if np.abs(horizontal).max() < COINCIDENT_TOLERANCE_M / 2:
+            raise SslvizError(
+                f"array {self.name!r}: all mics lie on one vertical line (x and y within "
+                f"{COINCIDENT_TOLERANCE_M * 1000:g} mm), so no azimuth can be told; positions "
+                "are x forward, y left, z up"
+            )
         channels = tuple(int(c) for c in self.channels) or tuple(range(n_mics))
         if len(channels) != n_mics:
             raise SslvizError(
@@ -110,8 +117,9 @@ class ArrayGeometry:
         return self.positions_m.mean(axis=0)
 
     def is_collinear(self) -> bool:
-        """True when all mics lie on one line, so front and back cannot be told apart."""
-        centered = self.positions_m - self.centroid_m
+        """True when all mics lie on one line seen from above (azimuth is in the horizontal
+        plane), so front and back cannot be told apart."""
+        centered = (self.positions_m - self.centroid_m)[:, :2]
         s = np.linalg.svd(centered, compute_uv=False)
         return bool(s.size < 2 or s[1] < 1e-6 * max(s[0], 1e-12))
 
