@@ -25,9 +25,10 @@ from test_correlation_reference import (
 
 from sslviz.engine.config import EngineConfig
 from sslviz.engine.correlation import SubwindowCorrelator, lag_states
-from sslviz.engine.correlation.snr import FLOOR_BIAS, SnrWeights, sliding_min
+from sslviz.engine.correlation.snr import FLOOR_BIAS, SnrWeights
 from sslviz.engine.engine import Engine
 from sslviz.engine.geometry import ArrayGeometry
+from sslviz.engine.sliding import sliding_min
 from sslviz.errors import SslvizError
 
 

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from sslviz.engine.sliding import running_extreme
+
 SILENCE_DB = -200.0
 # Until a whole window has been seen, the floor is the lowest level so far minus this margin, so
 # a stream that starts with speech (and has no quieter frame yet) still gives estimates.
@@ -61,15 +63,10 @@ class ActivityGate:
         if level_db.size == 0:
             return np.zeros(0, dtype=bool), np.zeros(0), np.zeros(0)
         # Exact sliding minimum over [history, block]: the same for any split of the stream.
-        buf = np.concatenate([np.full(w - 1 - self._history.size, np.inf), self._history, level_db])
-        windows = np.lib.stride_tricks.as_strided(
-            buf, shape=(level_db.size, w), strides=(buf.strides[0], buf.strides[0]), writeable=False
-        )  # (F, w): frame f's window ends at it (sliding_window_view, at a tenth of the cost)
-        floor = windows.min(axis=1)
+        floor, self._history = running_extreme(self._history, level_db, w, np.minimum)
         warming = self._seen + np.arange(level_db.size) < w - 1
         floor[warming] -= WARMUP_MARGIN_DB
         self._seen += level_db.size
-        self._history = buf[buf.size - (w - 1) :][np.isfinite(buf[buf.size - (w - 1) :])]
         margin = level_db - floor - self.gate_db
         active = (margin > NOISE_SPREAD_DB) & (level_db > SILENCE_DB)
         if self.ramp_db > 0:
@@ -113,14 +110,8 @@ class LoudnessWeight:
         level_db = np.asarray(level_db, dtype=np.float64)
         if level_db.size == 0:
             return np.zeros(0)
-        w = self.window_frames
-        pad = np.full(w - 1 - self._history.size, -np.inf)
-        buf = np.concatenate([pad, self._history, level_db])
-        windows = np.lib.stride_tricks.as_strided(
-            buf, shape=(level_db.size, w), strides=(buf.strides[0], buf.strides[0]), writeable=False
+        peak, self._history = running_extreme(
+            self._history, level_db, self.window_frames, np.maximum
         )
-        peak = windows.max(axis=1)
-        tail = buf[buf.size - (w - 1) :] if w > 1 else buf[:0]
-        self._history = tail[np.isfinite(tail)]
         below = peak - level_db - self.free_db
         return np.clip(1.0 - below / self.ramp_db, self.min_weight, self.max_weight)

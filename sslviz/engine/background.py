@@ -19,6 +19,8 @@ from collections.abc import Callable
 
 import numpy as np
 
+from sslviz.engine.sliding import sliding_min
+
 
 class SpatialFloor:
     """Per-azimuth minimum over the last ``n_sub`` sub-block means of ``(F, A)`` L(theta)."""
@@ -79,14 +81,8 @@ class SpatialFloor:
                 total += blocks[:, j]
         means /= sub
         # Floor after each completed sub-block: the minimum over it and the n_sub - 1 before.
+        floors = np.maximum(sliding_min(self._means, means, self.n_sub), 0.0)  # (n_done, A)
         history = np.concatenate([self._means, means])  # (n_sub - 1 + n_done, A)
-        windows = np.lib.stride_tricks.as_strided(
-            history,
-            shape=(means.shape[0], self.n_sub, n_az),
-            strides=(history.strides[0], history.strides[0], history.strides[1]),
-            writeable=False,
-        )
-        floors = np.maximum(windows.min(axis=1), 0.0)  # (n_done, A)
         # The head is read against the floor from before; body sub-block k against the floor
         # after the sub-block before it; the tail (the next sub-block's start) the newest.
         op(loc[:head], self._floor, out[:head])

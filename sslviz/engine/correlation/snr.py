@@ -16,6 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from sslviz.engine.correlation.onset import smooth_recursive
+from sslviz.engine.sliding import sliding_min
 
 # Recursive smoothing of each bin's power before its minimum is taken, per frame (about 6
 # frames, 100 ms: speech pauses are longer, so the minimum still reaches the noise).
@@ -25,27 +26,6 @@ SMOOTHING = 0.7
 # noise independent across mics, 1.9-2.2 for noise 90 % coherent across them (30 s of each).
 # The lower one: a floor too low only lets some noise through, as PHAT does anyway.
 FLOOR_BIAS = 1.55
-
-
-def sliding_min(history: np.ndarray, values: np.ndarray, window: int) -> np.ndarray:
-    """``(H, b)`` past rows and ``(F, b)`` new ones -> ``(F, b)``: row f is the minimum of the
-    ``window`` rows ending at new row f (fewer at the start, when H < window - 1).
-
-    By doubling: after k steps ``m[i]`` is the minimum of the 2^k rows from i, and a window is
-    two such runs that overlap. A minimum involves no rounding, so this is exactly the direct
-    minimum, in about log2(window) passes over the rows.
-    """
-    n_new, n_bins = values.shape
-    # +inf rows (which never win a minimum) where the stream's first windows reach before it.
-    pad = max(window - 1 - history.shape[0], 0)
-    m = np.concatenate([np.full((pad, n_bins), np.inf), history, values])
-    span = 1
-    while 2 * span <= window:
-        m = np.minimum(m[:-span], m[span:])
-        span *= 2
-    start = m.shape[0] + span - 1 - n_new - window + 1  # the first new row's window starts here
-    tail = start + window - span
-    return np.minimum(m[start : start + n_new], m[tail : tail + n_new])
 
 
 def track_quantile(
