@@ -141,6 +141,16 @@ def test_missing_file(tmp_path: Path, capsys) -> None:
     assert_one_line_error(err, "nope.wav", "no such file")
 
 
+@pytest.mark.parametrize("make_folder", [False, True])
+def test_view_of_a_missing_file_or_a_folder(tmp_path: Path, capsys, make_folder: bool) -> None:
+    target = tmp_path / "out.rrd"
+    if make_folder:
+        target.mkdir()
+    code, _, err = run(["view", str(target)], capsys)
+    assert code == 2
+    assert_one_line_error(err, "out.rrd", "is a folder" if make_folder else "no such file")
+
+
 def test_not_audio(tmp_path: Path, capsys) -> None:
     path = tmp_path / "text.wav"
     path.write_text("this is not a WAV file\n" * 10)

@@ -12,6 +12,8 @@ from sslviz.sinks.rerun.options import has_display
 
 def view(rrd: Path) -> int:
     """Open ``rrd`` in the native viewer (as ``rerun out.rrd`` does); its exit status."""
+    if rrd.is_dir():
+        raise SslvizError(f"{rrd}: is a folder, not a .rrd recording")
     if not rrd.is_file():
         raise SslvizError(f"{rrd}: no such file")
     if not has_display():
