@@ -14,7 +14,8 @@ setting then re-runs only the candidate maps, the peak picker and the tracker.
 :mod:`sslviz.engine.multi`), each with every setting.
 Tune split only (seeds 700000+): the held-out rooms are for bench_multi's final figures.
 
-Each ``--set NAME=V1,V2`` tries every value alone against the defaults. Per setting it prints
+Each ``--set NAME=V1,V2`` tries every value alone against the defaults; each
+``--combo "NAME=V;NAME=V"`` one setting of several knobs together. Per setting it prints
 bench_multi's pooled figures: over the multi-source rooms the share of active frames with a
 track (both sources), false tracks and id switches per minute; on the single-talker rooms the
 share with a track within 15 deg at K = 2 (K = 1's in the header), false tracks and switches;
@@ -209,6 +210,9 @@ def parse_sets(items: Sequence[str]) -> list[tuple[str, Any]]:
 def main(argv: Sequence[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--set", action="append", default=[], help="NAME=V1,V2 (repeatable)")
+    ap.add_argument(
+        "--combo", action="append", default=[], help="NAME=V;NAME=V: knobs set together"
+    )
     ap.add_argument("--kinds", default="overlap,alternate,walk,fan,tv,single")
     ap.add_argument("--candidates", default="posterior", help="maps, comma-separated")
     ap.add_argument("--decay", type=float, default=INTENSITY_DECAY, help="intensity decay")
@@ -217,7 +221,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--cache", type=Path, default=DEFAULT_CACHE)
     ap.add_argument("-v", "--verbose", action="store_true", help="every room group")
     args = ap.parse_args(argv)
-    settings = parse_sets(args.set)
+    settings: list[tuple[str, Any]] = [(n, {n: v}) for n, v in parse_sets(args.set)]
+    for combo in args.combo:
+        knobs = dict(parse_sets(combo.split(";")))
+        settings.append((combo, knobs))
     kinds = set(args.kinds.split(","))
     seed0 = SPLITS["tune"]
     specs: list[Any] = [s for s in scenes(args.quick, seed0) if s.kind in kinds]
@@ -246,10 +253,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"; single talker at K = 1: {100 * k1.detection('talker'):.2f} % tracked", end="")
     print()
     base = MultiTrackerParams()
-    for mode, (name, value) in itertools.product(modes, [("defaults", None), *settings]):
-        params = base if value is None else dataclasses.replace(base, **{name: value})
+    for mode, (name, knobs) in itertools.product(modes, [("defaults", None), *settings]):
+        params = base if knobs is None else dataclasses.replace(base, **knobs)
         groups = evaluate(rooms, params, mode)
-        label = name if value is None else f"{name}={value}"
+        label = name if knobs is None or len(knobs) > 1 else f"{name}={knobs[name]}"
         print(f"[{mode}] {label}: {line(groups)}")
         if args.verbose:
             for g, s in sorted(groups.items()):

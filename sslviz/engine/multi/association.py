@@ -48,16 +48,22 @@ def associate(
                 d = abs((a - t.azimuth_deg + 180.0) % 360.0 - 180.0)
                 if d <= gate:
                     pairs.append((d, ci, ti))
+        share = p.share_gate_deg
+        if share > 0.0 and pairs:
+            pairs = _share(tracks, cands, pairs, share, taken, gained, now)
         if pairs:
             pairs.sort()
             seen = [False] * n_tracks  # tracks a candidate went to
             r2 = r * p.secondary_variance_factor
             tentative_gate, confirm_w = p.tentative_gate_deg, w >= p.birth_min_weight
+            contention_gate = p.contention_gate_deg
             for d, ci, ti in pairs:
                 if taken[ci] or seen[ti]:
                     continue
                 t = tracks[ti]
                 if d > tentative_gate and t.track_id < 0:
+                    continue
+                if d > contention_gate and t.velocity is not None:
                     continue
                 taken[ci] = seen[ti] = True
                 a, s, first = cands[ci]
@@ -73,9 +79,37 @@ def associate(
                     gained[ti] = True
                 t.last_seen = now
                 t.hits += 1
+                if t.history is not None:
+                    t.history.append((now, a))
                 if t.probation and first:
                     t.probation -= 1
     for ti, t in enumerate(tracks):
         if not gained[ti]:
             t.evidence *= decay if t.track_id >= 0 else decay_tentative
     return taken
+
+
+def _share(
+    tracks: list[Track],
+    cands: list[tuple[float, float, bool]],
+    pairs: list[tuple[float, int, int]],
+    share: float,
+    taken: list[bool],
+    gained: list[bool],
+    now: int,
+) -> list[tuple[float, int, int]]:
+    """Candidates within ``share`` deg of two confirmed tracks are shared: marked taken, both
+    tracks observed with their evidence held (``gained``), and out of ``pairs``, returned."""
+    near: dict[int, list[int]] = {}
+    for d, ci, ti in pairs:
+        if d <= share and tracks[ti].track_id >= 0:
+            near.setdefault(ci, []).append(ti)
+    shared = {ci for ci, tis in near.items() if len(tis) > 1}
+    if not shared:
+        return pairs
+    for ci in shared:
+        taken[ci] = True
+        for ti in near[ci]:
+            tracks[ti].last_seen = now
+            gained[ti] = True
+    return [pair for pair in pairs if pair[1] not in shared]

@@ -25,6 +25,7 @@
 from __future__ import annotations
 
 import math
+from collections import deque
 
 from sslviz.engine.multi.params import MultiTrackerParams
 from sslviz.engine.multi.track import Track, TrackEvents, wrap
@@ -42,6 +43,9 @@ class TrackTable:
         self._max_idle = max_idle  # frames
         self._lead_memory = lead_memory  # frames
         self._ready_at = min(params.confirm, params.lead_confirm)  # a tentative track may confirm
+        # Frames of measurements a confirmed track keeps for its velocity (0: none kept).
+        self.history_frames = 0
+        self.cross_speed = math.inf  # deg/frame; set by the tracker
         self.reset()
 
     def reset(self) -> None:
@@ -114,9 +118,15 @@ class TrackTable:
         t.evidence = max(t.evidence, p.lead_seed_evidence)
         t.last_seen = now
         t.probation = p.lead_probation_hits
+        self._confirm(t)
+        events.births.append((now, t.track_id))
+
+    def _confirm(self, t: Track) -> None:
+        """Give tentative ``t`` the next id (and a measurement history, if kept)."""
         t.track_id = self.next_id
         self.next_id += 1
-        events.births.append((now, t.track_id))
+        if self.history_frames:
+            t.history = deque(maxlen=self.history_frames)
 
     def confirm_and_prune(self, now: int, events: TrackEvents) -> None:
         """Deaths (evidence, idle limit, merges), then confirmations, at frame ``now``."""
@@ -137,7 +147,7 @@ class TrackTable:
                 elif n_confirmed == 2:
                     x = first_confirmed.azimuth_deg - t.azimuth_deg
                     if abs(180.0 - (180.0 - x) % 360.0) < p.merge_deg:
-                        ready = True  # a merge to do
+                        ready = True  # a merge to do (or two tracks crossing)
             elif t.evidence >= ready_at:
                 ready = True
         if not (dying or ready or n_confirmed > 2):
@@ -154,6 +164,8 @@ class TrackTable:
             for i, a in enumerate(confirmed):
                 for b in confirmed[i + 1 :]:
                     close = abs(wrap(a.azimuth_deg - b.azimuth_deg)) < p.merge_deg
+                    if close and self._crossing(a, b):
+                        close = False
                     if close and a.track_id not in gone and b.track_id not in gone:
                         young = a if a.born > b.born else b
                         gone.add(young.track_id)
@@ -188,8 +200,7 @@ class TrackTable:
                 confirmed = [c for c in confirmed if c is not weakest]
                 n_confirmed -= 1
             confirmed.append(t)
-            t.track_id = self.next_id
-            self.next_id += 1
+            self._confirm(t)
             n_confirmed += 1
             events.births.append((now, t.track_id))
         self.tracks = alive
@@ -200,3 +211,9 @@ class TrackTable:
             return True
         gate, az = self.params.gate_deg, t.azimuth_deg
         return any(abs((a - az + 180.0) % 360.0 - 180.0) <= gate for _, a in self._leads)
+
+    def _crossing(self, a: Track, b: Track) -> bool:
+        """Whether ``a`` and ``b`` are two sources passing each other (see the params)."""
+        if a.velocity is None or b.velocity is None:
+            return False
+        return abs(a.velocity - b.velocity) >= self.cross_speed

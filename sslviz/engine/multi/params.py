@@ -3,6 +3,7 @@ the modules that use it (:mod:`.association`, :mod:`.lifecycle`, :mod:`.tracker`
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 
@@ -59,3 +60,21 @@ class MultiTrackerParams:
     # does. For candidates from the intensity map (:mod:`.intensity`), where a second talker's
     # peak stands steadily beside the first talker's and rarely above it.
     strong_strength: float = 2.0
+    # Two confirmed tracks closing on each other (a talker walking past another): within
+    # ``contention_deg`` of each other (0: never) each coasts at the velocity of a line fitted
+    # to its last ``velocity_window_s`` of measurements, fitted as they come within it and held
+    # until they part; L(theta) has one peak for both when they are within ~30 deg, and a
+    # track that takes no measurement would stop where it was last seen.
+    contention_deg: float = 0.0
+    velocity_window_s: float = 1.0
+    velocity_min_points: int = 10
+    # In contention a track takes only candidates this close to it (a merged lobe of the two
+    # sources often splits into two peaks about its centre, neither at a source).
+    contention_gate_deg: float = 15.0
+    # A candidate within ``share_gate_deg`` of two confirmed tracks (0: never) is shared: it
+    # moves neither (both coast), and both count as observed, their evidence held. Paired
+    # one-to-one, the merged peak pulled one track onto the other source and left the other.
+    share_gate_deg: float = 0.0
+    # Two tracks in contention whose fitted velocities differ by this much (deg/s) are two
+    # sources crossing, not one source with two tracks: they are not merged.
+    cross_speed_deg_s: float = math.inf

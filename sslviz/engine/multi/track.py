@@ -7,6 +7,7 @@ tentative; ids are given at confirmation (:mod:`.lifecycle`).
 
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass, field
 
 from sslviz.engine.result import TrackState
@@ -24,6 +25,9 @@ class Track:
     track_id: int = -1  # -1: tentative
     hits: int = 0
     probation: int = 0  # hits still needed before a seeded track stops following the lead
+    # A confirmed track's last measurements (frame, azimuth deg), when contention is on.
+    history: deque[tuple[int, float]] | None = None
+    velocity: float | None = None  # deg/frame while in contention with another track
 
 
 @dataclass
@@ -37,3 +41,19 @@ class TrackEvents:
 def wrap(a: float) -> float:
     """An angle (deg) into (-180, 180]."""
     return 180.0 - (180.0 - a) % 360.0
+
+
+def fit_velocity(history: deque[tuple[int, float]], min_points: int) -> float:
+    """The slope (deg/frame) of a least-squares line through ``history``'s (frame, azimuth)
+    points, unwrapped about the last one; 0 with fewer than ``min_points`` points."""
+    n = len(history)
+    if n < min_points:
+        return 0.0
+    f0, a0 = history[-1]
+    ts = [float(f - f0) for f, _ in history]
+    us = [(a - a0 + 180.0) % 360.0 - 180.0 for _, a in history]
+    mt, mu = sum(ts) / n, sum(us) / n
+    stt = sum((t - mt) ** 2 for t in ts)
+    if stt <= 0.0:
+        return 0.0
+    return sum((t - mt) * (u - mu) for t, u in zip(ts, us, strict=True)) / stt

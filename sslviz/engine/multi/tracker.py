@@ -28,7 +28,7 @@ import numpy as np
 from sslviz.engine.multi.association import associate
 from sslviz.engine.multi.lifecycle import TrackTable
 from sslviz.engine.multi.params import MultiTrackerParams
-from sslviz.engine.multi.track import ACTIVE, COASTING, Track, TrackEvents
+from sslviz.engine.multi.track import ACTIVE, COASTING, Track, TrackEvents, fit_velocity, wrap
 
 __all__ = ["MultiTracker", "MultiTrackerParams", "TrackEvents"]
 
@@ -48,6 +48,9 @@ class MultiTracker:
         self.table = TrackTable(
             max_tracks, p, self._r, self._max_idle, int(round(p.lead_memory_s / frame_dt_s))
         )
+        if p.contention_deg > 0.0:
+            self.table.history_frames = max(int(round(p.velocity_window_s / frame_dt_s)), 2)
+            self.table.cross_speed = p.cross_speed_deg_s * frame_dt_s
         self.reset()
 
     def reset(self) -> None:
@@ -100,8 +103,11 @@ class MultiTracker:
         conf: list[float] = []
         state: list[int] = []
         empty = [-1] * k, [math.nan] * k, [0.0] * k, [0] * k
+        contention = p.contention_deg > 0.0
         for f in range(n_frames):
             w = w_rows[f]
+            if contention and table.tracks:
+                self._contend()
             if w > 0:
                 self._step(az_rows[f], st_rows[f], w, rates[f], lead_rows[f], events)
             elif table.tracks:
@@ -128,6 +134,30 @@ class MultiTracker:
             np.array(state, dtype=np.uint8).reshape(shape),
             events,
         )
+
+    def _contend(self) -> None:
+        """Confirmed tracks within ``contention_deg`` of another coast at their fitted
+        velocity (fitted as they come within it, held until they part)."""
+        p = self.params
+        confirmed = [t for t in self.table.tracks if t.track_id >= 0]
+        close: set[int] = set()
+        for i, a in enumerate(confirmed):
+            for b in confirmed[i + 1 :]:
+                if abs(wrap(a.azimuth_deg - b.azimuth_deg)) < p.contention_deg:
+                    close.add(id(a))
+                    close.add(id(b))
+        for t in confirmed:
+            if id(t) not in close:
+                t.velocity = None
+                continue
+            if t.velocity is None:
+                # Held while in contention: refitted every 8 frames on the measurements that
+                # come, it measured more id switches on the tune split (the merged lobe's
+                # peaks lie between the sources).
+                h = t.history
+                t.velocity = fit_velocity(h, p.velocity_min_points) if h is not None else 0.0
+            if t.velocity:
+                t.azimuth_deg = wrap(t.azimuth_deg + t.velocity)
 
     def _step(
         self,
