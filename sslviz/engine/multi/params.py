@@ -65,7 +65,7 @@ class MultiTrackerParams:
     # to its last ``velocity_window_s`` of measurements, fitted as they come within it and held
     # until they part; L(theta) has one peak for both when they are within ~30 deg, and a
     # track that takes no measurement would stop where it was last seen.
-    contention_deg: float = 0.0
+    contention_deg: float = 35.0
     velocity_window_s: float = 1.0
     velocity_min_points: int = 10
     # In contention a track takes only candidates this close to it (a merged lobe of the two
@@ -74,7 +74,7 @@ class MultiTrackerParams:
     # A candidate within ``share_gate_deg`` of two confirmed tracks (0: never) is shared: it
     # moves neither (both coast), and both count as observed, their evidence held. Paired
     # one-to-one, the merged peak pulled one track onto the other source and left the other.
-    share_gate_deg: float = 0.0
+    share_gate_deg: float = 15.0
     # Two tracks in contention whose fitted velocities differ by this much (deg/s) are two
     # sources crossing, not one source with two tracks: they are not merged.
     cross_speed_deg_s: float = math.inf
