@@ -31,11 +31,13 @@ def associate(
     rates: tuple[float, float, float, float],
     now: int,
     p: MultiTrackerParams,
+    close: bool = False,
 ) -> list[bool]:
     """Pair ``cands`` (azimuth deg, strength, counts as a strongest direction) with ``tracks``
     and update both kinds of track in place; ``rates`` are the frame's (hit rate, measurement
     variance, decay of a confirmed track, decay of a tentative one). Returns, per candidate,
-    whether a track took it."""
+    whether a track took it. ``close``: two confirmed tracks are near enough each other to
+    share a candidate (see ``MultiTrackerParams.share_gate_deg``)."""
     hit_rate, r, decay, decay_tentative = rates
     n_tracks = len(tracks)
     gained = [False] * n_tracks  # tracks whose evidence a candidate updated
@@ -49,7 +51,7 @@ def associate(
                 if d <= gate:
                     pairs.append((d, ci, ti))
         share = p.share_gate_deg
-        if share > 0.0 and pairs:
+        if close and share > 0.0 and pairs:
             pairs = _share(tracks, cands, pairs, share, taken, gained, now)
         if pairs:
             pairs.sort()

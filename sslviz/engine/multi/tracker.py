@@ -51,6 +51,7 @@ class MultiTracker:
         if p.contention_deg > 0.0:
             self.table.history_frames = max(int(round(p.velocity_window_s / frame_dt_s)), 2)
             self.table.cross_speed = p.cross_speed_deg_s * frame_dt_s
+        self._close_deg = max(p.contention_deg, 2.0 * p.share_gate_deg)
         self.reset()
 
     def reset(self) -> None:
@@ -103,13 +104,12 @@ class MultiTracker:
         conf: list[float] = []
         state: list[int] = []
         empty = [-1] * k, [math.nan] * k, [0.0] * k, [0] * k
-        contention = p.contention_deg > 0.0
+        contention = p.contention_deg > 0.0 or p.share_gate_deg > 0.0
         for f in range(n_frames):
             w = w_rows[f]
-            if contention and table.tracks:
-                self._contend()
+            close = contention and bool(table.tracks) and self._contend()
             if w > 0:
-                self._step(az_rows[f], st_rows[f], w, rates[f], lead_rows[f], events)
+                self._step(az_rows[f], st_rows[f], w, rates[f], lead_rows[f], events, close)
             elif table.tracks:
                 # Silence: the tracks coast (only their variance grows); only the idle limit
                 # can end one.
@@ -135,29 +135,65 @@ class MultiTracker:
             events,
         )
 
-    def _contend(self) -> None:
+    def _contend(self) -> bool:
         """Confirmed tracks within ``contention_deg`` of another coast at their fitted
-        velocity (fitted as they come within it, held until they part)."""
+        velocity (fitted as they come within it, held until they part). Returns whether two
+        confirmed tracks are within ``max(contention_deg, 2 share_gate_deg)``: only then may a
+        candidate be shared."""
+        a = b = None
+        for t in self.table.tracks:
+            if t.track_id >= 0:
+                if a is None:
+                    a = t
+                elif b is None:
+                    b = t
+                else:
+                    return self._contend_many()
+        if b is None:
+            if a is not None:
+                a.velocity = None
+            return False
+        assert a is not None
+        x = a.azimuth_deg - b.azimuth_deg
+        d = abs(180.0 - (180.0 - x) % 360.0)
+        if d < self.params.contention_deg:
+            self._coast(a)
+            self._coast(b)
+        else:
+            a.velocity = b.velocity = None
+        return d < self._close_deg
+
+    def _contend_many(self) -> bool:
+        """:meth:`_contend` with more than two confirmed tracks."""
         p = self.params
         confirmed = [t for t in self.table.tracks if t.track_id >= 0]
-        close: set[int] = set()
+        coast: set[int] = set()
+        any_close = False
         for i, a in enumerate(confirmed):
             for b in confirmed[i + 1 :]:
-                if abs(wrap(a.azimuth_deg - b.azimuth_deg)) < p.contention_deg:
-                    close.add(id(a))
-                    close.add(id(b))
+                d = abs(wrap(a.azimuth_deg - b.azimuth_deg))
+                if d < p.contention_deg:
+                    coast.add(id(a))
+                    coast.add(id(b))
+                any_close = any_close or d < self._close_deg
         for t in confirmed:
-            if id(t) not in close:
+            if id(t) in coast:
+                self._coast(t)
+            else:
                 t.velocity = None
-                continue
-            if t.velocity is None:
-                # Held while in contention: refitted every 8 frames on the measurements that
-                # come, it measured more id switches on the tune split (the merged lobe's
-                # peaks lie between the sources).
-                h = t.history
-                t.velocity = fit_velocity(h, p.velocity_min_points) if h is not None else 0.0
-            if t.velocity:
-                t.azimuth_deg = wrap(t.azimuth_deg + t.velocity)
+        return any_close
+
+    def _coast(self, t: Track) -> None:
+        """One frame of ``t``'s contention: its velocity (fitted now if it has none), applied."""
+        v = t.velocity
+        if v is None:
+            # Held while in contention: refitted every 8 frames on the measurements that
+            # come, it measured more id switches on the tune split (the merged lobe's peaks
+            # lie between the sources).
+            h = t.history
+            v = t.velocity = fit_velocity(h, self.params.velocity_min_points) if h else 0.0
+        if v:
+            t.azimuth_deg = wrap(t.azimuth_deg + v)
 
     def _step(
         self,
@@ -167,6 +203,7 @@ class MultiTracker:
         rates: tuple[float, float, float, float],
         lead: float,
         events: TrackEvents,
+        close: bool = False,
     ) -> None:
         """One frame of evidence (``w > 0``): association, evidence, birth, confirmation."""
         p, table, now = self.params, self.table, self.frame
@@ -181,7 +218,7 @@ class MultiTracker:
             for c, a in enumerate(azimuths)
             if a == a
         ]
-        taken = associate(table.tracks, cands, w, rates, now, p)
+        taken = associate(table.tracks, cands, w, rates, now, p, close)
         # Birth: a strongest candidate, if no track took it and none is near it.
         if w >= p.birth_min_weight:
             for ci, (a, _, first) in enumerate(cands):
