@@ -58,14 +58,11 @@ def associate(
             seen = [False] * n_tracks  # tracks a candidate went to
             r2 = r * p.secondary_variance_factor
             tentative_gate, confirm_w = p.tentative_gate_deg, w >= p.birth_min_weight
-            contention_gate = p.contention_gate_deg
             for d, ci, ti in pairs:
                 if taken[ci] or seen[ti]:
                     continue
                 t = tracks[ti]
                 if d > tentative_gate and t.track_id < 0:
-                    continue
-                if d > contention_gate and t.velocity is not None:
                     continue
                 taken[ci] = seen[ti] = True
                 a, s, first = cands[ci]

@@ -68,9 +68,6 @@ class MultiTrackerParams:
     contention_deg: float = 35.0
     velocity_window_s: float = 1.0
     velocity_min_points: int = 10
-    # In contention a track takes only candidates this close to it (a merged lobe of the two
-    # sources often splits into two peaks about its centre, neither at a source).
-    contention_gate_deg: float = 15.0
     # A candidate within ``share_gate_deg`` of two confirmed tracks (0: never) is shared: it
     # moves neither (both coast), and both count as observed, their evidence held. Paired
     # one-to-one, the merged peak pulled one track onto the other source and left the other.
