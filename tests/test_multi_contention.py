@@ -44,11 +44,9 @@ def run(params: MultiTrackerParams, *phases: tuple[np.ndarray, ...]) -> tuple[np
 
 
 def test_fit_velocity_is_the_slope_across_the_wrap() -> None:
-    from collections import deque
-
-    h = deque((f, ((170.0 + 0.5 * f + 180.0) % 360.0) - 180.0) for f in range(40))
+    h = [(f, ((170.0 + 0.5 * f + 180.0) % 360.0) - 180.0) for f in range(40)]
     assert abs(fit_velocity(h, 10) - 0.5) < 1e-9
-    assert fit_velocity(deque([(0, 1.0), (1, 2.0)]), 10) == 0.0  # too few: no motion
+    assert fit_velocity([(0, 1.0), (1, 2.0)], 10) == 0.0  # too few: no motion
 
 
 def test_a_peak_between_two_tracks_moves_neither() -> None:

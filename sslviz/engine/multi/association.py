@@ -78,8 +78,11 @@ def associate(
                     gained[ti] = True
                 t.last_seen = now
                 t.hits += 1
-                if t.history is not None:
-                    t.history.append((now, a))
+                h = t.history
+                if h is not None:
+                    h.append((now, a))
+                    if len(h) > t.history_max:
+                        del h[0]
                 if t.probation and first:
                     t.probation -= 1
     for ti, t in enumerate(tracks):

@@ -25,7 +25,6 @@
 from __future__ import annotations
 
 import math
-from collections import deque
 
 from sslviz.engine.multi.params import MultiTrackerParams
 from sslviz.engine.multi.track import Track, TrackEvents, wrap
@@ -126,7 +125,8 @@ class TrackTable:
         t.track_id = self.next_id
         self.next_id += 1
         if self.history_frames:
-            t.history = deque(maxlen=self.history_frames)
+            t.history = []
+            t.history_max = self.history_frames
 
     def confirm_and_prune(self, now: int, events: TrackEvents) -> None:
         """Deaths (evidence, idle limit, merges), then confirmations, at frame ``now``."""

@@ -7,7 +7,6 @@ tentative; ids are given at confirmation (:mod:`.lifecycle`).
 
 from __future__ import annotations
 
-from collections import deque
 from dataclasses import dataclass, field
 
 from sslviz.engine.result import TrackState
@@ -25,8 +24,10 @@ class Track:
     track_id: int = -1  # -1: tentative
     hits: int = 0
     probation: int = 0  # hits still needed before a seeded track stops following the lead
-    # A confirmed track's last measurements (frame, azimuth deg), when contention is on.
-    history: deque[tuple[int, float]] | None = None
+    # A confirmed track's last measurements (frame, azimuth deg), at most ``history_max``,
+    # when contention is on.
+    history: list[tuple[int, float]] | None = None
+    history_max: int = 0
     velocity: float | None = None  # deg/frame while in contention with another track
 
 
@@ -43,7 +44,7 @@ def wrap(a: float) -> float:
     return 180.0 - (180.0 - a) % 360.0
 
 
-def fit_velocity(history: deque[tuple[int, float]], min_points: int) -> float:
+def fit_velocity(history: list[tuple[int, float]], min_points: int) -> float:
     """The slope (deg/frame) of a least-squares line through ``history``'s (frame, azimuth)
     points, unwrapped about the last one; 0 with fewer than ``min_points`` points."""
     n = len(history)
