@@ -256,7 +256,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     for mode, (name, knobs) in itertools.product(modes, [("defaults", None), *settings]):
         params = base if knobs is None else dataclasses.replace(base, **knobs)
         groups = evaluate(rooms, params, mode)
-        label = name if knobs is None or len(knobs) > 1 else f"{name}={knobs[name]}"
+        label = name if knobs is None or name not in knobs else f"{name}={knobs[name]}"
         print(f"[{mode}] {label}: {line(groups)}")
         if args.verbose:
             for g, s in sorted(groups.items()):
