@@ -31,11 +31,13 @@ def associate(
     rates: tuple[float, float, float, float],
     now: int,
     p: MultiTrackerParams,
+    close: bool = False,
 ) -> list[bool]:
     """Pair ``cands`` (azimuth deg, strength, counts as a strongest direction) with ``tracks``
     and update both kinds of track in place; ``rates`` are the frame's (hit rate, measurement
     variance, decay of a confirmed track, decay of a tentative one). Returns, per candidate,
-    whether a track took it."""
+    whether a track took it. ``close``: two confirmed tracks are near enough each other to
+    share a candidate (see ``MultiTrackerParams.share_gate_deg``)."""
     hit_rate, r, decay, decay_tentative = rates
     n_tracks = len(tracks)
     gained = [False] * n_tracks  # tracks whose evidence a candidate updated
@@ -48,6 +50,9 @@ def associate(
                 d = abs((a - t.azimuth_deg + 180.0) % 360.0 - 180.0)
                 if d <= gate:
                     pairs.append((d, ci, ti))
+        share = p.share_gate_deg
+        if close and share > 0.0 and pairs:
+            pairs = _share(tracks, cands, pairs, share, taken, gained, now)
         if pairs:
             pairs.sort()
             seen = [False] * n_tracks  # tracks a candidate went to
@@ -73,9 +78,40 @@ def associate(
                     gained[ti] = True
                 t.last_seen = now
                 t.hits += 1
+                h = t.history
+                if h is not None:
+                    h.append((now, a))
+                    if len(h) > t.history_max:
+                        del h[0]
                 if t.probation and first:
                     t.probation -= 1
     for ti, t in enumerate(tracks):
         if not gained[ti]:
             t.evidence *= decay if t.track_id >= 0 else decay_tentative
     return taken
+
+
+def _share(
+    tracks: list[Track],
+    cands: list[tuple[float, float, bool]],
+    pairs: list[tuple[float, int, int]],
+    share: float,
+    taken: list[bool],
+    gained: list[bool],
+    now: int,
+) -> list[tuple[float, int, int]]:
+    """Candidates within ``share`` deg of two confirmed tracks are shared: marked taken, both
+    tracks observed with their evidence held (``gained``), and out of ``pairs``, returned."""
+    near: dict[int, list[int]] = {}
+    for d, ci, ti in pairs:
+        if d <= share and tracks[ti].track_id >= 0:
+            near.setdefault(ci, []).append(ti)
+    shared = {ci for ci, tis in near.items() if len(tis) > 1}
+    if not shared:
+        return pairs
+    for ci in shared:
+        taken[ci] = True
+        for ti in near[ci]:
+            tracks[ti].last_seen = now
+            gained[ti] = True
+    return [pair for pair in pairs if pair[1] not in shared]
