@@ -14,6 +14,7 @@ import math
 
 import numpy as np
 
+from sslviz.analysis.check.delays_fast import block_phat
 from sslviz.analysis.check.report import CheckResult, DelayStats, Status
 from sslviz.engine.activity import frame_level_db
 from sslviz.engine.config import PLAIN_CORRELATION, EngineConfig
@@ -73,6 +74,10 @@ LIMIT_TOLERANCE_SAMPLES = 1.5
 LIMIT_WARN_SHARE = 0.5
 LIMIT_FAIL_SHARE = 0.85
 MIN_CONFIDENT = 8  # blocks; fewer say nothing about a pair
+# The whitened correlation (:mod:`.delays_fast`) of the confident blocks, which the spacing
+# reads too: a band up to 6 kHz (as best mode's), on half-sample lags.
+WHITENED_BAND_HZ = (300.0, 6000.0)
+WHITENED_UPSAMPLE = 2
 
 
 def search_samples(geometry: ArrayGeometry, fs: float, c: float) -> float:
@@ -108,7 +113,15 @@ def measure_delays(mics: np.ndarray, geometry: ArrayGeometry, c: float) -> Delay
     at_edge = np.abs(delay) >= search - config.lag_step_samples
     confident = active[:, None] & (np.abs(peak) >= _peak_threshold(peak, active)) & ~at_edge
     span = (GROUP_FRAMES - 1) * config.hop_samples + config.frame_samples
-    center = (np.arange(n_frames) * BLOCK_STEP * config.hop_samples + span / 2) / fs
+    block_start = np.arange(n_frames) * BLOCK_STEP * config.hop_samples
+    center = (block_start + span / 2) / fs
+    whitened_rows = np.flatnonzero(confident.any(axis=1))
+    phat, phat_lags = block_phat(
+        np.asarray(mics, dtype=np.float64), block_start[whitened_rows], span, geometry.pairs,
+        int(search), float(fs), WHITENED_BAND_HZ, WHITENED_UPSAMPLE,
+    )  # fmt: skip
+    whitened = np.zeros((n_frames, n_pairs, phat_lags.size))
+    whitened[whitened_rows] = phat
     return DelayStats(
         sample_rate_hz=float(fs),
         pairs=geometry.pairs,
@@ -120,6 +133,8 @@ def measure_delays(mics: np.ndarray, geometry: ArrayGeometry, c: float) -> Delay
         search_samples=search,
         correlation=np.where(active[:, None, None], block_corr, 0.0),
         lags_samples=np.asarray(lags, dtype=np.float64),
+        whitened=whitened,
+        whitened_lags_samples=phat_lags,
     )
 
 

@@ -39,6 +39,8 @@ from sslviz.analysis.check.spacing import (
     spacing_result,
     steered_scale,
     truth_scale,
+    whitened_result,
+    whitened_scale,
 )
 from sslviz.analysis.check.steered import permuted_correlation
 from sslviz.analysis.evaluation import TruthFn
@@ -128,6 +130,13 @@ def geometry_checks(
         if at_truth is not None:
             verdict_scale, gain = at_truth
             spacing = spacing_result(verdict_scale, gain, " at the known direction")
+    if spacing.status == "ok" and shift is None:
+        # The whitened correlations' peaks are narrow and less pulled towards lag 0: a
+        # spacing half the true one shows there when the plain peaks hardly move.
+        whitened = whitened_result(*whitened_scale(delays, keep, mask, grid))
+        if whitened is not None:
+            spacing = whitened
+            verdict_scale = float(spacing.value) if spacing.value is not None else scale
     if spacing.status == "ok" and shift is None:
         # Delays beyond the physical limit that no offset explains: no right array gives
         # them (a x0.5 spacing of the triangle whose steered power read x1.68 at 1.17).

@@ -113,6 +113,10 @@ class DelayStats:
     search_samples: float
     correlation: np.ndarray | None = None
     lags_samples: np.ndarray | None = None
+    # ``(F, P, W)`` the whitened (GCC-PHAT) correlation of the blocks with a confident pair
+    # (zeros elsewhere) at the ``(W,)`` lags ``whitened_lags_samples`` (None: not measured).
+    whitened: np.ndarray | None = None
+    whitened_lags_samples: np.ndarray | None = None
 
     def pair_delays(self, p: int) -> np.ndarray:
         """``(n,)`` delays of pair ``p`` over its confident frames, samples."""

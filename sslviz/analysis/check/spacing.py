@@ -7,6 +7,7 @@ localizes) is highest, and with a known direction the steered power there.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -54,6 +55,11 @@ GAIN_WARN, GAIN_FAIL = 1.25, 1.4
 # 1.74, always below their own order's or orientation's power.
 TRUTH_GAIN_FAIL = 1.5
 SNAP = 0.15
+# The whitened correlation's steered power (every bin of the band alike: a narrow peak, less
+# pulled towards lag 0 by the room) at each scale, against the declared scale's. On the 90
+# clean tuning rooms its best scale beat the declared one by at most 1.15 (a triangle
+# against a wall); x0.5 spacings by 1.00-1.61, x2 by 1.02-1.94.
+WHITENED_GAIN_WARN, WHITENED_GAIN_FAIL = 1.25, 1.4
 
 
 def snap(scale: float) -> float:
@@ -96,6 +102,40 @@ def steered_scale(
         # delayed channel does not do) is a warning, no more.
         return max(float(STEERED_SCALES[k]), peak_scale), max(gain, GAIN_WARN)
     return float(STEERED_SCALES[k]), gain
+
+
+def whitened_scale(
+    delays: DelayStats, keep: np.ndarray, mask: np.ndarray, grid: np.ndarray
+) -> tuple[float, float]:
+    """The scale of :data:`STEERED_SCALES` with the most steered power of the whitened
+    correlation over the ``(F,)`` blocks ``keep`` (the pairs with a confident block in
+    ``(F, P)`` ``mask``: a dead mic's or a copy's do not count), and its power against the
+    declared scale's (1: none better, or not measured). ``grid`` ``(A, P)`` the declared
+    delays."""
+    corr, lags = delays.whitened, delays.whitened_lags_samples
+    if corr is None or lags is None or not keep.any():
+        return 1.0, 1.0
+    pairs: np.ndarray = np.asarray(mask.any(axis=0), dtype=np.float64)
+    power, _ = scale_profile(corr[keep] * pairs[None, :, None], lags, grid, STEERED_SCALES)
+    total = power.sum(axis=1)
+    k = int(np.argmax(total))
+    one = total[int(np.argmin(np.abs(STEERED_SCALES - 1.0)))]
+    return float(STEERED_SCALES[k]), float(total[k] / one) if one > 0 else 1.0
+
+
+def whitened_result(scale: float, gain: float) -> CheckResult | None:
+    """``spacing`` from :func:`whitened_scale` when it names a fault-sized scale with
+    :data:`WHITENED_GAIN_WARN` (warn) or :data:`WHITENED_GAIN_FAIL` (fail) times the declared
+    scale's power; else None."""
+    fault_sized = abs(math.log2(scale)) >= FAULT_OCTAVES - 1e-9
+    if not fault_sized or gain < WHITENED_GAIN_WARN:
+        return None
+    # spacing_result's own thresholds set the status; the message gives the whitened gain.
+    mapped = GAIN_FAIL if gain >= WHITENED_GAIN_FAIL else GAIN_WARN
+    result = spacing_result(scale, mapped, " of the whitened correlations")
+    return dataclasses.replace(
+        result, message=result.message.replace(f"({mapped:.2f} times", f"({gain:.2f} times")
+    )
 
 
 def truth_scale(r: TruthReadings | None) -> tuple[float, float] | None:
