@@ -15,6 +15,7 @@ import math
 import numpy as np
 
 from sslviz.analysis.check.delays_fast import block_phat
+from sslviz.analysis.check.order import usable
 from sslviz.analysis.check.report import CheckResult, DelayStats, Status
 from sslviz.engine.activity import frame_level_db
 from sslviz.engine.config import PLAIN_CORRELATION, EngineConfig
@@ -75,9 +76,10 @@ LIMIT_WARN_SHARE = 0.5
 LIMIT_FAIL_SHARE = 0.85
 MIN_CONFIDENT = 8  # blocks; fewer say nothing about a pair
 # The whitened correlation (:mod:`.delays_fast`) of the confident blocks, which the spacing
-# reads too: a band up to 6 kHz (as best mode's), on half-sample lags.
+# reads too: a band up to 6 kHz (as best mode's), on whole-sample lags (half-sample ones
+# gave the same gains on the tuning rooms, at twice the cost).
 WHITENED_BAND_HZ = (300.0, 6000.0)
-WHITENED_UPSAMPLE = 2
+WHITENED_UPSAMPLE = 1
 
 
 def search_samples(geometry: ArrayGeometry, fs: float, c: float) -> float:
@@ -115,7 +117,7 @@ def measure_delays(mics: np.ndarray, geometry: ArrayGeometry, c: float) -> Delay
     span = (GROUP_FRAMES - 1) * config.hop_samples + config.frame_samples
     block_start = np.arange(n_frames) * BLOCK_STEP * config.hop_samples
     center = (block_start + span / 2) / fs
-    whitened_rows = np.flatnonzero(confident.any(axis=1))
+    whitened_rows = np.flatnonzero(usable(confident))  # the blocks the geometry checks read
     phat, phat_lags = block_phat(
         np.asarray(mics, dtype=np.float64), block_start[whitened_rows], span, geometry.pairs,
         int(search), float(fs), WHITENED_BAND_HZ, WHITENED_UPSAMPLE,

@@ -9,6 +9,9 @@ confident only (a few dozen per recording), so it costs little.
 
 from __future__ import annotations
 
+import functools
+import math
+
 import numpy as np
 import scipy.fft
 
@@ -27,25 +30,33 @@ def block_phat(
     ``(B, P, D)`` PHAT correlation at ``(D,)`` lags (``-max_lag..max_lag`` in steps of
     ``1/upsample`` samples), peak 1 for a pure delay; the lags."""
     n_blocks, n_pairs = starts.size, len(pairs)
-    nfft = int(2 ** np.ceil(np.log2(span + max_lag + 1)))
-    step = 1.0 / upsample
-    lags = np.arange(-max_lag * upsample, max_lag * upsample + 1) * step
+    nfft = 1 << int(math.ceil(math.log2(span + max_lag + 1)))
+    lags = np.arange(-max_lag * upsample, max_lag * upsample + 1) / upsample
     if n_blocks == 0:
         return np.zeros((0, n_pairs, lags.size)), lags
-    index = starts[:, None] + np.arange(span)[None, :]
-    index = np.clip(index, 0, mics.shape[0] - 1)
-    blocks = mics[index].transpose(0, 2, 1) * np.hanning(span)  # (B, mics, span)
-    spectra = scipy.fft.rfft(blocks, n=nfft, axis=-1)
-    freqs = np.arange(spectra.shape[-1]) * fs / nfft
-    band = (freqs >= band_hz[0]) & (freqs <= band_hz[1])
-    first = np.array([p[0] for p in pairs])
-    second = np.array([p[1] for p in pairs])
-    cross = spectra[:, first] * np.conj(spectra[:, second])  # (B, P, bins)
-    mag = np.abs(cross)
-    cross = np.where(band & (mag > 0), cross / np.where(mag > 0, mag, 1.0), 0.0)
-    cross /= max(int(band.sum()), 1)
+    index = np.minimum(starts[:, None] + np.arange(span)[None, :], mics.shape[0] - 1)
+    # Mic-major (mics, B, span), contiguous along time for the FFTs.
+    channels = np.ascontiguousarray(np.asarray(mics, dtype=np.float32).T)
+    blocks = channels[:, index] * _window(span)
+    lo = int(math.ceil(band_hz[0] * nfft / fs))
+    hi = min(int(math.floor(band_hz[1] * nfft / fs)) + 1, nfft // 2 + 1)
+    band = scipy.fft.rfft(blocks, n=nfft, axis=-1)[..., lo:hi]  # (mics, B, b) complex64
+    # |X_i conj X_j| = |X_i| |X_j|: whitening each channel once whitens every pair.
+    mag = np.abs(band)
+    band /= np.where(mag > 0, mag, np.float32(np.inf))
+    first = [p[0] for p in pairs]
+    second = [p[1] for p in pairs]
     n_out = nfft * upsample
-    inverse = scipy.fft.irfft(cross, n=n_out, axis=-1) * n_out  # peak 1 for a pure delay
+    rows = np.zeros((n_pairs, n_blocks, n_out // 2 + 1), dtype=np.complex64)
+    np.multiply(band[first], np.conj(band[second]), out=rows[..., lo:hi])
+    # Scaled so that a pure delay peaks at 1: the band's bins counted on both sides.
+    inverse = scipy.fft.irfft(rows, n=n_out, axis=-1)  # (P, B, n_out)
     k = np.rint(lags * upsample).astype(np.int64) % n_out
-    # t_ij: the engine's sign (a positive lag: the sound reached mic j first).
-    return inverse[..., k] / 2.0, lags
+    scale = n_out / (2 * max(hi - lo, 1))
+    # X_i conj(X_j) peaks at t_ij, the engine's delay convention.
+    return inverse[..., k].transpose(1, 0, 2) * scale, lags
+
+
+@functools.cache
+def _window(n: int) -> np.ndarray:
+    return np.hanning(n).astype(np.float32)

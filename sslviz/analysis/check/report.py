@@ -113,8 +113,9 @@ class DelayStats:
     search_samples: float
     correlation: np.ndarray | None = None
     lags_samples: np.ndarray | None = None
-    # ``(F, P, W)`` the whitened (GCC-PHAT) correlation of the blocks with a confident pair
-    # (zeros elsewhere) at the ``(W,)`` lags ``whitened_lags_samples`` (None: not measured).
+    # ``(F, P, W)`` the whitened (GCC-PHAT) correlation of the blocks with enough confident
+    # pairs to test a geometry (zeros elsewhere) at the ``(W,)`` lags
+    # ``whitened_lags_samples`` (None: not measured).
     whitened: np.ndarray | None = None
     whitened_lags_samples: np.ndarray | None = None
 
