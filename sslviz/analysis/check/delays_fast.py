@@ -36,14 +36,14 @@ def block_phat(
         return np.zeros((0, n_pairs, lags.size)), lags
     index = np.minimum(starts[:, None] + np.arange(span)[None, :], mics.shape[0] - 1)
     # Mic-major (mics, B, span), contiguous along time for the FFTs.
-    channels = np.ascontiguousarray(np.asarray(mics, dtype=np.float32).T)
-    blocks = channels[:, index] * _window(span)
+    blocks = np.asarray(np.asarray(mics).T[:, index], dtype=np.float32)
+    blocks *= _window(span)
     lo = int(math.ceil(band_hz[0] * nfft / fs))
     hi = min(int(math.floor(band_hz[1] * nfft / fs)) + 1, nfft // 2 + 1)
     band = scipy.fft.rfft(blocks, n=nfft, axis=-1)[..., lo:hi]  # (mics, B, b) complex64
-    # |X_i conj X_j| = |X_i| |X_j|: whitening each channel once whitens every pair.
-    mag = np.abs(band)
-    band /= np.where(mag > 0, mag, np.float32(np.inf))
+    # |X_i conj X_j| = |X_i| |X_j|: whitening each channel once whitens every pair (a bin
+    # with no power stays 0).
+    band /= np.maximum(np.abs(band), np.float32(1e-30))
     first = [p[0] for p in pairs]
     second = [p[1] for p in pairs]
     n_out = nfft * upsample
