@@ -276,6 +276,16 @@ ACC3_VARIANTS: tuple[tuple[str, dict[str, Any]], ...] = (
 )
 
 
+ACC4_BEFORE: dict[str, Any] = {"pair_weight_power": 0.0, "band_tilt": 0.0}
+"""best() as it was before acc4 (branch acc4's variants: ``--rows acc4``)."""
+ACC4_VARIANTS: tuple[tuple[str, dict[str, Any]], ...] = (
+    ("best before acc4 (pairs weighted equally in L(theta))", ACC4_BEFORE),
+    ("best, pairs weighted by spacing^1 in L(theta)", {"pair_weight_power": 1.0}),
+    ("best, pairs weighted by spacing^2 in L(theta)", {"pair_weight_power": 2.0}),
+    ("best, pairs weighted by spacing^3 in L(theta)", {"pair_weight_power": 3.0}),
+)
+
+
 SNR_VARIANTS = tuple(
     (label.replace("best with", "best before PHAT, with"), PREVIOUS_BEST | step)
     for label, step in SNR_VARIANTS_BEFORE
@@ -812,11 +822,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--no-pra", action="store_true", help="skip the pyroomacoustics rows")
     ap.add_argument(
         "--rows",
-        choices=("main", "all", "snr", "acc3", "track"),
+        choices=("main", "all", "snr", "acc3", "acc4", "track"),
         default="all",
         help="main: paper, best and pra only; snr: best, its PHAT variants and the SNR-weighted "
-        "ones; acc3: paper, best and the correlation-side variants of branch acc3; track: best "
-        "and the tracker variants",
+        "ones; acc3 / acc4: paper, best and the correlation-side variants of branch acc3 / "
+        "acc4; track: best and the tracker variants",
     )
     ap.add_argument("--pra-stride", type=int, default=6, help="pyroomacoustics on every n-th frame")
     ap.add_argument(
@@ -841,6 +851,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             r for r in rows if r[0] in ("+ post-filter (paper mode)", "**best (sslviz default)**")
         ]
         rows += [(label, EngineConfig.best(**step)) for label, step in ACC3_VARIANTS]
+    if args.rows == "acc4":
+        rows = [
+            r for r in rows if r[0] in ("+ post-filter (paper mode)", "**best (sslviz default)**")
+        ]
+        rows += [(label, EngineConfig.best(**step)) for label, step in ACC4_VARIANTS]
     if args.rows == "main":
         rows = [
             r for r in rows if r[0] in ("+ post-filter (paper mode)", "**best (sslviz default)**")

@@ -29,7 +29,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from scenarios import DEFAULT_CACHE, SPLITS, scenarios
+from scenarios import DEFAULT_CACHE, SPLITS, extra_scenarios, scenarios
 
 from sslviz.analysis.evaluation import TOLERANCE_DEG, frame_truth
 from sslviz.engine.config import EngineConfig
@@ -71,6 +71,48 @@ VARIANTS: dict[str, dict[str, Any]] = {
     "sw128": CANDIDATE | {"subwindow_samples": 128, "n_subwindows": 7},
     "sw384": CANDIDATE | {"subwindow_samples": 384, "n_subwindows": 3},
     "sw512": CANDIDATE | {"subwindow_samples": 512, "n_subwindows": 1},
+    # acc4 (against today's best(), which holds CANDIDATE): the ReSpeaker's tiny aperture.
+    "lag25": {"lag_step_samples": 0.25},
+    "lag125": {"lag_step_samples": 0.125},
+    "b1k6k": {"band_hz": (1000.0, 6000.0)},
+    "b1k8k": {"band_hz": (1000.0, 7900.0)},
+    "b2k8k": {"band_hz": (2000.0, 7900.0)},
+    "b3k8k": {"band_hz": (3000.0, 7900.0)},
+    "b8k4": {"band_hz": (300.0, 7900.0)},
+    "on9": {"onset_alpha": 0.9},
+    "on10": {"onset_alpha": 1.0},
+    "ond5b": {"onset_decay": 0.5},
+    "ond9": {"onset_decay": 0.9},
+    "sw128b": {"subwindow_samples": 128, "n_subwindows": 7},
+    "nfar": {"source_distance_m": None},
+    "nosnr": {"snr_weighting": "off"},
+    "nocoh": {"coherence_weighting": False},
+    "msc": {"coherence_model": "msc"},
+    "nosnrcoh": {"snr_weighting": "off", "coherence_weighting": False},
+    "noonset": {"onset_alpha": 0.0},
+    "coh4": {"coherence_decay": 0.4},
+    "coh8b": {"coherence_decay": 0.8},
+    "coh9": {"coherence_decay": 0.9},
+    "knee6": {"snr_knee_db": 6.0},
+    "knee12": {"snr_knee_db": 12.0},
+    "floor3": {"snr_floor_db": 3.0},
+    "fb1b": {"coherence_bins": 1},
+    "beta8": {"phat_beta": 0.8},
+    "pw1": {"pair_weight_power": 1.0},
+    "pw2": {"pair_weight_power": 2.0},
+    "pw3": {"pair_weight_power": 3.0},
+    "pw4": {"pair_weight_power": 4.0},
+    "t05": {"band_tilt": 0.5},
+    "t1": {"band_tilt": 1.0},
+    "t2": {"band_tilt": 2.0},
+    "pw2t1": {"pair_weight_power": 2.0, "band_tilt": 1.0},
+    "pw2lag25": {"pair_weight_power": 2.0, "lag_step_samples": 0.25},
+    "pw2fb1": {"pair_weight_power": 2.0, "coherence_bins": 1},
+    "pw2on9": {"pair_weight_power": 2.0, "onset_alpha": 0.9},
+    "pw2b8k": {"pair_weight_power": 2.0, "band_hz": (300.0, 7900.0)},
+    "pw2tm": {"pair_weight_power": 2.0, "band_tilt": -0.5},
+    "tm05": {"band_tilt": -0.5},
+    "bare": {"snr_weighting": "off", "coherence_weighting": False, "onset_alpha": 0.0},
 }
 
 
@@ -105,6 +147,10 @@ def diagnose(room: Room, config: EngineConfig) -> dict[str, Any]:
     true_delays = engine.localizer.grid_delays_samples[idx]  # (F, P)
     hit = np.abs(batch.xcorr_argmax_samples - true_delays) <= 0.5
     out["pair"] = float(np.mean(hit[speech]))
+    out["pair_hits"] = hit[speech].mean(axis=0) if speech.any() else np.zeros(hit.shape[1])
+    wrong = err[speech] > TOLERANCE_DEG
+    out["gross"] = float(np.mean(err[speech] > 45.0))
+    out["near"] = float(np.mean(wrong & (err[speech] <= 45.0)))
     return out
 
 
@@ -115,11 +161,18 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--variants", default="best")
     ap.add_argument("--rooms", action="store_true", help="print every room")
     ap.add_argument("--cache", type=Path, default=DEFAULT_CACHE)
+    ap.add_argument(
+        "--extra", type=int, default=0, help="this many more rooms per static group (tune only)"
+    )
     args = ap.parse_args(argv)
     groups = args.groups.split(",")
     names = args.variants.split(",")
     configs = [config_of(n) for n in names]
     rooms = [s for s in scenarios(False, SPLITS[args.split]) if s.group in groups]
+    if args.extra:
+        if args.split != "tune":
+            ap.error("--extra is for the tune split")
+        rooms += [x for g in groups if g != "moving" for x in extra_scenarios(g, args.extra)]
     t0 = time.perf_counter()
     pooled: dict[tuple[str, str], list[tuple[float, int]]] = {}
     errors: dict[str, list[np.ndarray]] = {n: [] for n in names}
@@ -127,7 +180,7 @@ def main(argv: list[str] | None = None) -> int:
         print(
             "room | where | rt60 | snr | wall_m | "
             + " | ".join(names)
-            + " | pair | L | bias | Lratio"
+            + " | pair | L | bias | Lratio | near/gross | per pair"
         )
     for s in rooms:
         room = load(s, args.cache)
@@ -141,7 +194,9 @@ def main(argv: list[str] | None = None) -> int:
             print(
                 f"{s.group}-{s.seed} | {','.join(s.tags)} | {s.rt60_s:.2f} | {s.snr_db:4.1f} | "
                 f"{s.wall_distance_m:.2f} | {accs} | {100 * first['pair']:5.1f} | "
-                f"{100 * first['L']:5.1f} | {first['bias']:+6.1f} | {first['Lratio']:.2f}",
+                f"{100 * first['L']:5.1f} | {first['bias']:+6.1f} | {first['Lratio']:.2f} | "
+                f"{100 * first['near']:4.1f}/{100 * first['gross']:4.1f} | "
+                + " ".join(f"{100 * h:3.0f}" for h in first["pair_hits"]),
                 flush=True,
             )
     print("\ngroup | " + " | ".join(names))

@@ -186,6 +186,19 @@ def scenarios(quick: bool = False, seed_offset: int = 0) -> list[Scenario]:
     return out
 
 
+def extra_scenarios(group: str, n: int, seed_offset: int = 0) -> list[Scenario]:
+    """``n`` more rooms of a static ``group`` past its :data:`COUNTS` (room index ``n_full`` on),
+    drawn as the benchmark draws them, for diagnosis on more rooms of the tune split than the
+    table holds. Their seeds stay below the next group's base, so never meet the held-out split's.
+    """
+    n_full = COUNTS[group][0]
+    if group == "moving" or n_full + n > 1000:
+        raise ValueError(f"no extra rooms for {group!r} x {n}")
+    return [
+        _static(group, i, BASE_SEED[group] + i + seed_offset) for i in range(n_full, n_full + n)
+    ]
+
+
 def rt60_bin(rt60_s: float) -> str:
     """The RT60 bin's label, e.g. ``"0.2-0.4 s"``."""
     for lo, hi in RT60_BINS:

@@ -85,6 +85,8 @@ RULES: dict[str, Rule] = {
     "tracker_loudness_window_s": _positive("s"),
     "tracker_loudness_min_weight": _P,
     "tracker_loudness_max_weight": Rule("float", "", 1.0, 4.0),
+    "pair_weight_power": Rule("float", "", 0.0, 4.0),
+    "band_tilt": Rule("float", "", -2.0, 4.0),
 }
 
 
@@ -111,6 +113,8 @@ _LATER_FIELDS: tuple[str, ...] = (
     "tracker_loudness_window_s",
     "tracker_loudness_min_weight",
     "tracker_loudness_max_weight",
+    "pair_weight_power",
+    "band_tilt",
 )
 
 
@@ -249,6 +253,13 @@ class EngineConfig:
     tracker_loudness_window_s: float = 3.0
     tracker_loudness_min_weight: float = 0.0
     tracker_loudness_max_weight: float = 1.0  # > 1: frames near the peak count more than 1
+    # L(theta) from correlations or posteriors: pair p weighted by its spacing ** this (0: the
+    # pairs' mean). A pair's delay changes with azimuth in proportion to its spacing, so a long
+    # pair tells the azimuth better (2: its Fisher information for a given delay error).
+    pair_weight_power: float = 0.0
+    # Each in-band bin of the correlation weighted by its frequency ** this (mean 1 over the
+    # band; 0: flat). A delay error shows as a phase error growing with frequency.
+    band_tilt: float = 0.0
 
     @classmethod
     def paper(cls, **overrides: Any) -> EngineConfig:

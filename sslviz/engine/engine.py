@@ -146,6 +146,7 @@ class Engine:
             config.source_distance_m,
             self.lags_samples,
             config.localize_interpolation,
+            config.pair_weight_power,
         )
         self.tracker = AzimuthTracker(
             self.localizer.azimuth_grid_deg.size,

@@ -55,9 +55,12 @@ class GridLocalizer:
         source_distance_m: float | None,
         lags_samples: np.ndarray,
         interpolation: str = "linear",
+        pair_weight_power: float = 0.0,
     ) -> None:
         """``interpolation``: how a pair's values at the lag states are read at t_p(theta),
-        ``"linear"`` (between the two states around it) or ``"cubic"`` (Lagrange, the four)."""
+        ``"linear"`` (between the two states around it) or ``"cubic"`` (Lagrange, the four).
+        ``pair_weight_power``: :meth:`from_posteriors` weights pair p by its spacing to this
+        power, the weights summing to 1 (0: the mean over pairs)."""
         if interpolation not in INTERPOLATIONS:
             raise ValueError(f"interpolation {interpolation!r}")
         n_az = int(round(360.0 / azimuth_step_deg))
@@ -81,7 +84,11 @@ class GridLocalizer:
         flat = np.arange(n_pairs)[None, None, :] * n_lags + states
         rows = flat.ravel()
         cols = np.tile(np.repeat(np.arange(n_az), n_pairs), taps.size)
-        vals = coeffs.ravel() / n_pairs
+        if pair_weight_power == 0.0:
+            vals = coeffs.ravel() / n_pairs
+        else:
+            pair_w = geometry.pair_spacing_m**pair_weight_power
+            vals = (coeffs * (pair_w / pair_w.sum())[None, None, :]).ravel()
         self._read = scipy.sparse.csr_matrix(
             (vals, (rows, cols)), shape=(n_pairs * n_lags, n_az)
         ).T.tocsr()
