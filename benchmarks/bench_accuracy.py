@@ -127,6 +127,7 @@ ABLATION: tuple[tuple[str, dict[str, Any]], ...] = (
             "tracker_reject_weight": 0.5,
         },
     ),
+    ("+ pairs weighted by spacing^2 in L(theta)", {"pair_weight_power": 2.0}),
 )
 
 # best() before its tracker inputs of issue 12 (loudness weight, spatial background, closure-
@@ -276,13 +277,16 @@ ACC3_VARIANTS: tuple[tuple[str, dict[str, Any]], ...] = (
 )
 
 
-ACC4_BEFORE: dict[str, Any] = {"pair_weight_power": 0.0, "band_tilt": 0.0}
+ACC4_BEFORE: dict[str, Any] = {"pair_weight_power": 0.0}
 """best() as it was before acc4 (branch acc4's variants: ``--rows acc4``)."""
 ACC4_VARIANTS: tuple[tuple[str, dict[str, Any]], ...] = (
     ("best before acc4 (pairs weighted equally in L(theta))", ACC4_BEFORE),
     ("best, pairs weighted by spacing^1 in L(theta)", {"pair_weight_power": 1.0}),
-    ("best, pairs weighted by spacing^2 in L(theta)", {"pair_weight_power": 2.0}),
     ("best, pairs weighted by spacing^3 in L(theta)", {"pair_weight_power": 3.0}),
+    ("best, bins weighted by f^1 (band tilt)", {"band_tilt": 1.0}),
+    ("best, bins weighted by f^-0.5 (band tilt)", {"band_tilt": -0.5}),
+    ("best, quarter-lag states", {"lag_step_samples": 0.25}),
+    ("best, onset weighting 0.9", {"onset_alpha": 0.9}),
 )
 
 

@@ -71,7 +71,10 @@ VARIANTS: dict[str, dict[str, Any]] = {
     "sw128": CANDIDATE | {"subwindow_samples": 128, "n_subwindows": 7},
     "sw384": CANDIDATE | {"subwindow_samples": 384, "n_subwindows": 3},
     "sw512": CANDIDATE | {"subwindow_samples": 512, "n_subwindows": 1},
-    # acc4 (against today's best(), which holds CANDIDATE): the ReSpeaker's tiny aperture.
+    # acc4: the ReSpeaker's tiny aperture; measured against f8ae487's best() (pairs weighted
+    # equally, as "pw0" is now), so the rows below without "pw" were then equal-pair rows and
+    # are today's best() with pair_weight_power 2 on top.
+    "pw0": {"pair_weight_power": 0.0},
     "lag25": {"lag_step_samples": 0.25},
     "lag125": {"lag_step_samples": 0.125},
     "b1k6k": {"band_hz": (1000.0, 6000.0)},
@@ -161,18 +164,20 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--variants", default="best")
     ap.add_argument("--rooms", action="store_true", help="print every room")
     ap.add_argument("--cache", type=Path, default=DEFAULT_CACHE)
-    ap.add_argument(
-        "--extra", type=int, default=0, help="this many more rooms per static group (tune only)"
-    )
+    ap.add_argument("--extra", type=int, default=0, help="this many more rooms per static group")
     args = ap.parse_args(argv)
     groups = args.groups.split(",")
     names = args.variants.split(",")
     configs = [config_of(n) for n in names]
     rooms = [s for s in scenarios(False, SPLITS[args.split]) if s.group in groups]
     if args.extra:
-        if args.split != "tune":
-            ap.error("--extra is for the tune split")
-        rooms += [x for g in groups if g != "moving" for x in extra_scenarios(g, args.extra)]
+        # Held-out extra rooms are for the one run of a final choice, as the table's are.
+        rooms += [
+            x
+            for g in groups
+            if g != "moving"
+            for x in extra_scenarios(g, args.extra, SPLITS[args.split])
+        ]
     t0 = time.perf_counter()
     pooled: dict[tuple[str, str], list[tuple[float, int]]] = {}
     errors: dict[str, list[np.ndarray]] = {n: [] for n in names}

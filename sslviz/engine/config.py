@@ -285,7 +285,9 @@ class EngineConfig:
         3 s, once 12 dB below it, not at all 21 dB below (a TV in the talker's pauses is quieter
         than the talker); half the steady part of each direction's L(theta) (a fan, a TV) is
         taken out first (:mod:`sslviz.engine.background`); frames whose raw peaks fail the
-        closure test count half.
+        closure test count half. L(theta) weights each pair by its spacing squared (a long
+        pair's delay turns faster with azimuth; on arrays whose pairs differ, the ReSpeaker's
+        diagonals count twice its sides).
         """
         base = cls(
             lag_step_samples=0.5,
@@ -317,6 +319,7 @@ class EngineConfig:
             band_hz=(300.0, 6000.0),
             localize_interpolation="cubic",
             source_distance_m=1.5,
+            pair_weight_power=2.0,
         )
         return dataclasses.replace(base, **overrides)
 
