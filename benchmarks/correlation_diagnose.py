@@ -115,6 +115,10 @@ VARIANTS: dict[str, dict[str, Any]] = {
     "pw2b8k": {"pair_weight_power": 2.0, "band_hz": (300.0, 7900.0)},
     "pw2tm": {"pair_weight_power": 2.0, "band_tilt": -0.5},
     "tm05": {"band_tilt": -0.5},
+    "tt05": {"tracker_temperature": 0.5},
+    "tt2": {"tracker_temperature": 2.0},
+    "sig1": {"tracker_sigma_deg": 1.0},
+    "bg0": {"tracker_background_scale": 0.0},
     "bare": {"snr_weighting": "off", "coherence_weighting": False, "onset_alpha": 0.0},
 }
 

@@ -42,13 +42,12 @@ def test_pairs_count_by_spacing_to_the_power() -> None:
             want = _localizer(square, 0.0).from_posteriors(alone) * square.n_pairs * w[p]
             assert np.allclose(got, want, atol=1e-12)
         assert not np.allclose(weighted, equal)
-    # Equal spacings: any power is the plain mean.
+    # Equal spacings: any power is the plain mean, bit for bit.
     triangle = ArrayGeometry(TRIANGLE_M, name="triangle")
     corr3 = rng.uniform(-1.0, 1.0, (2, triangle.n_pairs, lag_states(5, 0.5).size))
-    assert np.allclose(
+    assert np.array_equal(
         _localizer(triangle, 2.0).from_posteriors(corr3),
         _localizer(triangle, 0.0).from_posteriors(corr3),
-        atol=1e-12,
     )
 
 

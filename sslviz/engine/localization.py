@@ -84,10 +84,12 @@ class GridLocalizer:
         flat = np.arange(n_pairs)[None, None, :] * n_lags + states
         rows = flat.ravel()
         cols = np.tile(np.repeat(np.arange(n_az), n_pairs), taps.size)
-        if pair_weight_power == 0.0:
+        spacing = geometry.pair_spacing_m
+        if pair_weight_power == 0.0 or np.allclose(spacing, spacing[0], rtol=1e-6, atol=0.0):
+            # Equal spacings (to a part per million): the plain mean, as without the weights.
             vals = coeffs.ravel() / n_pairs
         else:
-            pair_w = geometry.pair_spacing_m**pair_weight_power
+            pair_w = spacing**pair_weight_power
             vals = (coeffs * (pair_w / pair_w.sum())[None, None, :]).ravel()
         self._read = scipy.sparse.csr_matrix(
             (vals, (rows, cols)), shape=(n_pairs * n_lags, n_az)
