@@ -85,8 +85,8 @@ class GridLocalizer:
         rows = flat.ravel()
         cols = np.tile(np.repeat(np.arange(n_az), n_pairs), taps.size)
         spacing = geometry.pair_spacing_m
-        if pair_weight_power == 0.0 or np.allclose(spacing, spacing[0], rtol=1e-6, atol=0.0):
-            # Equal spacings (to a part per million): the plain mean, as without the weights.
+        if pair_weight_power == 0.0 or np.allclose(spacing, spacing[0], rtol=1e-3, atol=0.0):
+            # Spacings equal to 0.1 % (positions given to 5 digits): the plain mean, bit for bit.
             vals = coeffs.ravel() / n_pairs
         else:
             pair_w = spacing**pair_weight_power
