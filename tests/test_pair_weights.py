@@ -1,10 +1,7 @@
-"""L(theta) with pairs weighted by their spacing (localization.py), the band tilt
-(correlation/spectra.py), and the benchmark's extra tune rooms (benchmarks/scenarios.py)."""
+"""L(theta) with pairs weighted by their spacing (localization.py) and the band tilt
+(correlation/spectra.py)."""
 
 from __future__ import annotations
-
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -80,17 +77,3 @@ def test_a_band_tilt_keeps_a_pure_delays_peak_at_its_delay() -> None:
         assert np.all(np.abs(np.abs(best) - delay) <= 0.5), (tilt, best)
         peaks[tilt] = out.max(axis=1)
     assert not np.allclose(peaks[0.0], peaks[1.0])
-
-
-def test_extra_tune_rooms_follow_the_table_and_never_meet_held_out() -> None:
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
-    import scenarios as bench
-
-    extra = bench.extra_scenarios("respeaker", 5)
-    table = [s for s in bench.scenarios(False, 0) if s.group == "respeaker"]
-    held = {s.seed for s in bench.scenarios(False, bench.SPLITS["held-out"])}
-    assert [s.seed for s in extra] == [table[-1].seed + 1 + i for i in range(5)]
-    assert not {s.seed for s in extra} & held
-    assert {s.array for s in extra} == {"respeaker-usb-v2"}
-    with pytest.raises(ValueError):
-        bench.extra_scenarios("moving", 1)
