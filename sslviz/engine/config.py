@@ -85,6 +85,8 @@ RULES: dict[str, Rule] = {
     "tracker_loudness_window_s": _positive("s"),
     "tracker_loudness_min_weight": _P,
     "tracker_loudness_max_weight": Rule("float", "", 1.0, 4.0),
+    "pair_weight_power": Rule("float", "", 0.0, 4.0),
+    "band_tilt": Rule("float", "", -2.0, 4.0),
 }
 
 
@@ -111,6 +113,8 @@ _LATER_FIELDS: tuple[str, ...] = (
     "tracker_loudness_window_s",
     "tracker_loudness_min_weight",
     "tracker_loudness_max_weight",
+    "pair_weight_power",
+    "band_tilt",
 )
 
 
@@ -249,6 +253,13 @@ class EngineConfig:
     tracker_loudness_window_s: float = 3.0
     tracker_loudness_min_weight: float = 0.0
     tracker_loudness_max_weight: float = 1.0  # > 1: frames near the peak count more than 1
+    # L(theta) from correlations or posteriors: pair p weighted by its spacing ** this (0: the
+    # pairs' mean). A pair's delay changes with azimuth in proportion to its spacing, so a long
+    # pair tells the azimuth better (2: its Fisher information for a given delay error).
+    pair_weight_power: float = 0.0
+    # Each in-band bin of the correlation weighted by its frequency ** this (mean 1 over the
+    # band; 0: flat). A delay error shows as a phase error growing with frequency.
+    band_tilt: float = 0.0
 
     @classmethod
     def paper(cls, **overrides: Any) -> EngineConfig:
@@ -274,7 +285,9 @@ class EngineConfig:
         3 s, once 12 dB below it, not at all 21 dB below (a TV in the talker's pauses is quieter
         than the talker); half the steady part of each direction's L(theta) (a fan, a TV) is
         taken out first (:mod:`sslviz.engine.background`); frames whose raw peaks fail the
-        closure test count half.
+        closure test count half. L(theta) weights each pair by its spacing squared (a long
+        pair's delay turns faster with azimuth; on arrays whose pairs differ, the ReSpeaker's
+        diagonals count twice its sides).
         """
         base = cls(
             lag_step_samples=0.5,
@@ -306,6 +319,7 @@ class EngineConfig:
             band_hz=(300.0, 6000.0),
             localize_interpolation="cubic",
             source_distance_m=1.5,
+            pair_weight_power=2.0,
         )
         return dataclasses.replace(base, **overrides)
 
