@@ -864,6 +864,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         rows = [
             r for r in rows if r[0] in ("+ post-filter (paper mode)", "**best (sslviz default)**")
         ]
+        rows.append((ACC4_VARIANTS[0][0], EngineConfig.best(**ACC4_VARIANTS[0][1])))
     labels = [label for label, _ in rows]
     methods: list[EngineConfig | str] = [config for _, config in rows]
     if not args.no_pra:

@@ -44,6 +44,8 @@ MOVING_S = 5.0
 # (rooms in the full set, rooms in --quick) per group; quick rooms are the first of the full set.
 # The 4-mic, ReSpeaker and point-noise groups had 6/6/10 rooms: one room moved a column by
 # 10-16 points, so they hold 12/12/16 (each placement x RT60 pair at least once per 9 rooms).
+# The ReSpeaker holds 60: its 12 tune rooms scored 98.5 % where 60 scored 91.3 % (acc4's notes),
+# a steady reflection bias that only some placements give, so 12 rooms were a draw.
 COUNTS = {
     "1m": (18, 6),
     "2m": (18, 6),
@@ -51,7 +53,7 @@ COUNTS = {
     "diffuse": (9, 3),
     "point": (16, 4),
     "4mic": (12, 3),
-    "respeaker": (12, 3),
+    "respeaker": (60, 3),
     "moving": (8, 4),
 }
 BASE_SEED = {
