@@ -22,6 +22,11 @@ if TYPE_CHECKING:
 RRD_FLUSH_EVERY_S = 1.0  # the .rrd on disk is at most this stale (plus Rerun's own batching)
 WAV_HEADER_EVERY_S = 0.5  # the WAV header on disk is at most this stale
 LIVE_HEATMAP_EVERY = 64  # frames (~1 s) between rolling posterior-heatmap images
+# Batches whose columns go to Rerun together, one chunk per entity: 3 x 128 ms. A frame reaches
+# the viewer up to 256 ms later than with 1, for about a third of the send calls (each costs
+# ~0.1 ms on the main thread and again on Rerun's threads, whatever its length).
+LIVE_HOLD_BATCHES = 3
+HELD_MAX_S = 0.5  # held columns older than this (wall clock) go out anyway: a stalled stream
 MAX_AUDIO_ASSET_S = 600.0  # longer sessions are not embedded in the .rrd as audio
 
 
@@ -83,6 +88,7 @@ class LiveFiles:
                 source_path=str(self.wav_path) if self.wav_path else None,
                 live_heatmap_every=LIVE_HEATMAP_EVERY,
                 live=True,
+                hold_batches=LIVE_HOLD_BATCHES,
             )
             if serves(out.rerun):
                 print(serve_hint(out.rerun.headless), file=sys.stderr)
@@ -123,6 +129,8 @@ class LiveFiles:
 
     def tick(self, now_s: float) -> None:
         """Periodic flushes: the .rrd and the WAV header."""
+        if self.rerun_sink is not None:
+            self.rerun_sink.flush_held(older_than_s=HELD_MAX_S)
         if self.rec is not None and now_s - self._last_flush >= RRD_FLUSH_EVERY_S:
             self._last_flush = now_s
             # Non-blocking: a slow remote viewer must not stall capture; the file sink

@@ -10,6 +10,7 @@ checks every array here against Rerun's encoding of the same data.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from functools import lru_cache
 
 import numpy as np
 import pyarrow as pa
@@ -30,6 +31,36 @@ class _Raw:
         return self._array
 
 
+class RawTime:
+    """A ready Arrow time column, in the shape ``send_columns`` expects of ``rr.TimeColumn``."""
+
+    def __init__(self, timeline: str, array: pa.Array) -> None:
+        self._timeline = timeline
+        self._array = array
+
+    def timeline_name(self) -> str:
+        return self._timeline
+
+    def as_arrow_array(self) -> pa.Array:
+        return self._array
+
+
+class RawColumn(rr.ComponentColumn):
+    """A ready Arrow list array (one list per row) under its component descriptor: what
+    ``rr.ComponentColumn`` hands ``send_columns``, without its per-call offsets conversion."""
+
+    def __init__(self, descriptor: rr.ComponentDescriptor, array: pa.Array) -> None:
+        # Not ComponentColumn.__init__: its offsets would be computed and never used.
+        self._descriptor = descriptor
+        self._array = array
+
+    def component_descriptor(self) -> rr.ComponentDescriptor:
+        return self._descriptor
+
+    def as_arrow_array(self) -> pa.Array:
+        return self._array
+
+
 def _encoded_type(batch: rr.ComponentBatchLike | None) -> pa.DataType:
     """The Arrow type Rerun's own encoder gave ``batch``."""
     assert batch is not None
@@ -44,6 +75,11 @@ _UNION_T: pa.DenseUnionType = _TENSOR_TYPE.field("buffer").type
 _F32_INDEX = [f.name for f in _UNION_T].index("F32")
 _F32_CODE = _UNION_T.type_codes[_F32_INDEX]
 _EMPTY_CHILDREN = [pa.array([], type=f.type) for f in _UNION_T]  # reused for every column
+_STRIP_POINTS_TYPE: pa.DataType = _STRIP2D_TYPE.value_type
+_VEC2D_TYPE: pa.DataType = _encoded_type(rr.Arrows2D(vectors=[[1.0, 0.0]]).vectors)
+_SCALARS = rr.Scalars.descriptor_scalars()
+_MEAS_VALUES = rr.Measurements.descriptor_values()
+_MEAS_VARIANCES = rr.Measurements.descriptor_variances()
 
 
 # --------------------------------------------------------------------------------------------
@@ -66,17 +102,20 @@ def sample_to_ns(samples: np.ndarray | int, sample_rate_hz: float) -> np.ndarray
     return np.round(s.astype(np.float64) * (1e9 / rate)).astype(np.int64)
 
 
-def time_columns(frame_index: np.ndarray, ns: np.ndarray) -> list[rr.TimeColumn]:
-    """``audio_time`` (duration, ns) and ``frame`` (sequence) columns of ``(F,)`` rows."""
+def time_columns(frame_index: np.ndarray, ns: np.ndarray) -> list[RawTime]:
+    """``audio_time`` (duration, ns) and ``frame`` (sequence) columns of ``(F,)`` rows.
+
+    The arrays ``rr.TimeColumn`` would build (duration[ns], int64), built directly: it costs
+    ~30 us a call here, a few times a batch on every entity's rows.
+    """
+    ns64 = np.ascontiguousarray(ns, dtype=np.int64)
     return [
-        rr.TimeColumn(AUDIO_TIMELINE, duration=np.asarray(ns, dtype=np.int64).astype("m8[ns]")),
-        rr.TimeColumn(FRAME_TIMELINE, sequence=np.asarray(frame_index, dtype=np.int64)),
+        RawTime(AUDIO_TIMELINE, pa.array(ns64.view("m8[ns]"))),
+        RawTime(FRAME_TIMELINE, pa.array(np.ascontiguousarray(frame_index, dtype=np.int64))),
     ]
 
 
-def masked_time_columns(
-    frame_index: np.ndarray, ns: np.ndarray, mask: np.ndarray
-) -> list[rr.TimeColumn]:
+def masked_time_columns(frame_index: np.ndarray, ns: np.ndarray, mask: np.ndarray) -> list[RawTime]:
     """:func:`time_columns` of the ``(F,)`` rows where ``mask`` is set."""
     return time_columns(frame_index[mask], ns[mask])
 
@@ -84,6 +123,57 @@ def masked_time_columns(
 def audio_start_columns() -> list[rr.TimeColumn]:
     """One row at ``audio_time`` 0 (the first input sample), no frame."""
     return [rr.TimeColumn(AUDIO_TIMELINE, duration=np.array([0], dtype="m8[ns]"))]
+
+
+# --------------------------------------------------------------------------------------------
+# Unit-row columns (one value per row), as ``rr.X.columns(...)`` partitions them
+
+
+@lru_cache(maxsize=64)
+def _unit_offsets(n_rows: int) -> pa.Array:
+    """int32 offsets 0..n_rows: one element per row (cached: live batches repeat a few sizes)."""
+    return pa.array(np.arange(n_rows + 1, dtype=np.int32))
+
+
+def _unit_list(values: pa.Array) -> pa.ListArray:
+    return pa.ListArray.from_arrays(_unit_offsets(len(values)), values)
+
+
+def _f64(values: np.ndarray) -> pa.Array:
+    return pa.array(np.ascontiguousarray(values, dtype=np.float64).ravel())
+
+
+def scalars_column(values: np.ndarray) -> list[RawColumn]:
+    """``(F,)`` -> the ``Scalars:scalars`` column, one scalar per row.
+
+    Equal to ``rr.Scalars.columns(scalars=values)``, which costs ~100 us a call here in
+    conversions and checks (most of a live batch's small sends).
+    """
+    return [RawColumn(_SCALARS, _unit_list(_f64(values)))]
+
+
+def measurements_column(values: np.ndarray, variances: np.ndarray) -> list[RawColumn]:
+    """``(F,)`` values and variances -> ``rr.Measurements.columns(values=, variances=)``."""
+    return [
+        RawColumn(_MEAS_VALUES, _unit_list(_f64(values))),
+        RawColumn(_MEAS_VARIANCES, _unit_list(_f64(variances))),
+    ]
+
+
+def _vec2d(points: np.ndarray, vec_type: pa.DataType) -> pa.Array:
+    """``(N, 2)`` float32 as N fixed-size lists of 2 of ``vec_type`` (no cast: ~150 us)."""
+    flat = pa.array(np.ascontiguousarray(points, dtype=np.float32).ravel())
+    return pa.Array.from_buffers(vec_type, len(flat) // 2, [None], children=[flat])
+
+
+def arrows_column(vectors: np.ndarray, defined: np.ndarray) -> list[RawColumn]:
+    """``(N, 2)`` vectors over ``(F,)`` rows, one vector in each row where ``defined`` (N of
+    them, in order), none in the others: ``rr.Arrows2D.columns(vectors=...).partition(...)``.
+    """
+    offsets = np.zeros(defined.size + 1, dtype=np.int32)
+    np.cumsum(defined, out=offsets[1:])
+    array = pa.ListArray.from_arrays(pa.array(offsets), _vec2d(vectors, _VEC2D_TYPE))
+    return [RawColumn(rr.Arrows2D.descriptor_vectors(), array)]
 
 
 # --------------------------------------------------------------------------------------------
@@ -120,12 +210,11 @@ def strips_array(points: np.ndarray) -> pa.ListArray:
 
     Equal to concatenating ``rr.LineStrips2D([points[k]]).strips.as_arrow_array()`` over k.
     """
-    pts = np.ascontiguousarray(points, dtype=np.float32)
-    n_rows, n, _ = pts.shape
-    flat = pa.FixedSizeListArray.from_arrays(pa.array(pts.ravel()), 2)
+    n_rows, n, _ = points.shape
+    flat = _vec2d(points.reshape(n_rows * n, 2), _STRIP_POINTS_TYPE)
     return pa.ListArray.from_arrays(
-        pa.array(np.arange(0, n_rows * n + 1, n, dtype=np.int32)), flat
-    ).cast(_STRIP2D_TYPE)
+        pa.array(np.arange(0, n_rows * n + 1, n, dtype=np.int32)), flat, type=_STRIP2D_TYPE
+    )
 
 
 def bar_values_column(values: np.ndarray) -> rr.ComponentColumn:

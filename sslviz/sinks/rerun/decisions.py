@@ -10,22 +10,23 @@ import rerun as rr
 from sslviz.analysis.explain import REJECTED, pair_state
 from sslviz.engine import result as res
 from sslviz.engine.result import FrameBatch
-from sslviz.sinks.rerun.arrow import masked_time_columns
+from sslviz.sinks.rerun.arrow import RawTime, masked_time_columns, scalars_column
 from sslviz.sinks.rerun.paths import Paths
+from sslviz.sinks.rerun.sender import Sender
 
 
 class DecisionLogger:
     """Logs each batch's global and per-pair decisions and the post-filter's residuals; keeps
     the last frame's states, so a state carried over a batch boundary is not logged twice."""
 
-    def __init__(self, recording: rr.RecordingStream, paths: Paths, labels: Sequence[str]):
+    def __init__(self, recording: Sender, paths: Paths, labels: Sequence[str]):
         self.rec = recording
         self.paths = paths
         self.labels = list(labels)
         self._global_state: str | None = None
         self._pair_state: list[str] | None = None
 
-    def log(self, batch: FrameBatch, times: list[rr.TimeColumn], ns: np.ndarray) -> None:
+    def log(self, batch: FrameBatch, times: list[RawTime], ns: np.ndarray) -> None:
         """Post-filter decision per frame as StateChange, only where the state changes."""
         reason = res.reason_labels(batch.reason)
         n_pairs = batch.pair_rejected.shape[1]
@@ -81,8 +82,8 @@ class DecisionLogger:
         rec.send_columns(
             self.paths.closure_residual,
             times,
-            rr.Scalars.columns(scalars=batch.closure_residual_samples),
+            scalars_column(batch.closure_residual_samples),
         )
         rec.send_columns(
-            self.paths.grid_residual, times, rr.Scalars.columns(scalars=batch.grid_residual_samples)
+            self.paths.grid_residual, times, scalars_column(batch.grid_residual_samples)
         )

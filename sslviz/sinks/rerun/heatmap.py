@@ -14,8 +14,9 @@ import rerun as rr
 
 from sslviz.engine.localization import wrap_deg
 from sslviz.engine.result import FrameBatch
-from sslviz.sinks.rerun.arrow import row_columns, strips_column, time_columns
+from sslviz.sinks.rerun.arrow import RawTime, row_columns, strips_column, time_columns
 from sslviz.sinks.rerun.paths import HeatmapPaths, Paths
+from sslviz.sinks.rerun.sender import Sender
 from sslviz.sinks.rerun.static import source_truth_color
 from sslviz.sinks.rerun.style import C_CURSOR, C_HEAT_TRUTH, RGBA, track_color
 
@@ -119,7 +120,7 @@ class Heatmaps:
 
     def __init__(
         self,
-        recording: rr.RecordingStream,
+        recording: Sender,
         paths: Paths,
         pair_labels: list[str],
         *,
@@ -174,7 +175,7 @@ class Heatmaps:
         self,
         batch: FrameBatch,
         post: np.ndarray,
-        times: list[rr.TimeColumn],
+        times: list[RawTime],
         ns_last: int,
         expected: np.ndarray | None,
         truth_az: np.ndarray | None,
@@ -262,7 +263,7 @@ class Heatmaps:
     def _log_cursor(
         self,
         batch: FrameBatch,
-        times: list[rr.TimeColumn],
+        times: list[RawTime],
         maps: list[HeatmapPaths],
         n_rows: int,
     ) -> None:
@@ -281,7 +282,7 @@ class Heatmaps:
         store: HeatStore,
         maps: list[HeatmapPaths],
         aspect: float,
-        times: list[rr.TimeColumn],
+        times: list[RawTime],
     ) -> None:
         """Rolling image of the last ``live_window`` frames of ``store``, one per heatmap."""
         heat = store.recent(self.live_window)

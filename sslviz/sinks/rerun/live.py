@@ -6,12 +6,13 @@ from __future__ import annotations
 import numpy as np
 import rerun as rr
 
-from sslviz.sinks.rerun.arrow import sample_to_ns, time_columns
+from sslviz.sinks.rerun.arrow import sample_to_ns, scalars_column, time_columns
 from sslviz.sinks.rerun.paths import Paths
+from sslviz.sinks.rerun.sender import Sender
 
 
 def log_live(
-    rec: rr.RecordingStream,
+    rec: rr.RecordingStream | Sender,
     paths: Paths,
     sample_rate_hz: int,
     frame_index: np.ndarray,
@@ -30,26 +31,24 @@ def log_live(
     rec.send_columns(
         paths.live_latency_ms,
         time_columns(frames, ns),
-        rr.Scalars.columns(scalars=np.asarray(latency_ms, dtype=np.float64)),
+        scalars_column(np.asarray(latency_ms, dtype=np.float64)),
     )
     last = time_columns(frames[-1:], ns[-1:])
     for path, value in (
         (paths.live_overflows, overflows),
         (paths.live_dropped_blocks, dropped_blocks),
     ):
-        rec.send_columns(
-            path, last, rr.Scalars.columns(scalars=np.array([value], dtype=np.float64))
-        )
+        rec.send_columns(path, last, scalars_column(np.array([value], dtype=np.float64)))
     for ch, level in enumerate(np.asarray(level_dbfs, dtype=np.float64)):
         rec.send_columns(
             paths.live_level_dbfs_channel(ch),
             last,
-            rr.Scalars.columns(scalars=np.array([level])),
+            scalars_column(np.array([level])),
         )
 
 
 def log_event(
-    rec: rr.RecordingStream,
+    rec: rr.RecordingStream | Sender,
     paths: Paths,
     sample_rate_hz: int,
     frame_index: int,
@@ -62,7 +61,7 @@ def log_event(
 
 
 def log_line(
-    rec: rr.RecordingStream,
+    rec: rr.RecordingStream | Sender,
     entity: str,
     sample_rate_hz: int,
     frame_index: int,

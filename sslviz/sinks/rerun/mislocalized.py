@@ -18,8 +18,9 @@ from sslviz.analysis.explain import (
     swapped_source,
 )
 from sslviz.engine.result import FrameBatch
-from sslviz.sinks.rerun.arrow import masked_time_columns
+from sslviz.sinks.rerun.arrow import masked_time_columns, scalars_column
 from sslviz.sinks.rerun.paths import Paths
+from sslviz.sinks.rerun.sender import Sender
 from sslviz.sinks.rerun.static import log_reflection_style
 
 
@@ -28,7 +29,7 @@ class MislocalizationLogger:
 
     def __init__(
         self,
-        recording: rr.RecordingStream,
+        recording: Sender,
         paths: Paths,
         labels: Sequence[str],
         *,
@@ -82,9 +83,7 @@ class MislocalizationLogger:
         self.rec.send_columns(
             self.paths.events, times, rr.TextLog.columns(text=texts, level=["WARN"] * idx.size)
         )
-        self.rec.send_columns(
-            self.paths.azimuth_mislocalized, times, rr.Scalars.columns(scalars=err[bad])
-        )
+        self.rec.send_columns(self.paths.azimuth_mislocalized, times, scalars_column(err[bad]))
         # The frames a reflection likely explains, marked beside their error on the azimuth
         # plots (Overview and Tracker tabs).
         reflected = np.zeros(len(batch), dtype=bool)
@@ -97,9 +96,9 @@ class MislocalizationLogger:
         if reflected.any():
             if not self._reflection_styled:  # styled on first use: most runs have none
                 self._reflection_styled = True
-                log_reflection_style(self.rec, self.paths)
+                log_reflection_style(self.rec.rec, self.paths)
             self.rec.send_columns(
                 self.paths.azimuth_reflection,
                 masked_time_columns(batch.frame_index, ns, reflected),
-                rr.Scalars.columns(scalars=err[reflected]),
+                scalars_column(err[reflected]),
             )

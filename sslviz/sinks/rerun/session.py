@@ -185,6 +185,7 @@ def open_session(
     live: bool = False,
     live_heatmap_every: int | None = None,
     buffer_frames: int = 0,
+    hold_batches: int = 1,
 ) -> tuple[rr.RecordingStream, RerunSink]:
     """The recording ``options`` ask for (default blueprint) and its main sink, statics logged.
 
@@ -214,6 +215,7 @@ def open_session(
         source_path=source_path,
         live_heatmap_every=live_heatmap_every,
         buffer_frames=buffer_frames,
+        hold_batches=hold_batches,
     )
     sink.log_static()
     return rec, sink

@@ -39,6 +39,7 @@ Entity layout (below ``prefix``, see :class:`sslviz.sinks.rerun.paths.Paths`)::
 from __future__ import annotations
 
 import dataclasses
+import time
 from collections.abc import Sequence
 
 import numpy as np
@@ -55,9 +56,13 @@ from sslviz.engine.localization import wrap_deg
 from sslviz.engine.result import FrameBatch
 from sslviz.sinks.rerun import audio, live
 from sslviz.sinks.rerun.arrow import (
+    RawTime,
+    arrows_column,
     bar_values_column,
     masked_time_columns,
+    measurements_column,
     sample_to_ns,
+    scalars_column,
     strips_column,
     time_columns,
 )
@@ -65,6 +70,7 @@ from sslviz.sinks.rerun.decisions import DecisionLogger
 from sslviz.sinks.rerun.heatmap import Heatmaps
 from sslviz.sinks.rerun.mislocalized import MislocalizationLogger
 from sslviz.sinks.rerun.paths import Paths
+from sslviz.sinks.rerun.sender import Sender
 from sslviz.sinks.rerun.static import (
     array_radius_m,
     log_lag_statics,
@@ -104,6 +110,9 @@ class RerunSink:
     the whole posterior heatmap (static).
     ``buffer_frames`` > 0 collects batches until that many frames before sending (fewer, larger
     columns: faster and a smaller file; for replay, e.g. 1000). Leave 0 for live display.
+    ``hold_batches`` > 1 (live) sends each entity's columns of that many written batches as one
+    chunk (:class:`~sslviz.sinks.rerun.sender.Sender`): the same rows, fewer calls, seen that
+    much later; :meth:`flush_held` sends them early.
     """
 
     def __init__(
@@ -121,8 +130,10 @@ class RerunSink:
         live_heatmap_every: int | None = None,
         live_heatmap_window: int = 500,
         buffer_frames: int = 0,
+        hold_batches: int = 1,
     ) -> None:
         self.rec = recording
+        self._out = Sender(recording, hold_batches)
         self.geometry = geometry
         self.config = config
         self.prefix = prefix.strip("/")
@@ -142,7 +153,7 @@ class RerunSink:
         self._previous: PreviousFrame | None = None  # the last frame logged, for the texts
         self._lags: np.ndarray | None = None
         self._heatmaps = Heatmaps(
-            recording,
+            self._out,
             self.paths,
             list(self.labels),
             tracker=config.tracker,
@@ -155,14 +166,14 @@ class RerunSink:
         self._tracks: TrackLogger | None = None
         if config.max_sources > 1:
             self._tracks = TrackLogger(
-                recording,
+                self._out,
                 self.paths,
                 polar_radii(geometry)[1],
                 array_radius_m(geometry),
             )
-        self._decisions = DecisionLogger(recording, self.paths, self.labels)
+        self._decisions = DecisionLogger(self._out, self.paths, self.labels)
         self._mislocalized = MislocalizationLogger(
-            recording,
+            self._out,
             self.paths,
             self.labels,
             tracker=config.tracker,
@@ -204,6 +215,7 @@ class RerunSink:
         self._heatmaps.keep_tracker(batch)
         if self.buffer_frames <= 0:
             self._log_now(batch)
+            self._out.end_batch()
             return
         self._pending.append(_as_logged(batch))
         self._pending_frames += len(batch)
@@ -220,6 +232,14 @@ class RerunSink:
         """Flush, then log the whole heatmaps (static image tiles) with their truth overlays."""
         self.flush()
         self._heatmaps.finish()
+        self._out.flush()
+
+    def flush_held(self, older_than_s: float = 0.0) -> None:
+        """Send the columns ``hold_batches`` holds back, if held longer than ``older_than_s``
+        (wall clock): a stalled stream's last frames must not wait for the next batch."""
+        since = self._out.held_since
+        if since is not None and time.monotonic() - since >= older_than_s:
+            self._out.flush()
 
     def _log_now(self, batch: FrameBatch) -> None:
         if not self._static_done:
@@ -228,7 +248,7 @@ class RerunSink:
         if self._lags is None:
             self._lags = lags
             log_lag_statics(self.rec, self.paths, list(self.labels), lags)
-        rec, paths = self.rec, self.paths
+        rec, paths = self._out, self.paths
         fs = self.config.sample_rate_hz
         ns = sample_to_ns(batch.center_sample, fs)
         times = time_columns(batch.frame_index, ns)
@@ -266,19 +286,17 @@ class RerunSink:
             rec.send_columns(
                 paths.pair_delay(label, "selected"),
                 times,
-                rr.Measurements.columns(
-                    values=batch.selected_delay_samples[:, p], variances=std[:, p] ** 2
-                ),
+                measurements_column(batch.selected_delay_samples[:, p], std[:, p] ** 2),
             )
             rec.send_columns(
                 paths.pair_delay(label, "posterior_argmax"),
                 times,
-                rr.Scalars.columns(scalars=batch.posterior_argmax_samples[:, p]),
+                scalars_column(batch.posterior_argmax_samples[:, p]),
             )
             rec.send_columns(
                 paths.pair_delay(label, "xcorr_argmax"),
                 times,
-                rr.Scalars.columns(scalars=batch.xcorr_argmax_samples[:, p]),
+                scalars_column(batch.xcorr_argmax_samples[:, p]),
             )
             for entity, delays in delay_truths:
                 ok = np.isfinite(delays[:, p])
@@ -286,7 +304,7 @@ class RerunSink:
                     rec.send_columns(
                         entity[p],
                         masked_time_columns(batch.frame_index, ns, ok),
-                        rr.Scalars.columns(scalars=delays[ok, p]),
+                        scalars_column(delays[ok, p]),
                     )
         self._decisions.log(batch, times, ns)
         if sources_expected is not None:
@@ -314,7 +332,7 @@ class RerunSink:
     def _log_direction(
         self,
         batch: FrameBatch,
-        times: list[rr.TimeColumn],
+        times: list[RawTime],
         ns: np.ndarray,
         arrow_path: str,
         series_path: str,
@@ -326,28 +344,24 @@ class RerunSink:
         defined = np.isfinite(azimuth_deg)
         rad = np.deg2rad(np.where(defined, azimuth_deg, 0.0))
         vec = np.stack([np.cos(rad), np.sin(rad)], axis=1)[defined] * length
-        self.rec.send_columns(
-            arrow_path,
-            times,
-            rr.Arrows2D.columns(vectors=vec.astype(np.float32)).partition(defined.astype(np.int32)),
-        )
+        self._out.send_columns(arrow_path, times, arrows_column(vec, defined))
         if defined.any():
-            self.rec.send_columns(
+            self._out.send_columns(
                 series_path,
                 masked_time_columns(batch.frame_index, ns, defined),
-                rr.Scalars.columns(scalars=azimuth_deg[defined]),
+                scalars_column(azimuth_deg[defined]),
             )
         return defined
 
     def _log_localization(
         self,
         batch: FrameBatch,
-        times: list[rr.TimeColumn],
+        times: list[RawTime],
         ns: np.ndarray,
         truth_az: np.ndarray | None,
         sources_az: np.ndarray | None,
     ) -> None:
-        rec, paths = self.rec, self.paths
+        rec, paths = self._out, self.paths
         r0, r1 = polar_radii(self.geometry)
         grid = np.deg2rad(np.asarray(batch.azimuth_grid_deg, dtype=np.float64))
         unit = (np.cos(grid) + 1j * np.sin(grid)).astype(np.complex64)  # (A,) x + iy
@@ -370,7 +384,7 @@ class RerunSink:
         has = self._log_direction(
             batch, times, ns, paths.polar_estimate, paths.azimuth_estimate, az, r1 * 1.05
         )
-        rec.send_columns(paths.confidence, times, rr.Scalars.columns(scalars=batch.confidence))
+        rec.send_columns(paths.confidence, times, scalars_column(batch.confidence))
         if truth_az is None:
             return
         if sources_az is None:
@@ -395,7 +409,7 @@ class RerunSink:
             rec.send_columns(
                 paths.azimuth_error,
                 masked_time_columns(batch.frame_index, ns, both),
-                rr.Scalars.columns(scalars=err),
+                scalars_column(err),
             )
 
     # ---------------------------------------------------------------- audio, live series
@@ -416,7 +430,7 @@ class RerunSink:
     ) -> None:
         """``sslviz live``'s own series (see :func:`.live.log_live`)."""
         live.log_live(
-            self.rec,
+            self._out,
             self.paths,
             self.config.sample_rate_hz,
             frame_index,
@@ -432,7 +446,7 @@ class RerunSink:
     ) -> None:
         """One ``TextLog`` line in the events view at that frame (see :func:`.live.log_event`)."""
         live.log_event(
-            self.rec,
+            self._out,
             self.paths,
             self.config.sample_rate_hz,
             frame_index,

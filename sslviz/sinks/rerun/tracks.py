@@ -14,8 +14,9 @@ import numpy as np
 import rerun as rr
 
 from sslviz.engine.result import FrameBatch
-from sslviz.sinks.rerun.arrow import time_columns
+from sslviz.sinks.rerun.arrow import RawTime, arrows_column, scalars_column, time_columns
 from sslviz.sinks.rerun.paths import Paths
+from sslviz.sinks.rerun.sender import Sender
 from sslviz.sinks.rerun.style import track_color
 
 SWITCH_DEG = 25.0
@@ -32,7 +33,7 @@ class _Alive:
 class TrackLogger:
     """Logs the track slots of batches below ``paths`` (arrows ``length`` m long)."""
 
-    rec: rr.RecordingStream
+    rec: Sender
     paths: Paths
     length: float
     radius: float
@@ -40,7 +41,7 @@ class TrackLogger:
     _alive: dict[int, _Alive] = field(default_factory=dict)  # at the end of the last batch
     _deaths: list[tuple[float, int, float]] = field(default_factory=list)  # (time_s, id, az)
 
-    def log(self, batch: FrameBatch, times: list[rr.TimeColumn], ns: np.ndarray) -> None:
+    def log(self, batch: FrameBatch, times: list[RawTime], ns: np.ndarray) -> None:
         ids, az = batch.track_id, batch.track_azimuth_deg
         present = {int(i) for i in np.unique(ids[ids >= 0])}
         texts: list[tuple[int, str, str]] = []  # (row, level, text)
@@ -54,15 +55,13 @@ class TrackLogger:
             self.rec.send_columns(
                 self.paths.polar_track(tid),
                 times,
-                rr.Arrows2D.columns(vectors=vec.astype(np.float32)).partition(
-                    rows.astype(np.int32)
-                ),
+                arrows_column(vec, rows),
             )
             if rows.any():
                 self.rec.send_columns(
                     self.paths.azimuth_track(tid),
                     time_columns(batch.frame_index[rows], ns[rows]),
-                    rr.Scalars.columns(scalars=track_az[rows]),
+                    scalars_column(track_az[rows]),
                 )
             texts += self._births_deaths(batch, tid, rows, track_az)
         if texts:
