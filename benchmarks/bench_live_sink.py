@@ -21,6 +21,7 @@ import statistics
 import subprocess
 import sys
 import tempfile
+import warnings
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parents[1]
@@ -127,6 +128,7 @@ def main() -> None:
                 size = out.stat().st_size / 1e6
                 print(f"  {tree}: {runs[tree][-1][:2]} ({size:.1f} MB)", flush=True)
         # Each tree's last .rrd against the first tree's: the same rows (chunking aside)?
+        warnings.filterwarnings("ignore", message="RRD file has no footer")  # live writes none
         sys.path.insert(0, str(HERE / "scripts"))
         from rrd_digest import digest
 

@@ -9,7 +9,7 @@ checks every array here against Rerun's encoding of the same data.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from functools import lru_cache
 
 import numpy as np
@@ -19,16 +19,6 @@ import rerun as rr
 from sslviz.sinks.rerun.paths import AUDIO_TIMELINE, FRAME_TIMELINE
 
 RERUN_VERSION = "0.41.0"  # the layout below was checked against this release
-
-
-class _Raw:
-    """A ready Arrow array, in the shape ``rr.ComponentColumn`` expects of a component batch."""
-
-    def __init__(self, array: pa.Array) -> None:
-        self._array = array
-
-    def as_arrow_array(self) -> pa.Array:
-        return self._array
 
 
 class RawTime:
@@ -45,11 +35,43 @@ class RawTime:
         return self._array
 
 
+class Lazy:
+    """Numpy ``parts`` (rows along axis 0 of each) whose Arrow array ``build(*parts)`` makes
+    when first asked for. Held sends (:mod:`.sender`) join the parts of several batches and
+    build once: joining numpy rows is much cheaper than joining Arrow arrays."""
+
+    def __init__(self, build: Callable[..., pa.Array], *parts: np.ndarray) -> None:
+        self.build = build
+        self.parts = parts
+        self._built: pa.Array | None = None
+
+    def as_arrow_array(self) -> pa.Array:
+        if self._built is None:
+            self._built = self.build(*self.parts)
+        return self._built
+
+    def joined(self, others: Sequence[Lazy]) -> pa.Array:
+        """The Arrow array of this and ``others``' rows, in that order (same ``build``)."""
+        items = [self, *others]
+        return self.build(*(np.concatenate(p) for p in zip(*(i.parts for i in items), strict=True)))
+
+
+class LazyTime(Lazy):
+    """A time column kept as numpy until sent (see :class:`Lazy`)."""
+
+    def __init__(self, timeline: str, build: Callable[..., pa.Array], values: np.ndarray) -> None:
+        super().__init__(build, values)
+        self._timeline = timeline
+
+    def timeline_name(self) -> str:
+        return self._timeline
+
+
 class RawColumn(rr.ComponentColumn):
     """A ready Arrow list array (one list per row) under its component descriptor: what
     ``rr.ComponentColumn`` hands ``send_columns``, without its per-call offsets conversion."""
 
-    def __init__(self, descriptor: rr.ComponentDescriptor, array: pa.Array) -> None:
+    def __init__(self, descriptor: rr.ComponentDescriptor, array: pa.Array | None) -> None:
         # Not ComponentColumn.__init__: its offsets would be computed and never used.
         self._descriptor = descriptor
         self._array = array
@@ -59,6 +81,19 @@ class RawColumn(rr.ComponentColumn):
 
     def as_arrow_array(self) -> pa.Array:
         return self._array
+
+
+class LazyColumn(RawColumn):
+    """A component column kept as numpy until sent (see :class:`Lazy`)."""
+
+    def __init__(
+        self, descriptor: rr.ComponentDescriptor, build: Callable[..., pa.Array], *parts: np.ndarray
+    ) -> None:
+        super().__init__(descriptor, None)
+        self.lazy = Lazy(build, *parts)
+
+    def as_arrow_array(self) -> pa.Array:
+        return self.lazy.as_arrow_array()
 
 
 def _encoded_type(batch: rr.ComponentBatchLike | None) -> pa.DataType:
@@ -102,20 +137,29 @@ def sample_to_ns(samples: np.ndarray | int, sample_rate_hz: float) -> np.ndarray
     return np.round(s.astype(np.float64) * (1e9 / rate)).astype(np.int64)
 
 
-def time_columns(frame_index: np.ndarray, ns: np.ndarray) -> list[RawTime]:
+def time_columns(frame_index: np.ndarray, ns: np.ndarray) -> list[LazyTime]:
     """``audio_time`` (duration, ns) and ``frame`` (sequence) columns of ``(F,)`` rows.
 
     The arrays ``rr.TimeColumn`` would build (duration[ns], int64), built directly: it costs
     ~30 us a call here, a few times a batch on every entity's rows.
     """
-    ns64 = np.ascontiguousarray(ns, dtype=np.int64)
     return [
-        RawTime(AUDIO_TIMELINE, pa.array(ns64.view("m8[ns]"))),
-        RawTime(FRAME_TIMELINE, pa.array(np.ascontiguousarray(frame_index, dtype=np.int64))),
+        LazyTime(AUDIO_TIMELINE, _duration_ns, np.asarray(ns)),
+        LazyTime(FRAME_TIMELINE, _int64, np.asarray(frame_index)),
     ]
 
 
-def masked_time_columns(frame_index: np.ndarray, ns: np.ndarray, mask: np.ndarray) -> list[RawTime]:
+def _duration_ns(ns: np.ndarray) -> pa.Array:
+    return pa.array(np.ascontiguousarray(ns, dtype=np.int64).view("m8[ns]"))
+
+
+def _int64(values: np.ndarray) -> pa.Array:
+    return pa.array(np.ascontiguousarray(values, dtype=np.int64))
+
+
+def masked_time_columns(
+    frame_index: np.ndarray, ns: np.ndarray, mask: np.ndarray
+) -> list[LazyTime]:
     """:func:`time_columns` of the ``(F,)`` rows where ``mask`` is set."""
     return time_columns(frame_index[mask], ns[mask])
 
@@ -139,8 +183,8 @@ def _unit_list(values: pa.Array) -> pa.ListArray:
     return pa.ListArray.from_arrays(_unit_offsets(len(values)), values)
 
 
-def _f64(values: np.ndarray) -> pa.Array:
-    return pa.array(np.ascontiguousarray(values, dtype=np.float64).ravel())
+def _f64_rows(values: np.ndarray) -> pa.ListArray:
+    return _unit_list(pa.array(np.ascontiguousarray(values, dtype=np.float64).ravel()))
 
 
 def scalars_column(values: np.ndarray) -> list[RawColumn]:
@@ -149,14 +193,14 @@ def scalars_column(values: np.ndarray) -> list[RawColumn]:
     Equal to ``rr.Scalars.columns(scalars=values)``, which costs ~100 us a call here in
     conversions and checks (most of a live batch's small sends).
     """
-    return [RawColumn(_SCALARS, _unit_list(_f64(values)))]
+    return [LazyColumn(_SCALARS, _f64_rows, np.asarray(values))]
 
 
 def measurements_column(values: np.ndarray, variances: np.ndarray) -> list[RawColumn]:
     """``(F,)`` values and variances -> ``rr.Measurements.columns(values=, variances=)``."""
     return [
-        RawColumn(_MEAS_VALUES, _unit_list(_f64(values))),
-        RawColumn(_MEAS_VARIANCES, _unit_list(_f64(variances))),
+        LazyColumn(_MEAS_VALUES, _f64_rows, np.asarray(values)),
+        LazyColumn(_MEAS_VARIANCES, _f64_rows, np.asarray(variances)),
     ]
 
 
@@ -166,14 +210,18 @@ def _vec2d(points: np.ndarray, vec_type: pa.DataType) -> pa.Array:
     return pa.Array.from_buffers(vec_type, len(flat) // 2, [None], children=[flat])
 
 
+def _arrow_rows(vectors: np.ndarray, defined: np.ndarray) -> pa.ListArray:
+    offsets = np.zeros(defined.size + 1, dtype=np.int32)
+    np.cumsum(defined, out=offsets[1:])
+    return pa.ListArray.from_arrays(pa.array(offsets), _vec2d(vectors, _VEC2D_TYPE))
+
+
 def arrows_column(vectors: np.ndarray, defined: np.ndarray) -> list[RawColumn]:
     """``(N, 2)`` vectors over ``(F,)`` rows, one vector in each row where ``defined`` (N of
     them, in order), none in the others: ``rr.Arrows2D.columns(vectors=...).partition(...)``.
     """
-    offsets = np.zeros(defined.size + 1, dtype=np.int32)
-    np.cumsum(defined, out=offsets[1:])
-    array = pa.ListArray.from_arrays(pa.array(offsets), _vec2d(vectors, _VEC2D_TYPE))
-    return [RawColumn(rr.Arrows2D.descriptor_vectors(), array)]
+    vec = np.asarray(vectors).reshape(-1, 2)
+    return [LazyColumn(rr.Arrows2D.descriptor_vectors(), _arrow_rows, vec, np.asarray(defined))]
 
 
 # --------------------------------------------------------------------------------------------
@@ -219,12 +267,20 @@ def strips_array(points: np.ndarray) -> pa.ListArray:
 
 def bar_values_column(values: np.ndarray) -> rr.ComponentColumn:
     """``(F, D)`` -> the ``BarChart:values`` column, one bar chart per row."""
-    return rr.ComponentColumn(rr.BarChart.descriptor_values(), _Raw(tensor_data_array(values)))
+    return LazyColumn(rr.BarChart.descriptor_values(), _bar_rows, values)
+
+
+def _bar_rows(values: np.ndarray) -> pa.ListArray:
+    return _unit_list(tensor_data_array(values))
 
 
 def strips_column(points: np.ndarray) -> rr.ComponentColumn:
     """``(F, N, 2)`` -> the ``LineStrips2D:strips`` column, one N-point strip per row."""
-    return rr.ComponentColumn(rr.LineStrips2D.descriptor_strips(), _Raw(strips_array(points)))
+    return LazyColumn(rr.LineStrips2D.descriptor_strips(), _strip_rows, points)
+
+
+def _strip_rows(points: np.ndarray) -> pa.ListArray:
+    return _unit_list(strips_array(points))
 
 
 def bar_static(

@@ -10,7 +10,7 @@ import rerun as rr
 from sslviz.analysis.explain import REJECTED, pair_state
 from sslviz.engine import result as res
 from sslviz.engine.result import FrameBatch
-from sslviz.sinks.rerun.arrow import RawTime, masked_time_columns, scalars_column
+from sslviz.sinks.rerun.arrow import LazyTime, masked_time_columns, scalars_column
 from sslviz.sinks.rerun.paths import Paths
 from sslviz.sinks.rerun.sender import Sender
 
@@ -26,7 +26,7 @@ class DecisionLogger:
         self._global_state: str | None = None
         self._pair_state: list[str] | None = None
 
-    def log(self, batch: FrameBatch, times: list[RawTime], ns: np.ndarray) -> None:
+    def log(self, batch: FrameBatch, times: list[LazyTime], ns: np.ndarray) -> None:
         """Post-filter decision per frame as StateChange, only where the state changes."""
         reason = res.reason_labels(batch.reason)
         n_pairs = batch.pair_rejected.shape[1]

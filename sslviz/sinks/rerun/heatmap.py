@@ -14,7 +14,7 @@ import rerun as rr
 
 from sslviz.engine.localization import wrap_deg
 from sslviz.engine.result import FrameBatch
-from sslviz.sinks.rerun.arrow import RawTime, row_columns, strips_column, time_columns
+from sslviz.sinks.rerun.arrow import LazyTime, row_columns, strips_column, time_columns
 from sslviz.sinks.rerun.paths import HeatmapPaths, Paths
 from sslviz.sinks.rerun.sender import Sender
 from sslviz.sinks.rerun.static import source_truth_color
@@ -175,7 +175,7 @@ class Heatmaps:
         self,
         batch: FrameBatch,
         post: np.ndarray,
-        times: list[RawTime],
+        times: list[LazyTime],
         ns_last: int,
         expected: np.ndarray | None,
         truth_az: np.ndarray | None,
@@ -263,7 +263,7 @@ class Heatmaps:
     def _log_cursor(
         self,
         batch: FrameBatch,
-        times: list[RawTime],
+        times: list[LazyTime],
         maps: list[HeatmapPaths],
         n_rows: int,
     ) -> None:
@@ -282,7 +282,7 @@ class Heatmaps:
         store: HeatStore,
         maps: list[HeatmapPaths],
         aspect: float,
-        times: list[RawTime],
+        times: list[LazyTime],
     ) -> None:
         """Rolling image of the last ``live_window`` frames of ``store``, one per heatmap."""
         heat = store.recent(self.live_window)

@@ -17,10 +17,7 @@ from typing import Any
 import pyarrow as pa
 import rerun as rr
 
-from sslviz.sinks.rerun.arrow import RawColumn, RawTime
-
-# (entity, timeline names, component descriptors): the rows that can be joined.
-_Key = tuple[str, tuple[str, ...], tuple[Any, ...]]
+from sslviz.sinks.rerun.arrow import Lazy, LazyColumn, RawColumn, RawTime
 
 
 class Sender:
@@ -28,13 +25,14 @@ class Sender:
 
     The caller marks the end of each batch with :meth:`end_batch`; :meth:`flush` sends what
     is held (the session's end, or a stalled stream: :attr:`held_since` says since when).
-    ``log`` (static or not) always goes straight through.
+    ``log`` (static or not) always goes straight through. Held columns keep references to
+    the caller's arrays: they must not change until sent (a FrameBatch's never do).
     """
 
     def __init__(self, recording: rr.RecordingStream, hold: int = 1) -> None:
         self.rec = recording
         self.hold = int(hold)
-        self._held: dict[_Key, list[tuple[list[pa.Array], list[pa.Array]]]] = {}
+        self._held: dict[str, list[tuple[list[Any], list[Any]]]] = {}  # entity -> its sends
         self._batches = 0
         self.held_since: float | None = None  # time.monotonic() of the oldest held columns
 
@@ -47,15 +45,7 @@ class Sender:
         if self.hold <= 1:
             self.rec.send_columns(entity, indexes, columns)
             return
-        times = list(indexes)
-        cols = list(columns)
-        key = (
-            entity,
-            tuple(t.timeline_name() for t in times),
-            tuple(c.component_descriptor() for c in cols),
-        )
-        parts = ([t.as_arrow_array() for t in times], [c.as_arrow_array() for c in cols])
-        self._held.setdefault(key, []).append(parts)
+        self._held.setdefault(entity, []).append((list(indexes), list(columns)))
         if self.held_since is None:
             self.held_since = time.monotonic()
 
@@ -70,26 +60,52 @@ class Sender:
         held, self._held = self._held, {}
         self._batches = 0
         self.held_since = None
-        joined: dict[tuple[int, ...], pa.Array] = {}  # the batches' shared time arrays, joined once
-        for (entity, timelines, descriptors), parts in held.items():
+        joined: dict[tuple[int, ...], pa.Array] = {}  # the batches' shared time columns
+        for entity, parts in held.items():
+            if len(parts) == 1 or not _alike(parts):
+                for times, cols in parts:  # never so in sslviz's sinks; sent as they came
+                    self.rec.send_columns(entity, times, cols)
+                continue
+            first_times, first_cols = parts[0]
             times = [
-                RawTime(name, _join([p[0][i] for p in parts], joined))
-                for i, name in enumerate(timelines)
+                RawTime(t.timeline_name(), _join([p[0][i] for p in parts], joined))
+                for i, t in enumerate(first_times)
             ]
             cols = [
-                RawColumn(d, _join([p[1][i] for p in parts], joined))
-                for i, d in enumerate(descriptors)
+                RawColumn(c.component_descriptor(), _join([p[1][i] for p in parts], None))
+                for i, c in enumerate(first_cols)
             ]
             self.rec.send_columns(entity, times, cols)
 
 
-def _join(arrays: list[pa.Array], cache: dict[tuple[int, ...], pa.Array]) -> pa.Array:
-    """``arrays`` end to end; the same list of array objects is joined only once (they are
-    alive in the held lists, so their ids are not reused meanwhile)."""
-    if len(arrays) == 1:
-        return arrays[0]
-    key = tuple(id(a) for a in arrays)
-    out = cache.get(key)
-    if out is None:
-        out = cache[key] = pa.concat_arrays(arrays)
+def _alike(parts: list[tuple[list[Any], list[Any]]]) -> bool:
+    """The sends have the same timelines and components, in the same order: joinable."""
+
+    def shape(times: list[Any], cols: list[Any]) -> tuple[list[str], list[str]]:
+        return [t.timeline_name() for t in times], [str(c.component_descriptor()) for c in cols]
+
+    first = shape(*parts[0])
+    return all(shape(*p) == first for p in parts[1:])
+
+
+def _join(columns: list[Any], cache: dict[tuple[int, ...], pa.Array] | None) -> pa.Array:
+    """The rows of ``columns`` (time or component columns) end to end, as one Arrow array.
+
+    Columns kept as numpy (:class:`~.arrow.Lazy`) are joined as numpy and built once. With
+    ``cache``, the same list of column objects (the time columns every entity of a batch
+    shares; alive in the held lists, so their ids are not reused meanwhile) is joined once.
+    """
+    if len(columns) == 1:
+        return columns[0].as_arrow_array()
+    key = tuple(id(c) for c in columns)
+    if cache is not None and key in cache:
+        return cache[key]
+    lazy = [c.lazy if isinstance(c, LazyColumn) else c for c in columns]
+    first = lazy[0]
+    if all(isinstance(c, Lazy) and c.build is first.build for c in lazy):
+        out = first.joined(lazy[1:])
+    else:
+        out = pa.concat_arrays([c.as_arrow_array() for c in columns])
+    if cache is not None:
+        cache[key] = out
     return out

@@ -56,7 +56,7 @@ from sslviz.engine.localization import wrap_deg
 from sslviz.engine.result import FrameBatch
 from sslviz.sinks.rerun import audio, live
 from sslviz.sinks.rerun.arrow import (
-    RawTime,
+    LazyTime,
     arrows_column,
     bar_values_column,
     masked_time_columns,
@@ -332,7 +332,7 @@ class RerunSink:
     def _log_direction(
         self,
         batch: FrameBatch,
-        times: list[RawTime],
+        times: list[LazyTime],
         ns: np.ndarray,
         arrow_path: str,
         series_path: str,
@@ -356,7 +356,7 @@ class RerunSink:
     def _log_localization(
         self,
         batch: FrameBatch,
-        times: list[RawTime],
+        times: list[LazyTime],
         ns: np.ndarray,
         truth_az: np.ndarray | None,
         sources_az: np.ndarray | None,

@@ -14,7 +14,7 @@ import numpy as np
 import rerun as rr
 
 from sslviz.engine.result import FrameBatch
-from sslviz.sinks.rerun.arrow import RawTime, arrows_column, scalars_column, time_columns
+from sslviz.sinks.rerun.arrow import LazyTime, arrows_column, scalars_column, time_columns
 from sslviz.sinks.rerun.paths import Paths
 from sslviz.sinks.rerun.sender import Sender
 from sslviz.sinks.rerun.style import track_color
@@ -41,7 +41,7 @@ class TrackLogger:
     _alive: dict[int, _Alive] = field(default_factory=dict)  # at the end of the last batch
     _deaths: list[tuple[float, int, float]] = field(default_factory=list)  # (time_s, id, az)
 
-    def log(self, batch: FrameBatch, times: list[RawTime], ns: np.ndarray) -> None:
+    def log(self, batch: FrameBatch, times: list[LazyTime], ns: np.ndarray) -> None:
         ids, az = batch.track_id, batch.track_azimuth_deg
         present = {int(i) for i in np.unique(ids[ids >= 0])}
         texts: list[tuple[int, str, str]] = []  # (row, level, text)
