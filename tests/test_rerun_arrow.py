@@ -72,3 +72,19 @@ def test_time_columns_are_rerun_s_duration_and_sequence() -> None:
     for a, b in zip(ours, theirs, strict=True):
         assert a.timeline_name() == b.timeline_name()
         assert a.as_arrow_array().equals(b.as_arrow_array())
+
+
+def test_heat_pixel_columns_equal_the_depth_image_s_row_columns() -> None:
+    from sslviz.sinks.rerun.heatmap import heat_pixel_columns, heat_pixels
+
+    rng = np.random.default_rng(4)
+    for shape in ((49, 50), (360, 7), (49, 50)):  # the last from the cache
+        image = rng.integers(0, 256, shape, dtype=np.uint8)
+        ours = heat_pixel_columns(image)
+        theirs = arrow.row_columns(heat_pixels(image))
+        assert [c.component_descriptor() for c in ours] == [
+            c.component_descriptor() for c in theirs
+        ]
+        for a, b in zip(ours, theirs, strict=True):
+            assert a.as_arrow_array().type == b.as_arrow_array().type
+            assert a.as_arrow_array().equals(b.as_arrow_array())

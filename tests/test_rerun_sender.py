@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
+import pytest
 import rerun as rr
 from test_rerun_sink import (
     _slice,
@@ -152,3 +153,62 @@ def test_time_columns_equal_rerun_s() -> None:
         assert a.as_arrow_array().type == b.as_arrow_array().type
         assert a.as_arrow_array().equals(b.as_arrow_array())
     assert ours[0].as_arrow_array().type == pa.duration("ns")
+
+
+def test_state_columns_equal_rerun_s() -> None:
+    states = ["accepted", "rejected: closure", "accepted"]
+    ours = arrow.states_column(states)
+    theirs = list(rr.StateChange.columns(state=states))
+    assert ours[0].component_descriptor() == theirs[0].component_descriptor()
+    assert ours[0].as_arrow_array().equals(theirs[0].as_arrow_array())
+
+
+def test_unlike_sends_to_one_entity_go_out_as_they_came(tmp_path: Path) -> None:
+    """Sends whose components differ are not joined (sslviz never makes them; kept correct)."""
+    path = tmp_path / "unlike.rrd"
+    rec = make_recording()
+    rec.save(path)
+    out = Sender(rec, hold=3)
+    out.send_columns(
+        "a", arrow.time_columns(np.array([0]), np.array([0])), arrow.scalars_column(np.ones(1))
+    )
+    out.send_columns(
+        "a",
+        arrow.time_columns(np.array([1]), np.array([62_500])),
+        rr.TextLog.columns(text=["x"], level=["INFO"]),
+    )
+    out.send_columns(
+        "a", arrow.time_columns(np.array([2]), np.array([125_000])), arrow.scalars_column([2.0])
+    )
+    out.end_batch()
+    out.end_batch()
+    out.end_batch()  # the third batch: sent
+    assert out.held_since is None
+    rec.flush()
+    rec.disconnect()
+    store = read_rrd(path)
+    frames, _, values = temporal_rows(store, "/a", "Scalars:scalars")
+    assert list(frames) == [0, 2] and values == [[1.0], [2.0]]
+    frames, _, text = temporal_rows(store, "/a", "TextLog:text")
+    assert list(frames) == [1] and text == [["x"]]
+
+
+@pytest.mark.filterwarnings("ignore:RRD file has no footer")  # read while still open
+def test_flush_held_waits_for_its_age(tmp_path: Path) -> None:
+    """A stalled live stream: what the sink holds goes out once older than asked."""
+    geometry, config = triangle_geometry(), EngineConfig.best()
+    path = tmp_path / "stall.rrd"
+    rec = make_recording()
+    rec.save(path)
+    sink = RerunSink(rec, geometry, config, hold_batches=3)
+    sink.log_static()
+    sink.write(make_batch(geometry, config, 8))
+    sink.flush_held(older_than_s=3600.0)
+    assert sink._out.held_since is not None  # too young: still held
+    sink.flush_held(older_than_s=0.0)
+    assert sink._out.held_since is None
+    rec.flush()
+    frames, _, _ = temporal_rows(read_rrd(path), "/confidence", "Scalars:scalars")
+    assert list(frames) == list(range(8))  # sent before close
+    sink.close()
+    rec.disconnect()

@@ -11,13 +11,17 @@ Threads and data flow::
                                    -> status line, latency, overflow/drop accounting
 
 Batching: the engine and the sinks run once per ``BATCH_FRAMES`` = 8 hops (8 x 256 samples at
-16 kHz = 128 ms of audio, about 8 frames; the engine makes 62.5 frames/s), so Rerun receives
-one ``send_columns`` per entity every 128 ms (about 8 batches/s) instead of one log per frame.
-A frame therefore waits up to 128 ms in the staging buffer: that is the batching interval
-that the latency figures include.
+16 kHz = 128 ms of audio, about 8 frames; the engine makes 62.5 frames/s). A frame therefore
+waits up to 128 ms in the staging buffer: that is the batching interval that the latency
+figures include. The Rerun sink then holds each entity's columns for
+``LIVE_HOLD_BATCHES`` = 3 batches and sends them as one ``send_columns`` (every 384 ms,
+about 2.6 calls per entity a second instead of 8; each call costs about the same whatever its
+length), so the viewer shows a frame up to 256 ms after the latency figure says (the same
+rows are recorded; held columns older than 0.5 s go out on the next tick).
 
 Latency of a frame: from ``time.monotonic()`` stamped in the callback on the arrival of the
-block holding the frame's last input sample, to the moment every sink has taken the frame.
+block holding the frame's last input sample, to the moment every sink has taken the frame
+(for Rerun: held, not yet sent).
 
 Replay equivalence: blocks go to the WAV and, converted exactly (int16 / 32768, as libsndfile
 reads them back), to the same :class:`~sslviz.pipeline.Pipeline` that replay uses. The engine

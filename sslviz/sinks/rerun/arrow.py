@@ -115,6 +115,7 @@ _VEC2D_TYPE: pa.DataType = _encoded_type(rr.Arrows2D(vectors=[[1.0, 0.0]]).vecto
 _SCALARS = rr.Scalars.descriptor_scalars()
 _MEAS_VALUES = rr.Measurements.descriptor_values()
 _MEAS_VARIANCES = rr.Measurements.descriptor_variances()
+_STATE = rr.StateChange.descriptor_state()
 
 
 # --------------------------------------------------------------------------------------------
@@ -202,6 +203,16 @@ def measurements_column(values: np.ndarray, variances: np.ndarray) -> list[RawCo
         LazyColumn(_MEAS_VALUES, _f64_rows, np.asarray(values)),
         LazyColumn(_MEAS_VARIANCES, _f64_rows, np.asarray(variances)),
     ]
+
+
+def _utf8_rows(texts: np.ndarray) -> pa.ListArray:
+    return _unit_list(pa.array(texts, type=pa.utf8()))
+
+
+def states_column(states: Sequence[str]) -> list[RawColumn]:
+    """One ``StateChange:state`` per row: ``rr.StateChange.columns(state=states)`` (~0.5 ms
+    a call here)."""
+    return [LazyColumn(_STATE, _utf8_rows, np.asarray(list(states), dtype=object))]
 
 
 def _vec2d(points: np.ndarray, vec_type: pa.DataType) -> pa.Array:

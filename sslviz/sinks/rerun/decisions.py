@@ -5,12 +5,11 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
-import rerun as rr
 
 from sslviz.analysis.explain import REJECTED, pair_state
 from sslviz.engine import result as res
 from sslviz.engine.result import FrameBatch
-from sslviz.sinks.rerun.arrow import LazyTime, masked_time_columns, scalars_column
+from sslviz.sinks.rerun.arrow import LazyTime, masked_time_columns, scalars_column, states_column
 from sslviz.sinks.rerun.paths import Paths
 from sslviz.sinks.rerun.sender import Sender
 
@@ -40,7 +39,7 @@ class DecisionLogger:
             rec.send_columns(
                 self.paths.postfilter_decision,
                 masked_time_columns(batch.frame_index, ns, changed),
-                rr.StateChange.columns(state=list(reason[changed])),
+                states_column(reason[changed].tolist()),
             )
         self._global_state = str(reason[-1])
         # Per pair. The states are compared as integer keys (reason, blamed) and spelled out
@@ -75,7 +74,7 @@ class DecisionLogger:
                 rec.send_columns(
                     self.paths.pair_decision(self.labels[p]),
                     masked_time_columns(batch.frame_index, ns, ch),
-                    rr.StateChange.columns(state=states),
+                    states_column(states),
                 )
             new_prev.append(spelled[key[-1]])
         self._pair_state = new_prev

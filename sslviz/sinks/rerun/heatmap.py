@@ -8,13 +8,21 @@ tiles with the truth drawn over them; live sessions also log a rolling image eve
 from __future__ import annotations
 
 from collections.abc import Sequence
+from functools import lru_cache
 
 import numpy as np
+import pyarrow as pa
 import rerun as rr
 
 from sslviz.engine.localization import wrap_deg
 from sslviz.engine.result import FrameBatch
-from sslviz.sinks.rerun.arrow import LazyTime, row_columns, strips_column, time_columns
+from sslviz.sinks.rerun.arrow import (
+    LazyTime,
+    RawColumn,
+    row_columns,
+    strips_column,
+    time_columns,
+)
 from sslviz.sinks.rerun.paths import HeatmapPaths, Paths
 from sslviz.sinks.rerun.sender import Sender
 from sslviz.sinks.rerun.static import source_truth_color
@@ -51,6 +59,39 @@ def heat_pixels(image: np.ndarray) -> rr.DepthImage:
     return rr.DepthImage(
         np.ascontiguousarray(image), meter=255.0, colormap="viridis", depth_range=[0.0, 255.0]
     )
+
+
+_PIXELS = rr.DepthImage.descriptor_buffer()
+
+
+@lru_cache(maxsize=32)  # live: a few image sizes while the window fills, then one
+def _pixel_row_constants(height: int, width: int) -> tuple[list[RawColumn], pa.DataType]:
+    """The one-row columns of :func:`heat_pixels` of a ``(height, width)`` image, its buffer
+    left out (its format, meter, colour map and range are the same for every such image),
+    and the buffer's Arrow type."""
+    cols = row_columns(heat_pixels(np.zeros((height, width), dtype=np.uint8)))
+    pixels = next(c for c in cols if c.component_descriptor() == _PIXELS).as_arrow_array()
+    rest = [
+        RawColumn(c.component_descriptor(), c.as_arrow_array())
+        for c in cols
+        if c.component_descriptor() != _PIXELS
+    ]
+    return rest, pixels.type.value_type
+
+
+def heat_pixel_columns(image: np.ndarray) -> list[RawColumn]:
+    """``row_columns(heat_pixels(image))``: one row of a ``(rows, frames)`` uint8 image.
+
+    Only the pixel buffer is built per image: ``rr.DepthImage`` and its row columns cost
+    ~1.6 ms an image here, logged on each heatmap every second of a live session.
+    """
+    h, w = image.shape
+    rest, blob_type = _pixel_row_constants(h, w)
+    flat = pa.array(np.ascontiguousarray(image, dtype=np.uint8).ravel())
+    ends = pa.array(np.array([0, len(flat)], dtype=np.int32))
+    blob = pa.ListArray.from_arrays(ends, flat, type=blob_type)
+    one = pa.array(np.array([0, 1], dtype=np.int32))
+    return [RawColumn(_PIXELS, pa.ListArray.from_arrays(one, blob)), *rest]
 
 
 def cursor_style() -> rr.LineStrips2D:
@@ -296,7 +337,7 @@ class Heatmaps:
                 times,
                 row_columns(rr.Transform3D(translation=[float(x0), 0.0, 0.0])),
             )
-            self.rec.send_columns(hm.live_pixels, times, row_columns(heat_pixels(image)))
+            self.rec.send_columns(hm.live_pixels, times, heat_pixel_columns(image))
 
     def _log_truths(self, hm: HeatmapPaths, truth_rows: np.ndarray) -> None:
         """The truth line of ``hm`` (``truth_rows`` (F, 1)), or one labelled line per source

@@ -81,8 +81,8 @@ class Sender:
 def _alike(parts: list[tuple[list[Any], list[Any]]]) -> bool:
     """The sends have the same timelines and components, in the same order: joinable."""
 
-    def shape(times: list[Any], cols: list[Any]) -> tuple[list[str], list[str]]:
-        return [t.timeline_name() for t in times], [str(c.component_descriptor()) for c in cols]
+    def shape(times: list[Any], cols: list[Any]) -> tuple[list[str], list[Any]]:
+        return [t.timeline_name() for t in times], [c.component_descriptor() for c in cols]
 
     first = shape(*parts[0])
     return all(shape(*p) == first for p in parts[1:])
