@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import dataclasses
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -27,8 +26,29 @@ from sslviz.sinks.rerun.sender import Sender
 from sslviz.sinks.rerun.session import make_recording
 from sslviz.sinks.rerun.sink import RerunSink
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "scripts"))
-from rrd_digest import digest  # noqa: E402
+# Row ids and the start time differ on every run; the log_* timelines are off.
+_SKIPPED = ("rerun.controls.RowId", "log_time", "log_tick", "RecordingInfo:start_time")
+
+
+def digest(path: str) -> dict[tuple[str, str], list[tuple[tuple[int, ...], str]]]:
+    """(entity, column) -> its rows as (index values, value) sorted: the recorded contents,
+    whatever the chunking (row ids left out: they differ on every run)."""
+    rows: dict[tuple[str, str], list[tuple[tuple[int, ...], str]]] = {}
+    for entity, batches in read_rrd(Path(path)).items():
+        for rb in batches:
+            index = [n for n in ("audio_time", "frame") if n in rb.schema.names]
+            keys = (
+                list(zip(*[rb.column(n).cast(pa.int64()).to_pylist() for n in index], strict=True))
+                or [()] * rb.num_rows
+            )
+            for name in rb.schema.names:
+                if name in index or name in _SKIPPED:
+                    continue
+                values = rb.column(name).to_pylist()
+                rows.setdefault((entity, name), []).extend(
+                    (k, repr(v)) for k, v in zip(keys, values, strict=True)
+                )
+    return {k: sorted(v) for k, v in rows.items()}
 
 
 def _live_rrd(path: Path, hold: int, config: EngineConfig, geometry, parts) -> RerunSink:
@@ -99,8 +119,8 @@ def test_held_sends_of_several_tracks_equal_sending_each_batch(tmp_path: Path) -
     write_rrd(three, geometry, config, parts, hold_batches=3)
     a = digest(str(one))
     assert a == digest(str(three))
-    events = [k for k in a if k[0] == Paths("").track_events]
-    assert events and a[events[0]][0] >= 4  # births, deaths and the id switch were logged
+    texts = [v for _, v in a[(Paths("").track_events, "TextLog:text")]]
+    assert len(texts) >= 4 and any("id switch" in t for t in texts)  # births, deaths, a switch
 
 
 def test_flush_held_sends_what_waits(tmp_path: Path) -> None:

@@ -227,6 +227,7 @@ class RerunSink:
         if self._pending:
             pending, self._pending, self._pending_frames = self._pending, [], 0
             self._log_now(FrameBatch.concatenate(pending))
+            self._out.end_batch()
 
     def close(self) -> None:
         """Flush, then log the whole heatmaps (static image tiles) with their truth overlays."""
