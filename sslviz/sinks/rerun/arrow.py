@@ -4,7 +4,12 @@ The stock converters encode one row at a time in Python (~870 us per ``BarChart`
 build a whole column in a few numpy calls. They depend on 0.41's layout of ``TensorData``
 (a struct of shape, names and a dense union of typed buffers) and of ``LineStrips2D:strips``,
 read from Rerun's own encoders at import: ``tests/test_rerun_arrow.py`` pins the version and
-checks every array here against Rerun's encoding of the same data.
+checks every array here against Rerun's encoding of the same data (``test_rerun_sender.py``
+the unit-row and time columns, which replace ``rr.Scalars.columns`` and the like: those cost
+~0.1 ms a call, which live's ~40 small sends a batch paid in full).
+
+Columns are kept as numpy until sent (:class:`Lazy`): live's held sends (:mod:`.sender`) join
+several batches' rows as numpy and build each Arrow array once.
 """
 
 from __future__ import annotations
