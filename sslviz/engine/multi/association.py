@@ -58,11 +58,14 @@ def associate(
             seen = [False] * n_tracks  # tracks a candidate went to
             r2 = r * p.secondary_variance_factor
             tentative_gate, confirm_w = p.tentative_gate_deg, w >= p.birth_min_weight
+            secondary_gate = p.secondary_gate_deg
             for d, ci, ti in pairs:
                 if taken[ci] or seen[ti]:
                     continue
                 t = tracks[ti]
                 if d > tentative_gate and t.track_id < 0:
+                    continue
+                if d > secondary_gate and not cands[ci][2]:
                     continue
                 taken[ci] = seen[ti] = True
                 a, s, first = cands[ci]
@@ -81,8 +84,13 @@ def associate(
                 h = t.history
                 if h is not None:
                     h.append((now, a))
+                    hw = t.history_weight
+                    if hw is not None:
+                        hw.append(w)
                     if len(h) > t.history_max:
                         del h[0]
+                        if hw is not None:
+                            del hw[0]
                 if t.probation and first:
                     t.probation -= 1
     for ti, t in enumerate(tracks):

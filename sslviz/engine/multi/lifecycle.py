@@ -92,6 +92,13 @@ class TrackTable:
             t = provisional
             t.azimuth_deg, t.variance, t.last_seen = lead, self._r, now
             t.probation = p.lead_probation_hits
+            if t.history and self.params.reseed_clears_history:
+                # Its measurements were of the wrong direction: kept, they would give it a
+                # velocity towards where it was (on the tune split a static talker's track
+                # coasted at 15 deg/s into a walker).
+                t.history.clear()
+                if t.history_weight is not None:
+                    t.history_weight.clear()
             # A tentative track where it moves is the same source (else it could confirm
             # beside it and be merged away at once: two id switches in paper mode's
             # two-talker recording).
@@ -127,6 +134,8 @@ class TrackTable:
         if self.history_frames:
             t.history = []
             t.history_max = self.history_frames
+            if self.params.velocity_weighted:
+                t.history_weight = []
 
     def confirm_and_prune(self, now: int, events: TrackEvents) -> None:
         """Deaths (evidence, idle limit, merges), then confirmations, at frame ``now``."""

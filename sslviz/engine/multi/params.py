@@ -23,6 +23,9 @@ class MultiTrackerParams:
     # A weaker peak moves a track this many times less surely (it may be another source's
     # sidelobe near this one).
     secondary_variance_factor: float = 4.0
+    # A weaker peak is paired with a track only within this (deg): beyond, it is more often a
+    # sidelobe or a reflection of the other talker than this track's source.
+    secondary_gate_deg: float = 10.0
     min_strength: float = 0.5  # candidates weaker than this (relative to the top) are ignored
     confirm: float = 0.3
     birth_min_weight: float = 0.9  # frames weighed less neither start nor confirm a track
@@ -68,6 +71,17 @@ class MultiTrackerParams:
     contention_deg: float = 35.0
     velocity_window_s: float = 1.0
     velocity_min_points: int = 10
+    # A track with fewer points when contention begins is fitted once it has them (else it
+    # is frozen where it is until the pair parts).
+    young_refit: bool = False
+    # ... and spanning at least this (frames at 16 ms: 10 points over 0.15 s fitted 60 deg/s).
+    velocity_min_span_s: float = 0.0
+    # Each measurement weighs in the fit by its frame's weight w (in a phrase's quiet tail the
+    # intensity map's peak lags a walker).
+    velocity_weighted: bool = False
+    # A seeded track the estimate moves (on probation) forgets its measurements: they were of
+    # the wrong direction, and would give it a velocity towards it.
+    reseed_clears_history: bool = False
     # A candidate within ``share_gate_deg`` of two confirmed tracks (0: never) is shared: it
     # moves neither (both coast), and both count as observed, their evidence held. Paired
     # one-to-one, the merged peak pulled one track onto the other source and left the other.

@@ -28,7 +28,10 @@ class Track:
     # when contention is on.
     history: list[tuple[int, float]] | None = None
     history_max: int = 0
+    history_weight: list[float] | None = None  # each measurement's frame weight w
     velocity: float | None = None  # deg/frame while in contention with another track
+    # Its velocity was set with too few measurements to fit one (0 until they come).
+    velocity_unfitted: bool = False
 
 
 @dataclass
@@ -44,17 +47,25 @@ def wrap(a: float) -> float:
     return 180.0 - (180.0 - a) % 360.0
 
 
-def fit_velocity(history: list[tuple[int, float]], min_points: int) -> float:
+def fit_velocity(
+    history: list[tuple[int, float]], min_points: int, weights: list[float] | None = None
+) -> float:
     """The slope (deg/frame) of a least-squares line through ``history``'s (frame, azimuth)
-    points, unwrapped about the last one; 0 with fewer than ``min_points`` points."""
+    points, unwrapped about the last one, each weighed by ``weights`` (None: all 1); 0 with
+    fewer than ``min_points`` points."""
     n = len(history)
     if n < min_points:
         return 0.0
     f0, a0 = history[-1]
+    ws = [1.0] * n if weights is None else weights
+    sw = sum(ws)
+    if sw <= 0.0:
+        return 0.0
     ts = [float(f - f0) for f, _ in history]
     us = [(a - a0 + 180.0) % 360.0 - 180.0 for _, a in history]
-    mt, mu = sum(ts) / n, sum(us) / n
-    stt = sum((t - mt) ** 2 for t in ts)
+    mt = sum(w * t for w, t in zip(ws, ts, strict=True)) / sw
+    mu = sum(w * u for w, u in zip(ws, us, strict=True)) / sw
+    stt = sum(w * (t - mt) ** 2 for w, t in zip(ws, ts, strict=True))
     if stt <= 0.0:
         return 0.0
-    return sum((t - mt) * (u - mu) for t, u in zip(ts, us, strict=True)) / stt
+    return sum(w * (t - mt) * (u - mu) for w, t, u in zip(ws, ts, us, strict=True)) / stt

@@ -52,6 +52,7 @@ class MultiTracker:
             self.table.history_frames = max(int(round(p.velocity_window_s / frame_dt_s)), 2)
             self.table.cross_speed = p.cross_speed_deg_s * frame_dt_s
         self._close_deg = max(p.contention_deg, 2.0 * p.share_gate_deg)
+        self._min_span = int(round(p.velocity_min_span_s / frame_dt_s))
         self.reset()
 
     def reset(self) -> None:
@@ -152,6 +153,7 @@ class MultiTracker:
         if b is None:
             if a is not None:
                 a.velocity = None
+                a.velocity_unfitted = False
             return False
         assert a is not None
         x = a.azimuth_deg - b.azimuth_deg
@@ -161,6 +163,7 @@ class MultiTracker:
             self._coast(b)
         else:
             a.velocity = b.velocity = None
+            a.velocity_unfitted = b.velocity_unfitted = False
         return d < self._close_deg
 
     def _contend_many(self) -> bool:
@@ -181,17 +184,25 @@ class MultiTracker:
                 self._coast(t)
             else:
                 t.velocity = None
+                t.velocity_unfitted = False
         return any_close
 
     def _coast(self, t: Track) -> None:
         """One frame of ``t``'s contention: its velocity (fitted now if it has none), applied."""
         v = t.velocity
-        if v is None:
+        if v is None or t.velocity_unfitted:
             # Held while in contention: refitted every 8 frames on the measurements that
             # come, it measured more id switches on the tune split (the merged lobe's peaks
-            # lie between the sources).
+            # lie between the sources). A track too young to fit one when contention began
+            # (a walker's, born near the other talker) is fitted once it has the points.
             h = t.history
-            v = t.velocity = fit_velocity(h, self.params.velocity_min_points) if h else 0.0
+            n_min = self.params.velocity_min_points
+            v = t.velocity = fit_velocity(h, n_min, t.history_weight) if h else 0.0
+            young = not h or len(h) < n_min or h[-1][0] - h[0][0] < self._min_span
+            if young and self.params.young_refit:
+                # too few points, or too short a span to fit a speed on: 0 until it has them
+                v = t.velocity = 0.0
+            t.velocity_unfitted = self.params.young_refit and young
         if v:
             t.azimuth_deg = wrap(t.azimuth_deg + v)
 
