@@ -59,6 +59,7 @@ def associate(
             r2 = r * p.secondary_variance_factor
             tentative_gate, confirm_w = p.tentative_gate_deg, w >= p.birth_min_weight
             secondary_gate = p.secondary_gate_deg
+            hold = p.tentative_hold
             for d, ci, ti in pairs:
                 if taken[ci] or seen[ti]:
                     continue
@@ -78,6 +79,8 @@ def associate(
                 if t.track_id >= 0 or (first and confirm_w):
                     value = 1.0 if first else p.secondary_gain * s
                     t.evidence += (value - t.evidence) * hit_rate
+                    gained[ti] = True
+                elif hold:
                     gained[ti] = True
                 t.last_seen = now
                 t.hits += 1

@@ -26,6 +26,8 @@ class MultiTrackerParams:
     # A weaker peak is paired with a track only within this (deg): beyond, it is more often a
     # sidelobe or a reflection of the other talker than this track's source.
     secondary_gate_deg: float = 10.0
+    # A tentative track that takes a weaker peak holds its evidence (else it decays).
+    tentative_hold: bool = False
     min_strength: float = 0.5  # candidates weaker than this (relative to the top) are ignored
     confirm: float = 0.3
     birth_min_weight: float = 0.9  # frames weighed less neither start nor confirm a track
