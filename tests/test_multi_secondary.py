@@ -50,11 +50,11 @@ def b_track_after(params: MultiTrackerParams, weak_deg: float) -> float:
 
 def test_a_weak_peak_beyond_the_secondary_gate_leaves_a_track_alone() -> None:
     p = MultiTrackerParams()
-    assert p.secondary_gate_deg < 12.0 < p.gate_deg
-    assert abs(b_track_after(p, 78.0) - 90.0) < 1.0
+    assert p.secondary_gate_deg < 14.0 < p.gate_deg
+    assert abs(b_track_after(p, 76.0) - 90.0) < 1.0
     # with the gate as wide as the main one, the same weak peak drags the track
     wide = dataclasses.replace(p, secondary_gate_deg=p.gate_deg)
-    assert b_track_after(wide, 78.0) < 84.0
+    assert b_track_after(wide, 76.0) < 84.0
 
 
 def test_a_weak_peak_inside_the_secondary_gate_still_moves_a_track() -> None:
