@@ -26,7 +26,7 @@ class MultiTrackerParams:
     # A weaker peak is paired with a track only within this (deg): beyond, it is more often a
     # sidelobe or a reflection of the other talker than this track's source. On the tune split a
     # silent talker's track was dragged 16 deg onto the other's sidelobe at 15 (a false track);
-    # at 11 or less source A of alternate 30 deg 3 m lost 3-4 points.
+    # at 8-10 source A of alternate 30 deg 3 m lost 3-4 points.
     secondary_gate_deg: float = 12.0
     # A tentative track that takes a weaker peak holds its evidence (else it decays).
     tentative_hold: bool = False
