@@ -3,7 +3,9 @@
 - Pairing: candidates and tracks are paired greedily by angular distance within ``gate_deg``
   (``tentative_gate_deg`` for a tentative track), nearest first, one candidate per track. The
   gate is 2.5 sigma of a frame's measurement: a wider one let a track sit between two talkers
-  30 deg apart and take both.
+  30 deg apart and take both. A weaker peak (not the frame's strongest) pairs only within
+  ``secondary_gate_deg``: while a talker is silent, the other talker's sidelobe 12-16 deg from
+  its track dragged the track off (a false track on the tune split).
 - Azimuth: a Kalman update on the circle. A weaker peak moves a track less (its measurement
   variance is ``secondary_variance_factor`` times larger): on the 20 cm triangle one talker's
   sidelobes fall near the other talker when they are about 120 deg apart, and would pull its
