@@ -3,7 +3,9 @@
 - Pairing: candidates and tracks are paired greedily by angular distance within ``gate_deg``
   (``tentative_gate_deg`` for a tentative track), nearest first, one candidate per track. The
   gate is 2.5 sigma of a frame's measurement: a wider one let a track sit between two talkers
-  30 deg apart and take both.
+  30 deg apart and take both. A weaker peak (not the frame's strongest) pairs only within
+  ``secondary_gate_deg``: while a talker is silent, the other talker's sidelobe 12-16 deg from
+  its track dragged the track off (a false track on the tune split).
 - Azimuth: a Kalman update on the circle. A weaker peak moves a track less (its measurement
   variance is ``secondary_variance_factor`` times larger): on the 20 cm triangle one talker's
   sidelobes fall near the other talker when they are about 120 deg apart, and would pull its
@@ -58,11 +60,15 @@ def associate(
             seen = [False] * n_tracks  # tracks a candidate went to
             r2 = r * p.secondary_variance_factor
             tentative_gate, confirm_w = p.tentative_gate_deg, w >= p.birth_min_weight
+            secondary_gate = p.secondary_gate_deg
+            hold = p.tentative_hold
             for d, ci, ti in pairs:
                 if taken[ci] or seen[ti]:
                     continue
                 t = tracks[ti]
                 if d > tentative_gate and t.track_id < 0:
+                    continue
+                if d > secondary_gate and not cands[ci][2]:
                     continue
                 taken[ci] = seen[ti] = True
                 a, s, first = cands[ci]
@@ -76,13 +82,20 @@ def associate(
                     value = 1.0 if first else p.secondary_gain * s
                     t.evidence += (value - t.evidence) * hit_rate
                     gained[ti] = True
+                elif hold:
+                    gained[ti] = True
                 t.last_seen = now
                 t.hits += 1
                 h = t.history
                 if h is not None:
                     h.append((now, a))
+                    hw = t.history_weight
+                    if hw is not None:
+                        hw.append(w)
                     if len(h) > t.history_max:
                         del h[0]
+                        if hw is not None:
+                            del hw[0]
                 if t.probation and first:
                     t.probation -= 1
     for ti, t in enumerate(tracks):
