@@ -93,6 +93,9 @@ class Split:
 SPLITS = {
     "held-out": Split(CLEAN_SEED0, FAULT_SEED0, FAULTS_PER_KIND, N_CLEAN),
     "tune": Split(700_000, 710_000, 6, 90),
+    # More rooms of the same world for diagnosis (seeds 770000-789999: disjoint from both
+    # splits and from bench_multi's 800000+); never reported as a result.
+    "extra": Split(785_000, 770_000, 12, 30),
 }
 FIX_MARGIN = 0.03  # the fix's replay accuracy must be within 3 points of the true array's
 DEFAULT_CACHE = (
@@ -565,6 +568,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "for choosing thresholds)",
     )
     ap.add_argument("--clean-only", action="store_true", help="only the clean rooms")
+    ap.add_argument("--kinds", help="only these fault kinds (comma-separated)")
     args = ap.parse_args(argv)
     cache = None if args.no_cache else args.cache
     code_hash = sim_code_hash()
@@ -572,6 +576,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     faulty, clean = plan(args.quick, split)
     if args.clean_only:
         faulty = []
+    if args.kinds:
+        kinds = set(args.kinds.split(","))
+        faulty = [f for f in faulty if f[1] in kinds]
     if args.simulate_only:
         rooms = [room for room, _, _ in faulty] + clean
         t0 = time.perf_counter()

@@ -11,7 +11,13 @@ import numpy as np
 
 from sslviz.analysis.check import order as order_mod
 from sslviz.analysis.check.offset import ORDER_MARGIN_SAMPLES, channel_offset
-from sslviz.analysis.check.offset_steered import TruthReadings, truth_readings
+from sslviz.analysis.check.offset_steered import (
+    SCALES,
+    TruthReadings,
+    power_at,
+    truth_index,
+    truth_readings,
+)
 from sslviz.analysis.check.order_choice import (
     NEAR_SAMPLES,
     TRUTH_FIT_SAMPLES,
@@ -31,6 +37,7 @@ from sslviz.analysis.check.orientation import (
 from sslviz.analysis.check.rate import rate_result
 from sslviz.analysis.check.report import ArrayFix, CheckResult, DelayStats, OrderFit
 from sslviz.analysis.check.spacing import (
+    GAIN_WARN,
     SCALE_HIGH_FAIL,
     SCALE_LOW_FAIL,
     beyond_limit_result,
@@ -146,6 +153,7 @@ def geometry_checks(
             spacing = beyond_limit_result(needed, len(beyond))
     spacing_at = len(results)
     results.append(spacing)
+    peaks_scale = scale
     if spacing.is_problem:
         scale = verdict_scale
     results.append(
@@ -162,8 +170,14 @@ def geometry_checks(
     read_turn = False  # the blocks' directions are read for the orientation
     if truth is not None:
         truth_k = truth[keep]
+        tie_steer = None
+        if block_corr is not None and lags is not None and shift is None and not unusable:
+            tie_steer = (
+                np.abs(block_corr[keep]), lags, grid * (scale if spacing.status == "fail" else 1.0),
+                mask[keep].any(axis=0),
+            )  # fmt: skip
         truth_cost, perm = fit_at_truth(
-            tau[keep], mask[keep], pairs, [identity, *near], grid_s, truth_k
+            tau[keep], mask[keep], pairs, [identity, *near], grid_s, truth_k, tie_steer
         )
         if truth_cost <= max(TRUTH_FIT_SAMPLES, best_cost + NEAR_SAMPLES):
             chosen = perm
@@ -205,6 +219,23 @@ def geometry_checks(
         ):
             # The peaks' order is not the correlations' at the known direction: the room's.
             chosen, read_turn = identity, True
+        if (
+            chosen != identity
+            and spacing.is_problem
+            and shift is None
+            and readings is not None
+            and block_corr is not None
+            and lags is not None
+            and order_explains_scale(
+                block_corr[keep], lags, grid, truth_k, pairs, mask[keep].any(axis=0), chosen,
+                verdict_scale,
+            )
+        ):  # fmt: skip
+            # The scale was read under the wrong order: under the named one it says nothing.
+            spacing = results[spacing_at] = spacing_result(1.0, 1.0, " under the named order")
+            scale = peaks_scale
+            results[spacing_at + 1] = rate_result(1.0, sample_rate_hz, expected_rate_hz)
+            at = grid
         if read_turn:
             if shift is not None and chosen == identity:
                 at = at + shift[None, :]
@@ -258,3 +289,27 @@ def array_fix(
         return None
     ch = geometry.channels
     return ArrayFix(channels=tuple(ch[chosen[m]] for m in range(geometry.n_mics)), mics_m=positions)
+
+
+def order_explains_scale(
+    corr_k: np.ndarray,
+    lags: np.ndarray,
+    grid: np.ndarray,
+    truth_k: np.ndarray,
+    pairs: tuple[tuple[int, int], ...],
+    use: np.ndarray,
+    chosen: tuple[int, ...],
+    scale: float,
+) -> bool:
+    """Under the order ``chosen``, the scale ``scale`` has less than :data:`GAIN_WARN` times
+    the declared scale's steered power at the known directions: a wrong order lets a wrong
+    scale read louder, and the scale was read under the declared one. ``corr_k`` ``(F, P,
+    D)`` the kept blocks' correlations, ``grid`` ``(A, P)``. False for a scale beyond
+    :data:`SCALES` (the units' checks, read off the peaks)."""
+    if not (SCALES[0] * 0.99 <= scale <= SCALES[-1] * 1.01):
+        return False
+    k = int(np.argmin(np.abs(np.log2(SCALES) - math.log2(scale))))
+    mag = np.abs(permuted_correlation(corr_k, pairs, chosen))
+    expected = grid[truth_index(truth_k)]
+    power = power_at(mag, lags, expected[None] * SCALES[[k, SCALES.size // 2], None, None], use)
+    return bool(power[0] < GAIN_WARN * power[1])

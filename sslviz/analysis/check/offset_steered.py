@@ -92,7 +92,7 @@ def truth_readings(
 ) -> TruthReadings:
     """``(F, P, D)`` |correlation| of the blocks, ``(A, P)`` delay grid on
     :data:`AZIMUTH_GRID_DEG`, ``(F,)`` true azimuths, ``(P,)`` pairs to use."""
-    idx = _truth_index(truth_deg)
+    idx = truth_index(truth_deg)
     expected = grid[idx]  # (F, P)
     declared = float(power_at(mag, lags, expected[None], use)[0])
     others = order_powers(mag, lags, expected, pairs, n_mics, use)[1:]
@@ -132,7 +132,8 @@ def order_powers(
     return [(perm, float(p)) for perm, p in zip(perms, power, strict=True)]
 
 
-def _truth_index(truth_deg: np.ndarray) -> np.ndarray:
+def truth_index(truth_deg: np.ndarray) -> np.ndarray:
+    """``(F,)`` index of each true azimuth on :data:`AZIMUTH_GRID_DEG`."""
     return np.round(wrap_deg(truth_deg) - AZIMUTH_GRID_DEG[0]).astype(int) % 360
 
 
@@ -152,7 +153,7 @@ def steered_offset(
     readings are scored only when the shift's gain reaches ``min_gain`` (else
     ``versus_other`` is 0); ``readings``: theirs, when already scored on these blocks."""
     mag = np.abs(corr)
-    expected = grid[_truth_index(truth_deg)]  # (F, P)
+    expected = grid[truth_index(truth_deg)]  # (F, P)
     declared = float(power_at(mag, lags, expected[None], use)[0])
     shifts = np.array(
         [[s * mic_signs(pairs, k) for s in SHIFTS_SAMPLES] for k in range(n_mics)]

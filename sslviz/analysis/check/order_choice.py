@@ -28,6 +28,11 @@ ORDER_VS_TURN = 0.97
 NEAR_SAMPLES = 0.25
 # With a known direction, an assignment fits when its residual there is within this.
 TRUTH_FIT_SAMPLES = 1.2
+# Of the other assignments whose peaks tie at the known direction (the declared one not
+# among them), the ones within 1/this of the loudest one's steered power there: on the small
+# arrays the right order of a tuning fault was the loudest by 1.3-2 %, its mirror images
+# fitting the peaks as well.
+TIE_POWER_RATIO = 1.01
 
 
 def truth_index(truth_deg: np.ndarray) -> np.ndarray:
@@ -42,12 +47,17 @@ def fit_at_truth(
     candidates: list[Perm],
     grid: np.ndarray,
     truth_deg: np.ndarray,
+    steered: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None,
 ) -> tuple[float, Perm]:
     """Of ``candidates`` (the declared order first), the one whose ``(F, P)`` delays fit
     ``grid`` at the ``(F,)`` known directions best: ``(median block RMS residual, perm)``.
 
     A direction on one of the array's symmetry axes fits an assignment and its mirror image
     alike: of the ones within :data:`NEAR_SAMPLES` of the best, the fewest channels moved.
+    ``steered``: ``(|correlation| (F, P, D), lags (D,), steering grid (A, P), pairs used
+    (P,))`` of the same blocks; then, when the declared order is not among the ties, only the
+    ones within :data:`TIE_POWER_RATIO` of the loudest at the known directions count: a small
+    array's peaks tie orders whose steered power there does not.
     """
     truth_idx = truth_index(truth_deg)
     scored = []
@@ -58,6 +68,17 @@ def fit_at_truth(
         scored.append((float(np.median(rms)), perm))
     lowest = min(cost for cost, _ in scored)
     tied = [(cost, perm) for cost, perm in scored if cost <= lowest + NEAR_SAMPLES]
+    if steered is not None and len(tied) > 1 and all(n_moved(perm) > 0 for _, perm in tied):
+        mag, lags, steer_grid, use = steered
+        powers = dict(
+            order_powers(
+                mag, lags, steer_grid[truth_idx], pairs, len(tied[0][1]), use,
+                [perm for _, perm in tied],
+            )
+        )  # fmt: skip
+        loudest = max(powers.values())
+        if loudest > 0:
+            tied = [item for item in tied if powers[item[1]] >= loudest / TIE_POWER_RATIO]
     cost, perm = min(tied, key=lambda item: (n_moved(item[1]), item[0]))
     return cost, perm
 
