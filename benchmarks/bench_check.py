@@ -1,17 +1,18 @@
 """Benchmark of ``sslviz check``: setup faults named, fixed, and false alarms on clean rooms.
 
-Run: ``nice -n 10 python benchmarks/bench_check.py [--quick] [--split tune|held-out]
-[--clean-only] [--cache DIR] [--json OUT]``.
+Run: ``nice -n 10 python benchmarks/bench_check.py [--quick] [--split tune|held-out|extra]
+[--clean-only] [--kinds swap,rotated,...] [--cache DIR] [--json OUT]``.
 
 Every recording is a fresh simulated room (pyroomacoustics + espeak-ng, 6 s). The held-out
 split (the default, what the README reports) is on seeds >= 900000 that no test and no tuning
 uses; ``--split tune`` draws 96 faulty and 90 clean rooms of the same world on disjoint seeds
-700000-769999, for choosing thresholds. Rooms from 3.5 x 3 m to 10 x 8 m, the array in the
-middle, near a wall or in a corner with a random yaw, a talker 1-3 m away (a quarter of them
-walking at 20-50 deg/s for 3 s and back), RT60 0.2-0.8 s, white or diffuse noise (babble
-and pink point sources) at 8-25 dB SNR, peak level -12..-3 dBFS; the 20 cm triangle and the
-two 4-mic presets (square-4mic-10cm, respeaker-usb-v2 with its 6 channels: mics on 1-4, a
-beam on 0, silence on 5), in turn. Faulty recordings get one fault each from
+700000-769999, for choosing thresholds; ``--split extra`` 12 of each fault and 30 clean rooms
+on seeds 770000-789999 (more cases to diagnose, never reported). Rooms from 3.5 x 3 m to 10 x 8
+m, the array in the middle, near a wall or in a corner with a random yaw, a talker 1-3 m away
+(a quarter of them walking at 20-50 deg/s for 3 s and back), RT60 0.2-0.8 s, white or diffuse
+noise (babble and pink point sources) at 8-25 dB SNR, peak level -12..-3 dBFS; the 20 cm
+triangle and the two 4-mic presets (square-4mic-10cm, respeaker-usb-v2 with its 6 channels:
+mics on 1-4, a beam on 0, silence on 5), in turn. Faulty recordings get one fault each from
 :mod:`sslviz.simulate.faults` (its own room: no two faults share a recording); clean recordings
 are rooms of their own.
 
