@@ -51,7 +51,7 @@ def test_peaks_that_tie_leave_the_order_to_the_steered_power_at_the_truth() -> N
     use = np.ones(3, dtype=bool)
     others = [(0, 2, 1), swap]  # the declared order fits worse (not among the ties)
     swapped = _correlation(_as_recorded(pairs, _at_truth(grid, n), swap))
-    steer = (swapped, LAGS, grid, use)
+    steer = (swapped, np.ones(n, dtype=bool), LAGS, grid, use)
     assert fit_at_truth(tau, mask, pairs, others, grid, truth)[1] == (0, 2, 1)
     assert fit_at_truth(tau, mask, pairs, others, grid, truth, steer)[1] == swap
     # When the declared order ties too, it stays (fewest channels moved), whatever the power.

@@ -173,7 +173,7 @@ def geometry_checks(
         tie_steer = None
         if block_corr is not None and lags is not None and shift is None and not unusable:
             tie_steer = (
-                np.abs(block_corr[keep]), lags, grid * (scale if spacing.status == "fail" else 1.0),
+                block_corr, keep, lags, grid * (scale if spacing.status == "fail" else 1.0),
                 mask[keep].any(axis=0),
             )  # fmt: skip
         truth_cost, perm = fit_at_truth(

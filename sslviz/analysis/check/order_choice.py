@@ -47,17 +47,17 @@ def fit_at_truth(
     candidates: list[Perm],
     grid: np.ndarray,
     truth_deg: np.ndarray,
-    steered: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None,
+    steered: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None,
 ) -> tuple[float, Perm]:
     """Of ``candidates`` (the declared order first), the one whose ``(F, P)`` delays fit
     ``grid`` at the ``(F,)`` known directions best: ``(median block RMS residual, perm)``.
 
     A direction on one of the array's symmetry axes fits an assignment and its mirror image
     alike: of the ones within :data:`NEAR_SAMPLES` of the best, the fewest channels moved.
-    ``steered``: ``(|correlation| (F, P, D), lags (D,), steering grid (A, P), pairs used
-    (P,))`` of the same blocks; then, when the declared order is not among the ties, only the
-    ones within :data:`TIE_POWER_RATIO` of the loudest at the known directions count: a small
-    array's peaks tie orders whose steered power there does not.
+    ``steered``: ``(correlation (B, P, D), the (B,) blocks kept (the F above), lags (D,),
+    steering grid (A, P), pairs used (P,))``; then, when the declared order is not among the
+    ties, only the ones within :data:`TIE_POWER_RATIO` of the loudest at the known directions
+    count: a small array's peaks tie orders whose steered power there does not.
     """
     truth_idx = truth_index(truth_deg)
     scored = []
@@ -69,10 +69,10 @@ def fit_at_truth(
     lowest = min(cost for cost, _ in scored)
     tied = [(cost, perm) for cost, perm in scored if cost <= lowest + NEAR_SAMPLES]
     if steered is not None and len(tied) > 1 and all(n_moved(perm) > 0 for _, perm in tied):
-        mag, lags, steer_grid, use = steered
+        corr, keep, lags, steer_grid, use = steered
         powers = dict(
             order_powers(
-                mag, lags, steer_grid[truth_idx], pairs, len(tied[0][1]), use,
+                np.abs(corr[keep]), lags, steer_grid[truth_idx], pairs, len(tied[0][1]), use,
                 [perm for _, perm in tied],
             )
         )  # fmt: skip
