@@ -322,20 +322,22 @@ class LiveSession:
                 self.checks.close()  # the last windows' problems, before the summary
         finally:
             self.status.end()
-            if self.pipeline is not None:
-                self.pipeline.close()  # CSV closed, Rerun heatmap logged
-            cap = self.capture
-            self.files.close(
-                {
-                    "duration_s": round(self.staging.samples_in / self.rate, 6),
-                    "samples": self.staging.samples_in,
-                    "overflows": cap.overflows if cap is not None else 0,
-                    "dropped_blocks": cap.dropped_blocks if cap is not None else 0,
-                    "dropped_samples_zero_filled": self.staging.gap_samples,
-                    "ended": self.end_reason,
-                },
-                self.staging.samples_in,
-            )
+            try:
+                if self.pipeline is not None:
+                    self.pipeline.close()  # CSV closed, Rerun heatmap logged
+            finally:  # a sink that failed to close must not leave the WAV unfinalized
+                cap = self.capture
+                self.files.close(
+                    {
+                        "duration_s": round(self.staging.samples_in / self.rate, 6),
+                        "samples": self.staging.samples_in,
+                        "overflows": cap.overflows if cap is not None else 0,
+                        "dropped_blocks": cap.dropped_blocks if cap is not None else 0,
+                        "dropped_samples_zero_filled": self.staging.gap_samples,
+                        "ended": self.end_reason,
+                    },
+                    self.staging.samples_in,
+                )
 
     def _summary(self) -> None:
         cap = self.capture
