@@ -119,9 +119,10 @@ class GridLocalizer:
         return np.divide(1.0, total, out=total)
 
     def from_posteriors(self, posterior: np.ndarray) -> np.ndarray:
-        """``(F, P, D)`` posteriors -> ``(F, A)``: mean over pairs of posterior at t_p(theta).
+        """``(F, P, D)`` posteriors -> ``(F, A)``: mean over pairs of posterior at t_p(theta)
+        (weighted by spacing ** ``pair_weight_power`` when the spacings differ).
 
-        Each pair's posterior is read at the grid delay by linear interpolation, so the whole
+        Each pair's posterior is read at the grid delay by interpolation, so the whole
         distribution votes, not only its argmax (an SRP-style sum, robust to one wrong pair).
         """
         flat = posterior.reshape(posterior.shape[0], posterior.shape[1] * posterior.shape[2])

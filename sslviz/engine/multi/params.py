@@ -69,8 +69,9 @@ class MultiTrackerParams:
     strong_strength: float = 2.0
     # Two confirmed tracks closing on each other (a talker walking past another): within
     # ``contention_deg`` of each other (0: never) each coasts at the velocity of a line fitted
-    # to its last ``velocity_window_s`` of measurements, fitted as they come within it and held
-    # until they part; L(theta) has one peak for both when they are within ~30 deg, and a
+    # to its last ``velocity_window_s`` worth of frames' measurements (that many measurements,
+    # however far apart they came), fitted as they come within it and held until they part;
+    # L(theta) has one peak for both when they are within ~30 deg, and a
     # track that takes no measurement would stop where it was last seen.
     contention_deg: float = 35.0
     velocity_window_s: float = 1.0
