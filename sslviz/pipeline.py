@@ -65,16 +65,8 @@ class Pipeline:
         return self._run(tail)
 
     def close(self) -> None:
-        """Close every sink, even after one fails (a later one, Rerun's, may hold rows it
-        sends as it closes); the first failure is raised once all are closed."""
-        error: BaseException | None = None
         for sink in self.sinks:
-            try:
-                sink.close()
-            except BaseException as exc:  # noqa: BLE001 - re-raised below
-                error = error or exc
-        if error is not None:
-            raise error
+            sink.close()
 
     def _run(self, mics: np.ndarray) -> FrameBatch:
         batch = self.engine.process(mics)

@@ -36,6 +36,7 @@ import datetime as dt
 import math
 import sys
 import time
+from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -52,7 +53,7 @@ from sslviz.app.setup import LiveRequest
 from sslviz.app.stop import StopSignal
 from sslviz.engine.result import FrameBatch
 from sslviz.errors import printable
-from sslviz.pipeline import Pipeline
+from sslviz.pipeline import Pipeline, Sink
 from sslviz.sinks.summary import SummarySink
 
 if TYPE_CHECKING:
@@ -324,7 +325,7 @@ class LiveSession:
             self.status.end()
             try:
                 if self.pipeline is not None:
-                    self.pipeline.close()  # CSV closed, Rerun heatmap logged
+                    close_every(self.pipeline.sinks)  # CSV closed, Rerun heatmap logged
             finally:  # a sink that failed to close must not leave the WAV unfinalized
                 cap = self.capture
                 self.files.close(
@@ -369,6 +370,19 @@ class LiveSession:
         # With the Rerun stream on stdout (--stdout), the summary would corrupt it.
         out = sys.stderr if rerun_on_stdout(self.outputs) else sys.stdout
         print("\n".join(printable(line) for line in summary_lines(report)), file=out, flush=True)
+
+
+def close_every(sinks: Sequence[Sink]) -> None:
+    """Close each sink, even after one failed (the Rerun sink, last, sends the columns it
+    holds as it closes; live keeps what it recorded), then raise the first failure."""
+    error: BaseException | None = None
+    for sink in sinks:
+        try:
+            sink.close()
+        except BaseException as exc:  # noqa: BLE001 - raised below, once all are closed
+            error = error or exc
+    if error is not None:
+        raise error
 
 
 def run_live(request: LiveRequest) -> int:
