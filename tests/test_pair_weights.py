@@ -77,3 +77,15 @@ def test_a_band_tilt_keeps_a_pure_delays_peak_at_its_delay() -> None:
         assert np.all(np.abs(np.abs(best) - delay) <= 0.5), (tilt, best)
         peaks[tilt] = out.max(axis=1)
     assert not np.allclose(peaks[0.0], peaks[1.0])
+
+
+def test_a_negative_band_tilt_leaves_the_dc_bin_out() -> None:
+    # With no band (paper mode's default), a negative tilt once gave the DC bin nearly all of
+    # the weight; DC carries no delay.
+    from sslviz.engine.correlation.spectra import SubwindowSpectra
+
+    spectra = SubwindowSpectra(EngineConfig.paper(band_tilt=-2.0), nfft=512, n_pairs=1)
+    assert spectra.band64[0] == 0.0
+    in_band = spectra.band64[spectra.band64 > 0]
+    assert np.isclose(in_band.mean(), 1.0)
+    assert np.all(np.diff(spectra.band64[1:]) < 0)  # falling with frequency from bin 1 on

@@ -32,11 +32,15 @@ class SubwindowSpectra:
             band = np.ones(n_bins)
         else:
             band = ((freqs_hz >= config.band_hz[0]) & (freqs_hz <= config.band_hz[1])).astype(float)
-        if config.band_tilt != 0.0 and np.any(band > 0):
+        if config.band_tilt != 0.0 and np.any(band[1:] > 0):
             # Bins weighted by frequency ** tilt, mean 1 over the band: on a small array a high
             # bin's phase turns faster with azimuth, so it tells the direction better.
-            tilt = np.where(band > 0, np.maximum(freqs_hz, 1.0) ** config.band_tilt, 0.0)
-            band = band * tilt / tilt[band > 0].mean()
+            # The DC bin carries no delay and, under a negative tilt, would take most of the
+            # weight (99.8 % at -2 over the whole band): it is left out.
+            tilt = np.where(
+                (band > 0) & (freqs_hz > 0), np.maximum(freqs_hz, 1.0) ** config.band_tilt, 0.0
+            )
+            band = band * tilt / tilt[tilt > 0].mean()
         self.band64 = band  # (bins,) 0 or 1 (or the tilt's weights)
         self.band = band.astype(np.float32)  # float64 would upcast the spectra
         self.band_limited = bool(np.any(band == 0))
