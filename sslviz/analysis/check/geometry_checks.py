@@ -79,8 +79,16 @@ def geometry_checks(
     truth = truth_deg(delays.frame_time_s) if truth_deg is not None else None
     n_conf = int(order_mod.usable(mask).sum())
     results: list[CheckResult] = []
-    if n_conf < order_mod.MIN_BLOCKS:
-        msg = "too few confident frames to test the geometry (speak louder or longer)"
+    n_pairs_left = sum(1 for i, j in pairs if i not in unusable and j not in unusable)
+    if n_pairs_left < order_mod.MIN_PAIRS_PER_BLOCK or n_conf < order_mod.MIN_BLOCKS:
+        if n_pairs_left < order_mod.MIN_PAIRS_PER_BLOCK:
+            # One delay fits some direction of any array: louder speech would not help.
+            msg = (
+                f"the geometry cannot be tested with {n_pairs_left} usable mic pair(s): "
+                f"it needs {order_mod.MIN_PAIRS_PER_BLOCK} (3 working mics)"
+            )
+        else:
+            msg = "too few confident frames to test the geometry (speak louder or longer)"
         for name in GEOMETRY_CHECKS:
             results.append(CheckResult(name, "ok", (), None, None, "", msg))
         return results, None, None, n_conf
