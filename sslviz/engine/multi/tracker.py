@@ -141,33 +141,6 @@ class MultiTracker:
         velocity (fitted as they come within it, held until they part). Returns whether two
         confirmed tracks are within ``max(contention_deg, 2 share_gate_deg)``: only then may a
         candidate be shared."""
-        a = b = None
-        for t in self.table.tracks:
-            if t.track_id >= 0:
-                if a is None:
-                    a = t
-                elif b is None:
-                    b = t
-                else:
-                    return self._contend_many()
-        if b is None:
-            if a is not None:
-                a.velocity = None
-                a.velocity_unfitted = False
-            return False
-        assert a is not None
-        x = a.azimuth_deg - b.azimuth_deg
-        d = abs(180.0 - (180.0 - x) % 360.0)
-        if d < self.params.contention_deg:
-            self._coast(a)
-            self._coast(b)
-        else:
-            a.velocity = b.velocity = None
-            a.velocity_unfitted = b.velocity_unfitted = False
-        return d < self._close_deg
-
-    def _contend_many(self) -> bool:
-        """:meth:`_contend` with more than two confirmed tracks."""
         p = self.params
         confirmed = [t for t in self.table.tracks if t.track_id >= 0]
         coast: set[int] = set()
