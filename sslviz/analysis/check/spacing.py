@@ -7,7 +7,6 @@ localizes) is highest, and with a known direction the steered power there.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import numpy as np
@@ -130,12 +129,10 @@ def whitened_result(scale: float, gain: float) -> CheckResult | None:
     fault_sized = abs(math.log2(scale)) >= FAULT_OCTAVES - 1e-9
     if not fault_sized or gain < WHITENED_GAIN_WARN:
         return None
-    # spacing_result's own thresholds set the status; the message gives the whitened gain.
-    mapped = GAIN_FAIL if gain >= WHITENED_GAIN_FAIL else GAIN_WARN
-    result = spacing_result(scale, mapped, " of the whitened correlations")
-    return dataclasses.replace(
-        result, message=result.message.replace(f"({mapped:.2f} times", f"({gain:.2f} times")
-    )
+    return spacing_result(
+        scale, gain, " of the whitened correlations",
+        warn_gain=WHITENED_GAIN_WARN, fail_gain=WHITENED_GAIN_FAIL,
+    )  # fmt: skip
 
 
 def truth_scale(r: TruthReadings | None) -> tuple[float, float] | None:
@@ -155,17 +152,25 @@ def truth_scale(r: TruthReadings | None) -> tuple[float, float] | None:
     return scale, power / r.declared
 
 
-def spacing_result(scale: float, gain: float, where: str = "") -> CheckResult:
+def spacing_result(
+    scale: float,
+    gain: float,
+    where: str = "",
+    *,
+    warn_gain: float = GAIN_WARN,
+    fail_gain: float = GAIN_FAIL,
+) -> CheckResult:
     """``spacing`` for a measured ``scale`` whose steered power is ``gain`` times the declared
-    scale's (inf: the units' scale, read off the peaks); ``where`` qualifies the power."""
+    scale's (inf: the units' scale, read off the peaks); ``where`` qualifies the power; a
+    fault-sized scale warns at ``warn_gain`` and fails at ``fail_gain``."""
     if not math.isfinite(scale):
         return CheckResult("spacing", "ok", (), None, None, "x", "too few frames to measure")
     # (the grid's own 2**0.75 must count: a rounding error is no evidence)
     fault_sized = abs(math.log2(scale)) >= FAULT_OCTAVES - 1e-9 if scale > 0 else True
     status: Status = (
         "ok" if not fault_sized
-        else "fail" if gain >= GAIN_FAIL
-        else "warn" if gain >= GAIN_WARN
+        else "fail" if gain >= fail_gain
+        else "warn" if gain >= warn_gain
         else "ok"
     )  # fmt: skip
     threshold = 2.0**FAULT_OCTAVES if scale >= 1 else 2.0**-FAULT_OCTAVES
