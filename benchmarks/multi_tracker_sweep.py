@@ -165,8 +165,10 @@ def evaluate(
     groups: dict[str, MultiScore] = {}
     for group, room in rooms:
         cands, strength = room["candidates"][mode]
+        # The posterior's candidates, as velocity measurements (``velocity_from``)
+        velocity = room["candidates"]["posterior"][0]
         ids, az, _, _, _ = MultiTracker(2, float(room["frame_dt"]), params).run(
-            cands, strength, room["weight"], room["lead"]
+            cands, strength, room["weight"], room["lead"], velocity
         )
         groups.setdefault(group, MultiScore()).add(score(room, az, ids))
     return groups
@@ -241,7 +243,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             geometry = load_room(spec, args.cache).room.geometry
             localizer = Engine(geometry, EngineConfig.best(max_sources=2)).localizer
         room["candidates"] = {
-            m: pick_candidates(room, m, args.decay, args.check, localizer) for m in modes
+            m: pick_candidates(room, m, args.decay, args.check, localizer)
+            for m in {*modes, "posterior"}
         }
         if isinstance(spec, Scene):
             rooms.append((group_of(spec), room))

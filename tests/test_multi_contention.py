@@ -79,3 +79,25 @@ def test_a_track_closing_on_another_coasts_through_the_merged_peak() -> None:
     ids, az = run(MultiTrackerParams(contention_deg=0.0), warm, merged)
     row = az[-1][ids[-1] == moving]
     assert row.size == 1 and abs(row[0] - walker[-1]) < 5.0 and abs(row[0] - expected) > 10.0
+
+
+def test_the_velocity_comes_from_the_measurements_it_is_told_to() -> None:
+    """A walker at 0.3 deg/frame whose candidates lag (0.1 deg/frame, as the intensity map's
+    did) beside a static talker: fitted on the candidates the velocity is the lagging one; on
+    the separate velocity measurements (``velocity_from = "posterior"``) it is the walker's."""
+    n = 90
+    frames = np.arange(n)
+    walker, lagging = -60.0 + 0.3 * frames, -60.0 + 0.1 * frames
+    az, st, w, lead = two_sources(np.zeros(n), lagging)
+    velocity = np.full((n, 3), NAN)
+    velocity[:, 0], velocity[:, 1] = 0.0, walker
+    fitted = {}
+    for source in ("candidates", "posterior"):
+        params = dataclasses.replace(MultiTrackerParams(), velocity_from=source)
+        tracker = MultiTracker(2, FRAME_S, params)
+        tracker.run(az, st, w, lead, velocity)
+        moving = [t for t in tracker.tracks if t.history and abs(t.azimuth_deg) > 5.0]
+        assert len(moving) == 1
+        fitted[source] = fit_velocity(moving[0].history or [], 10)
+    assert abs(fitted["candidates"] - 0.1) < 0.03
+    assert abs(fitted["posterior"] - 0.3) < 0.03

@@ -261,19 +261,32 @@ def feed_lead(tracker: MultiTracker, azimuths: list[float], n: int, lead: float)
 
 
 def test_a_brief_strongest_direction_beside_a_track_is_no_second_source() -> None:
-    """A reflection that leads for ~100 ms beside a tracked talker confirms no track, unless
-    the single-source estimate points at it (then it is a second talker taking a turn)."""
+    """A reflection that leads for ~100 ms beside a tracked talker (45 deg away) confirms no
+    track, unless the single-source estimate points at it (then it is a second talker taking
+    a turn)."""
     for lead_on_it, born in ((False, False), (True, True)):
         tracker = MultiTracker(2, FRAME_S)
         feed_lead(tracker, [30.0], 60, 30.0)
-        _, _, _, _, events = feed_lead(tracker, [-60.0, 30.0], 7, -60.0 if lead_on_it else 30.0)
+        _, _, _, _, events = feed_lead(tracker, [75.0, 30.0], 7, 75.0 if lead_on_it else 30.0)
         feed_lead(tracker, [30.0], 30, 30.0)
         assert bool(events.births) == born, lead_on_it
     # The same burst with no extra evidence asked beside a track confirms one.
     loose = MultiTracker(2, FRAME_S, dataclasses.replace(MultiTrackerParams(), beside_confirm=0.0))
     feed_lead(loose, [30.0], 60, 30.0)
-    _, _, _, _, events = feed_lead(loose, [-60.0, 30.0], 7, 30.0)
+    _, _, _, _, events = feed_lead(loose, [75.0, 30.0], 7, 30.0)
     assert events.births
+
+
+def test_a_brief_strongest_direction_far_from_every_track_confirms() -> None:
+    """The same burst ``far_deg`` or more from every confirmed track (90 deg here) confirms a
+    track with the evidence a first track needs; with ``far_confirm`` off it does not."""
+    for far_confirm, born in ((MultiTrackerParams().far_confirm, True), (float("inf"), False)):
+        params = dataclasses.replace(MultiTrackerParams(), far_confirm=far_confirm)
+        tracker = MultiTracker(2, FRAME_S, params)
+        feed_lead(tracker, [30.0], 60, 30.0)
+        _, _, _, _, events = feed_lead(tracker, [-60.0, 30.0], 7, 30.0)
+        assert bool(events.births) == born, far_confirm
+        assert MultiTrackerParams().far_deg <= 90.0
 
 
 def test_a_surer_newcomer_takes_the_slot_of_a_fading_track() -> None:

@@ -104,7 +104,12 @@ class MultiSource:
         if self.gate is not None:
             _, weight, _ = self.gate.process(level_db)
         azimuth, strength = self.candidates(posterior, weight, likelihood)
-        ids, az, conf, state, self.events = self.tracker.run(azimuth, strength, weight, lead_deg)
+        velocity = None
+        if self.tracker.params.velocity_from == "posterior":
+            velocity, _ = self.picker.pick(self.localizer.from_posteriors(posterior))
+        ids, az, conf, state, self.events = self.tracker.run(
+            azimuth, strength, weight, lead_deg, velocity
+        )
         return ids, az, conf, state
 
     def candidates(

@@ -62,6 +62,8 @@ def associate(
             tentative_gate, confirm_w = p.tentative_gate_deg, w >= p.birth_min_weight
             secondary_gate = p.secondary_gate_deg
             hold = p.tentative_hold
+            own_history = p.velocity_from == "candidates"
+            contention_gate = p.contention_gate_deg
             for d, ci, ti in pairs:
                 if taken[ci] or seen[ti]:
                     continue
@@ -69,6 +71,8 @@ def associate(
                 if d > tentative_gate and t.track_id < 0:
                     continue
                 if d > secondary_gate and not cands[ci][2]:
+                    continue
+                if d > contention_gate and t.contending:
                     continue
                 taken[ci] = seen[ti] = True
                 a, s, first = cands[ci]
@@ -87,7 +91,7 @@ def associate(
                 t.last_seen = now
                 t.hits += 1
                 h = t.history
-                if h is not None:
+                if h is not None and own_history:
                     h.append((now, a))
                     hw = t.history_weight
                     if hw is not None:

@@ -12,7 +12,9 @@
 - Beside a confirmed track, a tentative one needs ``beside_confirm`` (a few frames more),
   unless the single-source estimate pointed at it in the last ``lead_memory_s``: a tracked
   talker's early reflections and sidelobes are the strongest direction for 100-150 ms at a
-  phrase's onset or tail, and most false tracks on the tune split were born so.
+  phrase's onset or tail, and most false tracks on the tune split were born so. At least
+  ``far_deg`` from every confirmed track, ``far_confirm`` is enough (measured: a second
+  talker 60-120 deg away was started 0.2-3 s late, and no false track came back).
 - With every slot taken, a tentative track ``replace_margin`` surer than the weakest confirmed
   one takes its slot (the weaker dies): else a track born on a reflection before the second
   talker spoke would keep that talker out for seconds.
@@ -198,7 +200,7 @@ class TrackTable:
             )
         ]
         if candidates and confirmed and p.beside_confirm > p.confirm:
-            candidates = [t for t in candidates if self._may_confirm_beside(t)]
+            candidates = [t for t in candidates if self._may_confirm_beside(t, confirmed)]
         for t in sorted(candidates, key=lambda t: -t.evidence):
             if n_confirmed >= self.max_tracks:
                 weakest = min(confirmed, key=lambda c: c.evidence)
@@ -214,11 +216,17 @@ class TrackTable:
             events.births.append((now, t.track_id))
         self.tracks = alive
 
-    def _may_confirm_beside(self, t: Track) -> bool:
-        """Whether tentative ``t`` may confirm beside a confirmed track (see the params)."""
-        if t.evidence >= self.params.beside_confirm:
+    def _may_confirm_beside(self, t: Track, confirmed: list[Track]) -> bool:
+        """Whether tentative ``t`` may confirm beside the ``confirmed`` tracks (see the
+        params)."""
+        p = self.params
+        if t.evidence >= p.beside_confirm:
             return True
-        gate, az = self.params.gate_deg, t.azimuth_deg
+        gate, az = p.gate_deg, t.azimuth_deg
+        if t.evidence >= p.far_confirm and all(
+            abs((o.azimuth_deg - az + 180.0) % 360.0 - 180.0) >= p.far_deg for o in confirmed
+        ):
+            return True
         return any(abs((a - az + 180.0) % 360.0 - 180.0) <= gate for _, a in self._leads)
 
     def _crossing(self, a: Track, b: Track) -> bool:

@@ -49,6 +49,13 @@ class MultiTrackerParams:
     # reflection's brief lead rarely moves it, where a second talker's turns do.
     beside_confirm: float = 0.4
     lead_memory_s: float = 2.0
+    # ... but at ``far_confirm`` where it lies at least ``far_deg`` from every confirmed track
+    # (inf: never; 0.3 = ``confirm``). Tune split: a second talker 120 deg away at 1-2 m
+    # 80 -> 94 % covered, 60 deg 90 -> 95 % (it was started 0.2-3 s late), and no more false
+    # tracks or switches for far_deg 40-100; at 30 a walker's track starts beside the other
+    # talker and is lost at the crossing (2 more switches, 1 false track).
+    far_confirm: float = 0.3
+    far_deg: float = 50.0
     # A tentative track the single-source estimate points at (within ``tentative_gate_deg``)
     # confirms at this evidence (2-3 frames): that path has already weighed the direction.
     lead_confirm: float = 0.15
@@ -94,3 +101,23 @@ class MultiTrackerParams:
     # Two tracks in contention whose fitted velocities differ by this much (deg/s) are two
     # sources crossing, not one source with two tracks: they are not merged.
     cross_speed_deg_s: float = math.inf
+    # Where a confirmed track's velocity measurements come from: "candidates" (the tracker's
+    # own, the intensity map's peaks, which lag a walker: 5-7 deg/s fitted for its 20), or
+    # "posterior" (the peaks of L(theta) read from the Bayes posteriors, given to
+    # :meth:`MultiTracker.run` as ``velocity_deg``; used for the velocity only). A track keeps
+    # the nearest within ``velocity_gate_deg`` that is no other confirmed track's within it.
+    velocity_from: str = "candidates"
+    velocity_gate_deg: float = 10.0
+    # Only a track that took a candidate this frame gets one (a silent talker's track, near
+    # the other's sidelobe, fed itself a velocity away from its talker).
+    velocity_needs_hit: bool = True
+    velocity_min_weight: float = 0.5  # frames weighed less give no velocity measurement
+    # In contention, refit the velocity whenever such a measurement comes (they stop once
+    # the two peaks merge; the intensity's merged peaks are not in them).
+    contention_refit: bool = False
+    # Every confirmed track moves at its velocity, refitted as measurements come, not only in
+    # contention (a walker's track lagged out of its gate before it came within 35 deg).
+    velocity_always: bool = False
+    always_min_speed_deg_s: float = 0.0  # ... outside contention, only this fast or faster
+    # In contention a track pairs only with candidates within this (deg; inf: the usual gates).
+    contention_gate_deg: float = math.inf

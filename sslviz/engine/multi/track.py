@@ -32,6 +32,9 @@ class Track:
     velocity: float | None = None  # deg/frame while in contention with another track
     # Its velocity was set with too few measurements to fit one (0 until they come).
     velocity_unfitted: bool = False
+    # A velocity measurement came since the velocity was last fitted.
+    velocity_fresh: bool = False
+    contending: bool = False  # within ``contention_deg`` of another confirmed track
 
 
 @dataclass

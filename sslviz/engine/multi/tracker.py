@@ -53,6 +53,7 @@ class MultiTracker:
             self.table.cross_speed = p.cross_speed_deg_s * frame_dt_s
         self._close_deg = max(p.contention_deg, 2.0 * p.share_gate_deg)
         self._min_span = int(round(p.velocity_min_span_s / frame_dt_s))
+        self._min_speed = p.always_min_speed_deg_s * frame_dt_s
         self.reset()
 
     def reset(self) -> None:
@@ -70,12 +71,15 @@ class MultiTracker:
         strength: np.ndarray,
         weight: np.ndarray,
         lead_deg: np.ndarray,
+        velocity_deg: np.ndarray | None = None,
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, TrackEvents]:
         """Step through F frames of ``(F, C)`` candidates and ``(F,)`` weights.
 
         ``lead_deg`` ``(F,)``: the single-source estimate (NaN: none); the track within the gate
-        of it goes to slot 0, the others follow by evidence. Returns ``(F, K)`` id, azimuth,
-        confidence and state (K = ``max_tracks``) and the call's births and deaths.
+        of it goes to slot 0, the others follow by evidence. ``velocity_deg`` ``(F, V)``: the
+        velocity measurements (NaN: none), needed with ``velocity_from = "posterior"``.
+        Returns ``(F, K)`` id, azimuth, confidence and state (K = ``max_tracks``) and the
+        call's births and deaths.
         """
         n_frames, k = azimuth_deg.shape[0], self.max_tracks
         events = TrackEvents()
@@ -86,6 +90,11 @@ class MultiTracker:
         w_arr = np.asarray(weight, dtype=np.float64)
         w_rows, lead_rows = w_arr.tolist(), lead_deg.tolist()
         p = self.params
+        v_rows: list[list[float]] | None = None
+        if p.velocity_from != "candidates" and p.contention_deg > 0.0:
+            if velocity_deg is None:
+                raise ValueError(f"velocity_from={p.velocity_from!r} needs velocity_deg")
+            v_rows = np.asarray(velocity_deg, dtype=np.float64).tolist()
         # Per-frame rates, for all frames at once: (hit rate, measurement variance, decay of
         # a confirmed track, decay of a tentative one).
         rates = list(
@@ -111,6 +120,8 @@ class MultiTracker:
             close = contention and bool(table.tracks) and self._contend()
             if w > 0:
                 self._step(az_rows[f], st_rows[f], w, rates[f], lead_rows[f], events, close)
+                if v_rows is not None and w >= p.velocity_min_weight:
+                    self._velocity_points(v_rows[f], w)
             elif table.tracks:
                 # Silence: the tracks coast (only their variance grows); only the idle limit
                 # can end one.
@@ -152,17 +163,59 @@ class MultiTracker:
                     coast.add(id(a))
                     coast.add(id(b))
                 any_close = any_close or d < self._close_deg
+        always = p.velocity_always
         for t in confirmed:
-            if id(t) in coast:
+            t.contending = id(t) in coast
+            if always or t.contending:
                 self._coast(t)
             else:
                 t.velocity = None
                 t.velocity_unfitted = False
         return any_close
 
+    def _velocity_points(self, azimuths: list[float], w: float) -> None:
+        """Each confirmed track's velocity measurement of this frame: the nearest of
+        ``azimuths`` within ``velocity_gate_deg``, unless it is within that of another
+        confirmed track too (the two talkers' merged peak)."""
+        confirmed = [t for t in self.table.tracks if t.history is not None]
+        if not confirmed:
+            return
+        gate, now = self.params.velocity_gate_deg, self.frame
+        hit_only = self.params.velocity_needs_hit
+        for t in confirmed:
+            if hit_only and t.last_seen != now:
+                continue
+            best, best_d = math.nan, gate
+            x = t.azimuth_deg
+            for a in azimuths:
+                d = abs((a - x + 180.0) % 360.0 - 180.0)
+                if d <= best_d:  # False for NaN
+                    best, best_d = a, d
+            if best != best:
+                continue
+            if any(
+                o is not t and abs((best - o.azimuth_deg + 180.0) % 360.0 - 180.0) <= gate
+                for o in confirmed
+            ):
+                continue
+            h = t.history
+            assert h is not None
+            h.append((now, best))
+            hw = t.history_weight
+            if hw is not None:
+                hw.append(w)
+            if len(h) > t.history_max:
+                del h[0]
+                if hw is not None:
+                    del hw[0]
+            t.velocity_fresh = True
+
     def _coast(self, t: Track) -> None:
         """One frame of ``t``'s contention: its velocity (fitted now if it has none), applied."""
         v = t.velocity
+        if t.velocity_fresh and (self.params.contention_refit or self.params.velocity_always):
+            t.velocity_fresh = False
+            v = None
         if v is None or t.velocity_unfitted:
             # Held while in contention: refitted every 8 frames on the measurements that
             # come, it measured more id switches on the tune split (the merged lobe's peaks
@@ -176,7 +229,7 @@ class MultiTracker:
                 # too few points, or too short a span to fit a speed on: 0 until it has them
                 v = t.velocity = 0.0
             t.velocity_unfitted = self.params.young_refit and young
-        if v:
+        if v and (t.contending or abs(v) >= self._min_speed):
             t.azimuth_deg = wrap(t.azimuth_deg + v)
 
     def _step(
