@@ -154,21 +154,26 @@ class MultiTracker:
         candidate be shared."""
         p = self.params
         confirmed = [t for t in self.table.tracks if t.track_id >= 0]
-        coast: set[int] = set()
         any_close = False
-        for i, a in enumerate(confirmed):
-            for b in confirmed[i + 1 :]:
-                d = abs(wrap(a.azimuth_deg - b.azimuth_deg))
-                if d < p.contention_deg:
-                    coast.add(id(a))
-                    coast.add(id(b))
-                any_close = any_close or d < self._close_deg
+        if len(confirmed) == 2:  # the usual case at K = 2: no pair loop
+            a, b = confirmed
+            d = abs(180.0 - (180.0 - (a.azimuth_deg - b.azimuth_deg)) % 360.0)
+            a.contending = b.contending = d < p.contention_deg
+            any_close = d < self._close_deg
+        else:
+            for t in confirmed:
+                t.contending = False
+            for i, a in enumerate(confirmed):
+                for b in confirmed[i + 1 :]:
+                    d = abs(wrap(a.azimuth_deg - b.azimuth_deg))
+                    if d < p.contention_deg:
+                        a.contending = b.contending = True
+                    any_close = any_close or d < self._close_deg
         always = p.velocity_always
         for t in confirmed:
-            t.contending = id(t) in coast
             if always or t.contending:
                 self._coast(t)
-            else:
+            elif t.velocity is not None or t.velocity_unfitted:
                 t.velocity = None
                 t.velocity_unfitted = False
         return any_close
