@@ -290,6 +290,27 @@ ACC4_VARIANTS: tuple[tuple[str, dict[str, Any]], ...] = (
 )
 
 
+# acc5 (issue 12, the tune rooms that fail at 2 m, 3 m and moving): the coherence weights at
+# utterance starts, where the averaged spectra still hold the noise before the onset. Each is
+# overlaid on today's best() (``--rows acc5``).
+ACC5_VARIANTS: tuple[tuple[str, dict[str, Any]], ...] = (
+    ("best, coherence raised by new power x 0.5", {"coherence_onset": 0.5}),
+    ("best, coherence raised by new power x 0.75", {"coherence_onset": 0.75}),
+    ("best, coherence raised by new power x 1", {"coherence_onset": 1.0}),
+    ("best, coherence less a quarter of the noise floor", {"coherence_noise_scale": 0.25}),
+    ("best, coherence less half the noise floor", {"coherence_noise_scale": 0.5}),
+    ("best, coherence less the noise floor", {"coherence_noise_scale": 1.0}),
+    (
+        "best, coherence raised by new power x 0.5, less half the noise floor",
+        {"coherence_onset": 0.5, "coherence_noise_scale": 0.5},
+    ),
+    (
+        "best, coherence raised by new power x 1, less the noise floor",
+        {"coherence_onset": 1.0, "coherence_noise_scale": 1.0},
+    ),
+)
+
+
 SNR_VARIANTS = tuple(
     (label.replace("best with", "best before PHAT, with"), PREVIOUS_BEST | step)
     for label, step in SNR_VARIANTS_BEFORE
@@ -826,11 +847,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--no-pra", action="store_true", help="skip the pyroomacoustics rows")
     ap.add_argument(
         "--rows",
-        choices=("main", "all", "snr", "acc3", "acc4", "track"),
+        choices=("main", "all", "snr", "acc3", "acc4", "acc5", "track"),
         default="all",
         help="main: paper, best and pra only; snr: best, its PHAT variants and the SNR-weighted "
-        "ones; acc3 / acc4: paper, best and the correlation-side variants of branch acc3 / "
-        "acc4; track: best and the tracker variants",
+        "ones; acc3 / acc4 / acc5: paper, best and the correlation-side variants of branch "
+        "acc3 / acc4 / acc5; track: best and the tracker variants",
     )
     ap.add_argument("--pra-stride", type=int, default=6, help="pyroomacoustics on every n-th frame")
     ap.add_argument(
@@ -860,6 +881,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             r for r in rows if r[0] in ("+ post-filter (paper mode)", "**best (sslviz default)**")
         ]
         rows += [(label, EngineConfig.best(**step)) for label, step in ACC4_VARIANTS]
+    if args.rows == "acc5":
+        rows = [
+            r for r in rows if r[0] in ("+ post-filter (paper mode)", "**best (sslviz default)**")
+        ]
+        rows += [(label, EngineConfig.best(**step)) for label, step in ACC5_VARIANTS]
     if args.rows == "main":
         rows = [
             r for r in rows if r[0] in ("+ post-filter (paper mode)", "**best (sslviz default)**")

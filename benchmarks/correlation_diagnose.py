@@ -120,6 +120,13 @@ VARIANTS: dict[str, dict[str, Any]] = {
     "sig1": {"tracker_sigma_deg": 1.0},
     "bg0": {"tracker_background_scale": 0.0},
     "bare": {"snr_weighting": "off", "coherence_weighting": False, "onset_alpha": 0.0},
+    # acc5: the coherence weights at utterance starts (the averaged spectra still hold the
+    # noise before the onset), against today's best().
+    "con5": {"coherence_onset": 0.5},
+    "con10": {"coherence_onset": 1.0},
+    "cns05": {"coherence_noise_scale": 0.5},
+    "cns1": {"coherence_noise_scale": 1.0},
+    "cns1con10": {"coherence_noise_scale": 1.0, "coherence_onset": 1.0},
 }
 
 

@@ -87,6 +87,8 @@ RULES: dict[str, Rule] = {
     "tracker_loudness_max_weight": Rule("float", "", 1.0, 4.0),
     "pair_weight_power": Rule("float", "", 0.0, 4.0),
     "band_tilt": Rule("float", "", -2.0, 4.0),
+    "coherence_onset": _P,
+    "coherence_noise_scale": Rule("float", "", 0.0, 2.0),
 }
 
 
@@ -115,6 +117,8 @@ _LATER_FIELDS: tuple[str, ...] = (
     "tracker_loudness_max_weight",
     "pair_weight_power",
     "band_tilt",
+    "coherence_onset",
+    "coherence_noise_scale",
 )
 
 
@@ -260,6 +264,16 @@ class EngineConfig:
     # Each in-band bin of the correlation weighted by its frequency ** this (mean 1 over the
     # band; 0: flat). A delay error shows as a phase error growing with frequency.
     band_tilt: float = 0.0
+    # Coherence weights at onsets (:mod:`sslviz.engine.correlation.coherence`): a bin's weight
+    # raised towards 1 by this times the share of its power that is new this frame (0: off).
+    # The averaged spectra the coherence is read from lag an onset by a few frames and then
+    # describe the noise before it, while new power is direct sound (the precedence effect).
+    coherence_onset: float = 0.0
+    # The coherence read from auto-spectra less this times the SNR weighting's noise floor (0:
+    # off): steady noise that is incoherent across mics (sensor noise) adds to the auto-spectra
+    # only, so the coherence of what is left is the talker's against its reverberation; the SNR
+    # weights already count the noise.
+    coherence_noise_scale: float = 0.0
 
     @classmethod
     def paper(cls, **overrides: Any) -> EngineConfig:

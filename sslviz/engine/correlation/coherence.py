@@ -8,6 +8,13 @@ and auto-spectra averaged recursively over frames (decay ``a`` per frame; a sing
 overlapping sub-windows are too few looks, the coherence of two spectra from one look is 1).
 The averages are carried across calls: any block split gives the same weights.
 
+At an onset the averages still hold the frames before it (the noise, or silence), so the
+coherence there describes them and not the talker: with ``onset > 0`` a bin's weight is raised
+towards 1 by ``onset`` times the share of the pair's power in it that is new this frame, ``1 -
+(averaged power before the frame) / (power now)``, clipped to [0, 1]. New power is the direct
+sound (the precedence effect: it arrives before its reflections and the tail), the place where
+a stale coherence estimate costs most.
+
 Across a small pair (the ReSpeaker's 45 mm: up to about 3.8 kHz) a diffuse field is coherent
 too, so the magnitude-squared coherence cannot tell it from the direct sound. With a diffuse
 model (``diffuse`` ``(P, b)``: the coherence of a spherically isotropic field, ``sinc(2 f d /
@@ -84,20 +91,32 @@ class CoherenceWeights:
         second: np.ndarray,
         diffuse: np.ndarray | None = None,
         smooth_bins: int = 0,
+        onset: float = 0.0,
+        noise_scale: float = 0.0,
     ) -> None:
         self.decay = float(decay)
+        self.onset = float(onset)
+        self.noise_scale = float(noise_scale)
         # Half-width of the sums over neighbouring bins the coherence is taken from (0: none).
         self.smooth_bins = int(smooth_bins)
         self.first = first  # (P,) mic i of each pair
         self.second = second  # (P,) mic j
         self.diffuse = diffuse  # (P, b) diffuse-field coherence, or None: magnitude-squared
+        # How far the onset raise may go per pair and bin: 1 - g^2 (g the diffuse model's
+        # coherence), so not where a diffuse tail would look coherent too (a small pair's low
+        # band), where new power is no sign of a direct sound.
+        self._raise_room = (
+            None if diffuse is None else (1.0 - diffuse.astype(np.float32) ** 2)[None]
+        )
         self.reset()
 
     def reset(self) -> None:
         """Forget the averaged spectra."""
         self._state: np.ndarray | None = None  # (2 P b + mics b,) float32 after the last frame
 
-    def __call__(self, cross: np.ndarray, power: np.ndarray) -> np.ndarray:
+    def __call__(
+        self, cross: np.ndarray, power: np.ndarray, noise: np.ndarray | None = None
+    ) -> np.ndarray:
         a = self.decay
         n, n_pairs, n_bins = cross.shape
         if n == 0:
@@ -120,6 +139,13 @@ class CoherenceWeights:
         self._state = mean[n - 1].copy()
         mean_cross = mean[:, :split].view(np.complex64).reshape(cross.shape)
         mean_power = mean[:, split:].reshape(power.shape)
+        new = self._new_share(power, mean_power, prev[split:]) if self.onset > 0 else None
+        if noise is not None and self.noise_scale > 0:
+            # Steady incoherent noise only adds to the auto-spectra: take its floor out, and
+            # keep at least a thousandth of the power (a bin of noise alone: coherence ~1, its
+            # SNR weight ~0).
+            floor = (self.noise_scale * noise).astype(np.float32)[:, None, :]
+            mean_power = np.maximum(mean_power - floor, np.float32(1e-3) * mean_power)
         if self.smooth_bins:
             # Coherence over a few neighbouring bins: the direct sound's cross-spectrum turns
             # slowly from bin to bin (by 2 pi tau / nfft, tau a few samples), a reflection's
@@ -133,8 +159,25 @@ class CoherenceWeights:
             norm = np.where(live, 1.0 / np.sqrt(np.where(live, both, 1.0)), 0.0)
             share = coherent_share(mean_cross * norm, self.diffuse[None])
             share *= share
-            return np.where(live, share, 0.0).astype(np.float32)
+            return self._raise(np.where(live, share, 0.0).astype(np.float32), new)
         coherent = mean_cross.real * mean_cross.real + mean_cross.imag * mean_cross.imag
         live = both > 1e-30
         msc = np.where(live, coherent / np.where(live, both, 1.0), 0.0)
-        return np.clip(msc, 0.0, 1.0).astype(np.float32)
+        return self._raise(np.clip(msc, 0.0, 1.0).astype(np.float32), new)
+
+    def _new_share(self, power: np.ndarray, mean_power: np.ndarray, prev: np.ndarray) -> np.ndarray:
+        """``(F, mics, b)`` power now and averaged, ``prev`` the average before the first frame
+        (flat) -> ``(F, P, b)`` share of each pair's power that is new, in [0, 1]."""
+        before = np.concatenate([prev.reshape(1, *power.shape[1:]), mean_power[:-1]])
+        now = power[:, self.first] + power[:, self.second]
+        old = before[:, self.first] + before[:, self.second]
+        fresh = 1.0 - old / np.maximum(now, 1e-30)
+        return np.clip(fresh, 0.0, 1.0, out=fresh)
+
+    def _raise(self, weights: np.ndarray, new: np.ndarray | None) -> np.ndarray:
+        """``(F, P, b)`` weights raised towards 1 by ``onset * new`` (None: as they are)."""
+        if new is None:
+            return weights
+        if self._raise_room is not None:
+            new = new * self._raise_room
+        return (weights + self.onset * new * (1.0 - weights)).astype(np.float32)

@@ -67,6 +67,7 @@ class SubwindowCorrelator:
             else None
         )
         self.snr_rescale = config.snr_rescale
+        self.noise_scale = config.coherence_noise_scale
         coherence = None
         if config.coherence_weighting:
             diffuse = None
@@ -86,6 +87,8 @@ class SubwindowCorrelator:
                 self.pairs.second,
                 diffuse,
                 config.coherence_bins,
+                config.coherence_onset,
+                config.coherence_noise_scale,
             )
         self.phat = (
             PhatCorrelation(
@@ -140,7 +143,10 @@ class SubwindowCorrelator:
             else:
                 onset, unscaled = self._with_snr(mean)
         if self.phat is not None:
-            return self.phat(spectra, plan, onset, unscaled, power)
+            noise = None
+            if self.noise_scale > 0 and self.snr is not None:
+                noise = self.snr.last_floor
+            return self.phat(spectra, plan, onset, unscaled, power, noise)
         if unscaled is not None:
             onset = unscaled if onset is None else onset * unscaled
         cross = self.pairs.cross(band, conj)  # (P, U, hi - lo)

@@ -54,12 +54,14 @@ class PhatCorrelation:
         onset_in_band: np.ndarray | None,
         unscaled_in_band: np.ndarray | None = None,
         power_in_band: np.ndarray | None = None,
+        noise_in_band: np.ndarray | None = None,
     ) -> np.ndarray:
         """``spectra`` ``(mics, U, bins)``, ``onset_in_band`` ``(F, band bins)`` or None: bin
         weights the pure-delay peak is scaled back to 1 after; ``unscaled_in_band`` likewise,
         bin weights that scale the peak down (a peak of their mean over the bins);
         ``power_in_band`` ``(mics, U, band bins)``, the spectra's :func:`.band_power` if at
-        hand (the coherence weights need it)."""
+        hand (the coherence weights need it); ``noise_in_band`` ``(F, band bins)`` the SNR
+        weighting's noise floor, which the coherence weights may take out of the auto-spectra."""
         n_frames, n_k = plan.rows.shape
         shared = self.pairs.cross(spectra, None)  # (P, U, bins)
         if self.average:
@@ -83,7 +85,8 @@ class PhatCorrelation:
         if unscaled_in_band is not None:
             unscaled = np.zeros((n_frames, spectra.shape[-1]), dtype=np.float32)
             unscaled[:, self.spectra.lo : self.spectra.hi] = unscaled_in_band
-        coherent = self._coherence(spectra, plan, cross, power_in_band)  # (F, P, 1, bins) or None
+        # (F, P, 1, bins) or None
+        coherent = self._coherence(spectra, plan, cross, power_in_band, noise_in_band)
         scale: float | np.ndarray = self._scale
         if self.beta == 1.0 and onset is None and unscaled is None and coherent is None:
             power = cross.real * cross.real + cross.imag * cross.imag
@@ -118,6 +121,7 @@ class PhatCorrelation:
         plan: SharePlan,
         cross: np.ndarray,
         power_in_band: np.ndarray | None,
+        noise_in_band: np.ndarray | None = None,
     ) -> np.ndarray | None:
         """``(F, P, 1, bins)`` coherence of each pair's bins (0 outside the band), or None."""
         if self.coherence is None:
@@ -127,7 +131,7 @@ class PhatCorrelation:
         mean_cross = band_cross[:, :, 0] if self.average else band_cross.mean(axis=2)
         if power_in_band is None:
             power_in_band = band_power(spectra[..., lo:hi])
-        weights = self.coherence(mean_cross, mic_power(power_in_band, plan))
+        weights = self.coherence(mean_cross, mic_power(power_in_band, plan), noise_in_band)
         out = np.zeros((*cross.shape[:2], 1, cross.shape[-1]), dtype=np.float32)
         out[:, :, 0, lo:hi] = weights
         return out

@@ -81,6 +81,7 @@ class SnrWeights:
         self._smoothed: np.ndarray | None = None  # (b,) after the last frame
         self._history = np.zeros((0, 0))  # (<= window - 1, b) smoothed power of the last frames
         self._level_db: np.ndarray | None = None  # (b,) running quantile after the last frame
+        self.last_floor: np.ndarray | None = None  # (F, b) noise floor of the last call
 
     def floor(self, power: np.ndarray) -> np.ndarray:
         """``(F, b)`` float64 power -> ``(F, b)`` noise floor ``N``; advances the state."""
@@ -115,6 +116,7 @@ class SnrWeights:
         if not power.shape[1]:
             return np.zeros(power.shape, dtype=np.float32)
         noise = self.floor(power)
+        self.last_floor = noise  # (F, b): the coherence weights may read it
         if self.kind == "wiener" and self.knee != 1.0:
             # S / (S + knee N) with S = max(P - N, 0): above the knee a bin's weight grows
             # slowly, below it in proportion to its SNR.
