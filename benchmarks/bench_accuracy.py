@@ -128,6 +128,7 @@ ABLATION: tuple[tuple[str, dict[str, Any]], ...] = (
         },
     ),
     ("+ pairs weighted by spacing^2 in L(theta)", {"pair_weight_power": 2.0}),
+    ("+ coherence less a quarter of the noise floor", {"coherence_noise_scale": 0.25}),
 )
 
 # best() before its tracker inputs of issue 12 (loudness weight, spatial background, closure-
@@ -292,18 +293,28 @@ ACC4_VARIANTS: tuple[tuple[str, dict[str, Any]], ...] = (
 
 # acc5 (issue 12, the tune rooms that fail at 2 m, 3 m and moving): the coherence weights at
 # utterance starts, where the averaged spectra still hold the noise before the onset. Each is
-# overlaid on today's best() (``--rows acc5``).
+# overlaid on best() (``--rows acc5``; today's best() takes the quarter floor, the rows
+# marked "before acc5" are main 9cb676f's best() with the named change).
+ACC5_BEFORE: dict[str, Any] = {"coherence_noise_scale": 0.0}
+"""best() as it was before acc5 (main 9cb676f)."""
 ACC5_VARIANTS: tuple[tuple[str, dict[str, Any]], ...] = (
-    ("best, coherence raised by new power x 0.5", {"coherence_onset": 0.5}),
-    ("best, coherence raised by new power x 0.75", {"coherence_onset": 0.75}),
-    ("best, coherence raised by new power x 1", {"coherence_onset": 1.0}),
-    ("best, coherence less a quarter of the noise floor", {"coherence_noise_scale": 0.25}),
+    ("best before acc5 (main 9cb676f: the coherence from the raw auto-spectra)", ACC5_BEFORE),
+    (
+        "best before acc5, coherence raised by new power x 0.5",
+        ACC5_BEFORE | {"coherence_onset": 0.5},
+    ),
+    (
+        "best before acc5, coherence raised by new power x 0.75",
+        ACC5_BEFORE | {"coherence_onset": 0.75},
+    ),
+    ("best before acc5, coherence raised by new power x 1", ACC5_BEFORE | {"coherence_onset": 1.0}),
     ("best, coherence less half the noise floor", {"coherence_noise_scale": 0.5}),
     ("best, coherence less the noise floor", {"coherence_noise_scale": 1.0}),
     (
         "best, coherence raised by new power x 0.5, less half the noise floor",
         {"coherence_onset": 0.5, "coherence_noise_scale": 0.5},
     ),
+    ("best, coherence raised by new power x 0.5", {"coherence_onset": 0.5}),
     (
         "best, coherence raised by new power x 1, less the noise floor",
         {"coherence_onset": 1.0, "coherence_noise_scale": 1.0},
@@ -890,7 +901,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         rows = [
             r for r in rows if r[0] in ("+ post-filter (paper mode)", "**best (sslviz default)**")
         ]
-        rows.append((ACC4_VARIANTS[0][0], EngineConfig.best(**ACC4_VARIANTS[0][1])))
+        rows.append((ACC5_VARIANTS[0][0], EngineConfig.best(**ACC5_VARIANTS[0][1])))
     labels = [label for label, _ in rows]
     methods: list[EngineConfig | str] = [config for _, config in rows]
     if not args.no_pra:

@@ -121,12 +121,17 @@ VARIANTS: dict[str, dict[str, Any]] = {
     "bg0": {"tracker_background_scale": 0.0},
     "bare": {"snr_weighting": "off", "coherence_weighting": False, "onset_alpha": 0.0},
     # acc5: the coherence weights at utterance starts (the averaged spectra still hold the
-    # noise before the onset), against today's best().
+    # noise before the onset), measured against main 9cb676f's best() (no noise floor taken
+    # out; today's best() takes a quarter of it, so the rows below are that plus the named
+    # change, the coherence_noise_scale ones overriding it).
     "con5": {"coherence_onset": 0.5},
     "con10": {"coherence_onset": 1.0},
     "cns05": {"coherence_noise_scale": 0.5},
     "cns1": {"coherence_noise_scale": 1.0},
     "cns1con10": {"coherence_noise_scale": 1.0, "coherence_onset": 1.0},
+    # best() now takes the quarter floor; "acc5before" is main 9cb676f's best().
+    "acc5before": {"coherence_noise_scale": 0.0},
+    "cns025": {"coherence_noise_scale": 0.25},
 }
 
 

@@ -301,7 +301,10 @@ class EngineConfig:
         taken out first (:mod:`sslviz.engine.background`); frames whose raw peaks fail the
         closure test count half. L(theta) weights each pair by its spacing squared (a long
         pair's delay turns faster with azimuth; on arrays whose pairs differ, the ReSpeaker's
-        diagonals count twice its sides).
+        diagonals count twice its sides). The coherence is read from auto-spectra less a quarter
+        of the SNR weighting's noise floor (steady sensor noise is incoherent and only adds to
+        them, so at an utterance's start, where the averages still hold the noise before it, the
+        talker's bins count less than they should).
         """
         base = cls(
             lag_step_samples=0.5,
@@ -334,6 +337,7 @@ class EngineConfig:
             localize_interpolation="cubic",
             source_distance_m=1.5,
             pair_weight_power=2.0,
+            coherence_noise_scale=0.25,
         )
         return dataclasses.replace(base, **overrides)
 
