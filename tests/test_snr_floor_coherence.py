@@ -164,7 +164,8 @@ def test_a_best_mode_config_written_before_the_snr_fields_reads_back_as_it_ran()
     # A live session's sidecar of best mode from before best weighted by SNR and coherence:
     # every field but the later ones, weighting "none". It replays as it ran, not as an error.
     # (Also from before the CDR coherence, the 6 kHz band and the cubic L(theta) at 1.5 m.)
-    old = EngineConfig.best(**PLAIN_CORRELATION)
+    # (And from before the coherence read less the noise floor, a field of its own.)
+    old = EngineConfig.best(**PLAIN_CORRELATION, coherence_noise_scale=0.0)
     later = ("snr_", "coherence_", "max_sources", "localize_interpolation")
     # As a file holds it: None (far field) written false (sslviz.files.engine_table).
     table = {
