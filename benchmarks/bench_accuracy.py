@@ -128,6 +128,7 @@ ABLATION: tuple[tuple[str, dict[str, Any]], ...] = (
         },
     ),
     ("+ pairs weighted by spacing^2 in L(theta)", {"pair_weight_power": 2.0}),
+    ("+ coherence less a quarter of the noise floor", {"coherence_noise_scale": 0.25}),
 )
 
 # best() before its tracker inputs of issue 12 (loudness weight, spatial background, closure-
@@ -287,6 +288,37 @@ ACC4_VARIANTS: tuple[tuple[str, dict[str, Any]], ...] = (
     ("best, bins weighted by f^-0.5 (band tilt)", {"band_tilt": -0.5}),
     ("best, quarter-lag states", {"lag_step_samples": 0.25}),
     ("best, onset weighting 0.9", {"onset_alpha": 0.9}),
+)
+
+
+# acc5 (issue 12, the tune rooms that fail at 2 m, 3 m and moving): the coherence weights at
+# utterance starts, where the averaged spectra still hold the noise before the onset. Each is
+# overlaid on best() (``--rows acc5``; today's best() takes the quarter floor, the rows
+# marked "before acc5" are main 9cb676f's best() with the named change).
+ACC5_BEFORE: dict[str, Any] = {"coherence_noise_scale": 0.0}
+"""best() as it was before acc5 (main 9cb676f)."""
+ACC5_VARIANTS: tuple[tuple[str, dict[str, Any]], ...] = (
+    ("best before acc5 (main 9cb676f: the coherence from the raw auto-spectra)", ACC5_BEFORE),
+    (
+        "best before acc5, coherence raised by new power x 0.5",
+        ACC5_BEFORE | {"coherence_onset": 0.5},
+    ),
+    (
+        "best before acc5, coherence raised by new power x 0.75",
+        ACC5_BEFORE | {"coherence_onset": 0.75},
+    ),
+    ("best before acc5, coherence raised by new power x 1", ACC5_BEFORE | {"coherence_onset": 1.0}),
+    ("best, coherence less half the noise floor", {"coherence_noise_scale": 0.5}),
+    ("best, coherence less the noise floor", {"coherence_noise_scale": 1.0}),
+    (
+        "best, coherence raised by new power x 0.5, less half the noise floor",
+        {"coherence_onset": 0.5, "coherence_noise_scale": 0.5},
+    ),
+    ("best, coherence raised by new power x 0.5", {"coherence_onset": 0.5}),
+    (
+        "best, coherence raised by new power x 1, less the noise floor",
+        {"coherence_onset": 1.0, "coherence_noise_scale": 1.0},
+    ),
 )
 
 
@@ -826,11 +858,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--no-pra", action="store_true", help="skip the pyroomacoustics rows")
     ap.add_argument(
         "--rows",
-        choices=("main", "all", "snr", "acc3", "acc4", "track"),
+        choices=("main", "all", "snr", "acc3", "acc4", "acc5", "track"),
         default="all",
         help="main: paper, best and pra only; snr: best, its PHAT variants and the SNR-weighted "
-        "ones; acc3 / acc4: paper, best and the correlation-side variants of branch acc3 / "
-        "acc4; track: best and the tracker variants",
+        "ones; acc3 / acc4 / acc5: paper, best and the correlation-side variants of branch "
+        "acc3 / acc4 / acc5; track: best and the tracker variants",
     )
     ap.add_argument("--pra-stride", type=int, default=6, help="pyroomacoustics on every n-th frame")
     ap.add_argument(
@@ -860,11 +892,16 @@ def main(argv: Sequence[str] | None = None) -> int:
             r for r in rows if r[0] in ("+ post-filter (paper mode)", "**best (sslviz default)**")
         ]
         rows += [(label, EngineConfig.best(**step)) for label, step in ACC4_VARIANTS]
+    if args.rows == "acc5":
+        rows = [
+            r for r in rows if r[0] in ("+ post-filter (paper mode)", "**best (sslviz default)**")
+        ]
+        rows += [(label, EngineConfig.best(**step)) for label, step in ACC5_VARIANTS]
     if args.rows == "main":
         rows = [
             r for r in rows if r[0] in ("+ post-filter (paper mode)", "**best (sslviz default)**")
         ]
-        rows.append((ACC4_VARIANTS[0][0], EngineConfig.best(**ACC4_VARIANTS[0][1])))
+        rows.append((ACC5_VARIANTS[0][0], EngineConfig.best(**ACC5_VARIANTS[0][1])))
     labels = [label for label, _ in rows]
     methods: list[EngineConfig | str] = [config for _, config in rows]
     if not args.no_pra:
