@@ -87,6 +87,12 @@ RULES: dict[str, Rule] = {
     "tracker_loudness_max_weight": Rule("float", "", 1.0, 4.0),
     "pair_weight_power": Rule("float", "", 0.0, 4.0),
     "band_tilt": Rule("float", "", -2.0, 4.0),
+    "tracker_direction_ramp_db": Rule("float", "dB", 0.0),
+    "tracker_direction_free_db": Rule("float", "dB", 0.0),
+    "tracker_direction_s": _positive("s"),
+    "tracker_direction_width_deg": Rule("float", "deg", 0.0, 180.0),
+    "tracker_direction_min_weight": _P,
+    "tracker_direction_feeds_loudness": Rule("bool"),
 }
 
 
@@ -115,6 +121,12 @@ _LATER_FIELDS: tuple[str, ...] = (
     "tracker_loudness_max_weight",
     "pair_weight_power",
     "band_tilt",
+    "tracker_direction_ramp_db",
+    "tracker_direction_free_db",
+    "tracker_direction_s",
+    "tracker_direction_width_deg",
+    "tracker_direction_min_weight",
+    "tracker_direction_feeds_loudness",
 )
 
 
@@ -260,6 +272,18 @@ class EngineConfig:
     # Each in-band bin of the correlation weighted by its frequency ** this (mean 1 over the
     # band; 0: flat). A delay error shows as a phase error growing with frequency.
     band_tilt: float = 0.0
+    # Loudness by direction (:class:`sslviz.engine.interferer.DirectionLoudness`): a frame's
+    # tracker weight times 1 within tracker_direction_free_db of the loudness weight's peak,
+    # changing by 1 per ramp_db, clipped to [min_weight, 1], read at the loudest level among
+    # the frame and the frames of the last tracker_direction_s whose L(theta) peaked within
+    # width_deg of its own (ramp 0: off). A TV's direction is never as loud as the talker's.
+    tracker_direction_ramp_db: float = 0.0
+    tracker_direction_free_db: float = 3.0
+    tracker_direction_s: float = 3.0
+    tracker_direction_width_deg: float = 10.0
+    tracker_direction_min_weight: float = 0.0
+    # ... and the loudness weight reads each frame at that direction level (false: its own).
+    tracker_direction_feeds_loudness: bool = False
 
     @classmethod
     def paper(cls, **overrides: Any) -> EngineConfig:
@@ -287,7 +311,11 @@ class EngineConfig:
         taken out first (:mod:`sslviz.engine.background`); frames whose raw peaks fail the
         closure test count half. L(theta) weights each pair by its spacing squared (a long
         pair's delay turns faster with azimuth; on arrays whose pairs differ, the ReSpeaker's
-        diagonals count twice its sides).
+        diagonals count twice its sides). A frame's loudness is that of the loudest frame of
+        the last 3 s whose L(theta) peaked within 10 deg of its own
+        (:mod:`sslviz.engine.interferer`): a talker's soft frames count as the talker, and a
+        frame from a direction never within 3 dB of the loudest (a TV in the talker's pauses)
+        counts less, by 1 per 2 dB, down to 0.2.
         """
         base = cls(
             lag_step_samples=0.5,
@@ -320,6 +348,9 @@ class EngineConfig:
             localize_interpolation="cubic",
             source_distance_m=1.5,
             pair_weight_power=2.0,
+            tracker_direction_ramp_db=2.0,
+            tracker_direction_min_weight=0.2,
+            tracker_direction_feeds_loudness=True,
         )
         return dataclasses.replace(base, **overrides)
 

@@ -16,6 +16,7 @@ from sslviz.engine.consistency import ConsistencyFilter
 from sslviz.engine.correlation import SubwindowCorrelator, lag_states, likelihood_from_correlation
 from sslviz.engine.framing import Framer
 from sslviz.engine.geometry import ArrayGeometry
+from sslviz.engine.interferer import DirectionLoudness
 from sslviz.engine.localization import GridLocalizer
 from sslviz.engine.multi import MultiSource
 from sslviz.engine.result import FrameBatch, PostFilterReason, single_source_tracks
@@ -183,6 +184,19 @@ class Engine:
             if config.tracker and config.tracker_loudness_ramp_db > 0
             else None
         )
+        self.direction = (
+            DirectionLoudness(
+                self.localizer.azimuth_grid_deg.size,
+                round(config.tracker_loudness_window_s / hop_s),
+                round(config.tracker_direction_s / hop_s),
+                round(config.tracker_direction_width_deg / config.azimuth_step_deg),
+                config.tracker_direction_free_db,
+                config.tracker_direction_ramp_db,
+                config.tracker_direction_min_weight,
+            )
+            if config.tracker and config.tracker_direction_ramp_db > 0
+            else None
+        )
         # More than one source: its own candidates and tracker beside the single-source path.
         self.multi = MultiSource(self.localizer, config) if config.max_sources > 1 else None
         n_k = 1 if config.subwindow_combine == "average" else config.n_subwindows
@@ -203,6 +217,8 @@ class Engine:
             self.background.reset()
         if self.loudness is not None:
             self.loudness.reset()
+        if self.direction is not None:
+            self.direction.reset()
         if self.multi is not None:
             self.multi.reset()
         self._held_delays = np.full(self.geometry.n_pairs, np.nan)
@@ -370,8 +386,18 @@ class Engine:
         else:
             log_evidence = np.log(np.maximum(scaled, 1e-6)) / cfg.tracker_temperature
         track_weight = np.where(has_set & fr.active, fr.weight, 0.0)
+        loud_db = fr.level_db
+        if self.direction is not None:
+            # A quieter source that plays on through the talker's pauses (a TV): frames from a
+            # direction never as loud as the loudest frames count less.
+            factor, direction_db = self.direction.process(loc, fr.level_db, fr.active)
+            track_weight *= factor
+            if cfg.tracker_direction_feeds_loudness:
+                # The loudness weight, too, reads a frame at its direction's loudest: a
+                # talker's soft frames count as the talker does.
+                loud_db = np.where(fr.active, direction_db, fr.level_db)
         if self.loudness is not None:
-            track_weight *= self.loudness.process(fr.level_db)
+            track_weight *= self.loudness.process(loud_db)
         if cfg.tracker_reject_weight < 1.0 and self.post_filter.triangles.size:
             # The post-filter's closure test as a reliability test of this frame's raw
             # correlation peaks: when they do not close on a mic triangle, reflections
