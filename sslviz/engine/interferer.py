@@ -41,6 +41,11 @@ class DirectionLoudness:
         self.free_db = free_db
         self.ramp_db = max(ramp_db, 1e-9)
         self.min_weight = min_weight
+        # (A, A) bool: bins within width_bins of each other on the circle (one gather per
+        # frame pair instead of a distance computed each time).
+        bins = np.arange(n_azimuths)
+        gap = np.abs(bins[:, None] - bins[None, :])
+        self._near = np.minimum(gap, n_azimuths - gap) <= self.width_bins
         self.reset()
 
     def reset(self) -> None:
@@ -60,11 +65,14 @@ class DirectionLoudness:
         all_heard = np.concatenate([self._heard, heard])
         n_hist = self._peaks.size
         # (F, w): the w frames before frame f (fewer at the stream's start).
-        idx = np.arange(n_frames)[:, None] + (n_hist - w) + np.arange(w)[None, :]
-        valid = idx >= 0
-        idx = np.maximum(idx, 0)
-        diff = np.abs(all_peaks[idx] - peaks[:, None])
-        near = (np.minimum(diff, self.n_azimuths - diff) <= self.width_bins) & valid
+        # Frames before the stream's start are padded as silent (they lend no level).
+        pad = max(w - n_hist, 0)
+        if pad:
+            all_peaks = np.concatenate([np.zeros(pad, dtype=np.int64), all_peaks])
+            all_heard = np.concatenate([np.full(pad, SILENCE_DB), all_heard])
+        start = all_peaks.size - n_frames - w  # frame f's window: [start + f, start + f + w)
+        idx = np.arange(n_frames)[:, None] + start + np.arange(w)[None, :]
+        near = self._near[peaks[:, None], all_peaks[idx]]
         past = np.max(np.where(near, all_heard[idx], SILENCE_DB), axis=1)
         self._peaks = all_peaks[-w:].copy()
         self._heard = all_heard[-w:].copy()
