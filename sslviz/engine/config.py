@@ -89,6 +89,12 @@ RULES: dict[str, Rule] = {
     "band_tilt": Rule("float", "", -2.0, 4.0),
     "coherence_onset": _P,
     "coherence_noise_scale": Rule("float", "", 0.0, 2.0),
+    "tracker_direction_ramp_db": Rule("float", "dB", 0.0),
+    "tracker_direction_free_db": Rule("float", "dB", 0.0),
+    "tracker_direction_s": _positive("s"),
+    "tracker_direction_width_deg": Rule("float", "deg", 0.0, 180.0),
+    "tracker_direction_min_weight": _P,
+    "tracker_direction_feeds_loudness": Rule("bool"),
 }
 
 
@@ -119,6 +125,12 @@ _LATER_FIELDS: tuple[str, ...] = (
     "band_tilt",
     "coherence_onset",
     "coherence_noise_scale",
+    "tracker_direction_ramp_db",
+    "tracker_direction_free_db",
+    "tracker_direction_s",
+    "tracker_direction_width_deg",
+    "tracker_direction_min_weight",
+    "tracker_direction_feeds_loudness",
 )
 
 
@@ -274,6 +286,20 @@ class EngineConfig:
     # only, so the coherence of what is left is the talker's against its reverberation; the SNR
     # weights already count the noise.
     coherence_noise_scale: float = 0.0
+    # Loudness by direction (:class:`sslviz.engine.interferer.DirectionLoudness`): a frame's
+    # tracker weight times 1 within tracker_direction_free_db of the loudness weight's peak,
+    # changing by 1 per ramp_db, clipped to [min_weight, 1], read at the loudest level among
+    # the frame and the frames of the last tracker_direction_s whose L(theta) peaked within
+    # width_deg of its own (ramp 0: off). A TV's direction is never as loud as the talker's.
+    # Off in both modes: on tune it lifted fan/TV 84.7 -> 89.6 %, on held-out 90.1 -> 90.1 %
+    # with movers 97.5 -> 96.7 % and 4-6 % more engine time (benchmarks/notes/accuracy-tv.md).
+    tracker_direction_ramp_db: float = 0.0
+    tracker_direction_free_db: float = 3.0
+    tracker_direction_s: float = 3.0
+    tracker_direction_width_deg: float = 10.0
+    tracker_direction_min_weight: float = 0.0
+    # ... and the loudness weight reads each frame at that direction level (false: its own).
+    tracker_direction_feeds_loudness: bool = False
 
     @classmethod
     def paper(cls, **overrides: Any) -> EngineConfig:
