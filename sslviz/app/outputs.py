@@ -29,6 +29,8 @@ from sslviz.files.sidecar import sidecar_path
 
 # As a Unix tool killed by SIGPIPE reports in a shell (128 + 13), but after cleaning up.
 NULL = Path(os.devnull)
+# Below this on the --save disk, Rerun can fail while still writing the blueprint and hang.
+MIN_FREE_FOR_RRD_BYTES = 1 << 20
 EXIT_CLOSED_PIPE = 128 + int(signal.SIGPIPE) if hasattr(signal, "SIGPIPE") else 141
 
 
@@ -184,6 +186,23 @@ def check_writable(out: Named) -> None:
         raise SslvizError(f"{where}: cannot create files in {shown} ({exc.strerror})") from None
     os.close(fd)
     os.unlink(probe)
+    if out.what == "--save":
+        _check_free_space(where, folder, shown)
+
+
+def _check_free_space(where: str, folder: Path, shown: Path) -> None:
+    """Refuse a ``--save`` on a disk (nearly) full: when Rerun's file writer fails before its
+    first write is done, Rerun waits for it forever, deaf to Ctrl+C and SIGTERM."""
+    try:
+        fs = os.statvfs(folder)
+    except OSError:
+        return  # not knowable here: Rerun's own errors remain
+    free = fs.f_bavail * fs.f_frsize
+    if free < MIN_FREE_FOR_RRD_BYTES:
+        raise SslvizError(
+            f"{where}: only {free >> 10} kB free on the disk of {shown}; a recording needs "
+            f"more (at least {MIN_FREE_FOR_RRD_BYTES >> 20} MB): free some space or save elsewhere"
+        )
 
 
 def _not_a_folder(path: Path) -> Path:

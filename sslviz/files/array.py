@@ -23,6 +23,10 @@ KEYS = ("name", "description", "mics", "channels", "n_channels")
 # overrides), line and paragraph separators, lone surrogates.
 _UNPRINTABLE = ("Cc", "Cf", "Zl", "Zp", "Cs")
 
+# Far above any array the engine can run (its 256 MB budget refuses 32 mics on a 27 cm
+# circle): the geometry's pairwise checks on a list of thousands would run for minutes.
+MAX_MICS = 256
+
 # What the keys of a written [array] table mean, as comments above it.
 NOTES = (
     "mics: one row per microphone, metres; x forward, y left, z up; "
@@ -56,6 +60,8 @@ def parse_array(table: Any, path: Path) -> ArrayGeometry:
     mics = table["mics"]
     if not isinstance(mics, list):
         raise fail(path, f"[array] mics must be a list of [x, y, z] rows in metres, got {mics!r}")
+    if len(mics) > MAX_MICS:
+        raise fail(path, f"[array] has {len(mics)} mics; sslviz takes at most {MAX_MICS}")
     for i, row in enumerate(mics):
         if not isinstance(row, list) or len(row) != 3:
             raise fail(path, f"[array] mics row {i} must be 3 numbers [x, y, z], got {row!r}")

@@ -80,7 +80,9 @@ def read_file(path: Path) -> dict[str, Any]:
             data = f.read(MAX_TOML_BYTES + 1)
         if len(data) > MAX_TOML_BYTES:
             raise fail(path, f"holds more than {MAX_TOML_BYTES >> 20} MB; not a TOML file")
-        return tomllib.loads(data.decode("utf-8"))
+        # A byte-order mark (Notepad writes one) is not TOML syntax: tomllib would refuse the
+        # first line as an "invalid statement".
+        return tomllib.loads(data.decode("utf-8").removeprefix("\ufeff"))
     except FileNotFoundError:
         raise fail(path, "no such file") from None
     except NotADirectoryError:
@@ -93,6 +95,8 @@ def read_file(path: Path) -> dict[str, Any]:
         raise fail(path, f"not UTF-8 text: {exc.reason} at byte {exc.start}") from None
     except tomllib.TOMLDecodeError as exc:
         raise fail(path, f"TOML syntax error: {exc}") from None
+    except RecursionError:  # tomllib parses nested arrays and inline tables recursively
+        raise fail(path, "arrays or inline tables nested too deeply to be an sslviz file") from None
 
 
 def write_file(path: Path, text: str) -> None:

@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import dataclasses
+import os
 import uuid
 from collections.abc import Sequence
+from pathlib import Path
 
 import rerun as rr
 import rerun.blueprint as rrb
@@ -164,12 +166,35 @@ class SavedRrd:
         except RuntimeError as exc:
             self._file.discard()
             raise SslvizError(f"{self._file.path}: cannot write ({one_line(exc)})") from None
+        if not self._file.in_place and not _ends_with_footer(self._file.write_path):
+            # Rerun only logs a failed last write (a disk that filled up) and raises nothing.
+            self._file.discard()
+            raise SslvizError(
+                f"{self._file.path}: cannot write (the file came out incomplete: is the disk full?)"
+            )
         self._file.commit()
 
     def discard(self) -> None:
         """Remove the temporary file (Rerun may still hold it open: the rest goes nowhere)."""
         if self._file is not None:
             self._file.discard()
+
+
+# How a complete RRD file ends: the footer's frame, its magic, then 4 bytes (rerun-sdk 0.41).
+RRD_FOOTER_MAGIC = b"RRF2FOOT"
+
+
+def _ends_with_footer(path: Path) -> bool:
+    """``path`` ends as an RRD file written to its end does (a truncated one does not)."""
+    try:
+        with open(path, "rb") as f:
+            f.seek(0, os.SEEK_END)
+            size = f.tell()
+            f.seek(max(size - 12, 0))
+            tail = f.read()
+    except OSError:
+        return False
+    return tail[:8] == RRD_FOOTER_MAGIC
 
 
 def open_session(

@@ -1,0 +1,125 @@
+"""Hostile sidecars and outputs on a full disk, each once a traceback, a hang or a lost file.
+
+Refusals are checked by :func:`fuzz_contract.run`: one ``sslviz: error:`` line, exit 2, no
+input changed, no temporary file left.
+"""
+
+from __future__ import annotations
+
+import os
+import resource
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import soundfile as sf
+from conftest import TRIANGLE_M, delayed_noise, far_field_arrivals
+from fuzz_contract import run
+
+from sslviz.app import outputs
+from sslviz.engine.geometry import ArrayGeometry
+
+ROOT = Path(__file__).resolve().parents[1]
+FS = 16000
+ARRAY = """[array]
+name = "triangle-20cm"
+mics = [[0.11547, 0.0, 0.0], [-0.05774, 0.1, 0.0], [-0.05774, -0.1, 0.0]]
+channels = [0, 1, 2]
+"""
+
+
+@pytest.fixture
+def folder(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
+    """``rec.wav`` (1 s of noise from 60 deg at the triangle, no sidecar) in the cwd."""
+    arrivals = far_field_arrivals(ArrayGeometry(TRIANGLE_M), 60.0) + 30
+    sf.write(tmp_path / "rec.wav", delayed_noise(arrivals, FS, seed=3), FS, subtype="PCM_16")
+    monkeypatch.chdir(tmp_path)
+    return tmp_path
+
+
+def inputs(folder: Path) -> list[Path]:
+    return [folder / "rec.wav", folder / "rec.toml"]
+
+
+def test_a_sidecar_nested_too_deeply_is_one_line(folder: Path, capfd) -> None:
+    # tomllib's RecursionError went up as a traceback (exit 1).
+    (folder / "rec.toml").write_text(ARRAY + "[truth]\nazimuth_deg = " + "[" * 5000 + "]" * 5000)
+    outcome = run(["replay", "rec.wav", "--csv", "out.csv"], capfd, inputs(folder))
+    assert outcome.code == 2
+    assert "nested too deeply" in outcome.error_line
+
+
+def test_a_sidecar_with_a_byte_order_mark_is_read(folder: Path, capfd) -> None:
+    # Notepad's BOM gave "TOML syntax error: Invalid statement (at line 1, column 1)".
+    (folder / "rec.toml").write_text("\ufeff" + ARRAY + "[truth]\nazimuth_deg = 60.0\n")
+    outcome = run(["replay", "rec.wav", "--csv", "out.csv"], capfd, inputs(folder))
+    assert outcome.code == 0, outcome.err
+    assert "truth: static at 60.0 deg" in outcome.out
+
+
+def test_an_array_of_thousands_of_mics_is_refused_before_its_pair_checks(
+    folder: Path, capfd
+) -> None:
+    # The geometry compared all 4.5 million pairs of 3000 mics in Python: minutes, no output.
+    rows = ", ".join(f"[{k * 0.001:.3f}, {(k * 7) % 100 * 0.001:.3f}, 0.0]" for k in range(3000))
+    (folder / "big.toml").write_text(f'[array]\nname = "big"\nmics = [{rows}]\n')
+    argv = ["check", "rec.wav", "--array", "big.toml"]
+    outcome = run(argv, capfd, [folder / "rec.wav", folder / "big.toml"])
+    assert outcome.code == 2
+    assert outcome.error_line.endswith("[array] has 3000 mics; sslviz takes at most 256")
+
+
+class _Statvfs:
+    f_bavail = 4
+    f_frsize = 4096
+
+
+@pytest.mark.parametrize("command", ["check", "replay"])
+def test_save_onto_a_nearly_full_disk_is_refused_before_rerun_opens_it(
+    folder: Path, capfd, monkeypatch: pytest.MonkeyPatch, command: str
+) -> None:
+    # Rerun's file writer died on the blueprint (16 kB free) and `check --save` waited
+    # forever inside Rerun, deaf to Ctrl+C and SIGTERM.
+    monkeypatch.setattr(outputs.os, "statvfs", lambda path: _Statvfs())
+    outcome = run([command, "rec.wav", "--save", "out.rrd"], capfd, inputs(folder))
+    assert outcome.code == 2
+    assert outcome.error_line.startswith("sslviz: error: --save out.rrd: only 16 kB free")
+    assert not (folder / "out.rrd").exists()
+
+
+def _check_save(folder: Path, limit_bytes: int | None) -> subprocess.CompletedProcess[str]:
+    """``sslviz check rec.wav --save out.rrd`` with files limited to ``limit_bytes``: a write
+    past it fails as on a full disk (EFBIG), for this process only."""
+
+    def limit() -> None:
+        if limit_bytes is not None:
+            signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+            resource.setrlimit(resource.RLIMIT_FSIZE, (limit_bytes, limit_bytes))
+
+    code = "import sys; from sslviz.cli import main; sys.exit(main(sys.argv[1:]))"
+    argv = [sys.executable, "-c", code, "check", "rec.wav", "--quiet", "--save", "out.rrd"]
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    return subprocess.run(
+        argv, capture_output=True, text=True, timeout=300, env=env, cwd=folder,
+        preexec_fn=limit, check=False,
+    )  # fmt: skip
+
+
+@pytest.mark.skipif(not hasattr(resource, "RLIMIT_FSIZE"), reason="no RLIMIT_FSIZE")
+def test_a_save_cut_short_by_a_full_disk_is_an_error_not_a_truncated_file(folder: Path) -> None:
+    # Rerun only logged that its last write failed: exit 0, and out.rrd was cut at the limit.
+    full = _check_save(folder, None)
+    assert full.returncode in (0, 1), full.stderr
+    size = (folder / "out.rrd").stat().st_size
+    (folder / "out.rrd").write_bytes(b"the old file")
+    cut = _check_save(folder, size - 2000)
+    assert cut.returncode == 2, cut.stderr
+    assert "Traceback" not in cut.stderr
+    lines = [line for line in cut.stderr.splitlines() if line.startswith("sslviz")]
+    assert lines[-1] == (
+        "sslviz: error: out.rrd: cannot write (the file came out incomplete: is the disk full?)"
+    )
+    assert (folder / "out.rrd").read_bytes() == b"the old file"
+    assert not list(folder.glob(".*.tmp"))
