@@ -123,3 +123,22 @@ def test_a_save_cut_short_by_a_full_disk_is_an_error_not_a_truncated_file(folder
     )
     assert (folder / "out.rrd").read_bytes() == b"the old file"
     assert not list(folder.glob(".*.tmp"))
+
+
+@pytest.mark.parametrize(
+    ("flags", "message"),
+    [
+        # ALSA took it, and the process died of SIGSEGV (exit 139) as the stream closed.
+        (["--latency", "1000"], "--latency 1000: at most 1 s"),
+        # A ring of 8 such blocks reserved gigabytes; the session then ended before its
+        # first block with exit 1 and no word why.
+        (["--block", "100000000"], "--block 100000000: at most 65536 samples"),
+    ],
+)
+def test_live_flags_far_out_of_range_are_refused_before_any_device(
+    tmp_path: Path, capfd, flags: list[str], message: str
+) -> None:
+    argv = ["live", "--no-record", "--duration", "1", "--csv", str(tmp_path / "o.csv"), *flags]
+    outcome = run(argv, capfd, [])
+    assert outcome.code == 2
+    assert outcome.error_line.startswith(f"sslviz: error: {message}")

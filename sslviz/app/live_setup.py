@@ -14,6 +14,9 @@ from sslviz.errors import SslvizError, printable
 from sslviz.files.presets import DEFAULT_PRESET, load_array
 from sslviz.sources import device as dev
 
+# 1.5 s at 44.1 kHz; PortAudio's blocks are usually 64-4096 samples.
+MAX_BLOCK_SAMPLES = 65536
+
 
 @dataclass(frozen=True)
 class LiveSetup:
@@ -32,6 +35,13 @@ def resolve_live(request: LiveRequest) -> LiveSetup:
     if request.block_samples <= 0:
         raise SslvizError(
             f"--block must be a positive number of samples, got {request.block_samples}"
+        )
+    if request.block_samples > MAX_BLOCK_SAMPLES:
+        # The ring holds at least 8 blocks: 10**8 samples reserved gigabytes, then the session
+        # ended before its first block with exit 1 and no word why.
+        raise SslvizError(
+            f"--block {request.block_samples}: at most {MAX_BLOCK_SAMPLES} samples "
+            "(the default is 256)"
         )
     if request.duration_s is not None and not request.duration_s > 0:
         raise SslvizError(

@@ -29,6 +29,8 @@ DEVICE_PRESETS: tuple[tuple[str, str], ...] = (
 # Rates probed to tell the user what a device can do when the asked rate fails.
 COMMON_RATES_HZ: tuple[int, ...] = (8000, 11025, 16000, 22050, 32000, 44100, 48000, 96000)
 
+# PortAudio's suggested input latency: a driver buffer, tens of ms for "high".
+MAX_LATENCY_S = 1.0
 INSTALL_HINT = "install it (Debian/Ubuntu: apt-get install libportaudio2)"
 
 
@@ -157,6 +159,12 @@ def parse_latency(text: str | float | None) -> str | float:
             value = math.nan
     if not (math.isfinite(value) and value > 0):
         raise SslvizError(f"--latency must be low, high or a positive number of seconds: {text!r}")
+    if value > MAX_LATENCY_S:
+        # ALSA took --latency 1000 and the process died of SIGSEGV when the stream closed.
+        raise SslvizError(
+            f"--latency {text}: at most {MAX_LATENCY_S:g} s (a driver buffer; 'high' is "
+            "the device's own choice for robust capture)"
+        )
     return value
 
 
