@@ -142,3 +142,42 @@ def test_live_flags_far_out_of_range_are_refused_before_any_device(
     outcome = run(argv, capfd, [])
     assert outcome.code == 2
     assert outcome.error_line.startswith(f"sslviz: error: {message}")
+
+
+RECORD_ONTO_A_FULL_DISK = """
+import resource, signal, sys
+import numpy as np
+from sslviz.errors import SslvizError
+from sslviz.sources.recorder import WavRecorder
+from sslviz.sources.wav import open_wav
+
+signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+resource.setrlimit(resource.RLIMIT_FSIZE, (100_000, resource.RLIM_INFINITY))
+rec = WavRecorder(sys.argv[1], 16000, 3, "int16")
+block = np.ones((256, 3), dtype=np.int16)
+try:
+    for _ in range(1000):  # 1.5 MB: the limit comes first
+        rec.write(block)
+except SslvizError as exc:
+    print(exc)
+rec.write(block)  # after the failure: nothing, no second error
+rec.close()
+print(open_wav(sys.argv[1]).n_samples >= rec.frames > 0)
+"""
+
+
+@pytest.mark.skipif(not hasattr(resource, "RLIMIT_FSIZE"), reason="no RLIMIT_FSIZE")
+def test_a_live_recording_onto_a_full_disk_is_one_error_and_a_readable_wav(
+    tmp_path: Path,
+) -> None:
+    # libsndfile's "System error." went up as a traceback (twice: again as the session
+    # drained its ring), exit 1.
+    wav = tmp_path / "live.wav"
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    argv = [sys.executable, "-c", RECORD_ONTO_A_FULL_DISK, str(wav)]
+    result = subprocess.run(argv, capture_output=True, text=True, env=env, timeout=60, check=False)
+    assert result.returncode == 0, result.stderr
+    message, readable = result.stdout.splitlines()
+    assert message.startswith(f"{wav}: cannot write the recording (")
+    assert "is the disk full?); it holds the session's first " in message
+    assert readable == "True"

@@ -15,6 +15,7 @@ cache), and an fsync can stall the capture loop for tens of milliseconds.
 
 from __future__ import annotations
 
+import contextlib
 import datetime as dt
 import time
 from pathlib import Path
@@ -75,13 +76,26 @@ class WavRecorder:
         self.frames = 0
         self._last_header = time.monotonic()
         self._dirty = False
+        self.failed = False
         self.update_header()  # the header libsndfile wrote at open already reads as a valid WAV
 
     def write(self, block: np.ndarray) -> None:
         """Append ``block`` ``(n, channels)`` of this recorder's dtype."""
         if block.dtype != self.dtype:
             raise SslvizError(f"{self.path}: got {block.dtype} samples, recording {self.dtype}")
-        self._file.write(block)
+        if self.failed:
+            return  # the session is ending on the first failure: the rest goes nowhere
+        try:
+            self._file.write(block)
+        except (sf.LibsndfileError, OSError, RuntimeError) as exc:
+            # A full disk: libsndfile says only "System error". The frames written so far stay
+            # a readable WAV once the header is finalized.
+            self.failed = True
+            self.close()
+            raise SslvizError(
+                f"{self.path}: cannot write the recording ({str(exc).rstrip('.')}; is the disk "
+                f"full?); it holds the session's first {self.duration_s:.1f} s"
+            ) from None
         self.frames += block.shape[0]
         self._dirty = True
         if time.monotonic() - self._last_header >= self.header_every_s:
@@ -108,4 +122,6 @@ class WavRecorder:
     def close(self) -> None:
         """Finalize the header (libsndfile does it on close)."""
         if not self._file.closed:
-            self._file.close()
+            # The header is rewritten in place: only a failed disk stops it.
+            with contextlib.suppress(sf.LibsndfileError, OSError, RuntimeError):
+                self._file.close()
