@@ -181,3 +181,21 @@ def test_a_live_recording_onto_a_full_disk_is_one_error_and_a_readable_wav(
     assert message.startswith(f"{wav}: cannot write the recording (")
     assert "is the disk full?); it holds the session's first " in message
     assert readable == "True"
+
+
+def test_view_of_a_file_that_is_no_recording_says_so(folder: Path, capfd) -> None:
+    # It said "no display to open a viewer on" (or, on a desktop, opened a viewer on a WAV).
+    outcome = run(["view", "rec.wav"], capfd, [folder / "rec.wav"])
+    assert outcome.code == 2
+    assert outcome.error_line == (
+        "sslviz: error: rec.wav: is not a Rerun recording (an .rrd file starts with RRF)"
+    )
+
+
+def test_view_of_a_fifo_is_not_called_missing(folder: Path, capfd) -> None:
+    os.mkfifo(folder / "pipe.rrd")  # it said "no such file"
+    outcome = run(["view", "pipe.rrd"], capfd, [])
+    assert outcome.code == 2
+    assert outcome.error_line == (
+        "sslviz: error: pipe.rrd: is not a regular file, not a .rrd recording"
+    )
