@@ -199,3 +199,21 @@ def test_view_of_a_fifo_is_not_called_missing(folder: Path, capfd) -> None:
     assert outcome.error_line == (
         "sslviz: error: pipe.rrd: is not a regular file, not a .rrd recording"
     )
+
+
+@pytest.mark.parametrize(
+    ("record_dir", "message"),
+    [
+        ("a-file", "--record-dir a-file: is not a folder"),
+        ("a-file/sub", "--record-dir a-file/sub: is inside a-file, a file"),
+    ],
+)
+def test_a_record_dir_that_cannot_be_one_is_refused_before_any_device(
+    folder: Path, capfd, record_dir: str, message: str
+) -> None:
+    # Found only after the device opened, as "[Errno 17] File exists: 'a-file'" (or 20).
+    (folder / "a-file").write_text("notes\n")
+    argv = ["live", "--duration", "1", "--csv", "o.csv", "--record-dir", record_dir]
+    outcome = run(argv, capfd, [folder / "a-file"])
+    assert outcome.code == 2
+    assert outcome.error_line.startswith(f"sslviz: error: {message}")

@@ -119,6 +119,28 @@ def check_live_outputs(request: LiveRequest) -> None:
     """``sslviz live``'s outputs against the engine files."""
     check_stdout_stream(request.outputs)
     check_outputs(output_paths(request.outputs), engine_inputs(request.engine))
+    if request.record_dir is not None:
+        check_record_dir(Path(request.record_dir))
+
+
+def check_record_dir(folder: Path) -> None:
+    """``--record-dir`` is a folder that takes new files, or does not exist yet (it is made).
+
+    Checked before the device opens: the recorder found out only after the banner, with
+    ``[Errno 17] File exists`` for a file and libsndfile's ``System error`` for a read-only one.
+    """
+    where = f"--record-dir {folder}"
+    existing = next((p for p in (folder, *folder.parents) if os.path.exists(p)), Path("."))
+    if not os.path.isdir(existing):
+        shown = "is not a folder" if existing == folder else f"is inside {existing}, a file"
+        raise SslvizError(f"{where}: {shown} (the session's WAV and sidecar go in a folder)")
+    probe = existing / f".sslviz-probe.{secrets.token_hex(4)}.tmp"
+    try:
+        fd = os.open(probe, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+    except OSError as exc:
+        raise SslvizError(f"{where}: cannot create files there ({exc.strerror})") from None
+    os.close(fd)
+    os.unlink(probe)
 
 
 def check_outputs(outputs: Sequence[Named], inputs: Sequence[Named]) -> None:
