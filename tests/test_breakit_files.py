@@ -217,3 +217,33 @@ def test_a_record_dir_that_cannot_be_one_is_refused_before_any_device(
     outcome = run(argv, capfd, [folder / "a-file"])
     assert outcome.code == 2
     assert outcome.error_line.startswith(f"sslviz: error: {message}")
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["check", "rec.wav", "--fix", "PRESETS/triangle-20cm.toml"],
+        ["replay", "rec.wav", "--csv", "PRESETS/square-4mic-10cm.toml"],
+    ],
+)
+def test_an_output_onto_a_shipped_preset_is_refused(
+    folder: Path, capfd, monkeypatch: pytest.MonkeyPatch, argv: list[str]
+) -> None:
+    # With the array from the sidecar, `check --fix .../presets/triangle-20cm.toml` rewrote
+    # sslviz's default array. A copy of the presets stands in for them here.
+    import shutil
+
+    from sslviz.files import presets
+
+    shipped = folder / "presets"
+    shutil.copytree(presets.PRESETS_DIR, shipped)
+    monkeypatch.setattr(presets, "PRESETS_DIR", shipped)
+    monkeypatch.setattr(outputs, "PRESETS_DIR", shipped)
+    (folder / "rec.toml").write_text(ARRAY)
+    argv = [a.replace("PRESETS", str(shipped)) for a in argv]
+    outcome = run(argv, capfd, [*inputs(folder), *shipped.glob("*.toml")])
+    assert outcome.code == 2
+    name = Path(argv[-1]).stem
+    assert outcome.error_line == (
+        f"sslviz: error: {argv[-2]} {argv[-1]} is the shipped preset {name}; choose another path"
+    )

@@ -146,8 +146,12 @@ def check_record_dir(folder: Path) -> None:
 def check_outputs(outputs: Sequence[Named], inputs: Sequence[Named]) -> None:
     """Raise :class:`SslvizError` unless each output can be written without touching an input,
     another output, or anything but the file it names."""
+    # The shipped presets are inputs of every run that names one or falls back on the default,
+    # whether or not this one reads them (``check REC --fix .../presets/triangle-20cm.toml``
+    # with a sidecar rewrote sslviz's default array).
+    presets = [Named(p, f"the shipped preset {p.stem}") for p in sorted(PRESETS_DIR.glob("*.toml"))]
     for k, out in enumerate(outputs):
-        for other in inputs:
+        for other in [*inputs, *presets]:
             if same_file(out.path, other.path):
                 raise SslvizError(f"{out.what} {out.path} is {other.what}; choose another path")
         for other in outputs[:k]:
