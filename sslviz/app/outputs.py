@@ -29,6 +29,8 @@ from sslviz.files.sidecar import sidecar_path
 
 # As a Unix tool killed by SIGPIPE reports in a shell (128 + 13), but after cleaning up.
 NULL = Path(os.devnull)
+# Below this on the --save disk, Rerun can fail while still writing the blueprint and hang.
+MIN_FREE_FOR_RRD_BYTES = 1 << 20
 EXIT_CLOSED_PIPE = 128 + int(signal.SIGPIPE) if hasattr(signal, "SIGPIPE") else 141
 
 
@@ -117,13 +119,39 @@ def check_live_outputs(request: LiveRequest) -> None:
     """``sslviz live``'s outputs against the engine files."""
     check_stdout_stream(request.outputs)
     check_outputs(output_paths(request.outputs), engine_inputs(request.engine))
+    if request.record_dir is not None:
+        check_record_dir(Path(request.record_dir))
+
+
+def check_record_dir(folder: Path) -> None:
+    """``--record-dir`` is a folder that takes new files, or does not exist yet (it is made).
+
+    Checked before the device opens: the recorder found out only after the banner, with
+    ``[Errno 17] File exists`` for a file and libsndfile's ``System error`` for a read-only one.
+    """
+    where = f"--record-dir {folder}"
+    existing = next((p for p in (folder, *folder.parents) if os.path.exists(p)), Path("."))
+    if not os.path.isdir(existing):
+        shown = "is not a folder" if existing == folder else f"is inside {existing}, a file"
+        raise SslvizError(f"{where}: {shown} (the session's WAV and sidecar go in a folder)")
+    probe = existing / f".sslviz-probe.{secrets.token_hex(4)}.tmp"
+    try:
+        fd = os.open(probe, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+    except OSError as exc:
+        raise SslvizError(f"{where}: cannot create files there ({exc.strerror})") from None
+    os.close(fd)
+    os.unlink(probe)
 
 
 def check_outputs(outputs: Sequence[Named], inputs: Sequence[Named]) -> None:
     """Raise :class:`SslvizError` unless each output can be written without touching an input,
     another output, or anything but the file it names."""
+    # The shipped presets are inputs of every run that names one or falls back on the default,
+    # whether or not this one reads them (``check REC --fix .../presets/triangle-20cm.toml``
+    # with a sidecar rewrote sslviz's default array).
+    presets = [Named(p, f"the shipped preset {p.stem}") for p in sorted(PRESETS_DIR.glob("*.toml"))]
     for k, out in enumerate(outputs):
-        for other in inputs:
+        for other in [*inputs, *presets]:
             if same_file(out.path, other.path):
                 raise SslvizError(f"{out.what} {out.path} is {other.what}; choose another path")
         for other in outputs[:k]:
@@ -184,6 +212,23 @@ def check_writable(out: Named) -> None:
         raise SslvizError(f"{where}: cannot create files in {shown} ({exc.strerror})") from None
     os.close(fd)
     os.unlink(probe)
+    if out.what == "--save":
+        _check_free_space(where, folder, shown)
+
+
+def _check_free_space(where: str, folder: Path, shown: Path) -> None:
+    """Refuse a ``--save`` on a disk (nearly) full: when Rerun's file writer fails before its
+    first write is done, Rerun waits for it forever, deaf to Ctrl+C and SIGTERM."""
+    try:
+        fs = os.statvfs(folder)
+    except OSError:
+        return  # not knowable here: Rerun's own errors remain
+    free = fs.f_bavail * fs.f_frsize
+    if free < MIN_FREE_FOR_RRD_BYTES:
+        raise SslvizError(
+            f"{where}: only {free >> 10} kB free on the disk of {shown}; a recording needs "
+            f"more (at least {MIN_FREE_FOR_RRD_BYTES >> 20} MB): free some space or save elsewhere"
+        )
 
 
 def _not_a_folder(path: Path) -> Path:
