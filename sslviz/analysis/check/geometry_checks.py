@@ -199,6 +199,7 @@ def geometry_checks(
                 geometry,
                 shift,
                 None if spacing.status == "fail" else readings,
+                symmetric,
             )
         ) is not None:
             chosen, by_steered_order = steered, True

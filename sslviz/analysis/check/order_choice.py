@@ -9,7 +9,13 @@ import numpy as np
 
 from sslviz.analysis.check import order as order_mod
 from sslviz.analysis.check.offset import ORDER_MARGIN_SAMPLES, ORDER_RATIO
-from sslviz.analysis.check.offset_steered import TruthReadings, order_powers, truth_readings
+from sslviz.analysis.check.offset_steered import (
+    ROTATION_STEP_DEG,
+    TruthReadings,
+    order_powers,
+    power_at,
+    truth_readings,
+)
 from sslviz.analysis.check.report import CheckResult, DelayStats, OrderFit
 from sslviz.analysis.check.steered import block_azimuths, permuted_correlation
 from sslviz.engine.geometry import ArrayGeometry
@@ -24,6 +30,13 @@ Perm = tuple[int, ...]
 # faults (the right order in 13 of 15).
 ORDER_GAIN_AT_TRUTH = 1.1
 ORDER_VS_TURN = 0.97
+# An order that is a rotation or mirror image of the array (every order of a triangle) turns
+# the talker's apparent direction by that turn, so the loudest turn of its handedness must
+# lie within this of it (the orientation check's fault size: a smaller turn is the room's).
+# On the tuning rooms the 11 such orders of order faults were 0-9 deg from it; a clean
+# triangle 3 m from its talker in white noise (its blocks' directions all over the circle)
+# had a 120-deg rotation within 2 % of the loudest turn's power, that turn 78 deg from it.
+ORDER_TURN_TOL_DEG = 30.0
 # Assignments within this of the best fit are the same fit (the array's symmetries).
 NEAR_SAMPLES = 0.25
 # With a known direction, an assignment fits when its residual there is within this.
@@ -92,11 +105,14 @@ def steered_order(
     geometry: ArrayGeometry,
     shift: np.ndarray | None,
     readings: TruthReadings | None,
+    symmetric: list[Perm],
 ) -> Perm | None:
     """With a known direction, when the peaks fit no order there: the channel order whose
     steered power at that direction beats the declared order's by :data:`ORDER_GAIN_AT_TRUTH`
     and is within :data:`ORDER_VS_TURN` of any rotation's or mirror image's (else the array is
-    turned, which the orientation check reads); None when there is none. ``readings``: the
+    turned, which the orientation check reads), and, when it is itself one of the array's
+    ``symmetric`` orders, near the loudest turn (:func:`turn_peaks_at_order`); None when there
+    is none. ``readings``: the
     steered powers at ``grid`` when already scored."""
     if delays.correlation is None or delays.lags_samples is None or shift is not None:
         return None
@@ -108,7 +124,44 @@ def steered_order(
         return None
     if r.best_order < ORDER_VS_TURN * r.best_turn:
         return None
+    if r.best_perm in symmetric and not turn_peaks_at_order(
+        np.abs(delays.correlation[keep]), delays.lags_samples, grid, truth_k, geometry.pairs,
+        r.best_perm, mask[keep].any(axis=0),
+    ):  # fmt: skip
+        return None
     return r.best_perm
+
+
+def turn_peaks_at_order(
+    mag: np.ndarray,
+    lags: np.ndarray,
+    grid: np.ndarray,
+    truth_k: np.ndarray,
+    pairs: tuple[tuple[int, int], ...],
+    perm: Perm,
+    use: np.ndarray,
+) -> bool:
+    """The order ``perm``, a rotation or mirror image of the array, is within
+    :data:`ORDER_TURN_TOL_DEG` of the loudest turn of the same handedness at the known
+    directions: the turns' steered power peaks where the order puts the talker. ``mag``
+    ``(F, P, D)`` |correlation| of the kept blocks, ``grid`` ``(A, P)``, ``truth_k`` ``(F,)``
+    deg, ``use`` ``(P,)`` pairs that count."""
+    base = np.round(wrap_deg(truth_k) - order_mod.AZIMUTH_GRID_DEG[0]).astype(int)
+    phis = np.arange(-180, 180, ROTATION_STEP_DEG)
+    where, sign = order_mod.pair_map(pairs, perm)
+    ordered = np.empty((truth_k.size, len(pairs)))
+    ordered[:, where] = grid[truth_index(truth_k)] * sign  # what the order expects, per slot
+    best: tuple[float, np.ndarray, int] | None = None
+    for turns in ((base[None] - phis[:, None]) % 360, (phis[:, None] - base[None] + 358) % 360):
+        expected = grid[turns]  # (R, F, P): every turn of one handedness
+        gap = np.abs(expected - ordered[None]).max(axis=(1, 2))
+        own = int(np.argmin(gap))
+        if best is None or gap[own] < best[0]:
+            best = (float(gap[own]), expected, own)
+    assert best is not None
+    _, expected, own = best
+    loudest = int(np.argmax(power_at(mag, lags, expected, use)))
+    return bool(abs(wrap_deg(float(phis[loudest] - phis[own]))) <= ORDER_TURN_TOL_DEG)
 
 
 def louder_at_truth(
