@@ -28,8 +28,11 @@ from sslviz.analysis.check.order_choice import (
     n_moved,
     order_result,
     steered_order,
+    whitened_directions,
 )
 from sslviz.analysis.check.orientation import (
+    ORIENTATION_TOL_DEG,
+    SPREAD_FIT_DEG,
     orientation_fit,
     orientation_result,
     oriented_positions,
@@ -250,6 +253,20 @@ def geometry_checks(
                 at = at + shift[None, :]
             az_idx = block_directions(delays, keep, tau[keep], mask[keep], chosen, at, grid_s)
             orient = orientation_fit(order_mod.AZIMUTH_GRID_DEG[az_idx], truth_k)
+            if (
+                orient[2] > SPREAD_FIT_DEG
+                and (abs(orient[0]) > ORIENTATION_TOL_DEG or orient[1])
+                and spacing.status != "fail"
+                and shift is None
+                and not unusable
+                and (w_idx := whitened_directions(delays, keep, chosen, at)) is not None
+            ):
+                # The plain blocks scatter about a turn (a far talker's reverberant low
+                # frequencies broaden every peak about lag 0); the whitened ones, when they
+                # fit a turn, read it from the direct path.
+                sharp = orientation_fit(order_mod.AZIMUTH_GRID_DEG[w_idx], truth_k)
+                if sharp[2] <= SPREAD_FIT_DEG:
+                    orient = sharp
     elif beats(best_cost, declared_cost):
         # The near-best closest to the declared order (fewest channels moved).
         chosen = min(near, key=n_moved)
@@ -268,6 +285,23 @@ def geometry_checks(
     results.append(order_result(chosen, fit, geometry, truth is not None))
     orientation = orientation_result(chosen, orient, symmetric, geometry, truth is not None)
     results.append(orientation)
+    if (
+        orient is not None
+        and orientation.status == "fail"
+        and spacing.status == "warn"
+        and truth is not None
+        and shift is None
+        and block_corr is not None
+        and lags is not None
+        and turn_explains_scale(
+            block_corr[keep], lags, grid, truth[keep], pairs, mask[keep].any(axis=0), chosen,
+            orient[0], orient[1], verdict_scale,
+        )
+    ):  # fmt: skip
+        # The scale was read with the array as declared: turned, it says nothing.
+        spacing = results[spacing_at] = spacing_result(1.0, 1.0, " with the array turned")
+        scale = peaks_scale
+        results[spacing_at + 1] = rate_result(1.0, sample_rate_hz, expected_rate_hz)
     # A warning's scale is a fault's size too (x2, x0.5): the fix applies it, unless the
     # peaks fit no order at the known direction (the order is the steered power's): then
     # they are the room's reflections (the true array's read x1.4-2.8 in tuning corners),
@@ -320,5 +354,34 @@ def order_explains_scale(
     k = int(np.argmin(np.abs(np.log2(SCALES) - math.log2(scale))))
     mag = np.abs(permuted_correlation(corr_k, pairs, chosen))
     expected = grid[truth_index(truth_k)]
+    power = power_at(mag, lags, expected[None] * SCALES[[k, SCALES.size // 2], None, None], use)
+    return bool(power[0] < GAIN_WARN * power[1])
+
+
+def turn_explains_scale(
+    corr_k: np.ndarray,
+    lags: np.ndarray,
+    grid: np.ndarray,
+    truth_k: np.ndarray,
+    pairs: tuple[tuple[int, int], ...],
+    use: np.ndarray,
+    chosen: tuple[int, ...],
+    phi_deg: float,
+    mirror: bool,
+    scale: float,
+) -> bool:
+    """With the array turned by ``phi_deg`` (after a mirror if ``mirror``: the orientation
+    check's reading, truth = (+-est) + phi) and the channels in the order ``chosen``, the
+    scale ``scale`` has less than :data:`GAIN_WARN` times the declared scale's steered power
+    at the known directions: the scale was read with the array as declared, and a turned array
+    lets a wrong scale read louder, as a wrong order does. ``corr_k`` ``(F, P, D)``, ``grid``
+    ``(A, P)``. False for a scale beyond :data:`SCALES`."""
+    if not (SCALES[0] * 0.99 <= scale <= SCALES[-1] * 1.01):
+        return False
+    k = int(np.argmin(np.abs(np.log2(SCALES) - math.log2(scale))))
+    seen = truth_k - phi_deg
+    est = -seen if mirror else seen  # the direction the declared frame sees the talker at
+    mag = np.abs(permuted_correlation(corr_k, pairs, chosen))
+    expected = grid[truth_index(est)]
     power = power_at(mag, lags, expected[None] * SCALES[[k, SCALES.size // 2], None, None], use)
     return bool(power[0] < GAIN_WARN * power[1])

@@ -210,6 +210,19 @@ def block_directions(
     return az_idx
 
 
+def whitened_directions(
+    delays: DelayStats, keep: np.ndarray, chosen: Perm, steer_grid: np.ndarray
+) -> np.ndarray | None:
+    """``(F,)`` grid index of each kept block's direction under the order ``chosen`` from
+    the whitened (GCC-PHAT) correlations' steered power on ``steer_grid`` ``(A, P)``: their
+    peaks are the direct path's, not the broad low-frequency lobe about lag 0 that a far
+    talker's reverberation gives the plain ones. None when they were not measured."""
+    if delays.whitened is None or delays.whitened_lags_samples is None:
+        return None
+    corr = permuted_correlation(delays.whitened[keep], delays.pairs, chosen)
+    return block_azimuths(corr, delays.whitened_lags_samples, steer_grid)
+
+
 def beats(best: float, declared: float) -> bool:
     """The best assignment clearly fits better than the declared one."""
     return declared > best + ORDER_MARGIN_SAMPLES and best < ORDER_RATIO * declared
