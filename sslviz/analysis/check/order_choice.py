@@ -33,9 +33,9 @@ ORDER_VS_TURN = 0.97
 # An order that is a rotation or mirror image of the array (every order of a triangle) turns
 # the talker's apparent direction by that turn, so the loudest turn of its handedness must
 # lie within this of it (the orientation check's fault size: a smaller turn is the room's).
-# On the tuning rooms the 11 such orders of order faults were 0-9 deg from it; a clean
-# triangle 3 m from its talker in white noise (its blocks' directions all over the circle)
-# had a 120-deg rotation within 2 % of the loudest turn's power, that turn 78 deg from it.
+# The 27 such orders named on faults of the tune and extra splits were 0-9 deg from it; a
+# clean triangle 3 m from its talker in white noise (its blocks' directions all over the
+# circle) had a 120-deg rotation within 2 % of the loudest turn's power, 78 deg from it.
 ORDER_TURN_TOL_DEG = 30.0
 # Assignments within this of the best fit are the same fit (the array's symmetries).
 NEAR_SAMPLES = 0.25
@@ -112,8 +112,7 @@ def steered_order(
     and is within :data:`ORDER_VS_TURN` of any rotation's or mirror image's (else the array is
     turned, which the orientation check reads), and, when it is itself one of the array's
     ``symmetric`` orders, near the loudest turn (:func:`turn_peaks_at_order`); None when there
-    is none. ``readings``: the
-    steered powers at ``grid`` when already scored."""
+    is none. ``readings``: the steered powers at ``grid`` when already scored."""
     if delays.correlation is None or delays.lags_samples is None or shift is not None:
         return None
     r = readings or truth_readings(
