@@ -55,9 +55,9 @@ class ChannelSignal:
     """One recording's mic channels, measured once for every per-channel check.
 
     ``rows`` ``(n_mics, n)``: the channels as contiguous rows (every statistic here runs along
-    a channel; on ``(n, n_mics)`` numpy's inner loops would be n_mics long); the loud frames
-    and the first differences of their samples (and their products) are computed on first use
-    and shared by ``mix_r2`` and ``duplicate``.
+    a channel; on ``(n, n_mics)`` numpy's inner loops would be n_mics long); the channel
+    means, the loud frames, the first differences of their samples (and their products) and
+    the polarity signs are computed on first use and shared by the checks that read them.
     """
 
     def __init__(self, mics: np.ndarray, fs: float) -> None:
@@ -65,10 +65,18 @@ class ChannelSignal:
         self.fs = fs
         self._loud: tuple[np.ndarray, int] | None = None
         self._cov: np.ndarray | None = None
+        self._mean: np.ndarray | None = None
+        self._polarity: tuple[DelayStats, tuple[np.ndarray, np.ndarray]] | None = None
 
     @property
     def n_mics(self) -> int:
         return int(self.rows.shape[0])
+
+    def mean(self) -> np.ndarray:
+        """``(n_mics,)`` each channel's mean (its DC)."""
+        if self._mean is None:
+            self._mean = self.rows.mean(axis=1)
+        return self._mean
 
     def loud(self) -> tuple[np.ndarray, int]:
         """:func:`loud_frames` of the recording."""
@@ -82,6 +90,13 @@ class ChannelSignal:
             d = _loud_differences_rows(self.rows, *self.loud())
             self._cov = d @ d.T
         return self._cov
+
+    def polarity(self, delays: DelayStats) -> tuple[np.ndarray, np.ndarray]:
+        """:func:`polarity_signs` of ``delays`` (measured once: the negative shares and the
+        polarity check read the same)."""
+        if self._polarity is None or self._polarity[0] is not delays:
+            self._polarity = (delays, polarity_signs(delays, self.n_mics))
+        return self._polarity[1]
 
 
 def _frames(rows: np.ndarray, n_frames: int, size: int) -> np.ndarray:
@@ -107,9 +122,9 @@ def loud_frames(mics: np.ndarray, fs: float) -> tuple[np.ndarray, int]:
 def _level_rows(signal: ChannelSignal) -> np.ndarray:
     loud, size = signal.loud()
     rows = signal.rows
-    frames = _frames(rows, loud.size, size)[:, loud]
-    ac = frames - rows.mean(axis=1)[:, None, None]
-    rms = np.sqrt(np.mean(ac**2, axis=(1, 2)))
+    ac = _frames(rows, loud.size, size)[:, loud]  # (a copy: worked on in place)
+    ac -= signal.mean()[:, None, None]
+    rms = np.sqrt(np.mean(np.square(ac, out=ac), axis=(1, 2)))
     with np.errstate(divide="ignore"):
         return 20.0 * np.log10(rms)
 
@@ -120,10 +135,11 @@ def channel_levels(mics: np.ndarray, fs: float) -> np.ndarray:
 
 
 def _clipping_rows(rows: np.ndarray) -> np.ndarray:
-    mag = np.abs(rows)
-    peak = mag.max(axis=1)
-    at_peak = (mag >= (CLIP_LEVEL * peak)[:, None]) & (peak > 0)[:, None]
-    return 100.0 * (np.count_nonzero(at_peak, axis=1) / max(rows.shape[1], 1))
+    # |x| >= t is x >= t or x <= -t (t > 0): no |rows| copy of the whole recording.
+    peak = np.maximum(rows.max(axis=1), -rows.min(axis=1))
+    level = (CLIP_LEVEL * peak)[:, None]
+    at_peak = np.count_nonzero(rows >= level, axis=1) + np.count_nonzero(rows <= -level, axis=1)
+    return 100.0 * (np.where(peak > 0, at_peak, 0) / max(rows.shape[1], 1))
 
 
 def clipping_pct(mics: np.ndarray) -> np.ndarray:
@@ -138,8 +154,9 @@ def _hum_rows(rows: np.ndarray, fs: float) -> np.ndarray:
     x = rows[:, : n_seg * seg].reshape(n_mics, n_seg, seg)
     # Single precision halves the transform's time; its rounding (1e-7 of the total) is
     # far below the -15 dB warning.
-    ac = (x - x.mean(axis=2, keepdims=True)).astype(np.float32)
-    spectrum = (np.abs(scipy.fft.rfft(ac, axis=2)) ** 2).mean(axis=1, dtype=np.float64)
+    ac = np.subtract(x, x.mean(axis=2, keepdims=True), out=np.empty(x.shape, np.float32))
+    power = np.abs(scipy.fft.rfft(ac, axis=2))
+    spectrum = np.square(power, out=power).mean(axis=1, dtype=np.float64)
     above, lines = _hum_bins(seg, fs)
     # (bins-major copies, as a boolean index gives them: the same sums to the last bit)
     total = np.asfortranarray(spectrum[:, above:]).sum(axis=1)
@@ -277,17 +294,13 @@ def measure_channels(
     finite = level[np.isfinite(level)]
     median = float(np.median(finite)) if finite.size else -np.inf
     r2, _ = _mix_from_cov(signal.difference_products())
-    negative = (
-        polarity_signs(delays, signal.n_mics)[0]
-        if delays is not None
-        else np.full(signal.n_mics, np.nan)
-    )
+    negative = signal.polarity(delays)[0] if delays is not None else np.full(signal.n_mics, np.nan)
     return ChannelStats(
         channels=channels,
         level_db=level,
         level_rel_db=level - median,
         clipping_pct=_clipping_rows(signal.rows),
-        dc_pct=100.0 * signal.rows.mean(axis=1),
+        dc_pct=100.0 * signal.mean(),
         hum_db=_hum_rows(signal.rows, fs),
         negative_share=negative,
         mix_r2=r2,
@@ -359,7 +372,7 @@ def channel_checks(
         signed=stats.level_rel_db,
     ))  # fmt: skip
 
-    results.append(_polarity(delays, n, ch, unusable))
+    results.append(_polarity(delays, signal, ch, unusable))
     results.append(_duplicate(signal, ch, dead, unusable))
     return results, unusable
 
@@ -390,14 +403,15 @@ def _per_channel(
 
 
 def _polarity(
-    delays: DelayStats | None, n: int, ch: tuple[int, ...], unusable: set[int]
+    delays: DelayStats | None, signal: ChannelSignal, ch: tuple[int, ...], unusable: set[int]
 ) -> CheckResult:
+    n = len(ch)
     if delays is None or not delays.confident.any():
         return CheckResult(
             "polarity", "ok", (), None, POLARITY_SHARE * 100, "%",
             "too few confident frames to tell",
         )  # fmt: skip
-    share, inverted = polarity_signs(delays, n)
+    share, inverted = signal.polarity(delays)
     flipped = [m for m in range(n) if inverted[m] and m not in unusable]
     if not flipped:
         value = float(np.nanmax(share)) * 100 if np.any(~np.isnan(share)) else None

@@ -34,9 +34,14 @@ def block_phat(
     lags = np.arange(-max_lag * upsample, max_lag * upsample + 1) / upsample
     if n_blocks == 0:
         return np.zeros((0, n_pairs, lags.size)), lags
-    index = np.minimum(starts[:, None] + np.arange(span)[None, :], mics.shape[0] - 1)
-    # Mic-major (mics, B, span), contiguous along time for the FFTs.
-    blocks = np.asarray(np.asarray(mics).T[:, index], dtype=np.float32)
+    # Mic-major (mics, B, span), contiguous along time for the FFTs: each block is a window
+    # of the float32 channel rows (the last sample repeated past the end, as a clipped index
+    # would read it).
+    rows = np.ascontiguousarray(np.asarray(mics).T, dtype=np.float32)
+    short = int(starts.max()) + span - rows.shape[1]
+    if short > 0:
+        rows = np.pad(rows, ((0, 0), (0, short)), mode="edge")
+    blocks = np.lib.stride_tricks.sliding_window_view(rows, span, axis=1)[:, starts]
     blocks *= _window(span)
     lo = int(math.ceil(band_hz[0] * nfft / fs))
     hi = min(int(math.floor(band_hz[1] * nfft / fs)) + 1, nfft // 2 + 1)
@@ -44,13 +49,13 @@ def block_phat(
     # |X_i conj X_j| = |X_i| |X_j|: whitening each channel once whitens every pair (a bin
     # with no power stays 0).
     band /= np.maximum(np.abs(band), np.float32(1e-30))
-    first = [p[0] for p in pairs]
-    second = [p[1] for p in pairs]
     n_out = nfft * upsample
-    rows = np.zeros((n_pairs, n_blocks, n_out // 2 + 1), dtype=np.complex64)
-    np.multiply(band[first], np.conj(band[second]), out=rows[..., lo:hi])
+    rows_out = np.zeros((n_pairs, n_blocks, n_out // 2 + 1), dtype=np.complex64)
+    conj = np.conj(band)
+    for p, (i, j) in enumerate(pairs):  # (no (P, B, b) copies of the pairs' two sides)
+        np.multiply(band[i], conj[j], out=rows_out[p, :, lo:hi])
     # Scaled so that a pure delay peaks at 1: the band's bins counted on both sides.
-    inverse = scipy.fft.irfft(rows, n=n_out, axis=-1)  # (P, B, n_out)
+    inverse = scipy.fft.irfft(rows_out, n=n_out, axis=-1)  # (P, B, n_out)
     k = np.rint(lags * upsample).astype(np.int64) % n_out
     scale = n_out / (2 * max(hi - lo, 1))
     # X_i conj(X_j) peaks at t_ij, the engine's delay convention.

@@ -82,7 +82,10 @@ def run_checks(
     azimuth (deg), when known. ``expected_rate_hz``: the rate the array file or device says.
     """
     channels = geometry.channels
-    mics = np.asarray(audio, dtype=np.float64)[:, list(channels)]
+    # One float64 copy of the mic channels, channel-major (every statistic, the framer and
+    # the resampler run along a channel); ``mics`` is its (n, n_mics) view.
+    rows = np.asarray(audio).T[list(channels)].astype(np.float64, copy=False)
+    mics = rows.T
     fs16 = EngineConfig().sample_rate_hz
     mics16 = _resample(mics, sample_rate_hz, fs16)
     enough = mics16.shape[0] >= EngineConfig().frame_samples * 8
