@@ -9,6 +9,8 @@ direction of a block are read here from that sum, not from the peaks.
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import scipy.sparse
 
@@ -22,24 +24,48 @@ def _steered_t(corr: np.ndarray, lags: np.ndarray, grid: np.ndarray) -> np.ndarr
     pair, so the work is 2 P values per direction and block, not a dense (A, P D) product.
     """
     n_blocks, n_pairs, n_lags = corr.shape
-    mag = np.ascontiguousarray(np.abs(corr).transpose(1, 2, 0)).reshape(n_pairs * n_lags, -1)
+    if n_blocks == 0:
+        return np.zeros((grid.shape[0], 0))
+    mag = np.empty((n_pairs, n_lags, n_blocks))
+    np.abs(corr.transpose(1, 2, 0), out=mag)
+    matrix = _interpolation(lags, grid)
+    return np.asarray(matrix @ mag.reshape(n_pairs * n_lags, n_blocks)) / n_pairs
+
+
+def _interpolation(lags: np.ndarray, grid: np.ndarray) -> scipy.sparse.csr_matrix:
+    """The ``(A, P D)`` interpolation weights of :func:`_steered_t` (a check reads the same
+    lags and grid several times: the plain and whitened correlations, with and without a
+    known direction)."""
+    lags = np.ascontiguousarray(lags, dtype=np.float64)
+    grid = np.ascontiguousarray(grid, dtype=np.float64)
+    return _interpolation_cached(lags.tobytes(), grid.shape, grid.tobytes())
+
+
+@functools.lru_cache(maxsize=8)
+def _interpolation_cached(
+    lags_bytes: bytes, shape: tuple[int, ...], grid_bytes: bytes
+) -> scipy.sparse.csr_matrix:
+    lags = np.frombuffer(lags_bytes)
+    grid = np.frombuffer(grid_bytes).reshape(shape)
+    n_dirs, n_pairs = shape
+    n_lags = lags.size
     step = float(lags[1] - lags[0])
     pos = (grid - lags[0]) / step
     inside = (pos >= 0) & (pos <= n_lags - 1)
     lo = np.clip(np.floor(pos).astype(np.int64), 0, n_lags - 2)
     frac = np.clip(pos - lo, 0.0, 1.0)
     first = np.arange(n_pairs) * n_lags  # pair p's lags start here in ``mag``
-    cols = np.stack([lo + first, lo + 1 + first], axis=2).reshape(grid.shape[0], -1)
+    cols = np.stack([lo + first, lo + 1 + first], axis=2).reshape(n_dirs, -1)
     weights = np.stack(
         [np.where(inside, 1.0 - frac, 0.0), np.where(inside, frac, 0.0)], axis=2
-    ).reshape(grid.shape[0], -1)
-    matrix = scipy.sparse.csr_matrix(
-        (weights.ravel(), cols.ravel(), np.arange(0, weights.size + 1, cols.shape[1])),
-        shape=(grid.shape[0], n_pairs * n_lags),
+    ).reshape(n_dirs, -1)
+    # Zero weights are left out: adding 0 x |c| to a sum of non-negative terms changes no bit,
+    # and beyond the lags searched (large scales) whole pairs' taps are zero.
+    kept = weights != 0.0
+    indptr = np.concatenate([[0], np.cumsum(kept.sum(axis=1))])
+    return scipy.sparse.csr_matrix(
+        (weights[kept], cols[kept], indptr), shape=(n_dirs, n_pairs * n_lags)
     )
-    if n_blocks == 0:
-        return np.zeros((grid.shape[0], 0))
-    return np.asarray(matrix @ mag) / n_pairs
 
 
 def steered_power(corr: np.ndarray, lags: np.ndarray, grid: np.ndarray) -> np.ndarray:
