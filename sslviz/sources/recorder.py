@@ -109,7 +109,8 @@ class WavRecorder:
     def update_header(self) -> None:
         """Rewrite the RIFF and data sizes for everything written so far."""
         self._last_header = time.monotonic()
-        if not self._dirty:
+        if not self._dirty or self._file.closed:
+            # Closed: finalized already, or by a failed write (libsndfile's handle is gone).
             return
         # soundfile exposes no wrapper for this command; its cffi handles are the way in.
         sf._snd.sf_command(self._file._file, SFC_UPDATE_HEADER_NOW, sf._ffi.NULL, 0)
