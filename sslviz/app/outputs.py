@@ -27,10 +27,10 @@ from sslviz.errors import SslvizError
 from sslviz.files.presets import PRESETS_DIR
 from sslviz.files.sidecar import sidecar_path
 
-# As a Unix tool killed by SIGPIPE reports in a shell (128 + 13), but after cleaning up.
 NULL = Path(os.devnull)
 # Below this on the --save disk, Rerun can fail while still writing the blueprint and hang.
 MIN_FREE_FOR_RRD_BYTES = 1 << 20
+# As a Unix tool killed by SIGPIPE reports in a shell (128 + 13), but after cleaning up.
 EXIT_CLOSED_PIPE = 128 + int(signal.SIGPIPE) if hasattr(signal, "SIGPIPE") else 141
 
 
