@@ -376,12 +376,6 @@ def turn_explains_scale(
     at the known directions: the scale was read with the array as declared, and a turned array
     lets a wrong scale read louder, as a wrong order does. ``corr_k`` ``(F, P, D)``, ``grid``
     ``(A, P)``. False for a scale beyond :data:`SCALES`."""
-    if not (SCALES[0] * 0.99 <= scale <= SCALES[-1] * 1.01):
-        return False
-    k = int(np.argmin(np.abs(np.log2(SCALES) - math.log2(scale))))
     seen = truth_k - phi_deg
     est = -seen if mirror else seen  # the direction the declared frame sees the talker at
-    mag = np.abs(permuted_correlation(corr_k, pairs, chosen))
-    expected = grid[truth_index(est)]
-    power = power_at(mag, lags, expected[None] * SCALES[[k, SCALES.size // 2], None, None], use)
-    return bool(power[0] < GAIN_WARN * power[1])
+    return order_explains_scale(corr_k, lags, grid, est, pairs, use, chosen, scale)
