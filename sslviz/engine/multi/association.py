@@ -90,16 +90,8 @@ def associate(
                     gained[ti] = True
                 t.last_seen = now
                 t.hits += 1
-                h = t.history
-                if h is not None and own_history:
-                    h.append((now, a))
-                    hw = t.history_weight
-                    if hw is not None:
-                        hw.append(w)
-                    if len(h) > t.history_max:
-                        del h[0]
-                        if hw is not None:
-                            del hw[0]
+                if t.history is not None and own_history:
+                    t.remember(now, a, w)
                 if t.probation and first:
                     t.probation -= 1
     for ti, t in enumerate(tracks):

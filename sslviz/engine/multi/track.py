@@ -36,6 +36,18 @@ class Track:
     velocity_fresh: bool = False
     contending: bool = False  # within ``contention_deg`` of another confirmed track
 
+    def remember(self, frame: int, azimuth_deg: float, weight: float) -> None:
+        """Add a measurement to ``history`` (kept on), dropping the oldest past ``history_max``."""
+        h, hw = self.history, self.history_weight
+        assert h is not None
+        h.append((frame, azimuth_deg))
+        if hw is not None:
+            hw.append(weight)
+        if len(h) > self.history_max:
+            del h[0]
+            if hw is not None:
+                del hw[0]
+
 
 @dataclass
 class TrackEvents:

@@ -203,16 +203,7 @@ class MultiTracker:
                 for o in confirmed
             ):
                 continue
-            h = t.history
-            assert h is not None
-            h.append((now, best))
-            hw = t.history_weight
-            if hw is not None:
-                hw.append(w)
-            if len(h) > t.history_max:
-                del h[0]
-                if hw is not None:
-                    del hw[0]
+            t.remember(now, best, w)
             t.velocity_fresh = True
 
     def _coast(self, t: Track) -> None:
