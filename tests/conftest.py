@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
+import soundfile as sf
 
 from sslviz.engine.geometry import ArrayGeometry
 
@@ -51,3 +54,20 @@ def far_field_arrivals(
     az = np.deg2rad(azimuth_deg)
     u = np.array([np.cos(az), np.sin(az), 0.0])
     return -((geometry.positions_m - geometry.centroid_m) @ u) / c * fs
+
+
+TRIANGLE_ARRAY_TOML = """[array]
+name = "triangle-20cm"
+mics = [[0.11547, 0.0, 0.0], [-0.05774, 0.1, 0.0], [-0.05774, -0.1, 0.0]]
+channels = [0, 1, 2]
+"""
+"""The triangle as a sidecar's ``[array]`` table."""
+
+
+@pytest.fixture
+def noise_rec_folder(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
+    """``rec.wav`` (1 s of noise from 60 deg at the triangle, 16 kHz, no sidecar) in the cwd."""
+    arrivals = far_field_arrivals(ArrayGeometry(TRIANGLE_M), 60.0) + 30
+    sf.write(tmp_path / "rec.wav", delayed_noise(arrivals, 16000, seed=3), 16000, subtype="PCM_16")
+    monkeypatch.chdir(tmp_path)
+    return tmp_path

@@ -14,29 +14,19 @@ import sys
 from pathlib import Path
 
 import pytest
-import soundfile as sf
-from conftest import TRIANGLE_M, delayed_noise, far_field_arrivals
+from conftest import TRIANGLE_ARRAY_TOML
 from fuzz_contract import run
 
 from sslviz.app import outputs
-from sslviz.engine.geometry import ArrayGeometry
 
 ROOT = Path(__file__).resolve().parents[1]
 FS = 16000
-ARRAY = """[array]
-name = "triangle-20cm"
-mics = [[0.11547, 0.0, 0.0], [-0.05774, 0.1, 0.0], [-0.05774, -0.1, 0.0]]
-channels = [0, 1, 2]
-"""
+ARRAY = TRIANGLE_ARRAY_TOML
 
 
 @pytest.fixture
-def folder(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
-    """``rec.wav`` (1 s of noise from 60 deg at the triangle, no sidecar) in the cwd."""
-    arrivals = far_field_arrivals(ArrayGeometry(TRIANGLE_M), 60.0) + 30
-    sf.write(tmp_path / "rec.wav", delayed_noise(arrivals, FS, seed=3), FS, subtype="PCM_16")
-    monkeypatch.chdir(tmp_path)
-    return tmp_path
+def folder(noise_rec_folder: Path) -> Path:
+    return noise_rec_folder
 
 
 def inputs(folder: Path) -> list[Path]:
